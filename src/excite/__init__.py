@@ -1,0 +1,48 @@
+"""excite: exciting trajectories and payload identification for robot arms.
+
+Public names are imported on first use (PEP 562), so that ``excite --version`` and other light
+commands start fast; ``from excite import payload_regressor`` works as usual.
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
+try:
+    __version__ = version("excite")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+_EXPORTS = {
+    "ExciteError": "excite.exceptions",
+    "RobotModel": "excite.robot",
+    "load_robot": "excite.robot",
+    "load_urdf": "excite.robot",
+    "InertialParameters": "excite.dynamics",
+    "inverse_dynamics": "excite.dynamics",
+    "payload_regressor": "excite.dynamics",
+    "full_regressor": "excite.dynamics",
+    "base_parameters": "excite.dynamics",
+    "TrajectorySpec": "excite.trajectory",
+    "FourierTrajectory": "excite.trajectory",
+    "Amplitudes": "excite.trajectory",
+    "Limits": "excite.trajectory",
+    "design": "excite.design",
+    "DesignResult": "excite.design",
+}
+
+__all__ = ["__version__", *sorted(_EXPORTS)]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'excite' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

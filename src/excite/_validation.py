@@ -1,0 +1,41 @@
+"""Helpers that convert user input to float arrays and raise clear errors."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite.exceptions import InvalidValueError, ShapeError
+
+
+def as_float_array(
+    value: ArrayLike, name: str, shape: tuple[int | None, ...] | None = None
+) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float64 array, checking its shape.
+
+    ``shape`` may contain ``None`` for free dimensions; a leading ``...`` is not supported,
+    use :func:`as_batch` for batched input.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InvalidValueError(f"{name} must be numeric, got {value!r}") from err
+    if shape is not None:
+        if arr.ndim != len(shape) or any(
+            want is not None and got != want for got, want in zip(arr.shape, shape, strict=True)
+        ):
+            want_txt = "(" + ", ".join("N" if s is None else str(s) for s in shape) + (
+                ",)" if len(shape) == 1 else ")"
+            )
+            raise ShapeError(f"{name} must have shape {want_txt}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+def as_batch(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float array of shape (..., n)."""
+    arr = as_float_array(value, name)
+    if arr.ndim == 0 or arr.shape[-1] != n:
+        raise ShapeError(f"{name} must have shape (..., {n}), got {arr.shape}")
+    return arr

@@ -1,0 +1,170 @@
+"""The excitation criterion of eq. (8) and alternatives, with exact gradients.
+
+f(Y_L) = cond(Y_L) + 1/sigma_min(Y_L) is a function of the singular values. For any such
+F(sigma), dF = sum_i F'(sigma_i) u_i^T dY v_i (singular-value perturbation), i.e. the gradient
+with respect to Y is W = Y V diag(F'(sigma)/sigma) V^T. Its pull-back to q, dq, ddq is one
+reverse pass through Algorithm 2 (``payload_regressor_vjp_kernel``) and, since the states are
+linear in the amplitudes (eq. 9-11), one product with the Fourier basis: the gradient costs
+little more than the value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite.dynamics.regressor import kernel_arrays
+from excite.exceptions import InvalidValueError, ShapeError
+from excite.robot.model import RobotModel
+from excite.trajectory.fourier import Amplitudes, TrajectorySpec
+
+Array = NDArray[np.float64]
+Criterion = Literal["paper", "cond", "logdet"]
+CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet")
+# Below this ratio sigma_min/sigma_max the Gram route loses digits: use an SVD of Y instead.
+_GRAM_RATIO = 1e-5
+RANK_TOL = 1e-10  # sigma_min/sigma_max below which Y_L counts as rank deficient
+
+
+@dataclass(frozen=True)
+class ObjectiveReport:
+    """Criterion value f and the singular values behind it (status 'ok' or 'rank_deficient')."""
+
+    f: float
+    cond: float
+    sigma_min: float
+    sigma_max: float
+    status: str
+
+
+def _criterion(name: str, sv: Array) -> tuple[float, Array]:
+    """Value and derivative dF/dsigma of criterion ``name`` at singular values sv (descending)."""
+    s_max, s_min = sv[0], sv[-1]
+    d = np.zeros_like(sv)
+    if name == "paper":
+        d[0], d[-1] = 1.0 / s_min, -(s_max + 1.0) / s_min**2
+        return s_max / s_min + 1.0 / s_min, d
+    if name == "cond":
+        d[0], d[-1] = 1.0 / s_min, -s_max / s_min**2
+        return s_max / s_min, d
+    if name == "logdet":
+        return float(-2.0 * np.sum(np.log(sv))), -2.0 / sv
+    raise InvalidValueError(f"unknown criterion {name!r}; use one of {CRITERIA}")
+
+
+class ExcitationObjective:
+    """f(amplitudes) for one start q0: build once, evaluate many times.
+
+    model: the robot. q0: start configuration q(0), shape (n,), rad (eq. 9). per_joint: one
+    amplitude set per joint (x has 2nK entries) instead of shared ones (2K). criterion: 'paper'
+    (eq. 8), 'cond', or 'logdet' (-log det Y^T Y, D-optimality). column_scale: optional (10,)
+    weights applied to Y_L's columns first (the paper's footnote 1).
+    """
+
+    def __init__(self, model: RobotModel, q0: ArrayLike, spec: TrajectorySpec | None = None,
+                 per_joint: bool = False, criterion: Criterion = "paper",
+                 column_scale: ArrayLike | None = None) -> None:
+        if criterion not in CRITERIA:
+            raise InvalidValueError(f"unknown criterion {criterion!r}; use one of {CRITERIA}")
+        self.model = model
+        self.spec = spec or TrajectorySpec()
+        self.q0 = np.asarray(q0, dtype=float)
+        if self.q0.shape != (model.n_joints,):
+            raise ShapeError(f"q0 must have shape ({model.n_joints},), got {self.q0.shape}")
+        self.per_joint = per_joint
+        self.criterion = criterion
+        self.column_scale = None if column_scale is None else np.asarray(column_scale, dtype=float)
+        if self.column_scale is not None and self.column_scale.shape != (10,):
+            raise ShapeError(f"column_scale must have shape (10,), got {self.column_scale.shape}")
+        self._kernel_args = kernel_arrays(model)
+        self._basis_t = np.ascontiguousarray(self.spec.basis().transpose(0, 2, 1))  # (3, 2K, N)
+        n, k = model.n_joints, self.spec.n_harmonics
+        self.n_variables = 2 * k * (n if per_joint else 1)
+        # x -> per-joint coefficients (n, 2K) [A_1..A_K, B_1..B_K] by one gather.
+        if per_joint:
+            joint, harmonic = np.meshgrid(np.arange(n), np.arange(k), indexing="ij")
+            a_idx = joint * k + harmonic
+            self._gather = np.concatenate([a_idx, a_idx + n * k], axis=1)
+        else:
+            self._gather = np.tile(np.arange(2 * k), (n, 1))
+
+    def amplitudes(self, x: ArrayLike) -> Amplitudes:
+        """The amplitudes of solver variables x (n_variables,)."""
+        return Amplitudes.from_vector(x, self.spec.n_harmonics,
+                                      self.model.n_joints if self.per_joint else None)
+
+    def _states(self, x: Array) -> tuple[Array, Array, Array]:
+        if x.shape != (self.n_variables,) or not np.all(np.isfinite(x)):
+            raise ShapeError(f"x must be finite with shape ({self.n_variables},), got {x.shape}")
+        coef_t = x[self._gather]  # (n, 2K)
+        q = coef_t @ self._basis_t[0]
+        q += self.q0[:, None]
+        return q, coef_t @ self._basis_t[1], coef_t @ self._basis_t[2]
+
+    def regressor(self, x: ArrayLike) -> Array:
+        """Y_L (N*n, 10) of the trajectory with solver variables x, rows sample-major (eq. 7)."""
+        from excite.dynamics._kernels import payload_regressor_kernel
+
+        y = payload_regressor_kernel(*self._kernel_args, *self._states(np.asarray(x, float)))
+        return y.transpose(2, 1, 0).reshape(-1, 10)
+
+    def _spectrum(self, y: Array) -> tuple[Array, Array, bool]:
+        """Singular values (descending) and right singular vectors (10, 10) of the (scaled)
+        regressor y (10, n, N); the flag tells whether Y_L is rank deficient."""
+        from excite.dynamics._kernels import gram_eigh
+
+        flat = y.reshape(10, -1)
+        if self.column_scale is not None:
+            flat = flat * self.column_scale[:, None]
+        lam, vec = gram_eigh(flat)
+        lam, vec = lam[::-1], vec[:, ::-1]
+        if lam[-1] > _GRAM_RATIO**2 * lam[0]:
+            return np.sqrt(lam), vec, False
+        _, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
+        return sv, vt.T, bool(sv[-1] <= RANK_TOL * sv[0])
+
+    def report(self, x: ArrayLike) -> ObjectiveReport:
+        """f, cond, sigma_min, sigma_max from an exact SVD of Y_L (slower; for results)."""
+        y = self.regressor(x)
+        if self.column_scale is not None:
+            y = y * self.column_scale
+        sv = np.linalg.svd(y, compute_uv=False)
+        if sv[0] == 0 or sv[-1] <= RANK_TOL * sv[0]:
+            return ObjectiveReport(np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient")
+        f, _ = _criterion(self.criterion, sv)
+        return ObjectiveReport(float(f), float(sv[0] / sv[-1]), float(sv[-1]), float(sv[0]), "ok")
+
+    def value(self, x: ArrayLike) -> float:
+        """f at solver variables x; inf if Y_L is rank deficient."""
+        from excite.dynamics._kernels import payload_regressor_kernel
+
+        y = payload_regressor_kernel(*self._kernel_args, *self._states(np.asarray(x, float)))
+        sv, _, deficient = self._spectrum(y)
+        return np.inf if deficient else _criterion(self.criterion, sv)[0]
+
+    def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
+        """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""
+        from excite.dynamics._kernels import payload_regressor_kernel, payload_regressor_vjp_kernel
+
+        xv = np.asarray(x, dtype=float)
+        states = self._states(xv)
+        y = payload_regressor_kernel(*self._kernel_args, *states)
+        sv, vec, deficient = self._spectrum(y)
+        if deficient:
+            return np.inf, np.zeros(self.n_variables)
+        f, dsv = _criterion(self.criterion, sv)
+        weight_cols = (vec * (dsv / sv)) @ vec.T  # dF/dY = Y @ weight_cols
+        if self.column_scale is not None:
+            weight_cols = self.column_scale[:, None] * weight_cols * self.column_scale
+        weight = (weight_cols @ y.reshape(10, -1)).reshape(y.shape)  # (10, n, N)
+        bars = payload_regressor_vjp_kernel(*self._kernel_args, *states, weight)
+        grad_coef = sum(bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True))  # (n, 2K)
+        k = self.spec.n_harmonics
+        if self.per_joint:
+            grad = np.concatenate([grad_coef[:, :k].ravel(), grad_coef[:, k:].ravel()])
+        else:
+            grad = grad_coef.sum(axis=0)
+        return float(f), grad

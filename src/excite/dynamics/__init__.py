@@ -1,0 +1,30 @@
+"""Rigid-body dynamics of serial arms: inertial parameters, Algorithm 1 and Algorithm 2."""
+
+from excite.dynamics.inertia import (
+    InertialParameters,
+    check_physical_consistency,
+    consistency_violations,
+    pseudo_inertia,
+)
+from excite.dynamics.inverse import inverse_dynamics
+from excite.dynamics.kinematics import forward_kinematics, tip_jacobian
+from excite.dynamics.regressor import (
+    base_parameters,
+    full_regressor,
+    payload_regressor,
+    payload_regressor_vjp,
+)
+
+__all__ = [
+    "InertialParameters",
+    "base_parameters",
+    "check_physical_consistency",
+    "consistency_violations",
+    "forward_kinematics",
+    "full_regressor",
+    "inverse_dynamics",
+    "payload_regressor",
+    "payload_regressor_vjp",
+    "pseudo_inertia",
+    "tip_jacobian",
+]

@@ -1,0 +1,260 @@
+"""Compiled (numba, cached on disk) payload regressor Y_L and its reverse-mode derivative.
+
+Same mathematics as ``regressor.py`` (the pure-numpy reference): Y_k = J_k^T [a] - (crm(v) J_k)^T [v]
+per sample, with J the last frame's Jacobian, v, a its twist and spatial acceleration. Arrays are
+laid out samples-last (structure of arrays) so that every inner loop runs over samples and
+compiles to SIMD code. Model inputs: placement rotations (n, 3, 3), translations (n, 3), axes
+(n, 3), prismatic (n,), a0_lin = -gravity (3,). States q, dq, ddq: (n, N).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_JIT = {"cache": True, "fastmath": True, "error_model": "numpy"}
+
+
+@njit(inline="always", **_JIT)
+def _crm(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
+    """crm(x) y = [w x y_w, v x y_w + w x y_v] for twists x = [w, v], y."""
+    return (
+        x1 * y2 - x2 * y1,
+        x2 * y0 - x0 * y2,
+        x0 * y1 - x1 * y0,
+        x4 * y2 - x5 * y1 + x1 * y5 - x2 * y4,
+        x5 * y0 - x3 * y2 + x2 * y3 - x0 * y5,
+        x3 * y1 - x4 * y0 + x0 * y4 - x1 * y3,
+    )
+
+
+@njit(inline="always", **_JIT)
+def _crm_t(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
+    """crm(x)^T y = -[w x y_n + v x y_f, w x y_f] for twist x and wrench y."""
+    return (
+        -(x1 * y2 - x2 * y1 + x4 * y5 - x5 * y4),
+        -(x2 * y0 - x0 * y2 + x5 * y3 - x3 * y5),
+        -(x0 * y1 - x1 * y0 + x3 * y4 - x4 * y3),
+        -(x1 * y5 - x2 * y4),
+        -(x2 * y3 - x0 * y5),
+        -(x0 * y4 - x1 * y3),
+    )
+
+
+@njit(inline="always", **_JIT)
+def _inertia_mul(w, k, j, x0, x1, x2, x3, x4, x5):  # type: ignore[no-untyped-def]
+    """G(w) x with G the spatial inertia (eq. 12) of the 10-vector w[:, k, j]."""
+    ixx, ixy, ixz, iyy, iyz, izz = w[0, k, j], w[1, k, j], w[2, k, j], w[3, k, j], w[4, k, j], w[5, k, j]
+    h0, h1, h2, m = w[6, k, j], w[7, k, j], w[8, k, j], w[9, k, j]
+    return (
+        ixx * x0 + ixy * x1 + ixz * x2 + h1 * x5 - h2 * x4,
+        ixy * x0 + iyy * x1 + iyz * x2 + h2 * x3 - h0 * x5,
+        ixz * x0 + iyz * x1 + izz * x2 + h0 * x4 - h1 * x3,
+        x1 * h2 - x2 * h1 + m * x3,
+        x2 * h0 - x0 * h2 + m * x4,
+        x0 * h1 - x1 * h0 + m * x5,
+    )
+
+
+@njit(**_JIT)
+def tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: ignore[no-untyped-def]
+    """J (6, n, N), g (6, N), v_n (6, N), a_n (6, N) and v_<k (n, 6, N) for states (n, N)."""
+    n, ns = q.shape
+    rot = np.zeros((3, 3, ns))
+    tmp = np.empty((3, 3, ns))
+    pos = np.zeros((3, ns))
+    frame_pos = np.empty((n, 3, ns))
+    axis_world = np.empty((n, 3, ns))
+    for r in range(3):
+        rot[r, r, :] = 1.0
+    for i in range(n):
+        pp0, pp1, pp2 = place_p[i, 0], place_p[i, 1], place_p[i, 2]
+        ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
+        for r in range(3):
+            for j in range(ns):
+                pos[r, j] += rot[r, 0, j] * pp0 + rot[r, 1, j] * pp1 + rot[r, 2, j] * pp2
+            for c in range(3):
+                pr0, pr1, pr2 = place_r[i, 0, c], place_r[i, 1, c], place_r[i, 2, c]
+                for j in range(ns):
+                    tmp[r, c, j] = rot[r, 0, j] * pr0 + rot[r, 1, j] * pr1 + rot[r, 2, j] * pr2
+        if prismatic[i]:
+            for r in range(3):
+                for j in range(ns):
+                    rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
+                    pos[r, j] += (tmp[r, 0, j] * ax0 + tmp[r, 1, j] * ax1 + tmp[r, 2, j] * ax2) * q[i, j]
+        else:
+            for j in range(ns):
+                s, cq = np.sin(q[i, j]), np.cos(q[i, j])
+                t = 1.0 - cq
+                m00, m11, m22 = cq + t * ax0 * ax0, cq + t * ax1 * ax1, cq + t * ax2 * ax2
+                m01, m10 = t * ax0 * ax1 - s * ax2, t * ax0 * ax1 + s * ax2
+                m02, m20 = t * ax0 * ax2 + s * ax1, t * ax0 * ax2 - s * ax1
+                m12, m21 = t * ax1 * ax2 - s * ax0, t * ax1 * ax2 + s * ax0
+                for r in range(3):
+                    a_, b_, c_ = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
+                    rot[r, 0, j] = a_ * m00 + b_ * m10 + c_ * m20
+                    rot[r, 1, j] = a_ * m01 + b_ * m11 + c_ * m21
+                    rot[r, 2, j] = a_ * m02 + b_ * m12 + c_ * m22
+        for r in range(3):
+            for j in range(ns):
+                frame_pos[i, r, j] = pos[r, j]
+                axis_world[i, r, j] = rot[r, 0, j] * ax0 + rot[r, 1, j] * ax1 + rot[r, 2, j] * ax2
+    jac = np.empty((6, n, ns))
+    for i in range(n):
+        for j in range(ns):
+            w0, w1, w2 = axis_world[i, 0, j], axis_world[i, 1, j], axis_world[i, 2, j]
+            if prismatic[i]:
+                l0, l1, l2 = w0, w1, w2
+                w0 = w1 = w2 = 0.0
+            else:
+                d0 = pos[0, j] - frame_pos[i, 0, j]
+                d1 = pos[1, j] - frame_pos[i, 1, j]
+                d2 = pos[2, j] - frame_pos[i, 2, j]
+                l0, l1, l2 = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0
+            for r in range(3):
+                jac[r, i, j] = rot[0, r, j] * w0 + rot[1, r, j] * w1 + rot[2, r, j] * w2
+                jac[3 + r, i, j] = rot[0, r, j] * l0 + rot[1, r, j] * l1 + rot[2, r, j] * l2
+    grav = np.zeros((6, ns))
+    for r in range(3):
+        for j in range(ns):
+            grav[3 + r, j] = rot[0, r, j] * a0_lin[0] + rot[1, r, j] * a0_lin[1] + rot[2, r, j] * a0_lin[2]
+    v = np.zeros((6, ns))
+    a = grav.copy()
+    v_before = np.empty((n, 6, ns))
+    for k in range(n):
+        for j in range(ns):
+            d = dq[k, j]
+            c0, c1, c2 = jac[0, k, j] * d, jac[1, k, j] * d, jac[2, k, j] * d
+            c3, c4, c5 = jac[3, k, j] * d, jac[4, k, j] * d, jac[5, k, j] * d
+            cr = _crm(v[0, j], v[1, j], v[2, j], v[3, j], v[4, j], v[5, j], c0, c1, c2, c3, c4, c5)
+            dd = ddq[k, j]
+            for r in range(6):
+                v_before[k, r, j] = v[r, j]
+                a[r, j] += jac[r, k, j] * dd + cr[r]
+            v[0, j] += c0
+            v[1, j] += c1
+            v[2, j] += c2
+            v[3, j] += c3
+            v[4, j] += c4
+            v[5, j] += c5
+    return jac, grav, v, a, v_before
+
+
+@njit(inline="always", **_JIT)
+def _bracket_left(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
+    """x^T [y] (10,) for 6-vectors x, y, with [.] the paper's map (spatial.inertia_matrix_product)."""
+    return (
+        x0 * y0,
+        x0 * y1 + x1 * y0,
+        x0 * y2 + x2 * y0,
+        x1 * y1,
+        x1 * y2 + x2 * y1,
+        x2 * y2,
+        -x1 * y5 + x2 * y4 + x4 * y2 - x5 * y1,
+        x0 * y5 - x2 * y3 - x3 * y2 + x5 * y0,
+        -x0 * y4 + x1 * y3 + x3 * y1 - x4 * y0,
+        x3 * y3 + x4 * y4 + x5 * y5,
+    )
+
+
+@njit(**_JIT)
+def payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: ignore[no-untyped-def]
+    """Y (10, n, N) for states (n, N): Y[:, :, j].T is sample j's block of Y_L."""
+    jac, _, v, a, _ = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+    n, ns = q.shape
+    out = np.empty((10, n, ns))
+    for k in range(n):
+        for j in range(ns):
+            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
+            v0, v1, v2, v3, v4, v5 = v[0, j], v[1, j], v[2, j], v[3, j], v[4, j], v[5, j]
+            u = _crm(v0, v1, v2, v3, v4, v5, x0, x1, x2, x3, x4, x5)
+            ya = _bracket_left(x0, x1, x2, x3, x4, x5, a[0, j], a[1, j], a[2, j], a[3, j], a[4, j], a[5, j])
+            yv = _bracket_left(u[0], u[1], u[2], u[3], u[4], u[5], v0, v1, v2, v3, v4, v5)
+            for c in range(10):
+                out[c, k, j] = ya[c] - yv[c]
+    return out
+
+
+@njit(**_JIT)
+def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq, weight):  # type: ignore[no-untyped-def]
+    """Gradients of <weight, Y> w.r.t. q, dq, ddq, each (n, N); weight is (10, n, N) like Y.
+
+    With G_k the spatial inertia of weight[k], <w_k, Y_k> = J_k^T G_k a - (crm(v) J_k)^T G_k v;
+    reverse mode through a, v (and their dependence on J, dq, ddq), then J_i(q), g(q) with
+    dJ_i/dq_k = crm(J_i) J_k for i < k and dg/dq_k = crm(g) J_k.
+    """
+    jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+    n, ns = q.shape
+    jac_bar = np.empty((6, n, ns))
+    a_bar = np.zeros((6, ns))
+    v_bar = np.zeros((6, ns))
+    for k in range(n):
+        for j in range(ns):
+            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
+            v0, v1, v2, v3, v4, v5 = v[0, j], v[1, j], v[2, j], v[3, j], v[4, j], v[5, j]
+            ga = _inertia_mul(weight, k, j, a[0, j], a[1, j], a[2, j], a[3, j], a[4, j], a[5, j])
+            gv = _inertia_mul(weight, k, j, v0, v1, v2, v3, v4, v5)
+            gx = _inertia_mul(weight, k, j, x0, x1, x2, x3, x4, x5)
+            u = _crm(v0, v1, v2, v3, v4, v5, x0, x1, x2, x3, x4, x5)
+            gu = _inertia_mul(weight, k, j, u[0], u[1], u[2], u[3], u[4], u[5])
+            cv = _crm_t(v0, v1, v2, v3, v4, v5, gv[0], gv[1], gv[2], gv[3], gv[4], gv[5])
+            cx = _crm_t(x0, x1, x2, x3, x4, x5, gv[0], gv[1], gv[2], gv[3], gv[4], gv[5])
+            for r in range(6):
+                jac_bar[r, k, j] = ga[r] - cv[r]
+                a_bar[r, j] += gx[r]
+                v_bar[r, j] += cx[r] - gu[r]
+    q_bar = np.empty((n, ns))
+    dq_bar = np.empty((n, ns))
+    ddq_bar = np.empty((n, ns))
+    e = np.empty((6, n, ns))
+    for k in range(n):
+        for j in range(ns):
+            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
+            b0, b1, b2, b3, b4, b5 = a_bar[0, j], a_bar[1, j], a_bar[2, j], a_bar[3, j], a_bar[4, j], a_bar[5, j]
+            p0, p1, p2 = v_before[k, 0, j], v_before[k, 1, j], v_before[k, 2, j]
+            p3, p4, p5 = v_before[k, 3, j], v_before[k, 4, j], v_before[k, 5, j]
+            d, dd = dq[k, j], ddq[k, j]
+            # a += J_k ddq_k + crm(v_<k) J_k dq_k ; v += J_k dq_k
+            ddq_bar[k, j] = x0 * b0 + x1 * b1 + x2 * b2 + x3 * b3 + x4 * b4 + x5 * b5
+            pj = _crm(p0, p1, p2, p3, p4, p5, x0, x1, x2, x3, x4, x5)
+            pt = _crm_t(p0, p1, p2, p3, p4, p5, b0, b1, b2, b3, b4, b5)
+            dq_bar[k, j] = (pj[0] * b0 + pj[1] * b1 + pj[2] * b2 + pj[3] * b3 + pj[4] * b4 + pj[5] * b5
+                            + x0 * v_bar[0, j] + x1 * v_bar[1, j] + x2 * v_bar[2, j]
+                            + x3 * v_bar[3, j] + x4 * v_bar[4, j] + x5 * v_bar[5, j])
+            ek = _crm_t(x0, x1, x2, x3, x4, x5, b0, b1, b2, b3, b4, b5)
+            for r in range(6):
+                jac_bar[r, k, j] += a_bar[r, j] * dd + (pt[r] + v_bar[r, j]) * d
+                e[r, k, j] = -ek[r] * d
+    # e_k is the gradient w.r.t. v_<k = sum_{i<k} J_i dq_i: accumulate from the tip down.
+    acc = np.zeros((6, ns))
+    for i in range(n - 1, -1, -1):
+        for j in range(ns):
+            d = dq[i, j]
+            s_ = 0.0
+            for r in range(6):
+                s_ += jac[r, i, j] * acc[r, j]
+                jac_bar[r, i, j] += acc[r, j] * d
+                acc[r, j] += e[r, i, j]
+            dq_bar[i, j] += s_
+    # q enters through J_i (dJ_i/dq_k = crm(J_i) J_k, i < k) and g (dg/dq_k = crm(g) J_k).
+    for j in range(ns):
+        cg = _crm_t(grav[0, j], grav[1, j], grav[2, j], grav[3, j], grav[4, j], grav[5, j],
+                    a_bar[0, j], a_bar[1, j], a_bar[2, j], a_bar[3, j], a_bar[4, j], a_bar[5, j])
+        for r in range(6):
+            acc[r, j] = cg[r]
+    for k in range(n):
+        for j in range(ns):
+            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
+            q_bar[k, j] = (x0 * acc[0, j] + x1 * acc[1, j] + x2 * acc[2, j]
+                           + x3 * acc[3, j] + x4 * acc[4, j] + x5 * acc[5, j])
+            cj = _crm_t(x0, x1, x2, x3, x4, x5, jac_bar[0, k, j], jac_bar[1, k, j], jac_bar[2, k, j],
+                        jac_bar[3, k, j], jac_bar[4, k, j], jac_bar[5, k, j])
+            for r in range(6):
+                acc[r, j] += cj[r]
+    return q_bar, dq_bar, ddq_bar
+
+
+@njit(**_JIT)
+def gram_eigh(flat):  # type: ignore[no-untyped-def]
+    """Eigenvalues (ascending) and eigenvectors of flat @ flat.T for flat (10, M)."""
+    return np.linalg.eigh(flat @ flat.T)

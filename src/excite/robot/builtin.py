@@ -1,0 +1,173 @@
+"""Built-in robots, written from the published parameters in ``shared/robots.md``.
+
+UR5e: Universal Robots' standard DH parameters and masses, inertia tensors from UR's ROS 2
+description (``config/ur5e/physical_parameters.yaml``), rotated from that description's link
+axes into the DH axes. PUMA 560: Corke and Armstrong-Helouvry, "A search for consensus among
+model parameters reported for the PUMA 560 robot", ICRA 1994.
+
+A DH table becomes this package's frames (joint frame on the joint axis, see ``model``) by
+taking frame i = DH frame i-1 rotated by q_i about its z axis; the last frame is slid along
+the last axis onto DH frame n (the tool flange), so the payload frame is the flange frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from excite.dynamics.inertia import InertialParameters
+from excite.exceptions import RobotModelError
+from excite.robot.model import RobotModel
+
+Array = NDArray[np.float64]
+
+
+def _dh_frame(d: float, a: float, alpha: float) -> Array:
+    """Tz(d) Tx(a) Rx(alpha): the fixed part of a standard DH transform."""
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return np.array([[1, 0, 0, a], [0, ca, -sa, 0], [0, sa, ca, d], [0, 0, 0, 1.0]])
+
+
+def robot_from_dh(
+    name: str,
+    dh: Array,
+    links: list[InertialParameters],
+    q_limits: Array,
+    dq_max: Array | float = np.inf,
+    tau_max: Array | float = np.inf,
+    rated_payload: float = float("nan"),
+) -> RobotModel:
+    """Build a revolute arm from standard DH rows ``(d, a, alpha)`` (n, 3) and link inertial
+    parameters given in the DH link frames (link i in DH frame i)."""
+    n = len(dh)
+    if dh[-1, 1] != 0 or dh[-1, 2] != 0:
+        raise RobotModelError("the last DH row must have a = alpha = 0 to place the flange frame")
+    fixed = [_dh_frame(*row) for row in dh]
+    placements = [np.eye(4)] + fixed[:-1]
+    placements[-1] = placements[-1] @ _dh_frame(dh[-1, 0], 0.0, 0.0)
+    # DH frame i seen from this package's frame i: F_i for i < n, identity for the flange.
+    dh_in_frame = [*fixed[:-1], np.eye(4)]
+    phi = [
+        link.transformed(t[:3, :3], t[:3, 3]).to_phi() for link, t in zip(links, dh_in_frame, strict=True)
+    ]
+    return RobotModel(
+        name=name,
+        joint_names=tuple(f"joint{i + 1}" for i in range(n)),
+        placements=np.array(placements),
+        axes=np.tile([0.0, 0.0, 1.0], (n, 1)),
+        prismatic=np.zeros(n, dtype=bool),
+        link_phi=np.array(phi),
+        q_min=q_limits[:, 0],
+        q_max=q_limits[:, 1],
+        dq_max=np.broadcast_to(dq_max, (n,)),
+        ddq_max=np.full(n, np.inf),
+        tau_max=np.broadcast_to(tau_max, (n,)),
+        rated_payload=rated_payload,
+    )
+
+
+def _sym(ixx: float, ixy: float, ixz: float, iyy: float, iyz: float, izz: float) -> Array:
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+# v_ros = R v_dh for the UR ROS 2 link frames (shared/robots.md): links 1 and 4:
+# (x, y, z)_ros = (x, -z, y)_dh; link 5: (x, y, z)_ros = (x, z, -y)_dh; others identical.
+UR_ROS_FROM_DH: dict[int, Array] = {
+    0: np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+    3: np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+    4: np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),
+}
+
+UR5E_DH = np.array([
+    [0.1625, 0.0, np.pi / 2],
+    [0.0, -0.425, 0.0],
+    [0.0, -0.3922, 0.0],
+    [0.1333, 0.0, np.pi / 2],
+    [0.0997, 0.0, -np.pi / 2],
+    [0.0996, 0.0, 0.0],
+])
+UR5E_MASS = np.array([3.761, 8.058, 2.846, 1.37, 1.3, 0.365])
+UR5E_COM_DH = np.array([
+    [0.0, -0.02561, 0.00193],
+    [0.2125, 0.0, 0.11336],
+    [0.15, 0.0, 0.0265],
+    [0.0, -0.0018, 0.01634],
+    [0.0, 0.0018, 0.01634],
+    [0.0, 0.0, -0.001159],
+])
+UR5E_INERTIA_ROS = np.array([
+    _sym(0.00700210, 0.00000073, -0.00001053, 0.00648091, 0.00049994, 0.00657286),
+    _sym(0.01505885, -0.00005400, 0.00000563, 0.33388086, -0.00000181, 0.33247207),
+    _sym(0.00399632, -0.00001365, 0.00137272, 0.07879254, -0.00000660, 0.07848510),
+    _sym(0.00165491, -0.00000282, -0.00000438, 0.00135962, 0.00010157, 0.00126279),
+    _sym(0.00135617, -0.00000274, 0.00000444, 0.00127827, -0.00005048, 0.00096614),
+    _sym(0.00018694, 0.00000006, -0.00000017, 0.00018908, -0.00000092, 0.00025756),
+])
+
+
+def ur5e_inertia_dh() -> Array:
+    """UR5e link inertias about the COM in the DH link frames, (6, 3, 3): I_dh = R^T I_ros R."""
+    out = []
+    for i, inertia in enumerate(UR5E_INERTIA_ROS):
+        rot = UR_ROS_FROM_DH.get(i, np.eye(3))
+        out.append(rot.T @ inertia @ rot)
+    return np.array(out)
+
+
+def ur5e() -> RobotModel:
+    """Universal Robots UR5e, the default robot."""
+    links = [
+        InertialParameters(m, c, inertia)
+        for m, c, inertia in zip(UR5E_MASS, UR5E_COM_DH, ur5e_inertia_dh(), strict=True)
+    ]
+    q_lim = np.tile([-2 * np.pi, 2 * np.pi], (6, 1))
+    q_lim[2] = [-np.pi, np.pi]  # elbow: +-pi in practice
+    return robot_from_dh(
+        "ur5e", UR5E_DH, links, q_lim, dq_max=np.pi,
+        tau_max=np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0]), rated_payload=5.0,
+    )
+
+
+PUMA560_DH = np.array([
+    [0.672, 0.0, np.pi / 2],
+    [0.0, 0.4318, 0.0],
+    [0.15005, 0.0203, -np.pi / 2],
+    [0.4318, 0.0, np.pi / 2],
+    [0.0, 0.0, -np.pi / 2],
+    [0.0, 0.0, 0.0],
+])
+PUMA560_MASS = np.array([0.0, 17.4, 4.8, 0.82, 0.34, 0.09])
+PUMA560_COM = np.array([
+    [0.0, 0.0, 0.0],
+    [-0.3638, 0.006, 0.2275],
+    [-0.0203, -0.0141, 0.070],
+    [0.0, 0.019, 0.0],
+    [0.0, 0.0, 0.0],
+    [0.0, 0.0, 0.032],
+])
+PUMA560_INERTIA_DIAG = np.array([
+    [0.0, 0.35, 0.0],
+    [0.13, 0.524, 0.539],
+    [0.066, 0.086, 0.0125],
+    [1.8e-3, 1.3e-3, 1.8e-3],
+    [0.3e-3, 0.4e-3, 0.3e-3],
+    [0.15e-3, 0.15e-3, 0.04e-3],
+])
+PUMA560_Q_LIMITS_DEG = np.array([
+    [-160, 160], [-45, 225], [-225, 45], [-110, 170], [-100, 100], [-266, 266]
+], dtype=float)
+
+
+def puma560() -> RobotModel:
+    """Unimation PUMA 560, the classic benchmark arm (no published velocity/torque limits)."""
+    links = [
+        InertialParameters(m, c, np.diag(d))
+        for m, c, d in zip(PUMA560_MASS, PUMA560_COM, PUMA560_INERTIA_DIAG, strict=True)
+    ]
+    return robot_from_dh("puma560", PUMA560_DH, links, np.deg2rad(PUMA560_Q_LIMITS_DEG))
+
+
+BUILTIN_ROBOTS: dict[str, Callable[[], RobotModel]] = {"ur5e": ur5e, "puma560": puma560}
+DEFAULT_ROBOT = "ur5e"

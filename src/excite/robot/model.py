@@ -1,0 +1,144 @@
+"""The frozen description of a serial arm that every other layer reads.
+
+Frames follow the paper (Sec. III.A): frame i sits on joint i's axis and moves with link i;
+frame 0 is the fixed base. Joint i's transform is ``T_{i-1,i}(q_i) = placement_i @ motion(axis_i,
+q_i)``, a rotation about (revolute) or translation along (prismatic) ``axis_i`` given in frame i,
+the URDF convention. The payload lives in frame n, the last joint frame.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite.exceptions import RobotModelError
+
+if TYPE_CHECKING:
+    from excite.dynamics.inertia import InertialParameters
+
+Array = NDArray[np.float64]
+
+
+def _frozen(value: ArrayLike, shape: tuple[int, ...], name: str, dtype: type = float) -> NDArray:
+    arr = np.array(value, dtype=dtype)
+    if arr.shape != shape:
+        raise RobotModelError(f"{name} must have shape {shape}, got {arr.shape}")
+    if dtype is float and np.any(np.isnan(arr)):
+        raise RobotModelError(f"{name} contains NaN")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A serial manipulator with n joints (SI units: m, kg, kg m^2, rad).
+
+    Attributes:
+        name: robot name.
+        joint_names: n names.
+        placements: (n, 4, 4) fixed transform from frame i-1 to joint frame i at q_i = 0.
+        axes: (n, 3) unit joint axes in frame i.
+        prismatic: (n,) bool, True for prismatic joints.
+        link_phi: (n, 10) link inertial parameters phi_i in the paper's order (eq. 2).
+        q_min, q_max: (n,) position limits, rad or m (+-inf if none).
+        dq_max, ddq_max, tau_max: (n,) velocity, acceleration, torque limits (inf if unknown).
+        gravity: (3,) gravitational acceleration in the base frame, m/s^2.
+        rated_payload: rated payload mass, kg (nan if unknown).
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    placements: Array
+    axes: Array
+    prismatic: NDArray[np.bool_]
+    link_phi: Array
+    q_min: Array
+    q_max: Array
+    dq_max: Array
+    ddq_max: Array
+    tau_max: Array
+    gravity: Array = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    rated_payload: float = float("nan")
+
+    def __post_init__(self) -> None:
+        n = len(self.joint_names)
+        if n == 0:
+            raise RobotModelError(f"robot {self.name!r} has no moving joints")
+        set_ = object.__setattr__
+        set_(self, "joint_names", tuple(str(j) for j in self.joint_names))
+        set_(self, "placements", _frozen(self.placements, (n, 4, 4), "placements"))
+        set_(self, "prismatic", _frozen(self.prismatic, (n,), "prismatic", bool))
+        for name in ("q_min", "q_max", "dq_max", "ddq_max", "tau_max"):
+            set_(self, name, _frozen(np.broadcast_to(getattr(self, name), (n,)), (n,), name))
+        set_(self, "gravity", _frozen(self.gravity, (3,), "gravity"))
+        axes = np.array(self.axes, dtype=float)
+        if axes.shape != (n, 3):
+            raise RobotModelError(f"axes must have shape ({n}, 3), got {axes.shape}")
+        norms = np.linalg.norm(axes, axis=1)
+        if np.any(~np.isfinite(norms)) or np.any(norms < 1e-12):
+            bad = self.joint_names[int(np.argmin(np.nan_to_num(norms)))]
+            raise RobotModelError(f"joint {bad!r} has a zero-length axis")
+        set_(self, "axes", _frozen(axes / norms[:, None], (n, 3), "axes"))
+        set_(self, "link_phi", _frozen(self.link_phi, (n, 10), "link_phi"))
+        rot = self.placements[:, :3, :3]
+        if not np.allclose(rot @ np.swapaxes(rot, 1, 2), np.eye(3), atol=1e-6):
+            raise RobotModelError("placements must hold proper rotations")
+        for i, phi in enumerate(self.link_phi):
+            _check_link(self.joint_names[i], phi)
+        if np.any(self.q_min > self.q_max):
+            bad = self.joint_names[int(np.argmax(self.q_min > self.q_max))]
+            raise RobotModelError(f"joint {bad!r} has q_min > q_max")
+        for name in ("dq_max", "ddq_max", "tau_max"):
+            if np.any(getattr(self, name) <= 0):
+                raise RobotModelError(f"{name} must be positive")
+
+    @property
+    def n_joints(self) -> int:
+        """Number of moving joints n."""
+        return len(self.joint_names)
+
+    @cached_property
+    def content_hash(self) -> str:
+        """SHA-256 of everything that changes the dynamics or the limits (16 hex digits)."""
+        h = hashlib.sha256()
+        for arr in (self.placements, self.axes, self.prismatic, self.link_phi, self.q_min,
+                    self.q_max, self.dq_max, self.ddq_max, self.tau_max, self.gravity):
+            h.update(np.ascontiguousarray(arr, dtype=float).round(12).tobytes())
+        return h.hexdigest()[:16]
+
+    @cached_property
+    def first_axis_vertical(self) -> bool:
+        """True if joint 1 is revolute about an axis parallel to gravity (then q0[0] does not
+        change Y_L's singular values, paper Sec. IV.B)."""
+        if self.prismatic[0] or not np.any(self.gravity):
+            return False
+        axis_base = self.placements[0, :3, :3] @ self.axes[0]
+        g = self.gravity / np.linalg.norm(self.gravity)
+        return bool(abs(abs(axis_base @ g) - 1.0) < 1e-9)
+
+    def with_payload(self, payload: InertialParameters) -> RobotModel:
+        """This robot with ``payload`` (given in the last joint frame) added to link n (eq. 3)."""
+        phi = np.array(self.link_phi)
+        phi[-1] += payload.to_phi()
+        return replace(self, link_phi=phi)
+
+    def __repr__(self) -> str:
+        kinds = "".join("P" if p else "R" for p in self.prismatic)
+        return f"RobotModel({self.name!r}, {self.n_joints} joints {kinds}, hash {self.content_hash})"
+
+
+def _check_link(joint: str, phi: Array) -> None:
+    mass = phi[9]
+    if mass < 0:
+        raise RobotModelError(f"link of joint {joint!r} has negative mass {mass:g} kg")
+    if mass == 0 and np.any(phi[6:9] != 0):
+        raise RobotModelError(f"link of joint {joint!r} has zero mass but a first moment")
+    ixx, ixy, ixz, iyy, iyz, izz = phi[:6]
+    moments = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+    if moments[0] < -1e-9 * max(1.0, float(np.max(np.abs(moments)))):
+        raise RobotModelError(f"link of joint {joint!r} has an inertia that is not positive semidefinite")

@@ -1,0 +1,188 @@
+"""Fourier-series joint trajectories, eq. (9)-(11).
+
+q_i(t) = q0_i + sum_k A_k sin(k w t) + B_k cos(k w t), with amplitudes shared by all joints (the
+paper) or one set per joint. Samples are t_j = j * duration / n_samples, j = 0..N-1 (Table I:
+100 samples at 25 Hz over one 4 s period).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite._validation import as_float_array
+from excite.exceptions import InvalidValueError, ShapeError
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """Design choices of eq. (9) and (7); defaults are Table I.
+
+    omega_f: base frequency, rad/s. n_harmonics: K. duration: t_N, s. n_samples: N.
+    """
+
+    omega_f: float = np.pi / 2
+    n_harmonics: int = 3
+    duration: float = 4.0
+    n_samples: int = 100
+
+    def __post_init__(self) -> None:
+        for name in ("omega_f", "duration"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise InvalidValueError(f"{name} must be positive and finite, got {value}")
+        for name in ("n_harmonics", "n_samples"):
+            value = getattr(self, name)
+            if int(value) != value or value < 1:
+                raise InvalidValueError(f"{name} must be a positive integer, got {value}")
+            object.__setattr__(self, name, int(value))
+        object.__setattr__(self, "omega_f", float(self.omega_f))
+        object.__setattr__(self, "duration", float(self.duration))
+
+    @property
+    def times(self) -> Array:
+        """Sample times t_j = j * duration / N, shape (N,), s."""
+        return np.arange(self.n_samples) * (self.duration / self.n_samples)
+
+    @property
+    def frequencies(self) -> Array:
+        """Harmonic frequencies k * omega_f, shape (K,), rad/s."""
+        return self.omega_f * np.arange(1, self.n_harmonics + 1)
+
+    def basis(self, t: ArrayLike | None = None) -> Array:
+        """Basis (3, T, 2K): [q - q0, dq, ddq] at times t = coefficients @ basis[d].T ...
+
+        Row d of the result maps the stacked amplitudes [A_1..A_K, B_1..B_K] to the d-th time
+        derivative (0: position offset, 1: velocity, 2: acceleration) at each time in ``t``
+        (default: the sample times).
+        """
+        times = self.times if t is None else np.atleast_1d(np.asarray(t, dtype=float))
+        w = self.frequencies
+        arg = times[:, None] * w
+        s, c = np.sin(arg), np.cos(arg)
+        return np.stack([
+            np.concatenate([s, c], axis=1),
+            np.concatenate([w * c, -w * s], axis=1),
+            np.concatenate([-(w**2) * s, -(w**2) * c], axis=1),
+        ])
+
+    def to_dict(self) -> dict[str, float | int]:
+        return {"omega_f": self.omega_f, "n_harmonics": self.n_harmonics,
+                "duration": self.duration, "n_samples": self.n_samples}
+
+
+@dataclass(frozen=True, eq=False)
+class Amplitudes:
+    """Fourier amplitudes A_k, B_k of eq. (9): shape (K,) each when shared by all joints,
+    (n, K) each when per joint. rad (m for prismatic joints)."""
+
+    A: Array
+    B: Array
+
+    def __post_init__(self) -> None:
+        a = as_float_array(self.A, "A")
+        b = as_float_array(self.B, "B")
+        if a.shape != b.shape or a.ndim not in (1, 2) or a.shape[-1] == 0:
+            raise ShapeError(f"A and B must both have shape (K,) or (n, K), got {a.shape} and {b.shape}")
+        a.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "A", a)
+        object.__setattr__(self, "B", b)
+
+    @property
+    def per_joint(self) -> bool:
+        return self.A.ndim == 2
+
+    @property
+    def n_harmonics(self) -> int:
+        return int(self.A.shape[-1])
+
+    @property
+    def vector(self) -> Array:
+        """[A.ravel(), B.ravel()], shape (2K,) or (2nK,): the solver's variables."""
+        return np.concatenate([self.A.ravel(), self.B.ravel()])
+
+    @classmethod
+    def from_vector(cls, x: ArrayLike, n_harmonics: int, n_joints: int | None = None) -> Amplitudes:
+        """Inverse of :attr:`vector`; ``n_joints`` None means shared amplitudes."""
+        v = np.asarray(x, dtype=float)
+        shape = (n_harmonics,) if n_joints is None else (n_joints, n_harmonics)
+        size = int(np.prod(shape))
+        if v.shape != (2 * size,):
+            raise ShapeError(f"amplitude vector must have shape ({2 * size},), got {v.shape}")
+        return cls(v[:size].reshape(shape), v[size:].reshape(shape))
+
+    def coefficients(self, n_joints: int) -> Array:
+        """Stacked [A; B] per joint, shape (2K, n): q - q0 = basis[0] @ coefficients."""
+        if self.per_joint:
+            if self.A.shape[0] != n_joints:
+                raise ShapeError(f"per-joint amplitudes have {self.A.shape[0]} rows, robot has {n_joints} joints")
+            return np.concatenate([self.A, self.B], axis=1).T
+        return np.repeat(np.concatenate([self.A, self.B])[:, None], n_joints, axis=1)
+
+    def mirrored(self) -> Amplitudes:
+        """The time-reversed twin (-A, B): same objective value (Y_L rows permute)."""
+        return Amplitudes(-self.A, self.B)
+
+    def canonical(self) -> Amplitudes:
+        """The member of the mirror pair {(A, B), (-A, B)} whose A_1 >= 0 (first joint's row
+        when per joint; ties broken by the next A_k): the branch learned models are trained on."""
+        for value in self.A.ravel():
+            if abs(value) > 1e-12:
+                return self if value > 0 else self.mirrored()
+        return self
+
+    def __repr__(self) -> str:
+        return f"Amplitudes(A={np.array2string(self.A, precision=4)}, B={np.array2string(self.B, precision=4)})"
+
+
+@dataclass(frozen=True, eq=False)
+class FourierTrajectory:
+    """A joint trajectory of eq. (9): start q0 (n,), amplitudes and the spec's frequencies."""
+
+    spec: TrajectorySpec
+    q0: Array
+    amplitudes: Amplitudes
+
+    def __post_init__(self) -> None:
+        q0 = as_float_array(self.q0, "q0")
+        if q0.ndim != 1:
+            raise ShapeError(f"q0 must have shape (n,), got {q0.shape}")
+        if self.amplitudes.n_harmonics != self.spec.n_harmonics:
+            raise ShapeError(
+                f"amplitudes have K={self.amplitudes.n_harmonics}, spec has K={self.spec.n_harmonics}")
+        self.amplitudes.coefficients(q0.size)  # validates the per-joint row count
+        q0.setflags(write=False)
+        object.__setattr__(self, "q0", q0)
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.q0.size)
+
+    def at(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """q (rad), dq (rad/s), ddq (rad/s^2) at times t (s): each (T, n), or (n,) for scalar t."""
+        t_arr = as_float_array(t, "t")
+        basis = self.spec.basis(t_arr.ravel())
+        coef = self.amplitudes.coefficients(self.n_joints)
+        q, dq, ddq = self.q0 + basis[0] @ coef, basis[1] @ coef, basis[2] @ coef
+        if t_arr.ndim == 0:
+            return q[0], dq[0], ddq[0]
+        return q, dq, ddq
+
+    def samples(self) -> tuple[Array, Array, Array]:
+        """States at the spec's N sample times, each (N, n)."""
+        return self.at(self.spec.times)
+
+    def resample(self, rate_hz: float) -> tuple[Array, Array, Array, Array]:
+        """Times (T,) and q, dq, ddq (T, n) at ``rate_hz`` over [0, duration], end included
+        (a controller streams the whole motion, back at rest in q0)."""
+        if not np.isfinite(rate_hz) or rate_hz <= 0:
+            raise InvalidValueError(f"rate must be positive, got {rate_hz}")
+        n = int(np.floor(self.spec.duration * rate_hz + 1e-9))
+        t = np.arange(n + 1) / rate_hz
+        q, dq, ddq = self.at(t)
+        return t, q, dq, ddq

@@ -1,0 +1,208 @@
+"""Shared fixtures: example-robot-data URDF arms, a seeded generator, random payloads and a
+converter from our :class:`~excite.robot.RobotModel` to a pinocchio model.
+
+Nothing here imports pinocchio or MuJoCo at module level, so the rest of the suite runs
+without them; tests that need them call ``pytest.importorskip``.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import site
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+_ERD_SUBDIR = os.path.join("cmeel.prefix", "share", "example-robot-data", "robots")
+
+
+def _site_dirs() -> list[str]:
+    dirs: list[str] = []
+    try:
+        dirs += site.getsitepackages()
+    except AttributeError:  # some virtualenvs lack it
+        pass
+    try:
+        dirs.append(site.getusersitepackages())
+    except AttributeError:
+        pass
+    dirs += [p for p in sys.path if p.endswith("site-packages")]
+    for prefix in {sys.prefix, sys.base_prefix}:
+        dirs += glob.glob(os.path.join(prefix, "lib", "python3*", "site-packages"))
+        dirs += glob.glob(os.path.join(prefix, "Lib", "site-packages"))
+    return list(dict.fromkeys(dirs))
+
+
+@cache
+def erd_robots_dir() -> Path | None:
+    """The example-robot-data ``robots`` folder (cmeel wheel layout), or None."""
+    for base in _site_dirs():
+        candidate = Path(base) / _ERD_SUBDIR
+        if candidate.is_dir():
+            return candidate
+    for prefix in {sys.prefix, sys.base_prefix}:  # a conda / system install
+        candidate = Path(prefix) / "share" / "example-robot-data" / "robots"
+        if candidate.is_dir():
+            return candidate
+    return None
+
+
+def erd_urdf(relpath: str) -> Path:
+    """Path of an example-robot-data URDF (relative to its ``robots`` folder), or skip."""
+    root = erd_robots_dir()
+    if root is None:
+        pytest.skip("example-robot-data not installed")
+    path = root / relpath
+    if not path.is_file():
+        pytest.skip(f"example-robot-data has no {relpath}")
+    return path
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """One URDF arm: which file, which joints to lock (name -> value) and the expected chain."""
+
+    name: str
+    relpath: str
+    n_joints: int
+    lock_joints: Mapping[str, float] = field(default_factory=dict)
+    tip_link: str | None = None
+
+    @property
+    def path(self) -> Path:
+        return erd_urdf(self.relpath)
+
+    def load(self) -> Any:
+        from excite.robot import load_urdf
+
+        model = load_urdf(self.path, tip_link=self.tip_link, lock_joints=dict(self.lock_joints))
+        assert model.n_joints == self.n_joints, (self.name, model.joint_names)
+        return model
+
+
+# Chains, from the URDFs (grep '<joint'):
+# - ur5 / ur10: world -fixed-> base_link -> 6 revolute joints -> wrist_3_link, with fixed ee_link
+#   and tool0 merged into wrist_3_link (the payload frame is wrist_3_link's).
+# - kinova (j2s6s200): 3 continuous + 3 revolute joints; its finger joints are already fixed in
+#   this URDF, so they are merged into j2s6s200_link_6 and nothing needs locking (6 joints).
+# - z1: 6 revolute joints, then gripperStator (fixed) and the revolute jointGripper, which must
+#   be locked so that the chain ends at link06 (the gripper bodies are merged into it).
+ARMS: tuple[ArmSpec, ...] = (
+    ArmSpec("ur5", "ur_description/urdf/ur5_robot.urdf", 6),
+    ArmSpec("ur10", "ur_description/urdf/ur10_robot.urdf", 6),
+    ArmSpec("kinova", "kinova_description/robots/kinova.urdf", 6),
+    ArmSpec("z1", "z1_description/urdf/z1.urdf", 6, lock_joints={"jointGripper": 0.0}),
+)
+ARM_IDS = [a.name for a in ARMS]
+
+
+@pytest.fixture(params=ARMS, ids=ARM_IDS)
+def arm(request: pytest.FixtureRequest) -> ArmSpec:
+    """Each URDF arm in turn (skips when example-robot-data is missing)."""
+    spec: ArmSpec = request.param
+    erd_urdf(spec.relpath)
+    return spec
+
+
+@pytest.fixture
+def arms() -> tuple[ArmSpec, ...]:
+    """The list of URDF arms."""
+    return ARMS
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
+
+
+def random_states(rng: np.random.Generator, n_samples: int, n: int) -> tuple[np.ndarray, ...]:
+    """Random (q, dq, ddq), each (n_samples, n): q ~ N(0, 1.5), dq ~ N(0, 1), ddq ~ N(0, 2)."""
+    q = rng.normal(0.0, 1.5, size=(n_samples, n))
+    dq = rng.normal(0.0, 1.0, size=(n_samples, n))
+    ddq = rng.normal(0.0, 2.0, size=(n_samples, n))
+    return q, dq, ddq
+
+
+def random_payload(rng: np.random.Generator) -> Any:
+    """A random physically consistent payload: a solid box of random size, mass and COM,
+    rotated at random (its principal moments then satisfy the triangle inequality)."""
+    from excite.dynamics import InertialParameters
+    from excite.dynamics.inertia import consistency_violations
+
+    mass = float(rng.uniform(0.2, 5.0))
+    size = rng.uniform(0.02, 0.3, size=3)
+    com = rng.normal(0.0, 0.08, size=3)
+    rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    if np.linalg.det(rot) < 0:
+        rot[:, 0] = -rot[:, 0]
+    box = InertialParameters.box(mass, size)
+    payload = box.transformed(rot, com)
+    assert not consistency_violations(payload.to_phi()), payload
+    return payload
+
+
+@pytest.fixture
+def make_states():
+    return random_states
+
+
+@pytest.fixture
+def make_payload():
+    return random_payload
+
+
+# pinocchio's per-body order [m, mcx, mcy, mcz, Ixx, Ixy, Iyy, Ixz, Iyz, Izz] -> the paper's
+# [Ixx Ixy Ixz Iyy Iyz Izz, mcx, mcy, mcz, m] (both about the joint frame origin).
+PIN_TO_PAPER = np.array([4, 5, 7, 6, 8, 9, 1, 2, 3, 0])
+
+
+def pinocchio_model_from_robot(model: Any) -> Any:
+    """A ``pin.Model`` of our RobotModel: one joint per joint (RX/RY/RZ, PX/PY/PZ or the
+    unaligned variants), placements from ``model.placements``, link inertias from
+    ``model.link_phi`` and the model's gravity. Joint i of the result (1-based) is our joint i-1."""
+    import pinocchio as pin
+
+    pm = pin.Model()
+    pm.name = model.name
+    parent = 0
+    basis = np.eye(3)
+    for i in range(model.n_joints):
+        axis = np.asarray(model.axes[i], dtype=float)
+        aligned = [k for k in range(3) if np.allclose(axis, basis[k], atol=1e-15)]
+        if model.prismatic[i]:
+            joint = ([pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ][aligned[0]]()
+                     if aligned else pin.JointModelPrismaticUnaligned(axis))
+        else:
+            joint = ([pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
+                     if aligned else pin.JointModelRevoluteUnaligned(axis))
+        placement = pin.SE3(np.array(model.placements[i, :3, :3]), np.array(model.placements[i, :3, 3]))
+        jid = pm.addJoint(parent, joint, placement, model.joint_names[i])
+        pm.appendBodyToJoint(jid, pinocchio_inertia(model.link_phi[i]), pin.SE3.Identity())
+        parent = jid
+    pm.gravity = pin.Motion(np.asarray(model.gravity, dtype=float), np.zeros(3))
+    return pm
+
+
+def pinocchio_inertia(phi: np.ndarray) -> Any:
+    """``pin.Inertia`` of a paper-order phi (10,): lever = h/m, I_com = I_origin - m(|c|^2 I - c c^T)."""
+    import pinocchio as pin
+
+    phi = np.asarray(phi, dtype=float)
+    mass = float(phi[9])
+    lever = phi[6:9] / mass if mass > 0 else np.zeros(3)
+    i_origin = phi[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3)
+    i_com = i_origin - mass * (lever @ lever * np.eye(3) - np.outer(lever, lever))
+    return pin.Inertia(mass, lever, i_com)
+
+
+@pytest.fixture
+def to_pinocchio():
+    """The converter :func:`pinocchio_model_from_robot` (as a fixture, so tests need no import)."""
+    return pinocchio_model_from_robot
