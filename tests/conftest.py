@@ -182,7 +182,8 @@ def pinocchio_model_from_robot(model: Any) -> Any:
         else:
             joint = ([pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
                      if aligned else pin.JointModelRevoluteUnaligned(axis))
-        placement = pin.SE3(np.array(model.placements[i, :3, :3]), np.array(model.placements[i, :3, 3]))
+        rot, trans = model.placements[i, :3, :3], model.placements[i, :3, 3]
+        placement = pin.SE3(np.array(rot), np.array(trans))
         jid = pm.addJoint(parent, joint, placement, model.joint_names[i])
         pm.appendBodyToJoint(jid, pinocchio_inertia(model.link_phi[i]), pin.SE3.Identity())
         parent = jid
@@ -191,7 +192,8 @@ def pinocchio_model_from_robot(model: Any) -> Any:
 
 
 def pinocchio_inertia(phi: np.ndarray) -> Any:
-    """``pin.Inertia`` of a paper-order phi (10,): lever = h/m, I_com = I_origin - m(|c|^2 I - c c^T)."""
+    """``pin.Inertia`` of a paper-order phi (10,): lever c = h/m and
+    I_com = I_origin - m(|c|^2 I - c c^T)."""
     import pinocchio as pin
 
     phi = np.asarray(phi, dtype=float)

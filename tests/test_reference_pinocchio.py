@@ -19,7 +19,6 @@ import pytest
 pin = pytest.importorskip("pinocchio", reason="pinocchio (pip package 'pin') is not installed")
 
 from conftest import PIN_TO_PAPER, ArmSpec, pinocchio_inertia  # noqa: E402
-
 from excite.dynamics import (  # noqa: E402
     full_regressor,
     inverse_dynamics,
@@ -141,10 +140,11 @@ def test_chain_matches_pinocchio(arm_models):
 def test_inverse_dynamics_matches_rnea(arm_models, rng, make_states, make_payload):
     model, pm = arm_models
     q, dq, ddq = make_states(rng, N_SAMPLES, model.n_joints)
-    assert_rel(inverse_dynamics(model, q, dq, ddq), pin_rnea(pm, q, dq, ddq), "rnea")
+    assert_rel(inverse_dynamics(model, q, dq, ddq), pin_rnea(pm, q, dq, ddq), f"{model.name} rnea")
     payload = make_payload(rng)
     assert_rel(inverse_dynamics(model.with_payload(payload), q, dq, ddq),
-               pin_rnea(with_pin_payload(pm, payload), q, dq, ddq), "rnea with payload")
+               pin_rnea(with_pin_payload(pm, payload), q, dq, ddq),
+               f"{model.name} rnea with payload")
 
 
 @pytest.mark.parametrize("reference", [False, True], ids=["kernel", "numpy"])
@@ -155,7 +155,8 @@ def test_payload_regressor_matches(arm_models, rng, make_states, reference):
     expected = pin_regressors(pm, q, dq, ddq)[:, :, -10:].reshape(N_SAMPLES * n, 10)
     got = payload_regressor(model, q, dq, ddq, reference=reference)
     assert got.shape == (N_SAMPLES * n, 10)
-    assert_rel(got, expected, f"payload regressor ({'numpy' if reference else 'kernel'})")
+    path = "numpy" if reference else "kernel"
+    assert_rel(got, expected, f"{model.name} payload regressor ({path})")
 
 
 def test_full_regressor_matches(arm_models, rng, make_states):
@@ -164,10 +165,10 @@ def test_full_regressor_matches(arm_models, rng, make_states):
     q, dq, ddq = make_states(rng, N_SAMPLES, n)
     expected = pin_regressors(pm, q, dq, ddq).reshape(N_SAMPLES * n, 10 * n)
     got = full_regressor(model, q, dq, ddq)
-    assert_rel(got, expected, "full regressor")
+    assert_rel(got, expected, f"{model.name} full regressor")
     # and it reproduces the torques with our link parameters
     assert_rel(got @ model.link_phi.reshape(-1), inverse_dynamics(model, q, dq, ddq).reshape(-1),
-               "full regressor @ phi")
+               f"{model.name} full regressor @ phi")
 
 
 def test_payload_regressor_predicts_payload_torque(arm_models, rng, make_states, make_payload):
@@ -181,7 +182,7 @@ def test_payload_regressor_predicts_payload_torque(arm_models, rng, make_states,
         y = payload_regressor(model, q, dq, ddq)
         scale = np.max(np.abs(loaded))  # relative to the torques, not to their difference
         err = np.max(np.abs(y @ payload.to_phi() - diff)) / scale
-        print(f"Y_L phi_L vs tau' - tau: {err:.3e}")
+        print(f"{model.name} Y_L phi_L vs tau' - tau: max relative deviation {err:.3e}")
         assert err <= RTOL
         # the same against pinocchio's torques
         pin_diff = (pin_rnea(with_pin_payload(pm, payload), q, dq, ddq)

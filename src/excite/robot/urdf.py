@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,6 +30,10 @@ def _parse(path: Path) -> Any:
 
     if not path.is_file():
         raise URDFError(f"URDF file not found: {path}")
+    try:  # yourdfpy silently recovers from broken XML: insist on well-formed input first
+        ElementTree.parse(path)
+    except ElementTree.ParseError as err:
+        raise URDFError(f"cannot parse URDF {path}: malformed XML ({err})") from err
     try:
         urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                   load_collision_meshes=False)

@@ -1,0 +1,206 @@
+"""The ``excite`` command line: parse, call the library, print or plot. Errors from bad input
+end with a one-line message and exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from excite import __version__
+
+EXIT_USAGE = 2
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from err
+
+
+def _console() -> Any:
+    from rich.console import Console
+
+    return Console()
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from excite.robot import BUILTIN_ROBOTS, DEFAULT_ROBOT
+
+    table = Table(title="Built-in robots (--robot NAME, or a path to a .urdf file)")
+    for col in ("name", "joints", "payload frame", "rated payload", "joint-1 axis vertical", "hash"):
+        table.add_column(col)
+    for name, make in BUILTIN_ROBOTS.items():
+        model = make()
+        table.add_row(name + (" (default)" if name == DEFAULT_ROBOT else ""), str(model.n_joints),
+                      "tool flange (DH frame n)", f"{model.rated_payload:g} kg",
+                      str(model.first_axis_vertical), model.content_hash)
+    _console().print(table)
+    return 0
+
+
+def cmd_regressor(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from excite.design.objective import ExcitationObjective
+    from excite.dynamics.regressor import base_parameters
+    from excite.robot import load_robot
+    from excite.trajectory import Amplitudes, FourierTrajectory, TrajectorySpec, joint_bounds
+    from excite.trajectory.constraints import Limits
+    from excite.trajectory.projection import project
+
+    model = load_robot(args.robot)
+    q0 = np.asarray(args.q0 if args.q0 is not None else np.zeros(model.n_joints))
+    spec = TrajectorySpec()
+    bounds = joint_bounds(model, q0, Limits())
+    amp = project(Amplitudes(np.array([0.3, -0.2, 0.1]), np.array([0.2, -0.1, -0.1])), spec, bounds)
+    objective = ExcitationObjective(model, q0, spec)
+    start = time.perf_counter()
+    y = objective.regressor(amp.vector)
+    elapsed = time.perf_counter() - start
+    report = objective.report(amp.vector)
+    rank, _ = base_parameters(y)
+    traj = FourierTrajectory(spec, q0, amp)
+    console = _console()
+    console.print(f"[bold]{model!r}[/bold]")
+    console.print(f"sample trajectory: {amp!r} from q0 = {np.round(q0, 4).tolist()}")
+    console.print(f"Y_L: shape {y.shape} (N = {spec.n_samples} samples x n = {model.n_joints} joints,"
+                  f" 10 payload parameters), rank {rank}, built in {elapsed * 1e6:.0f} us")
+    console.print(f"f = cond + 1/sigma_min = {report.f:.4g}  (cond {report.cond:.4g},"
+                  f" sigma_min {report.sigma_min:.4g})")
+    console.print(f"q(0) = q0: {np.allclose(traj.at(0.0)[0], q0)}, dq(0) = 0: "
+                  f"{np.allclose(traj.at(0.0)[1], 0.0)}")
+    return 0
+
+
+def cmd_design(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from excite.design import design
+    from excite.robot import load_robot
+    from excite.trajectory import Limits, TrajectorySpec, joint_bounds
+
+    model = load_robot(args.robot)
+    if args.q0 is None:
+        raise _usage("design needs --q0 with one value per joint")
+    limits = Limits(q_range=args.q_range, dq_max=args.dq_max, ddq_max=args.ddq_max,
+                    zero_initial_acceleration=args.zero_initial_acceleration,
+                    torque_payload_mass=args.torque_payload)
+    spec = TrajectorySpec(n_harmonics=args.harmonics)
+    bounds = joint_bounds(model, args.q0, limits)
+    result = design(model, args.q0, spec, limits, starts=args.starts, rng=args.seed,
+                    per_joint=args.per_joint, criterion=args.criterion)
+    peak = result.peak
+    assert peak is not None
+    if args.json:
+        out = {
+            "robot": model.name, "q0": list(args.q0), "f": result.f, "cond": result.cond,
+            "sigma_min": result.sigma_min, "status": result.status, "per_joint": args.per_joint,
+            "A": result.amplitudes.A.tolist(), "B": result.amplitudes.B.tolist(),
+            "active_constraints": list(result.active), "iterations": result.iterations,
+            "starts": result.n_starts, "local_optima": result.n_local_optima,
+            "elapsed_s": result.elapsed,
+            "peak": {"q_offset": peak.q_offset.tolist(), "dq": peak.dq.tolist(), "ddq": peak.ddq.tolist()},
+            "bounds": {"q_range": bounds.q_range.tolist(), "dq_max": bounds.dq_max.tolist(),
+                       "ddq_max": bounds.ddq_max.tolist()},
+            "spec": spec.to_dict(),
+        }
+        print(json.dumps(out, indent=2, default=lambda v: None if not np.isfinite(v) else v))
+    else:
+        from rich.table import Table
+
+        console = _console()
+        console.print(f"[bold]{model.name}[/bold] q0 = {np.round(args.q0, 4).tolist()}  "
+                      f"({'per-joint' if args.per_joint else 'shared'} amplitudes, {args.criterion})")
+        console.print(f"f = {result.f:.6g}   cond = {result.cond:.6g}   sigma_min = {result.sigma_min:.6g}"
+                      f"   status = {result.status}")
+        console.print(f"{result.n_starts} starts, {result.n_local_optima} distinct local optima, "
+                      f"{result.iterations} iterations (best start), {result.elapsed:.3f} s")
+        console.print(f"A = {np.array2string(result.amplitudes.A, precision=5)}")
+        console.print(f"B = {np.array2string(result.amplitudes.B, precision=5)}")
+        console.print("active constraints: " + (", ".join(result.active) or "none"))
+        table = Table(title="peak motion on a 20x dense grid vs bounds")
+        for col in ("joint", "|q-q0| max", "range", "|dq| max", "dq bound", "|ddq| max", "ddq bound"):
+            table.add_column(col, justify="right")
+        for i, name in enumerate(model.joint_names):
+            table.add_row(name, f"{peak.q_offset[i]:.4f}", f"{bounds.q_range[i]:.4f}", f"{peak.dq[i]:.4f}",
+                          f"{bounds.dq_max[i]:.4g}", f"{peak.ddq[i]:.4f}", f"{bounds.ddq_max[i]:.4g}")
+        console.print(table)
+    if args.plot:
+        from excite.plots import plot_trajectory
+
+        path = plot_trajectory(result.trajectory, bounds, args.plot,
+                               f"{model.name}: f = {result.f:.4g}", model.joint_names)
+        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _usage(message: str) -> _UsageError:
+    return _UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="excite", description="Exciting trajectories and payload identification for robot arms.")
+    parser.add_argument("--version", action="version", version=f"excite {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    def add(name: str, func: Callable[[argparse.Namespace], int], help_: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.set_defaults(func=func)
+        return p
+
+    add("robots", cmd_robots, "list the built-in robots")
+    p = add("regressor", cmd_regressor, "build Y_L for a sample trajectory and summarise it")
+    p.add_argument("--robot", default="ur5e", help="built-in name or URDF path (default ur5e)")
+    p.add_argument("--q0", type=_floats, help="start configuration, comma-separated rad")
+
+    p = add("design", cmd_design, "solve Problem 1 for one start configuration")
+    p.add_argument("--robot", default="ur5e", help="built-in name or URDF path (default ur5e)")
+    p.add_argument("--q0", type=_floats, help="start configuration, comma-separated rad")
+    p.add_argument("--per-joint", action="store_true", help="one amplitude set per joint")
+    p.add_argument("--criterion", default="paper", choices=("paper", "cond", "logdet"))
+    p.add_argument("--starts", type=int, default=8, help="random feasible starts (default 8)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--harmonics", type=int, default=3, help="K (default 3, Table I)")
+    p.add_argument("--q-range", type=float, default=0.7853981633974483, help="q-bar, rad (pi/4)")
+    p.add_argument("--dq-max", type=float, default=float("inf"), help="velocity bound, rad/s")
+    p.add_argument("--ddq-max", type=float, default=4.0, help="acceleration bound, rad/s^2 (4)")
+    p.add_argument("--zero-initial-acceleration", action="store_true", help="also ddq(0) = 0")
+    p.add_argument("--torque-payload", type=float, default=None,
+                   help="check torque limits with this worst-case payload mass, kg")
+    p.add_argument("--json", action="store_true", help="print JSON instead of tables")
+    p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq with limits to this file")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    from excite.exceptions import ExciteError
+
+    try:
+        return int(args.func(args))
+    except (ExciteError, _UsageError) as err:
+        print(f"excite {args.command}: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"excite {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
