@@ -141,6 +141,96 @@ def cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_dataset(args: argparse.Namespace) -> int:
+    if args.action == "info":
+        return _dataset_info(args)
+    if args.action == "export":
+        return _dataset_export(args)
+    if args.file is not None:
+        raise _usage(f"unexpected argument {args.file!r}; did you mean 'excite dataset info {args.file}'?")
+    return _dataset_generate(args)
+
+
+def _dataset_generate(args: argparse.Namespace) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from excite.dataset import SolverSettings, generate
+    from excite.robot import load_robot
+    from excite.trajectory import Limits, TrajectorySpec
+
+    if args.out is None:
+        raise _usage("dataset needs --out FILE.sqlite")
+    model = load_robot(args.robot)
+    solver = SolverSettings(starts=args.starts, per_joint=args.per_joint, criterion=args.criterion)
+    console = _console()
+    bar = Progress(TextColumn("[bold]solving[/bold]"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("failed {task.fields[failed]}"), TextColumn("{task.fields[rate]:.1f}/s"),
+                   TextColumn("ETA"), TimeRemainingColumn(), console=console, transient=False)
+    task_id = bar.add_task("solve", total=args.n, failed=0, rate=0.0)
+
+    def report(p: Any) -> None:
+        bar.update(task_id, completed=p.done, failed=p.failed, rate=p.rate)
+
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else \
+        f"{args.workers or 'all'} local worker(s)"
+    console.print(f"{model.name}: {args.n} instances, seed {args.seed}, {args.starts} starts each, "
+                  f"{where} -> {args.out}")
+    start = time.perf_counter()
+    try:
+        with bar:
+            store = generate(model, args.n, args.out, seed=args.seed, spec=TrajectorySpec(),
+                             limits=Limits(), solver=solver, sampler=args.sampler,
+                             workers=args.workers, scheduler=args.scheduler, progress=report)
+    except KeyboardInterrupt:
+        from excite.dataset import DatasetStore
+
+        with DatasetStore.open(args.out) as partial:
+            done = partial.count()
+        console.print(f"[yellow]interrupted[/yellow]: {done} of {args.n} instances are safely stored "
+                      f"in {args.out}; run the same command again to resume")
+        return 130
+    counts = store.status_counts()
+    store.close()
+    console.print(f"done in {time.perf_counter() - start:.1f} s: " +
+                  ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    return 0
+
+
+def _dataset_info(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from excite.dataset import DatasetStore
+
+    if args.file is None:
+        raise _usage("dataset info needs a FILE")
+    with DatasetStore.open(args.file) as store:
+        meta, counts = store.meta, store.status_counts()
+        ok = store.arrays()
+    console = _console()
+    console.print(f"[bold]{args.file}[/bold]: robot {meta['robot']} (hash {meta['robot_hash']}), "
+                  f"{sum(counts.values())} of {meta['n_requested']} instances stored")
+    console.print("status: " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"))
+    console.print(f"spec {meta['spec']}, limits {meta['limits']}")
+    console.print(f"solver {meta['solver']}, seed {meta['seed']}, sampler {meta['sampler']}, "
+                  f"region {meta['region']}, excite {meta['excite_version']}")
+    if ok["f"].size:
+        f = ok["f"]
+        console.print(f"f: min {f.min():.4g}, median {np.median(f):.4g}, p90 {np.percentile(f, 90):.4g}, "
+                      f"max {f.max():.4g}; solve time median {np.median(ok['time_s']):.3f} s")
+    return 0
+
+
+def _dataset_export(args: argparse.Namespace) -> int:
+    from excite.dataset import DatasetStore
+
+    if args.file is None or args.to is None:
+        raise _usage("dataset export needs a FILE and --to OUT.npz|.csv|.parquet")
+    with DatasetStore.open(args.file) as store:
+        path = store.export(args.to)
+    print(f"wrote {path}")
+    return 0
+
+
 class _UsageError(Exception):
     pass
 
@@ -181,6 +271,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="check torque limits with this worst-case payload mass, kg")
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq with limits to this file")
+
+    p = add("dataset", cmd_dataset, "solve Problem 1 for many q0 into a crash-safe store; "
+            "'dataset info FILE', 'dataset export FILE --to OUT'")
+    p.add_argument("action", nargs="?", choices=("info", "export"), help="inspect or export a store")
+    p.add_argument("file", nargs="?", help="data-set file for info/export")
+    p.add_argument("--robot", default="ur5e", help="built-in name or URDF path (default ur5e)")
+    p.add_argument("-n", type=int, default=2000, help="number of start configurations (2000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="SQLite store to create or resume")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (all cores)")
+    p.add_argument("--scheduler", default=None, help="Dask scheduler address, e.g. tcp://host:8786")
+    p.add_argument("--starts", type=int, default=8, help="solver starts per instance (8)")
+    p.add_argument("--per-joint", action="store_true", help="one amplitude set per joint")
+    p.add_argument("--criterion", default="paper", choices=("paper", "cond", "logdet"))
+    p.add_argument("--sampler", default="uniform", choices=("uniform", "sobol", "lhs"))
+    p.add_argument("--to", help="export target (.npz, .csv, .parquet)")
     return parser
 
 

@@ -15,6 +15,41 @@ from numba import njit
 _JIT = {"cache": True, "fastmath": True, "error_model": "numpy"}
 
 
+# Cody-Waite split of pi/2 (fdlibm) and minimax polynomials on [-pi/4, pi/4] (Cephes): a sin/cos
+# that LLVM can vectorise, unlike the libm call; accurate to ~1 ulp for |x| < 1e5.
+_PIO2_HI = 1.57079632673412561417e00
+_PIO2_LO = 6.07710050650619224932e-11
+_TWO_OVER_PI = 0.636619772367581343076
+
+
+@njit(inline="always", **_JIT)
+def _sincos(x):  # type: ignore[no-untyped-def]
+    k = np.rint(x * _TWO_OVER_PI)
+    r = (x - k * _PIO2_HI) - k * _PIO2_LO
+    z = r * r
+    s = r + r * z * (-1.66666666666666307295e-1 + z * (8.33333333332211858878e-3 + z * (
+        -1.98412698295895385996e-4 + z * (2.75573136213857245213e-6 + z * (
+            -2.50507477628578072866e-8 + z * 1.58962301576546568060e-10)))))
+    c = 1.0 - 0.5 * z + z * z * (4.16666666666665929218e-2 + z * (-1.38888888888730564116e-3 + z * (
+        2.48015872888517045348e-5 + z * (-2.75573141792967388112e-7 + z * (
+            2.08757008419747316778e-9 + z * -1.13585365213876817300e-11)))))
+    quadrant = np.int64(k)
+    swap = np.float64(quadrant & 1)  # branch-free quadrant selection keeps the loop vectorisable
+    sign_s = 1.0 - 2.0 * np.float64((quadrant >> 1) & 1)
+    sign_c = 1.0 - 2.0 * np.float64(((quadrant + 1) >> 1) & 1)
+    return sign_s * (s + swap * (c - s)), sign_c * (c + swap * (s - c))
+
+
+@njit(**_JIT)
+def sincos(x):  # type: ignore[no-untyped-def]
+    """sin and cos of a 1-d array (exposed for testing the vectorisable version)."""
+    s = np.empty_like(x)
+    c = np.empty_like(x)
+    for j in range(x.shape[0]):
+        s[j], c[j] = _sincos(x[j])
+    return s, c
+
+
 @njit(inline="always", **_JIT)
 def _crm(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
     """crm(x) y = [w x y_w, v x y_w + w x y_v] for twists x = [w, v], y."""
@@ -84,7 +119,7 @@ def tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: i
                     pos[r, j] += (tmp[r, 0, j] * ax0 + tmp[r, 1, j] * ax1 + tmp[r, 2, j] * ax2) * q[i, j]
         else:
             for j in range(ns):
-                s, cq = np.sin(q[i, j]), np.cos(q[i, j])
+                s, cq = _sincos(q[i, j])
                 t = 1.0 - cq
                 m00, m11, m22 = cq + t * ax0 * ax0, cq + t * ax1 * ax1, cq + t * ax2 * ax2
                 m01, m10 = t * ax0 * ax1 - s * ax2, t * ax0 * ax1 + s * ax2

@@ -1,0 +1,243 @@
+"""Training-data generation: sample q0, solve Problem 1 for each, store every result at once.
+
+Work runs on a local process pool (default, all cores, numeric libraries pinned to one thread
+per worker) or on a Dask distributed cluster; either way the client writes each finished
+instance to the store in its own transaction, and a rerun of the same call resumes. Every
+instance is a pure function of (settings, seed, index), so results do not depend on the executor
+or the number of workers.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from excite import __version__
+from excite.dataset.sampling import SAMPLERS, Sampler, instance_rng, sample_q0
+from excite.dataset.store import DatasetStore, amplitude_names
+from excite.exceptions import InvalidValueError
+from excite.robot.model import RobotModel
+from excite.trajectory.constraints import Limits
+from excite.trajectory.fourier import TrajectorySpec
+
+Array = NDArray[np.float64]
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+FINGERPRINT = ("robot_hash", "n_joints", "spec", "limits", "solver", "seed", "sampler", "region",
+               "amplitude_columns")
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Problem 1 solver settings recorded with a data set (see :func:`excite.design.design`)."""
+
+    starts: int = 8
+    per_joint: bool = False
+    criterion: str = "paper"
+    max_iterations: int = 200
+    tolerance: float = 1e-7
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"starts": self.starts, "per_joint": self.per_joint, "criterion": self.criterion,
+                "max_iterations": self.max_iterations, "tolerance": self.tolerance}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One instance to solve: everything a worker needs, picklable."""
+
+    index: int
+    q0: Array
+    seed: int
+    model: RobotModel
+    spec: TrajectorySpec
+    limits: Limits
+    solver: SolverSettings
+
+
+def solve_task(task: Task) -> dict[str, Any]:
+    """Solve one instance; errors become a row with status 'error: ...', never an exception."""
+    from excite.design.solver import design
+
+    start = time.perf_counter()
+    row: dict[str, Any] = {"idx": task.index, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    row.update({f"q0_{i + 1}": float(v) for i, v in enumerate(task.q0)})
+    s = task.solver
+    try:
+        result = design(task.model, task.q0, task.spec, task.limits, starts=s.starts,
+                        rng=instance_rng(task.seed, task.index), per_joint=s.per_joint,
+                        criterion=s.criterion, max_iterations=s.max_iterations,  # type: ignore[arg-type]
+                        tolerance=s.tolerance)
+    except Exception as err:  # recorded in the store, not raised: one bad q0 must not stop a run
+        row.update(status=f"error: {type(err).__name__}: {err}", time_s=time.perf_counter() - start)
+        return row
+    names = amplitude_names(task.spec.n_harmonics, task.model.n_joints if s.per_joint else None)
+    row.update(dict(zip(names, result.amplitudes.vector.tolist(), strict=True)))
+    row.update(f=result.f, cond=result.cond, sigma_min=result.sigma_min, status=result.status,
+               iterations=result.iterations, time_s=time.perf_counter() - start)
+    return row
+
+
+@dataclass
+class Progress:
+    """Counts passed to the progress callback after each finished instance."""
+
+    total: int
+    done: int
+    failed: int
+    skipped: int
+    elapsed: float
+
+    @property
+    def rate(self) -> float:
+        """Instances per second solved in this run."""
+        new = self.done - self.skipped
+        return new / self.elapsed if self.elapsed > 0 else 0.0
+
+
+def _pin_threads() -> None:
+    for var in _THREAD_VARS:
+        os.environ[var] = "1"
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:  # threadpoolctl is optional; the environment variables still apply
+        pass
+
+
+def _local_results(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
+    """Solve tasks on a process pool, yielding rows as they finish (at most 2 per worker queued)."""
+    if workers == 1:
+        _pin_threads()
+        for task in tasks:
+            yield solve_task(task)
+        return
+    import multiprocessing
+
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    for var in _THREAD_VARS:  # inherited by the spawned workers before numpy loads there
+        os.environ[var] = "1"
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_pin_threads)
+    for var, value in saved.items():
+        if value is None:
+            os.environ.pop(var, None)
+        else:
+            os.environ[var] = value
+    pending: set[Future[dict[str, Any]]] = set()
+    queue = iter(tasks)
+    try:
+        for task in queue:
+            pending.add(pool.submit(solve_task, task))
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
+                nxt = next(queue, None)
+                if nxt is not None:
+                    pending.add(pool.submit(solve_task, nxt))
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]:
+    """Solve tasks on a Dask cluster (address string or Client), yielding rows as they finish."""
+    from distributed import Client, as_completed
+
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+        client.run(_pin_threads)
+        queue = iter(tasks)
+        window = [client.submit(solve_task, t, pure=False) for t, _ in zip(queue, range(2 * n_workers))]
+        results = as_completed(window)
+        for future in results:
+            yield future.result()
+            nxt = next(queue, None)
+            if nxt is not None:
+                results.add(client.submit(solve_task, nxt, pure=False))
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def generate(
+    model: RobotModel,
+    n: int,
+    store: str | Path,
+    seed: int = 0,
+    spec: TrajectorySpec | None = None,
+    limits: Limits | None = None,
+    solver: SolverSettings | None = None,
+    sampler: Sampler = "uniform",
+    region: tuple[float, float] = (-np.pi / 4, np.pi / 4),
+    workers: int | None = None,
+    scheduler: Any = None,
+    progress: Callable[[Progress], None] | None = None,
+) -> DatasetStore:
+    """Solve Problem 1 for n start configurations and store every result in ``store`` (SQLite).
+
+    q0 is sampled in Q = [region[0], region[1]]^n_joints (the paper: [-pi/4, pi/4]^6) with
+    ``sampler``. ``workers``: local processes (default: all cores); ``scheduler``: a Dask
+    scheduler address ('tcp://host:8786') or ``distributed.Client`` to run on instead. An
+    existing store with the same settings is resumed (finished instances are skipped); one with
+    other settings is refused. Returns the open store.
+    """
+    spec = spec or TrajectorySpec()
+    limits = limits or Limits()
+    solver = solver or SolverSettings()
+    if sampler not in SAMPLERS:
+        raise InvalidValueError(f"unknown sampler {sampler!r}; use one of {SAMPLERS}")
+    if n < 1:
+        raise InvalidValueError(f"n must be at least 1, got {n}")
+    if workers is not None and workers < 1:
+        raise InvalidValueError(f"workers must be at least 1, got {workers}")
+    columns = amplitude_names(spec.n_harmonics, model.n_joints if solver.per_joint else None)
+    meta = {
+        "robot": model.name, "robot_hash": model.content_hash, "n_joints": model.n_joints,
+        "joint_names": list(model.joint_names), "spec": spec.to_dict(), "limits": limits.to_dict(),
+        "solver": solver.to_dict(), "seed": int(seed), "sampler": sampler,
+        "region": [float(region[0]), float(region[1])], "amplitude_columns": list(columns),
+        "n_requested": int(n), "excite_version": __version__,
+    }
+    keys = FINGERPRINT if sampler == "uniform" else (*FINGERPRINT, "n_requested")
+    db = DatasetStore.create_or_resume(store, meta, keys)
+    low = np.full(model.n_joints, region[0])
+    high = np.full(model.n_joints, region[1])
+    q0 = sample_q0(n, low, high, seed, sampler)
+    done = db.done_indices()
+    todo = [Task(i, q0[i], int(seed), model, spec, limits, solver) for i in range(n) if i not in done]
+    skipped = sum(1 for i in done if i < n)
+    failed = sum(c for s, c in db.status_counts().items() if s != "ok")
+    state = Progress(total=n, done=skipped, failed=failed, skipped=skipped, elapsed=0.0)
+    start = time.perf_counter()
+    if progress:
+        progress(state)
+    if scheduler is not None:
+        rows = _dask_results(todo, scheduler)
+    else:
+        rows = _local_results(todo, workers or os.cpu_count() or 1)
+    try:
+        for row in rows:
+            db.write(row)
+            state.done += 1
+            state.failed += row["status"] != "ok"
+            state.elapsed = time.perf_counter() - start
+            if progress:
+                progress(state)
+    finally:
+        close = getattr(rows, "close", None)
+        if close:
+            close()
+    return db

@@ -1,0 +1,211 @@
+"""Crash-safe storage of solved instances: one SQLite file, one transaction per instance.
+
+SQLite (stdlib) in WAL mode commits each finished instance atomically, so killing the writer at
+any moment loses at most the instances still being solved. A ``meta`` table holds the settings
+that produced the data (robot content hash, TrajectorySpec, Limits, solver settings, seed,
+sampler); opening a store with other settings is refused, which is what makes resuming safe.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from excite.exceptions import ExciteError
+
+Array = NDArray[np.float64]
+FORMAT = "excite-dataset"
+FORMAT_VERSION = 1
+
+
+class StoreError(ExciteError):
+    """A data-set file is corrupt, foreign, from another format version, or has other settings."""
+
+
+@dataclass(frozen=True)
+class Columns:
+    """Column layout of the instances table for n joints and P amplitude pairs."""
+
+    n_joints: int
+    amplitude_names: tuple[str, ...]
+
+    @property
+    def q0(self) -> tuple[str, ...]:
+        return tuple(f"q0_{i + 1}" for i in range(self.n_joints))
+
+    @property
+    def numeric(self) -> tuple[str, ...]:
+        return (*self.q0, *self.amplitude_names, "f", "cond", "sigma_min", "iterations", "time_s")
+
+    @property
+    def all(self) -> tuple[str, ...]:
+        return ("idx", *self.numeric, "status", "worker")
+
+
+def amplitude_names(n_harmonics: int, n_joints: int | None) -> tuple[str, ...]:
+    """A_k, B_k (shared) or A_<joint>_<k>, B_<joint>_<k> (per joint), in solver-vector order."""
+    if n_joints is None:
+        return (*(f"A_{k + 1}" for k in range(n_harmonics)), *(f"B_{k + 1}" for k in range(n_harmonics)))
+    return tuple(f"{ab}_{j + 1}_{k + 1}" for ab in "AB" for j in range(n_joints) for k in range(n_harmonics))
+
+
+class DatasetStore:
+    """An open data-set file. Use :meth:`create_or_resume` to write, :meth:`open` to read."""
+
+    def __init__(self, path: Path, connection: sqlite3.Connection, meta: dict[str, Any]) -> None:
+        self.path = path
+        self._db = connection
+        self.meta = meta
+        self.columns = Columns(int(meta["n_joints"]), tuple(meta["amplitude_columns"]))
+
+    @staticmethod
+    def _connect(path: Path) -> sqlite3.Connection:
+        try:
+            db = sqlite3.connect(str(path), timeout=30.0)
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute("PRAGMA synchronous=NORMAL")
+        except sqlite3.DatabaseError as err:
+            raise StoreError(f"{path} is not a readable data-set file: {err}") from err
+        return db
+
+    @classmethod
+    def open(cls, path: str | Path) -> DatasetStore:
+        """Open an existing data set for reading (and appending, if it matches)."""
+        p = Path(path)
+        if not p.is_file():
+            raise StoreError(f"data-set file not found: {p}")
+        db = cls._connect(p)
+        try:
+            rows = db.execute("SELECT key, value FROM meta").fetchall()
+        except sqlite3.DatabaseError as err:
+            db.close()
+            raise StoreError(f"{p} is not an excite data set (no meta table): {err}") from err
+        meta = {k: json.loads(v) for k, v in rows}
+        if meta.get("format") != FORMAT:
+            db.close()
+            raise StoreError(f"{p} is not an excite data set")
+        if meta.get("format_version") != FORMAT_VERSION:
+            db.close()
+            raise StoreError(f"{p} has data-set format version {meta.get('format_version')}; "
+                             f"this excite reads version {FORMAT_VERSION}")
+        return cls(p, db, meta)
+
+    @classmethod
+    def create_or_resume(cls, path: str | Path, meta: Mapping[str, Any],
+                         fingerprint_keys: tuple[str, ...]) -> DatasetStore:
+        """Create the file with ``meta``, or reopen it if its ``fingerprint_keys`` match."""
+        p = Path(path)
+        if p.exists():
+            store = cls.open(p)
+            diffs = [k for k in fingerprint_keys if store.meta.get(k) != json.loads(json.dumps(meta.get(k)))]
+            if diffs:
+                store.close()
+                detail = "; ".join(f"{k}: file has {cls._short(store.meta.get(k))}, "
+                                   f"run has {cls._short(meta.get(k))}" for k in diffs)
+                raise StoreError(f"{p} was made with other settings ({detail}); use another --out")
+            return store
+        p.parent.mkdir(parents=True, exist_ok=True)
+        db = cls._connect(p)
+        full = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
+        columns = Columns(int(full["n_joints"]), tuple(full["amplitude_columns"]))
+        numeric = ", ".join(f'"{c}" REAL' for c in columns.numeric)
+        with db:
+            db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            db.executemany("INSERT INTO meta VALUES (?, ?)", [(k, json.dumps(v)) for k, v in full.items()])
+            db.execute(f"CREATE TABLE instances (idx INTEGER PRIMARY KEY, {numeric}, "
+                       "status TEXT NOT NULL, worker TEXT)")
+        return cls(p, db, json.loads(json.dumps(full)))
+
+    @staticmethod
+    def _short(value: Any) -> str:
+        text = json.dumps(value)
+        return text if len(text) < 60 else text[:57] + "..."
+
+    def done_indices(self) -> set[int]:
+        return {int(r[0]) for r in self._db.execute("SELECT idx FROM instances")}
+
+    def write(self, row: Mapping[str, Any]) -> None:
+        """Insert one finished instance in its own transaction (idempotent on idx)."""
+        cols = self.columns.all
+        values = [row.get(c) for c in cols]
+        placeholders = ", ".join("?" for _ in cols)
+        names = ", ".join(f'"{c}"' for c in cols)
+        with self._db:
+            self._db.execute(f"INSERT OR IGNORE INTO instances ({names}) VALUES ({placeholders})", values)
+
+    def count(self, status: str | None = None) -> int:
+        if status is None:
+            return int(self._db.execute("SELECT COUNT(*) FROM instances").fetchone()[0])
+        return int(self._db.execute("SELECT COUNT(*) FROM instances WHERE status = ?", (status,)).fetchone()[0])
+
+    def status_counts(self) -> dict[str, int]:
+        rows = self._db.execute("SELECT status, COUNT(*) FROM instances GROUP BY status").fetchall()
+        return {str(s): int(c) for s, c in rows}
+
+    def rows(self) -> Iterator[tuple[Any, ...]]:
+        yield from self._db.execute(
+            "SELECT " + ", ".join(f'"{c}"' for c in self.columns.all) + " FROM instances ORDER BY idx")
+
+    def arrays(self, status: str | None = "ok") -> dict[str, Array]:
+        """Columns as arrays, rows ordered by idx; ``status=None`` keeps every row.
+
+        Keys: idx (M,), q0 (M, n), amplitudes (M, 2P) in solver-vector order, f, cond, sigma_min,
+        iterations, time_s (M,), status (M,) strings, worker (M,) strings.
+        """
+        cols = self.columns
+        data = [r for r in self.rows() if status is None or r[-2] == status]
+        n, p = cols.n_joints, len(cols.amplitude_names)
+        table = np.array([[np.nan if v is None else v for v in r[1:-2]] for r in data], dtype=float)
+        table = table.reshape(len(data), len(cols.numeric))
+        return {
+            "idx": np.array([r[0] for r in data], dtype=int),
+            "q0": table[:, :n],
+            "amplitudes": table[:, n:n + p],
+            **{name: table[:, n + p + i] for i, name in enumerate(("f", "cond", "sigma_min", "iterations", "time_s"))},
+            "status": np.array([r[-2] for r in data], dtype=str),
+            "worker": np.array([r[-1] or "" for r in data], dtype=str),
+        }
+
+    def export(self, path: str | Path) -> Path:
+        """Write all rows to .npz (arrays + meta JSON), .csv, or .parquet (needs pyarrow)."""
+        out = Path(path)
+        suffix = out.suffix.lower()
+        if suffix == ".npz":
+            arrays = self.arrays(status=None)
+            np.savez_compressed(out, meta=json.dumps(self.meta), **arrays)
+        elif suffix == ".csv":
+            import csv
+
+            with out.open("w", newline="") as fh:
+                writer = csv.writer(fh)
+                writer.writerow(self.columns.all)
+                writer.writerows(self.rows())
+        elif suffix == ".parquet":
+            try:
+                import pyarrow as pa
+                import pyarrow.parquet as pq
+            except ImportError as err:
+                raise StoreError("Parquet export needs pyarrow: pip install pyarrow") from err
+            rows = list(self.rows())
+            columns = {name: [r[i] for r in rows] for i, name in enumerate(self.columns.all)}
+            table = pa.table(columns).replace_schema_metadata({"excite": json.dumps(self.meta)})
+            pq.write_table(table, out)
+        else:
+            raise StoreError(f"unknown export format {suffix!r}; use .npz, .csv or .parquet")
+        return out
+
+    def close(self) -> None:
+        self._db.close()
+
+    def __enter__(self) -> DatasetStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
