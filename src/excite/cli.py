@@ -22,6 +22,17 @@ def _floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from err
 
 
+def _finite(value: Any) -> Any:
+    """JSON-safe copy: non-finite floats become null (strict JSON has no Infinity/NaN)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and value != value or value in (float("inf"), float("-inf")):
+        return None
+    return value
+
+
 def _console() -> Any:
     from rich.console import Console
 
@@ -39,7 +50,8 @@ def cmd_robots(args: argparse.Namespace) -> int:
     for name, make in BUILTIN_ROBOTS.items():
         model = make()
         table.add_row(name + (" (default)" if name == DEFAULT_ROBOT else ""), str(model.n_joints),
-                      "tool flange (DH frame n)", f"{model.rated_payload:g} kg",
+                      "tool flange (DH frame n)",
+                      f"{model.rated_payload:g} kg" if model.rated_payload == model.rated_payload else "unknown",
                       str(model.first_axis_vertical), model.content_hash)
     _console().print(table)
     return 0
@@ -111,7 +123,7 @@ def cmd_design(args: argparse.Namespace) -> int:
                        "ddq_max": bounds.ddq_max.tolist()},
             "spec": spec.to_dict(),
         }
-        print(json.dumps(out, indent=2, default=lambda v: None if not np.isfinite(v) else v))
+        print(json.dumps(_finite(out), indent=2))
     else:
         from rich.table import Table
 
@@ -138,6 +150,9 @@ def cmd_design(args: argparse.Namespace) -> int:
         path = plot_trajectory(result.trajectory, bounds, args.plot,
                                f"{model.name}: f = {result.f:.4g}", model.joint_names)
         print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    if result.status == "failed":
+        print("excite design: no start gave a full-rank Y_L (status failed)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -231,6 +246,116 @@ def _dataset_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from excite.learning import train
+
+    params: dict[str, Any] = {}
+    if args.model == "gp" and args.ard:
+        params["ard"] = True
+    if args.model == "knn":
+        params["k"] = args.candidates
+    start = time.perf_counter()
+    _, meta = train(args.data, args.model, args.out, params=params, n_train=args.n_train,
+                    candidates=args.candidates)
+    print(f"trained {args.model} on {meta['n_train']} designs of {meta['robot']} (inputs: joints "
+          f"{[i + 1 for i in meta['input_joints']]}) in {time.perf_counter() - start:.1f} s -> {args.out}")
+    return 0
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from excite.learning import Planner
+    from excite.trajectory import joint_bounds
+
+    planner = Planner.load(args.model)
+    if args.q0 is None:
+        raise _usage("plan needs --q0 with one value per joint")
+    planner.plan(args.q0)  # warm caches so the reported latency is the online one
+    traj = planner.plan(args.q0, budget_ms=args.budget_ms, refine_outside=args.refine_outside)
+    bounds = joint_bounds(planner.robot, args.q0, planner.limits)
+    if args.out:
+        _write_trajectory(traj, args.out, args.rate, planner.robot.joint_names)
+    if args.plot:
+        from excite.plots import plot_trajectory
+
+        plot_trajectory(traj, bounds, args.plot, f"{planner.robot.name}: f = {traj.f:.4g} ({traj.method})",
+                        planner.robot.joint_names)
+    info = {"robot": planner.robot.name, "q0": list(args.q0), "f": traj.f, "method": traj.method,
+            "in_training_region": traj.in_training_region, "latency_ms": traj.elapsed_s * 1e3,
+            "A": traj.amplitudes.A.tolist(), "B": traj.amplitudes.B.tolist()}
+    if args.json:
+        print(json.dumps(_finite(info), indent=2))
+    else:
+        console = _console()
+        console.print(f"[bold]{planner.robot.name}[/bold] q0 = {np.round(traj.q0, 4).tolist()}: "
+                      f"f = {traj.f:.6g} in {traj.elapsed_s * 1e3:.3f} ms ({traj.method})")
+        if not traj.in_training_region:
+            console.print("[yellow]q0 is outside the training region: the trajectory is feasible "
+                          "but may be far from optimal (use --budget-ms or --refine-outside)[/yellow]")
+        console.print(f"A = {np.array2string(traj.amplitudes.A, precision=5)}")
+        console.print(f"B = {np.array2string(traj.amplitudes.B, precision=5)}")
+        for what in (args.out, args.plot):
+            if what:
+                console.print(f"wrote {what}")
+    return 0
+
+
+def _write_trajectory(traj: Any, path: str, rate: float, names: tuple[str, ...]) -> None:
+    import numpy as np
+
+    t, q, dq, ddq = traj.resample(rate)
+    if path.endswith(".json"):
+        with open(path, "w") as fh:
+            json.dump({"rate_hz": rate, "joint_names": list(names), "t": t.tolist(), "q": q.tolist(),
+                       "dq": dq.tolist(), "ddq": ddq.tolist(), "q0": traj.q0.tolist(),
+                       "A": traj.amplitudes.A.tolist(), "B": traj.amplitudes.B.tolist(),
+                       "omega_f": traj.spec.omega_f}, fh)
+    elif path.endswith(".csv"):
+        n = len(names)
+        header = ["t", *(f"q{i + 1}" for i in range(n)), *(f"dq{i + 1}" for i in range(n)),
+                  *(f"ddq{i + 1}" for i in range(n))]
+        np.savetxt(path, np.column_stack([t, q, dq, ddq]), delimiter=",", header=",".join(header),
+                   comments="", fmt="%.10g")
+    else:
+        raise _usage(f"--out must end in .csv or .json, got {path!r}")
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from excite.dataset import DatasetStore
+    from excite.learning import Planner
+    from excite.trajectory import constraint_violation, joint_bounds, peak_motion
+
+    planner = Planner.load(args.model)
+    with DatasetStore.open(args.data) as store:
+        data = store.arrays()
+    keep = data["idx"] >= args.from_index
+    q0s, f_opt = data["q0"][keep], data["f"][keep]
+    if len(q0s) == 0:
+        raise _usage(f"no solved instances with index >= {args.from_index} in {args.data}")
+    ratios, latency, feasible = [], [], 0
+    for q0, fo in zip(q0s, f_opt, strict=True):
+        t0 = time.perf_counter()
+        traj = planner.plan(q0, budget_ms=args.budget_ms)
+        latency.append(time.perf_counter() - t0)
+        bounds = joint_bounds(planner.robot, q0, planner.limits)
+        peak = peak_motion(traj)
+        ok = (constraint_violation(traj.amplitudes, planner.spec, bounds,
+                                   planner.limits.zero_initial_acceleration) <= 1e-9
+              and np.all(peak.q_offset <= bounds.q_range + 1e-9) and np.all(peak.ddq <= bounds.ddq_max + 1e-9))
+        feasible += bool(ok)
+        ratios.append(traj.f / fo)
+    r, lat = np.array(ratios), np.array(latency) * 1e6
+    print(f"{planner.meta['kind']} model on {len(r)} test designs of {args.data}:")
+    print(f"  f(planned)/f(optimal): median {np.median(r):.4f}, p90 {np.percentile(r, 90):.4f}, "
+          f"max {r.max():.4f}")
+    print(f"  feasible: {feasible}/{len(r)} ({100 * feasible / len(r):.1f}%)")
+    print(f"  latency: p50 {np.percentile(lat, 50):.0f} us, p99 {np.percentile(lat, 99):.0f} us")
+    return 0
+
+
 class _UsageError(Exception):
     pass
 
@@ -287,6 +412,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--criterion", default="paper", choices=("paper", "cond", "logdet"))
     p.add_argument("--sampler", default="uniform", choices=("uniform", "sobol", "lhs"))
     p.add_argument("--to", help="export target (.npz, .csv, .parquet)")
+
+    p = add("train", cmd_train, "learn q0 -> amplitudes from a data set")
+    p.add_argument("data", help="data-set file (.sqlite) from 'excite dataset'")
+    p.add_argument("--model", default="knn", choices=("poly", "gp", "knn"))
+    p.add_argument("--out", required=True, help="model file to write (.excite)")
+    p.add_argument("--n-train", type=int, default=None, help="train on instances with index < N")
+    p.add_argument("--candidates", type=int, default=8, help="knn: neighbours evaluated online (8)")
+    p.add_argument("--ard", action="store_true", help="gp: one length scale per input")
+
+    p = add("plan", cmd_plan, "generate an exciting trajectory online from a trained model")
+    p.add_argument("--model", default=None, help="model file (default: the shipped ur5e model)")
+    p.add_argument("--q0", type=_floats, help="start configuration, comma-separated rad")
+    p.add_argument("--budget-ms", type=float, default=None, help="refine with solver steps for this long")
+    p.add_argument("--refine-outside", action="store_true", help="refine when q0 is outside Q")
+    p.add_argument("--out", help="write the trajectory at --rate to .csv or .json")
+    p.add_argument("--rate", type=float, default=500.0, help="controller rate for --out, Hz (500)")
+    p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq with limits")
+    p.add_argument("--json", action="store_true")
+
+    p = add("evaluate", cmd_evaluate, "compare a model's trajectories with solved designs")
+    p.add_argument("--model", default=None, help="model file (default: the shipped ur5e model)")
+    p.add_argument("--data", required=True, help="data set with the optimal designs")
+    p.add_argument("--from-index", type=int, default=0, help="test on instances with index >= N")
+    p.add_argument("--budget-ms", type=float, default=None)
     return parser
 
 

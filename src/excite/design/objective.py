@@ -24,8 +24,9 @@ from excite.trajectory.fourier import Amplitudes, TrajectorySpec
 Array = NDArray[np.float64]
 Criterion = Literal["paper", "cond", "logdet"]
 CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet")
-# Below this ratio sigma_min/sigma_max the Gram route loses digits: use an SVD of Y instead.
-_GRAM_RATIO = 1e-5
+# Below this ratio sigma_min/sigma_max the Gram route (eigenvalues of Y^T Y) loses more than
+# ~1e-9 relative accuracy: use an SVD of Y instead (and U diag(F') V^T for the gradient).
+_GRAM_RATIO = 3e-4
 RANK_TOL = 1e-10  # sigma_min/sigma_max below which Y_L counts as rank deficient
 
 
@@ -91,6 +92,15 @@ class ExcitationObjective:
         else:
             self._gather = np.tile(np.arange(2 * k), (n, 1))
 
+    def with_q0(self, q0: ArrayLike) -> ExcitationObjective:
+        """The same objective for another start configuration q0 (n,), sharing the set-up."""
+        other = object.__new__(ExcitationObjective)
+        other.__dict__.update(self.__dict__)
+        other.q0 = np.asarray(q0, dtype=float)
+        if other.q0.shape != (self.model.n_joints,):
+            raise ShapeError(f"q0 must have shape ({self.model.n_joints},), got {other.q0.shape}")
+        return other
+
     def amplitudes(self, x: ArrayLike) -> Amplitudes:
         """The amplitudes of solver variables x (n_variables,)."""
         return Amplitudes.from_vector(x, self.spec.n_harmonics,
@@ -111,9 +121,10 @@ class ExcitationObjective:
         y = payload_regressor_kernel(*self._kernel_args, *self._states(np.asarray(x, float)))
         return y.transpose(2, 1, 0).reshape(-1, 10)
 
-    def _spectrum(self, y: Array) -> tuple[Array, Array, bool]:
-        """Singular values (descending) and right singular vectors (10, 10) of the (scaled)
-        regressor y (10, n, N); the flag tells whether Y_L is rank deficient."""
+    def _spectrum(self, y: Array) -> tuple[Array, Array, Array | None, bool]:
+        """Singular values (descending), right singular vectors (10, 10) and, from the SVD route
+        only, left singular vectors (n N, 10) of the (scaled) regressor y (10, n, N); the flag
+        tells whether Y_L is rank deficient."""
         from excite.dynamics._kernels import gram_eigh
 
         flat = y.reshape(10, -1)
@@ -122,9 +133,9 @@ class ExcitationObjective:
         lam, vec = gram_eigh(flat)
         lam, vec = lam[::-1], vec[:, ::-1]
         if lam[-1] > _GRAM_RATIO**2 * lam[0]:
-            return np.sqrt(lam), vec, False
-        _, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
-        return sv, vt.T, bool(sv[-1] <= RANK_TOL * sv[0])
+            return np.sqrt(lam), vec, None, False
+        u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
+        return sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0])
 
     def report(self, x: ArrayLike) -> ObjectiveReport:
         """f, cond, sigma_min, sigma_max from an exact SVD of Y_L (slower; for results)."""
@@ -142,7 +153,7 @@ class ExcitationObjective:
         from excite.dynamics._kernels import payload_regressor_kernel
 
         y = payload_regressor_kernel(*self._kernel_args, *self._states(np.asarray(x, float)))
-        sv, _, deficient = self._spectrum(y)
+        sv, _, _, deficient = self._spectrum(y)
         return np.inf if deficient else _criterion(self.criterion, sv)[0]
 
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
@@ -152,14 +163,20 @@ class ExcitationObjective:
         xv = np.asarray(x, dtype=float)
         states = self._states(xv)
         y = payload_regressor_kernel(*self._kernel_args, *states)
-        sv, vec, deficient = self._spectrum(y)
+        sv, vec, left, deficient = self._spectrum(y)
         if deficient:
             return np.inf, np.zeros(self.n_variables)
         f, dsv = _criterion(self.criterion, sv)
-        weight_cols = (vec * (dsv / sv)) @ vec.T  # dF/dY = Y @ weight_cols
-        if self.column_scale is not None:
-            weight_cols = self.column_scale[:, None] * weight_cols * self.column_scale
-        weight = (weight_cols @ y.reshape(10, -1)).reshape(y.shape)  # (10, n, N)
+        if left is None:  # dF/dY = Y V diag(F'/sigma) V^T, transposed to the (10, n N) layout
+            weight_cols = (vec * (dsv / sv)) @ vec.T
+            if self.column_scale is not None:
+                weight_cols = self.column_scale[:, None] * weight_cols * self.column_scale
+            weight = (weight_cols @ y.reshape(10, -1)).reshape(y.shape)
+        else:  # dF/dY = U diag(F') V^T: accurate also when sigma_min is tiny
+            weight_flat = (vec * dsv) @ left.T
+            if self.column_scale is not None:
+                weight_flat = self.column_scale[:, None] * weight_flat
+            weight = weight_flat.reshape(y.shape)
         bars = payload_regressor_vjp_kernel(*self._kernel_args, *states, weight)
         grad_coef = sum(bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True))  # (n, 2K)
         k = self.spec.n_harmonics

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
 
 from excite.design.objective import Criterion, ExcitationObjective
+from excite.exceptions import InvalidValueError
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import (
     Bounds,
@@ -205,6 +206,8 @@ def design(
     relative stopping tolerance on f. Returns the best design over all starts.
     """
     t_start = time.perf_counter()
+    if isinstance(starts, int) and starts < 1:
+        raise InvalidValueError(f"starts must be at least 1, got {starts}")
     spec = spec or TrajectorySpec()
     limits = limits or Limits()
     bounds = joint_bounds(model, q0, limits)

@@ -19,6 +19,7 @@ from excite.robot.model import RobotModel
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
 
 Array = NDArray[np.float64]
+MIN_RANGE = 1e-6  # rad: less room than this to a joint limit cannot excite anything
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,7 +112,7 @@ def joint_bounds(model: RobotModel, q0: ArrayLike, limits: Limits) -> Bounds:
         q_range = np.minimum(q_range, np.minimum(q - model.q_min, model.q_max - q))
         dq_max = np.minimum(dq_max, model.dq_max)
         ddq_max = np.minimum(ddq_max, model.ddq_max)
-    if np.any(q_range <= 0):
+    if np.any(q_range <= MIN_RANGE):
         i = int(np.argmin(q_range))
         raise InfeasibleLimitsError(
             f"joint {model.joint_names[i]!r} has no room to move from q0[{i}] = {q[i]:.4g} "

@@ -178,8 +178,9 @@ class FourierTrajectory:
         return self.at(self.spec.times)
 
     def resample(self, rate_hz: float) -> tuple[Array, Array, Array, Array]:
-        """Times (T,) and q, dq, ddq (T, n) at ``rate_hz`` over [0, duration], end included
-        (a controller streams the whole motion, back at rest in q0)."""
+        """Times t_i = i / rate_hz <= duration (T,) and q, dq, ddq (T, n): the motion as a
+        controller streams it; t = duration (back at rest in q0) is included when it falls on
+        the grid, i.e. when duration * rate_hz is a whole number."""
         if not np.isfinite(rate_hz) or rate_hz <= 0:
             raise InvalidValueError(f"rate must be positive, got {rate_hz}")
         n = int(np.floor(self.spec.duration * rate_hz + 1e-9))

@@ -12,6 +12,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from excite.exceptions import InvalidValueError
 from excite.trajectory.constraints import Bounds, conservative_bounds_used, equality_matrix
 from excite.trajectory.fourier import Amplitudes, TrajectorySpec
 
@@ -29,6 +30,8 @@ def project_equalities(
     nearest point in the 2-norm. With ``zero_initial_acceleration`` the Euclidean projection
     onto all three equalities is used whatever the method.
     """
+    if method not in ("paper", "euclidean"):
+        raise InvalidValueError(f"unknown projection method {method!r}; use 'paper' or 'euclidean'")
     k = np.arange(1, spec.n_harmonics + 1, dtype=float)
     a, b = np.asarray(amplitudes.A), np.asarray(amplitudes.B)
     if zero_initial_acceleration or method == "euclidean":
@@ -36,8 +39,6 @@ def project_equalities(
         x = np.concatenate([a, b], axis=-1)  # (..., 2K)
         x = x - (x @ e.T) @ np.linalg.solve(e @ e.T, e)
         return Amplitudes(x[..., : spec.n_harmonics], x[..., spec.n_harmonics :])
-    if method != "paper":
-        raise ValueError(f"unknown projection method {method!r}; use 'paper' or 'euclidean'")
     a_new = a - (a @ k)[..., None] / k.sum()
     b_new = b - b.mean(axis=-1, keepdims=True)
     return Amplitudes(a_new, b_new)

@@ -1,0 +1,66 @@
+"""Portable, pickle-free model files: a NumPy .npz archive of plain arrays plus JSON metadata.
+
+Loading uses ``np.load(allow_pickle=False)``, so a model file can never execute code. The
+metadata names the model kind and hyperparameters, the robot (name and content hash), the
+TrajectorySpec and Limits the training designs were solved with, the data set it was trained
+on, the input joints, and the package version; :func:`load_model_file` refuses other formats,
+newer versions and damaged files with a clear error.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from excite.exceptions import ExciteError
+
+Array = NDArray[np.float64]
+FORMAT = "excite-model"
+FORMAT_VERSION = 1
+
+
+class ModelFileError(ExciteError):
+    """A model file is damaged, foreign, from a newer format, or made for another robot/spec."""
+
+
+@dataclass(frozen=True)
+class ModelFile:
+    """Contents of a model file: ``meta`` (JSON-able dict) and ``arrays`` (name -> ndarray)."""
+
+    meta: dict[str, Any]
+    arrays: dict[str, Array]
+
+
+def save_model_file(path: str | Path, meta: dict[str, Any], arrays: dict[str, Array]) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    full = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
+    with out.open("wb") as fh:  # a file handle keeps numpy from appending '.npz'
+        np.savez_compressed(fh, __meta__=np.array(json.dumps(full)),
+                            **{f"a_{k}": np.asarray(v) for k, v in arrays.items()})
+    return out
+
+
+def load_model_file(path: str | Path) -> ModelFile:
+    p = Path(path)
+    if not p.is_file():
+        raise ModelFileError(f"model file not found: {p}")
+    try:
+        with np.load(p, allow_pickle=False) as data:
+            meta = json.loads(str(data["__meta__"]))
+            arrays = {k[2:]: np.array(data[k]) for k in data.files if k.startswith("a_")}
+    except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError, json.JSONDecodeError) as err:
+        raise ModelFileError(f"{p} is not a readable excite model file: {err}") from err
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ModelFileError(f"{p} is not an excite model file")
+    version = meta.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise ModelFileError(f"{p} has model format version {version}; this excite reads up to "
+                             f"{FORMAT_VERSION}: upgrade excite")
+    return ModelFile(meta, arrays)

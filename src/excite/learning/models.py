@@ -1,0 +1,190 @@
+"""q0 -> amplitudes regressors (paper Sec. III.B, IV.B) following the scikit-learn contract.
+
+``CubicPolynomial`` is the paper's linear regression on all monomials up to degree 3 (56 for
+5 inputs); ``GaussianProcess`` is its independent GP per amplitude with a squared-exponential
+kernel plus noise, hyperparameters by maximum marginal likelihood (scikit-learn fits them); with
+``ard=True`` each input gets its own length scale. ``NearestNeighbours`` keeps the solved designs
+as a library and returns the k nearest ones as candidates (the planner keeps the best by f).
+Every model also exposes ``to_arrays`` / ``from_arrays`` for the portable model file and a
+numpy-only ``predict`` used online (no scikit-learn call per query).
+"""
+
+from __future__ import annotations
+
+from itertools import combinations_with_replacement
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+Array = NDArray[np.float64]
+
+
+def _check_predict(est: BaseEstimator, x: ArrayLike) -> Array:
+    check_is_fitted(est)
+    arr = np.asarray(x, dtype=float)
+    one = arr.ndim == 1
+    arr = np.atleast_2d(arr)
+    if arr.shape[1] != est.n_features_in_:
+        raise ValueError(f"X has {arr.shape[1]} features, but {type(est).__name__} is expecting "
+                         f"{est.n_features_in_} features as input")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("Input X contains NaN or infinity.")
+    return arr[0] if one else arr
+
+
+class CubicPolynomial(RegressorMixin, BaseEstimator):
+    """Least squares on all monomials of the inputs up to ``degree`` (paper: 3), with a tiny
+    ridge ``alpha`` for conditioning; inputs are standardised first."""
+
+    def __init__(self, degree: int = 3, alpha: float = 1e-9) -> None:
+        self.degree = degree
+        self.alpha = alpha
+
+    def _features(self, x: Array) -> Array:
+        z = (x - self.x_mean_) / self.x_scale_
+        return np.prod(z[..., None, :] ** self.powers_, axis=-1)
+
+    def fit(self, X: ArrayLike, y: ArrayLike) -> CubicPolynomial:
+        x, targets = validate_data(self, X, y, multi_output=True, y_numeric=True)
+        targets = np.asarray(targets, dtype=float).reshape(len(x), -1)
+        d = x.shape[1]
+        terms = [np.bincount(c, minlength=d) for r in range(self.degree + 1)
+                 for c in combinations_with_replacement(range(d), r)]
+        self.powers_ = np.array(terms, dtype=float)
+        self.x_mean_ = x.mean(axis=0)
+        self.x_scale_ = np.where(x.std(axis=0) > 0, x.std(axis=0), 1.0)
+        phi = self._features(x)
+        gram = phi.T @ phi + self.alpha * len(x) * np.eye(phi.shape[1])
+        self.coef_ = np.linalg.solve(gram, phi.T @ targets)
+        self.n_outputs_ = targets.shape[1]
+        return self
+
+    def predict(self, X: ArrayLike) -> Array:
+        x = _check_predict(self, X)
+        return self._features(x) @ self.coef_
+
+    def to_arrays(self) -> dict[str, Array]:
+        check_is_fitted(self)
+        return {"powers": self.powers_, "x_mean": self.x_mean_, "x_scale": self.x_scale_, "coef": self.coef_}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, Array], params: dict[str, Any]) -> CubicPolynomial:
+        est = cls(**params)
+        est.powers_, est.x_mean_, est.x_scale_, est.coef_ = (
+            arrays["powers"], arrays["x_mean"], arrays["x_scale"], arrays["coef"])
+        est.n_features_in_, est.n_outputs_ = est.powers_.shape[1], est.coef_.shape[1]
+        return est
+
+
+class GaussianProcess(RegressorMixin, BaseEstimator):
+    """One GP per output: y = GP(x) + noise, kernel alpha exp(-|x1 - x2|^2 / (2 l^2)) (paper IV.B.2).
+
+    Hyperparameters (signal variance, length scale(s), noise) maximise the marginal likelihood,
+    fitted with scikit-learn; ``ard`` gives each input its own length scale. Outputs are
+    standardised.
+    """
+
+    def __init__(self, ard: bool = False, n_restarts: int = 0, random_state: int = 0) -> None:
+        self.ard = ard
+        self.n_restarts = n_restarts
+        self.random_state = random_state
+
+    def fit(self, X: ArrayLike, y: ArrayLike) -> GaussianProcess:
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+        x, targets = validate_data(self, X, y, multi_output=True, y_numeric=True)
+        targets = np.asarray(targets, dtype=float).reshape(len(x), -1)
+        d, outputs = x.shape[1], targets.shape[1]
+        self.y_mean_ = targets.mean(axis=0)
+        self.y_scale_ = np.where(targets.std(axis=0) > 0, targets.std(axis=0), 1.0)
+        standard = (targets - self.y_mean_) / self.y_scale_
+        scales, signal, noise, alpha = [], [], [], []
+        for o in range(outputs):
+            kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
+                np.ones(d) if self.ard else 1.0, (1e-2, 1e2)) + WhiteKernel(1e-2, (1e-8, 1.0))
+            gp = GaussianProcessRegressor(kernel, normalize_y=False, n_restarts_optimizer=self.n_restarts,
+                                          random_state=self.random_state).fit(x, standard[:, o])
+            k = gp.kernel_
+            scales.append(np.broadcast_to(k.k1.k2.length_scale, (d,)))
+            signal.append(k.k1.k1.constant_value)
+            noise.append(k.k2.noise_level)
+            alpha.append(gp.alpha_)
+        self.x_train_ = x
+        self.length_scales_ = np.array(scales)  # (outputs, d)
+        self.signal_ = np.array(signal)
+        self.noise_ = np.array(noise)
+        self.alpha_ = np.array(alpha).T  # (M, outputs)
+        self.n_outputs_ = outputs
+        return self
+
+    def predict(self, X: ArrayLike) -> Array:
+        x = _check_predict(self, X)
+        z = np.atleast_2d(x)
+        out = np.empty((len(z), self.n_outputs_))
+        for o in range(self.n_outputs_):
+            diff = (z[:, None, :] - self.x_train_[None]) / self.length_scales_[o]
+            k = self.signal_[o] * np.exp(-0.5 * np.einsum("qmd,qmd->qm", diff, diff))
+            out[:, o] = k @ self.alpha_[:, o]
+        out = out * self.y_scale_ + self.y_mean_
+        return out[0] if x.ndim == 1 else out
+
+    def to_arrays(self) -> dict[str, Array]:
+        check_is_fitted(self)
+        return {"x_train": self.x_train_, "length_scales": self.length_scales_, "signal": self.signal_,
+                "noise": self.noise_, "alpha": self.alpha_, "y_mean": self.y_mean_, "y_scale": self.y_scale_}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, Array], params: dict[str, Any]) -> GaussianProcess:
+        est = cls(**params)
+        for key in ("x_train", "length_scales", "signal", "noise", "alpha", "y_mean", "y_scale"):
+            setattr(est, key + "_", arrays[key])
+        est.n_features_in_, est.n_outputs_ = est.x_train_.shape[1], est.alpha_.shape[1]
+        return est
+
+
+class NearestNeighbours(RegressorMixin, BaseEstimator):
+    """A library of solved designs: ``predict`` returns the nearest neighbour's amplitudes,
+    ``candidates`` the k nearest (Euclidean distance in the inputs)."""
+
+    def __init__(self, k: int = 8) -> None:
+        self.k = k
+
+    def fit(self, X: ArrayLike, y: ArrayLike) -> NearestNeighbours:
+        x, targets = validate_data(self, X, y, multi_output=True, y_numeric=True)
+        self.x_train_ = x
+        self.y_train_ = np.asarray(targets, dtype=float).reshape(len(x), -1)
+        self.n_outputs_ = self.y_train_.shape[1]
+        return self
+
+    def candidates(self, x: ArrayLike, k: int | None = None) -> Array:
+        """The k nearest stored designs (k, outputs) for one input x (d,), nearest first."""
+        z = _check_predict(self, x)
+        k = min(k or self.k, len(self.x_train_))
+        dist = np.einsum("md,md->m", self.x_train_ - z, self.x_train_ - z)
+        nearest = np.argpartition(dist, k - 1)[:k] if k < len(dist) else np.arange(len(dist))
+        return self.y_train_[nearest[np.argsort(dist[nearest])]]
+
+    def predict(self, X: ArrayLike) -> Array:
+        x = _check_predict(self, X)
+        z = np.atleast_2d(x)
+        dist = ((z[:, None, :] - self.x_train_[None]) ** 2).sum(-1)
+        out = self.y_train_[np.argmin(dist, axis=1)]
+        return out[0] if x.ndim == 1 else out
+
+    def to_arrays(self) -> dict[str, Array]:
+        check_is_fitted(self)
+        return {"x_train": self.x_train_, "y_train": self.y_train_}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, Array], params: dict[str, Any]) -> NearestNeighbours:
+        est = cls(**params)
+        est.x_train_, est.y_train_ = arrays["x_train"], arrays["y_train"]
+        est.n_features_in_, est.n_outputs_ = est.x_train_.shape[1], est.y_train_.shape[1]
+        return est
+
+
+MODELS: dict[str, type[Any]] = {"poly": CubicPolynomial, "gp": GaussianProcess, "knn": NearestNeighbours}

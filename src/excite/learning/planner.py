@@ -1,0 +1,236 @@
+"""Online trajectory generation: q0 -> predicted amplitudes -> Remark 2 -> (refined) trajectory.
+
+A :class:`Planner` evaluates a stored model with plain numpy, projects the prediction onto
+(17)-(18) and scales it to the boundary of (14)-(16) for the given q0 (paper Sec. IV.C), so every
+returned trajectory is feasible. Nearest-neighbour models yield k candidates and keep the one
+with the lowest f. With a time budget the planner then refines by projected-gradient steps with
+the exact gradient, keeping the best feasible point found in time ("prediction and correction").
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite._validation import as_float_array
+from excite.design.objective import ExcitationObjective
+from excite.exceptions import InfeasibleLimitsError, ShapeError
+from excite.learning.modelfile import ModelFileError, load_model_file
+from excite.learning.models import MODELS
+from excite.robot import load_robot
+from excite.robot.model import RobotModel
+from excite.trajectory.constraints import Limits, constraint_weights, equality_matrix
+from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
+
+Array = NDArray[np.float64]
+DEFAULT_MODEL = "ur5e-knn.excite"
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedTrajectory(FourierTrajectory):
+    """A feasible exciting trajectory from the planner.
+
+    in_training_region: q0 lies in the box the model was trained on. refined_steps: accepted
+    correction steps. elapsed_s: planning time. method: how the amplitudes were obtained.
+    """
+
+    in_training_region: bool = True
+    refined_steps: int = 0
+    elapsed_s: float = 0.0
+    method: str = ""
+    _f: float | None = field(default=None, repr=False)
+    _objective: ExcitationObjective | None = field(default=None, repr=False)
+
+    @cached_property
+    def f(self) -> float:
+        """Criterion value (eq. 8) of this trajectory, exact SVD."""
+        if self._objective is None:
+            raise ValueError("no objective attached")
+        return self._objective.report(self.amplitudes.vector).f
+
+
+class Planner:
+    """Generate exciting trajectories online from a trained model file.
+
+    Build with :meth:`load`; ``plan(q0)`` returns a :class:`PlannedTrajectory`.
+    """
+
+    def __init__(self, meta: dict[str, Any], estimator: Any, robot: RobotModel) -> None:
+        if robot.content_hash != meta["robot_hash"]:
+            raise ModelFileError(
+                f"model was trained for robot {meta['robot']!r} (hash {meta['robot_hash']}), "
+                f"not {robot.name!r} (hash {robot.content_hash})")
+        self.meta = meta
+        self.estimator = estimator
+        self.robot = robot
+        self.spec = TrajectorySpec(**meta["spec"])
+        self.limits = Limits(**meta["limits"])
+        self.per_joint = bool(meta["per_joint"])
+        self.inputs = np.asarray(meta["input_joints"], dtype=int)
+        self.region = tuple(meta["region"])
+        self.n_candidates = int(meta.get("candidates", 1))
+        self._objective = ExcitationObjective(robot, np.zeros(robot.n_joints), self.spec, self.per_joint,
+                                              meta["solver"]["criterion"])
+        n, k = robot.n_joints, self.spec.n_harmonics
+        self._groups = n if self.per_joint else 1
+        self._k = k
+        weights = constraint_weights(self.spec)  # (3, K)
+        self._weights = weights
+        kk = np.arange(1, k + 1, dtype=float)
+        self._kk = kk
+        eq = equality_matrix(self.spec, self.limits.zero_initial_acceleration)
+        self._eq_projector = np.eye(2 * k) - eq.T @ np.linalg.solve(eq @ eq.T, eq)
+        self._static = [np.broadcast_to(np.asarray(v, float), (n,)) for v in
+                        (self.limits.q_range, self.limits.dq_max, self.limits.ddq_max)]
+        if self.limits.use_robot_limits:
+            self._static[1] = np.minimum(self._static[1], robot.dq_max)
+            self._static[2] = np.minimum(self._static[2], robot.ddq_max)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, robot: RobotModel | None = None) -> Planner:
+        """Planner from a model file; no path: the shipped default model for ur5e. ``robot``
+        defaults to the built-in robot the model names (pass the model for URDF robots)."""
+        if path is None:
+            path = Path(str(resources.files("excite.learning") / "data" / DEFAULT_MODEL))
+        mf = load_model_file(path)
+        meta = mf.meta
+        kind = meta.get("kind")
+        if kind not in MODELS:
+            raise ModelFileError(f"{path}: unknown model kind {kind!r}")
+        try:
+            estimator = MODELS[kind].from_arrays(mf.arrays, meta["params"])
+        except KeyError as err:
+            raise ModelFileError(f"{path} is damaged: missing {err}") from err
+        if robot is None:
+            robot = load_robot(meta["robot"])
+        return cls(meta, estimator, robot)
+
+    # -- online path -------------------------------------------------------------------------
+    def _bounds(self, q0: Array) -> Array:
+        """(3, n) effective bounds of (14)-(16) at q0 (the lean version of joint_bounds)."""
+        q_range = self._static[0]
+        if self.limits.use_robot_limits:
+            q_range = np.minimum(q_range, np.minimum(q0 - self.robot.q_min, self.robot.q_max - q0))
+        if np.any(q_range <= 0):
+            i = int(np.argmin(q_range))
+            raise InfeasibleLimitsError(f"joint {self.robot.joint_names[i]!r} has no room to move from "
+                                        f"q0[{i}] = {q0[i]:.4g}")
+        return np.stack([q_range, self._static[1], self._static[2]])
+
+    def postprocess(self, x: Array, bounds: Array) -> Array:
+        """Remark 2 on solver-layout amplitudes x: paper mean subtraction, then uniform scaling to
+        the boundary of (14)-(16)."""
+        g, k = self._groups, self._k
+        a = x[: g * k].reshape(g, k)
+        b = x[g * k:].reshape(g, k)
+        if self.limits.zero_initial_acceleration:
+            ab = np.concatenate([a, b], axis=1) @ self._eq_projector
+            a, b = ab[:, :k], ab[:, k:]
+        else:
+            a = a - (a @ self._kk)[:, None] / self._kk.sum()
+            b = b - b.mean(axis=1, keepdims=True)
+        used = np.hypot(a, b) @ self._weights.T  # (g, 3)
+        rhs = bounds.T if self.per_joint else bounds.min(axis=1)[None, :]
+        with np.errstate(divide="ignore"):
+            scale = np.min(np.where(used > 0, rhs / used, np.inf))
+        if not np.isfinite(scale):
+            scale = 1.0
+        return np.concatenate([a.ravel(), b.ravel()]) * scale
+
+    def _check(self, q0: ArrayLike) -> Array:
+        q = as_float_array(q0, "q0")
+        n = self.robot.n_joints
+        if q.shape != (n,):
+            raise ShapeError(f"q0 must have shape ({n},) for robot {self.robot.name!r}, got {q.shape}")
+        outside = (q < self.robot.q_min) | (q > self.robot.q_max)
+        if np.any(outside):
+            i = int(np.argmax(outside))
+            raise InfeasibleLimitsError(f"q0[{i}] = {q[i]:.4g} is outside joint {self.robot.joint_names[i]!r} "
+                                        f"limits [{self.robot.q_min[i]:.4g}, {self.robot.q_max[i]:.4g}]")
+        return q
+
+    def predict(self, q0: ArrayLike) -> Array:
+        """Post-processed amplitudes (solver layout) for q0, without evaluating f (fast path)."""
+        q = self._check(q0)
+        bounds = self._bounds(q)
+        return self.postprocess(np.asarray(self.estimator.predict(q[self.inputs]), float), bounds)
+
+    def plan(self, q0: ArrayLike, budget_ms: float | None = None, refine_outside: bool = False) -> PlannedTrajectory:
+        """A feasible exciting trajectory from q0 (n,), rad.
+
+        budget_ms: time for prediction plus correction steps (None: prediction only; the f of
+        the result is then computed when first read). refine_outside: refine with a 20 ms
+        budget when q0 is outside the training region and no budget is given.
+        """
+        start = time.perf_counter()
+        q = self._check(q0)
+        bounds = self._bounds(q)
+        lo, hi = self.region
+        inside = bool(np.all((q[self.inputs] >= lo) & (q[self.inputs] <= hi)))
+        if budget_ms is None and refine_outside and not inside:
+            budget_ms = 20.0
+        deadline = None if budget_ms is None else start + budget_ms * 1e-3
+        objective = self._objective.with_q0(q)
+        features = q[self.inputs]
+        f_best: float | None = None
+        if self.n_candidates > 1 and hasattr(self.estimator, "candidates"):
+            best = None
+            for cand in self.estimator.candidates(features, self.n_candidates):
+                x = self.postprocess(cand, bounds)
+                f = objective.value(x)
+                if best is None or f < best[0]:
+                    best = (f, x)
+            assert best is not None
+            f_best, x_best = best
+            method = f"best of {self.n_candidates} neighbours"
+        else:
+            x_best = self.postprocess(np.asarray(self.estimator.predict(features), float), bounds)
+            method = f"{self.meta['kind']} prediction"
+        steps = 0
+        if deadline is not None:
+            x_best, f_best, steps = self._refine(objective, x_best, bounds, deadline)
+            method += f" + {steps} correction steps"
+        amp = Amplitudes.from_vector(x_best, self.spec.n_harmonics, self.robot.n_joints if self.per_joint else None)
+        traj = PlannedTrajectory(self.spec, q, amp, in_training_region=inside, refined_steps=steps,
+                                 elapsed_s=time.perf_counter() - start, method=method,
+                                 _objective=objective)
+        if f_best is not None and np.isfinite(f_best):
+            traj.__dict__["f"] = float(f_best)
+        return traj
+
+    def _refine(self, objective: ExcitationObjective, x: Array, bounds: Array,
+                deadline: float) -> tuple[Array, float, int]:
+        """Projected-gradient steps with backtracking, each point projected onto the
+        constraint set (Remark 2), until ``deadline``; returns the best point found."""
+        g, k = self._groups, self._k
+        f, grad = objective.value_and_grad(x)
+        steps, step_cost = 0, 0.0
+        if not np.isfinite(f):
+            return x, f, 0
+        eta = 0.05 * np.linalg.norm(x) / max(np.linalg.norm(grad), 1e-300)
+        while True:
+            t0 = time.perf_counter()
+            if t0 + 2.0 * step_cost > deadline:
+                break
+            ab = np.concatenate([grad[: g * k].reshape(g, k), grad[g * k:].reshape(g, k)], axis=1)
+            tangent = ab @ self._eq_projector
+            direction = np.concatenate([tangent[:, :k].ravel(), tangent[:, k:].ravel()])
+            trial = self.postprocess(x - eta * direction, bounds)
+            f_trial, g_trial = objective.value_and_grad(trial)
+            if f_trial < f:
+                x, f, grad = trial, f_trial, g_trial
+                eta *= 1.5
+                steps += 1
+            else:
+                eta *= 0.3
+                if eta < 1e-12:
+                    break
+            step_cost = max(step_cost, time.perf_counter() - t0)
+        return x, f, steps

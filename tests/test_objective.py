@@ -1,0 +1,327 @@
+"""The excitation criterion of eq. (8) (and 'cond', 'logdet') and its exact gradient."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from excite.design import CRITERIA, ExcitationObjective
+from excite.design.objective import RANK_TOL
+from excite.dynamics import payload_regressor
+from excite.exceptions import InvalidValueError, ShapeError
+from excite.robot import load_robot
+from excite.trajectory import (
+    Amplitudes,
+    FourierTrajectory,
+    Limits,
+    TrajectorySpec,
+    joint_bounds,
+    project,
+)
+
+SPEC = TrajectorySpec()
+K = SPEC.n_harmonics
+COLUMN_SCALE = np.array([10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 3.0, 3.0, 3.0, 1.0])
+
+
+@cache
+def robot(name: str):
+    return load_robot(name)
+
+
+def random_q0(rng: np.random.Generator, name: str) -> np.ndarray:
+    """A random start well inside both robots' limits (puma560's joint 2 starts at -pi/4)."""
+    q0 = rng.uniform(-0.5, 0.5, 6)
+    q0[1] = rng.uniform(0.0, 0.4)
+    return q0
+
+
+def feasible_x(name: str, q0: np.ndarray, per_joint: bool, rng: np.random.Generator,
+               scale: float = 1.0) -> np.ndarray:
+    """Solver variables of a random feasible design (Remark 2), times ``scale``."""
+    model = robot(name)
+    bounds = joint_bounds(model, q0, Limits())
+    k = np.arange(1, K + 1)
+    shape = (6, K) if per_joint else (K,)
+    raw = Amplitudes(rng.normal(size=shape) / k, rng.normal(size=shape) / k)
+    amp = project(raw, SPEC, bounds, "euclidean")
+    return amp.vector * scale
+
+
+def central_difference(fun, x: np.ndarray, rel_step: float = 1e-4) -> np.ndarray:
+    """Fourth-order central differences of fun at x, step rel_step * max|x|."""
+    h = rel_step * np.max(np.abs(x))
+    grad = np.empty_like(x)
+    for i in range(x.size):
+        e = np.zeros_like(x)
+        e[i] = h
+        grad[i] = (-fun(x + 2 * e) + 8 * fun(x + e) - 8 * fun(x - e) + fun(x - 2 * e)) / (12 * h)
+    return grad
+
+
+def assert_grad_close(grad: np.ndarray, ref: np.ndarray, rtol: float = 1e-5) -> None:
+    scale = np.max(np.abs(ref))
+    assert scale > 0
+    err = np.max(np.abs(grad - ref)) / scale
+    assert err <= rtol, f"relative gradient error {err:.3g} > {rtol:g}"
+
+
+# Points: (scale of the amplitudes, min cond, max cond). Scale 1: a random feasible design;
+# the small scales give near-singular Y_L (cond 1e4 .. 1e8, Gram and SVD routes both used).
+SHARED_POINTS = [(1.0, 1.0, 1e4), (0.02, 1e4, 1e8)]
+PER_JOINT_POINTS = [(1.0, 1.0, 1e4), (0.005, 1e3, 1e8)]
+
+
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+@pytest.mark.parametrize("criterion", CRITERIA)
+@pytest.mark.parametrize("scaled", [False, True], ids=["unscaled", "column_scale"])
+def test_gradient_matches_finite_differences(name, per_joint, criterion, scaled):
+    rng = np.random.default_rng([len(name), int(per_joint), CRITERIA.index(criterion), int(scaled)])
+    model = robot(name)
+    points = PER_JOINT_POINTS if per_joint else SHARED_POINTS
+    n_checked = 0
+    for _ in range(2):
+        q0 = random_q0(rng, name)
+        obj = ExcitationObjective(model, q0, SPEC, per_joint=per_joint, criterion=criterion,
+                                  column_scale=COLUMN_SCALE if scaled else None)
+        for scale, cond_lo, cond_hi in points:
+            x = feasible_x(name, q0, per_joint, rng, scale)
+            rep = obj.report(x)
+            assert rep.status == "ok"
+            if not cond_lo <= rep.cond <= cond_hi:  # keep to the intended regime
+                continue
+            f, g = obj.value_and_grad(x)
+            assert g.shape == (obj.n_variables,) == x.shape
+            assert np.all(np.isfinite(g))
+            assert f == pytest.approx(rep.f, rel=1e-6)
+            # reference: differences of the exact-SVD value (report), which has no Gram noise
+            ref = central_difference(lambda v, o=obj: o.report(v).f, x)
+            assert_grad_close(g, ref)
+            n_checked += 1
+    assert n_checked >= 2
+
+
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+def test_gradient_matches_differences_of_value(per_joint, rng):
+    """Plain central differences of ``value`` itself, at well-conditioned points."""
+    for name in ("ur5e", "puma560"):
+        q0 = random_q0(rng, name)
+        obj = ExcitationObjective(robot(name), q0, SPEC, per_joint=per_joint)
+        x = feasible_x(name, q0, per_joint, rng)
+        _, g = obj.value_and_grad(x)
+        h = 1e-6 * np.max(np.abs(x))
+        ref = np.array([(obj.value(x + h * e) - obj.value(x - h * e)) / (2 * h)
+                        for e in np.eye(x.size)])
+        assert_grad_close(g, ref)
+
+
+def _very_ill_conditioned_point():
+    """puma560, shared amplitudes, criterion 'cond', cond(Y_L) of a few 1e9 (still 'ok')."""
+    rng = np.random.default_rng(0)
+    name = "puma560"
+    q0 = np.array([0.1, 0.3, -0.2, 0.2, 0.3, -0.1])
+    obj = ExcitationObjective(robot(name), q0, SPEC, criterion="cond")
+    x = feasible_x(name, q0, False, rng, 3e-3)
+    return obj, x
+
+
+def test_very_ill_conditioned_point_is_in_range():
+    obj, x = _very_ill_conditioned_point()
+    rep = obj.report(x)
+    assert rep.status == "ok"
+    assert 3e8 <= rep.cond <= 1.0 / RANK_TOL
+
+
+def test_gradient_accurate_at_very_ill_conditioned_point():
+    obj, x = _very_ill_conditioned_point()
+    _, g = obj.value_and_grad(x)
+    ref = central_difference(lambda v: obj.report(v).f, x)
+    assert_grad_close(g, ref)
+
+
+# --------------------------------------------------------------------------------------------
+# value vs report
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+@pytest.mark.parametrize("criterion", CRITERIA)
+def test_value_equals_report_away_from_the_gram_switch(name, per_joint, criterion, rng):
+    """Well conditioned (Gram route) and cond >= 1e5 (SVD route): value == report().f."""
+    model = robot(name)
+    routes = set()
+    for scale in (1.0, 0.3, 0.03, 0.01, 0.003, 1e-3, 3e-4):
+        q0 = random_q0(rng, name)
+        obj = ExcitationObjective(model, q0, SPEC, per_joint=per_joint, criterion=criterion)
+        x = feasible_x(name, q0, per_joint, rng, scale)
+        rep = obj.report(x)
+        if rep.status != "ok" or 1e3 < rep.cond < 1e5:
+            continue
+        assert obj.value(x) == pytest.approx(rep.f, rel=1e-8)
+        assert obj.value_and_grad(x)[0] == pytest.approx(rep.f, rel=1e-8)
+        routes.add("gram" if rep.cond <= 1e3 else "svd")
+    assert routes == {"gram", "svd"}
+
+
+@cache
+def _gram_band_points():
+    """(objective, x) pairs on ur5e with cond(Y_L) in [1e4, 1e5): still the Gram route."""
+    points = []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        q0 = random_q0(rng, "ur5e")
+        for per_joint in (True, False):
+            obj = ExcitationObjective(robot("ur5e"), q0, SPEC, per_joint=per_joint)
+            base = feasible_x("ur5e", q0, per_joint, rng)
+            for scale in np.geomspace(0.3, 1e-3, 31):
+                if 1e4 <= obj.report(base * scale).cond < 1e5:
+                    points.append((obj, base * scale))
+    return tuple(points)
+
+
+def test_value_close_to_report_near_the_gram_switch():
+    points = _gram_band_points()
+    assert len(points) >= 30
+    err = max(abs(obj.value(x) / obj.report(x).f - 1.0) for obj, x in points)
+    assert err <= 1e-6
+
+
+def test_value_equals_report_near_the_gram_switch():
+    points = _gram_band_points()
+    err = max(abs(obj.value(x) / obj.report(x).f - 1.0) for obj, x in points)
+    assert err <= 1e-8, f"worst relative difference {err:.2g} over {len(points)} points"
+
+
+# --------------------------------------------------------------------------------------------
+# Degenerate input
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+@pytest.mark.parametrize("criterion", CRITERIA)
+def test_zero_amplitudes_are_rank_deficient_without_nan(name, per_joint, criterion):
+    q0 = np.array([0.1, 0.3, 0.3, 0.0, 0.2, 0.0])
+    with np.errstate(all="raise"):  # no division warnings either
+        obj = ExcitationObjective(robot(name), q0, SPEC, per_joint=per_joint, criterion=criterion)
+        x = np.zeros(obj.n_variables)
+        assert obj.value(x) == np.inf
+        f, g = obj.value_and_grad(x)
+        rep = obj.report(x)
+    assert f == np.inf
+    assert g.shape == (obj.n_variables,)
+    np.testing.assert_array_equal(g, 0.0)
+    assert rep.status == "rank_deficient"
+    assert rep.f == np.inf and rep.cond == np.inf
+    for value in (rep.sigma_min, rep.sigma_max):
+        assert not np.isnan(value)
+
+
+def test_objective_input_validation():
+    model = robot("ur5e")
+    with pytest.raises(InvalidValueError, match="unknown criterion 'trace'"):
+        ExcitationObjective(model, np.zeros(6), criterion="trace")  # type: ignore[arg-type]
+    with pytest.raises(ShapeError, match=r"q0 must have shape \(6,\)"):
+        ExcitationObjective(model, np.zeros(5))
+    with pytest.raises(ShapeError, match=r"column_scale must have shape \(10,\)"):
+        ExcitationObjective(model, np.zeros(6), column_scale=np.ones(9))
+    obj = ExcitationObjective(model, np.zeros(6))
+    assert obj.n_variables == 2 * K
+    assert ExcitationObjective(model, np.zeros(6), per_joint=True).n_variables == 2 * K * 6
+    with pytest.raises(ShapeError, match=r"x must be finite with shape \(6,\)"):
+        obj.value(np.zeros(7))
+    with pytest.raises(ShapeError, match="x must be finite"):
+        obj.value_and_grad(np.array([0.1, np.nan, 0, 0, 0, 0]))
+
+
+# --------------------------------------------------------------------------------------------
+# Invariances
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+@pytest.mark.parametrize("criterion", CRITERIA)
+def test_time_reversal_symmetry(name, per_joint, criterion, rng):
+    """(A, B) -> (-A, B) is q(t) -> q(-t): Y_L's rows permute, f is unchanged."""
+    model = robot(name)
+    for _ in range(3):
+        q0 = random_q0(rng, name)
+        obj = ExcitationObjective(model, q0, SPEC, per_joint=per_joint, criterion=criterion)
+        x = feasible_x(name, q0, per_joint, rng)
+        amp = obj.amplitudes(x)
+        mirrored = amp.mirrored().vector
+        f = obj.value(x)
+        assert np.isfinite(f)
+        assert obj.value(mirrored) == pytest.approx(f, rel=1e-9, abs=1e-9)
+        assert obj.report(mirrored).f == pytest.approx(obj.report(x).f, rel=1e-9, abs=1e-9)
+        # the mirror is a different point: the check is not vacuous
+        assert np.max(np.abs(mirrored - x)) > 1e-3
+        # the gradient mirrors too: d f/d A flips sign, d f/d B stays
+        _, g = obj.value_and_grad(x)
+        _, gm = obj.value_and_grad(mirrored)
+        half = x.size // 2
+        np.testing.assert_allclose(gm[:half], -g[:half], rtol=1e-6, atol=1e-6 * np.abs(g).max())
+        np.testing.assert_allclose(gm[half:], g[half:], rtol=1e-6, atol=1e-6 * np.abs(g).max())
+
+
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+@pytest.mark.parametrize("criterion", CRITERIA)
+def test_first_joint_vertical_q0_0_does_not_matter(per_joint, criterion, rng):
+    model = robot("ur5e")
+    assert model.first_axis_vertical
+    q0 = random_q0(rng, "ur5e")
+    x = feasible_x("ur5e", q0, per_joint, rng)
+    f = ExcitationObjective(model, q0, SPEC, per_joint=per_joint, criterion=criterion).value(x)
+    for q1 in (-2.5, -0.7, 1.1, 3.0):
+        other = q0.copy()
+        other[0] = q1
+        obj1 = ExcitationObjective(model, other, SPEC, per_joint=per_joint, criterion=criterion)
+        f1 = obj1.value(x)
+        assert f1 == pytest.approx(f, rel=1e-9, abs=1e-9)
+    # but the other joints do matter (the check can fail)
+    other = q0.copy()
+    other[1] += 0.5
+    f2 = ExcitationObjective(model, other, SPEC, per_joint=per_joint, criterion=criterion).value(x)
+    assert abs(f2 - f) > 1e-6 * abs(f)
+
+
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+def test_regressor_matches_payload_regressor_of_the_trajectory(name, per_joint, rng):
+    model = robot(name)
+    q0 = random_q0(rng, name)
+    obj = ExcitationObjective(model, q0, SPEC, per_joint=per_joint)
+    x = feasible_x(name, q0, per_joint, rng)
+    traj = FourierTrajectory(SPEC, q0, obj.amplitudes(x))
+    y = obj.regressor(x)
+    ref = payload_regressor(model, *traj.samples())
+    assert y.shape == ref.shape == (SPEC.n_samples * 6, 10)
+    np.testing.assert_allclose(y, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+    # and against the pure-numpy reference implementation
+    ref_np = payload_regressor(model, *traj.samples(), reference=True)
+    np.testing.assert_allclose(y, ref_np, rtol=1e-9, atol=1e-10 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("criterion", CRITERIA)
+def test_report_values_match_the_svd(criterion, rng):
+    model = robot("ur5e")
+    q0 = random_q0(rng, "ur5e")
+    obj = ExcitationObjective(model, q0, SPEC, criterion=criterion, column_scale=COLUMN_SCALE)
+    x = feasible_x("ur5e", q0, False, rng)
+    sv = np.linalg.svd(obj.regressor(x) * COLUMN_SCALE, compute_uv=False)
+    rep = obj.report(x)
+    expected = {"paper": sv[0] / sv[-1] + 1 / sv[-1], "cond": sv[0] / sv[-1],
+                "logdet": -2 * np.sum(np.log(sv))}[criterion]
+    assert rep.status == "ok"
+    assert rep.f == pytest.approx(expected, rel=1e-12)
+    assert rep.cond == pytest.approx(sv[0] / sv[-1], rel=1e-12)
+    assert rep.sigma_min == pytest.approx(sv[-1], rel=1e-12)
+    assert rep.sigma_max == pytest.approx(sv[0], rel=1e-12)
+    # column scaling changes the value (the option is not ignored)
+    plain = ExcitationObjective(model, q0, SPEC, criterion=criterion)
+    assert abs(plain.value(x) - obj.value(x)) > 1e-6 * abs(obj.value(x))
