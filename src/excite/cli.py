@@ -356,6 +356,76 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rotation_rpy(roll: float, pitch: float, yaw: float) -> Any:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("xyz", [roll, pitch, yaw]).as_matrix()
+
+
+def cmd_estimate(args: argparse.Namespace) -> int:
+    import warnings
+
+    import numpy as np
+
+    from excite.dynamics import inverse_dynamics, payload_regressor
+    from excite.estimation import estimate_payload, read_log
+    from excite.exceptions import InvalidValueError
+    from excite.robot import load_robot
+
+    model = load_robot(args.robot)
+    log = read_log(args.log, model.n_joints)
+    if args.baseline:
+        base = read_log(args.baseline, model.n_joints)
+        if base.t.shape != log.t.shape or np.max(np.abs(base.t - log.t)) > 1e-6:
+            raise InvalidValueError("the baseline log must have the same time stamps as the payload log")
+        if np.max(np.abs(base.q - log.q)) > args.q_tolerance:
+            raise InvalidValueError(f"the baseline log follows another trajectory "
+                                    f"(max |q - q_baseline| = {np.max(np.abs(base.q - log.q)):.3g} rad)")
+        tau_load = log.tau - base.tau
+        source = f"baseline log {args.baseline}"
+    else:
+        tau_load = log.tau - inverse_dynamics(model, log.q, log.dq, log.ddq)
+        source = f"link model of {model.name}"
+    y = payload_regressor(model, log.q, log.dq, log.ddq)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        est = estimate_payload(y, tau_load.ravel(), args.method, n_joints=model.n_joints)
+    for w in caught:
+        print(f"excite estimate: warning: {w.message}", file=sys.stderr)
+    if est.payload is None:
+        print("excite estimate: error: the estimate has no positive mass; the log does not identify "
+              "the payload (try --method lmi)", file=sys.stderr)
+        return 1
+    frames = {"payload": est.payload}
+    if args.tool_frame:
+        if len(args.tool_frame) != 6:
+            raise _usage("--tool-frame takes x,y,z,roll,pitch,yaw (m, rad)")
+        rot = _rotation_rpy(*args.tool_frame[3:])
+        frames["tool"] = est.in_tool_frame(rot, args.tool_frame[:3])
+    out = {name: {"mass": body.mass, "com": body.com.tolist(), "inertia_com": body.inertia_com.tolist()}
+           for name, body in frames.items()}
+    out["info"] = {"method": est.method, "rank": est.rank, "cond": est.cond, "status": est.status,
+                   "consistent": est.consistent, "samples": int(len(log.t)), "torque_source": source,
+                   "differentiated": log.differentiated, "residual_rms": est.residual_rms}
+    if args.json:
+        print(json.dumps(_finite(out), indent=2))
+        return 0
+    from rich.table import Table
+
+    table = Table(title=f"payload estimate ({est.method}, rank {est.rank}, cond {est.cond:.3g}, "
+                        f"{len(log.t)} samples, tau_L from the {source})")
+    table.add_column("frame")
+    table.add_column("mass [kg]", justify="right")
+    table.add_column("COM [m]", justify="right")
+    table.add_column("inertia about COM [kg m²] (xx yy zz | xy xz yz)", justify="right")
+    for name, body in frames.items():
+        i = body.inertia_com
+        table.add_row(name, f"{body.mass:.4f}", np.array2string(body.com, precision=4),
+                      f"{i[0, 0]:.3e} {i[1, 1]:.3e} {i[2, 2]:.3e} | {i[0, 1]:.2e} {i[0, 2]:.2e} {i[1, 2]:.2e}")
+    _console().print(table)
+    return 0
+
+
 class _UsageError(Exception):
     pass
 
@@ -436,6 +506,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", required=True, help="data set with the optimal designs")
     p.add_argument("--from-index", type=int, default=0, help="test on instances with index >= N")
     p.add_argument("--budget-ms", type=float, default=None)
+
+    p = add("estimate", cmd_estimate, "estimate a payload from a logged run (CSV: t, q1..qn, "
+            "[dq1..dqn, ddq1..ddqn,] tau1..taun)")
+    p.add_argument("--log", required=True, help="CSV log of the run with the payload")
+    p.add_argument("--baseline", help="CSV log of the same trajectory without payload")
+    p.add_argument("--robot", default="ur5e", help="robot whose link model gives tau without payload")
+    p.add_argument("--method", default="lmi", choices=("ols", "wls", "sdp", "lmi"))
+    p.add_argument("--tool-frame", type=_floats, help="x,y,z,roll,pitch,yaw of a tool frame in the "
+                   "payload frame (m, rad): also report the payload there")
+    p.add_argument("--q-tolerance", type=float, default=0.01, help="max |q - q_baseline|, rad")
+    p.add_argument("--json", action="store_true")
     return parser
 
 
@@ -455,6 +536,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"excite {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into e.g. head: not an error
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -123,8 +123,8 @@ class ExcitationObjective:
 
     def _spectrum(self, y: Array) -> tuple[Array, Array, Array | None, bool]:
         """Singular values (descending), right singular vectors (10, 10) and, from the SVD route
-        only, left singular vectors (n N, 10) of the (scaled) regressor y (10, n, N); the flag
-        tells whether Y_L is rank deficient."""
+        only, left singular vectors (n N, 10) of the (scaled) regressor y (10, n, N) or
+        (10, n N); the flag tells whether Y_L is rank deficient."""
         from excite.dynamics._kernels import gram_eigh
 
         flat = y.reshape(10, -1)
@@ -155,6 +155,26 @@ class ExcitationObjective:
         y = payload_regressor_kernel(*self._kernel_args, *self._states(np.asarray(x, float)))
         sv, _, _, deficient = self._spectrum(y)
         return np.inf if deficient else _criterion(self.criterion, sv)[0]
+
+    def values(self, xs: ArrayLike) -> Array:
+        """f for a batch of solver variables xs (m, n_variables), one compiled call: (m,)."""
+        from excite.dynamics._kernels import payload_regressor_kernel
+
+        x = np.asarray(xs, dtype=float)
+        if x.ndim != 2 or x.shape[1] != self.n_variables or not np.all(np.isfinite(x)):
+            raise ShapeError(f"xs must be finite with shape (m, {self.n_variables}), got {x.shape}")
+        m, n, samples = len(x), self.model.n_joints, self.spec.n_samples
+        coef = x[:, self._gather]  # (m, n, 2K)
+        states = [np.ascontiguousarray((coef @ basis).transpose(1, 0, 2).reshape(n, m * samples))
+                  for basis in self._basis_t]
+        states[0] += self.q0[:, None]
+        y = payload_regressor_kernel(*self._kernel_args, *states).reshape(10, n, m, samples)
+        out = np.empty(m)
+        for i in range(m):
+            flat = np.ascontiguousarray(y[:, :, i, :]).reshape(10, -1)
+            sv, _, _, deficient = self._spectrum(flat)
+            out[i] = np.inf if deficient else _criterion(self.criterion, sv)[0]
+        return out
 
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""

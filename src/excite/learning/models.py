@@ -66,6 +66,10 @@ class CubicPolynomial(RegressorMixin, BaseEstimator):
         x = _check_predict(self, X)
         return self._features(x) @ self.coef_
 
+    def predict_one(self, x: Array) -> Array:
+        """Online path: one validated input (d,) -> outputs, plain numpy."""
+        return self._features(x) @ self.coef_
+
     def to_arrays(self) -> dict[str, Array]:
         check_is_fitted(self)
         return {"powers": self.powers_, "x_mean": self.x_mean_, "x_scale": self.x_scale_, "coef": self.coef_}
@@ -132,6 +136,16 @@ class GaussianProcess(RegressorMixin, BaseEstimator):
         out = out * self.y_scale_ + self.y_mean_
         return out[0] if x.ndim == 1 else out
 
+    def predict_one(self, x: Array) -> Array:
+        """Online path: one validated input (d,) -> outputs, plain numpy."""
+        diff = x - self.x_train_
+        out = np.empty(self.n_outputs_)
+        for o in range(self.n_outputs_):
+            scaled = diff / self.length_scales_[o]
+            k = np.exp(-0.5 * np.einsum("md,md->m", scaled, scaled))
+            out[o] = self.signal_[o] * (k @ self.alpha_[:, o])
+        return out * self.y_scale_ + self.y_mean_
+
     def to_arrays(self) -> dict[str, Array]:
         check_is_fitted(self)
         return {"x_train": self.x_train_, "length_scales": self.length_scales_, "signal": self.signal_,
@@ -160,9 +174,14 @@ class NearestNeighbours(RegressorMixin, BaseEstimator):
         self.n_outputs_ = self.y_train_.shape[1]
         return self
 
+    def predict_one(self, x: Array) -> Array:
+        """Online path: one validated input (d,) -> the nearest design, plain numpy."""
+        diff = self.x_train_ - x
+        return self.y_train_[int(np.argmin(np.einsum("md,md->m", diff, diff)))]
+
     def candidates(self, x: ArrayLike, k: int | None = None) -> Array:
         """The k nearest stored designs (k, outputs) for one input x (d,), nearest first."""
-        z = _check_predict(self, x)
+        z = np.asarray(x, dtype=float)
         k = min(k or self.k, len(self.x_train_))
         dist = np.einsum("md,md->m", self.x_train_ - z, self.x_train_ - z)
         nearest = np.argpartition(dist, k - 1)[:k] if k < len(dist) else np.arange(len(dist))

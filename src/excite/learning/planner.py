@@ -92,6 +92,10 @@ class Planner:
         if self.limits.use_robot_limits:
             self._static[1] = np.minimum(self._static[1], robot.dq_max)
             self._static[2] = np.minimum(self._static[2], robot.ddq_max)
+        # Load the compiled kernels now, so that the first plan() is as fast as the others.
+        x = self.postprocess(np.linspace(1.0, 2.0, self._objective.n_variables), np.stack(self._static))
+        self._objective.value_and_grad(x)
+        self._objective.values(x[None])
 
     @classmethod
     def load(cls, path: str | Path | None = None, robot: RobotModel | None = None) -> Planner:
@@ -160,7 +164,7 @@ class Planner:
         """Post-processed amplitudes (solver layout) for q0, without evaluating f (fast path)."""
         q = self._check(q0)
         bounds = self._bounds(q)
-        return self.postprocess(np.asarray(self.estimator.predict(q[self.inputs]), float), bounds)
+        return self.postprocess(self.estimator.predict_one(q[self.inputs]), bounds)
 
     def plan(self, q0: ArrayLike, budget_ms: float | None = None, refine_outside: bool = False) -> PlannedTrajectory:
         """A feasible exciting trajectory from q0 (n,), rad.
@@ -181,17 +185,14 @@ class Planner:
         features = q[self.inputs]
         f_best: float | None = None
         if self.n_candidates > 1 and hasattr(self.estimator, "candidates"):
-            best = None
-            for cand in self.estimator.candidates(features, self.n_candidates):
-                x = self.postprocess(cand, bounds)
-                f = objective.value(x)
-                if best is None or f < best[0]:
-                    best = (f, x)
-            assert best is not None
-            f_best, x_best = best
+            xs = np.array([self.postprocess(c, bounds)
+                           for c in self.estimator.candidates(features, self.n_candidates)])
+            fs = objective.values(xs)
+            best = int(np.argmin(fs))
+            f_best, x_best = float(fs[best]), xs[best]
             method = f"best of {self.n_candidates} neighbours"
         else:
-            x_best = self.postprocess(np.asarray(self.estimator.predict(features), float), bounds)
+            x_best = self.postprocess(self.estimator.predict_one(features), bounds)
             method = f"{self.meta['kind']} prediction"
         steps = 0
         if deadline is not None:

@@ -1,0 +1,180 @@
+"""Payload estimators: least squares and physically consistent semidefinite programs.
+
+Given the stacked load regressor Y_L (M, 10) and torques tau_L (M,), all estimators minimise
+||W^(1/2) (Y_L phi - tau_L)||^2: 'ols' and 'wls' without constraints; 'sdp' (the paper) with
+m >= 0 and the inertia about the frame origin PSD; 'lmi' with the pseudo-inertia PSD (physical
+consistency, Wensing, Kim and Slotine, RA-L 2017), optionally with the payload inside an
+ellipsoid (their bounding-ellipsoid LMI) or its COM inside a box. The SDPs are solved with cvxpy
+and Clarabel on the 10 x 10 triangular factor of the least-squares problem, so their size does
+not grow with the number of samples.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite._validation import as_float_array
+from excite.dynamics.inertia import InertialParameters, consistency_violations
+from excite.exceptions import ExciteError, InvalidValueError, ShapeError
+
+Array = NDArray[np.float64]
+Method = Literal["ols", "wls", "sdp", "lmi"]
+METHODS: tuple[str, ...] = ("ols", "wls", "sdp", "lmi")
+PHI_NAMES = ("Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "m*px", "m*py", "m*pz", "m")
+
+
+class EstimationError(ExciteError):
+    """The estimation problem cannot be solved (bad shapes, solver failure)."""
+
+
+@dataclass(frozen=True, eq=False)
+class PayloadEstimate:
+    """Estimated payload.
+
+    phi: (10,) in the paper's order (eq. 2), payload (last joint) frame. payload: the
+    InertialParameters (None when the estimate has m <= 0). covariance: (10, 10) from least
+    squares (None for the constrained estimators). rank / cond: of the (weighted) regressor.
+    identifiable: (10, rank) basis of the identifiable combinations when rank < 10.
+    status: 'ok', or the solver's status. consistent: phi passes the physical checks.
+    """
+
+    phi: Array
+    payload: InertialParameters | None
+    method: str
+    rank: int
+    cond: float
+    status: str
+    solve_time: float
+    residual_rms: float
+    covariance: Array | None = field(default=None, repr=False)
+    identifiable: Array | None = field(default=None, repr=False)
+    consistent: bool = False
+
+    def in_tool_frame(self, rotation: ArrayLike, translation: ArrayLike) -> InertialParameters:
+        """The payload in a tool frame whose pose in the payload frame is (rotation, translation)."""
+        if self.payload is None:
+            raise EstimationError("the estimate has no positive mass; no COM to express")
+        rot = np.asarray(rotation, dtype=float)
+        trans = np.asarray(translation, dtype=float)
+        return self.payload.transformed(rot.T, -rot.T @ trans)
+
+
+def relative_error(phi_hat: ArrayLike, phi_true: ArrayLike) -> float:
+    """The paper's accuracy ||phi_hat - phi|| / ||phi||."""
+    a, b = np.asarray(phi_hat, float), np.asarray(phi_true, float)
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def _weights_from_residuals(y: Array, tau: Array, n_joints: int) -> Array:
+    """Per-row weights 1/sigma_j^2 with sigma_j the OLS residual std of joint j (two-step WLS)."""
+    phi, *_ = np.linalg.lstsq(y, tau, rcond=None)
+    res = (tau - y @ phi).reshape(-1, n_joints)
+    var = np.maximum(res.var(axis=0), 1e-12 * max(float(np.mean(tau**2)), 1e-300))
+    return np.tile(1.0 / var, len(res))
+
+
+def estimate_payload(
+    y: ArrayLike, tau: ArrayLike, method: Method = "lmi", weights: ArrayLike | None = None,
+    n_joints: int | None = None, ellipsoid: tuple[ArrayLike, ArrayLike] | None = None,
+    com_box: tuple[ArrayLike, ArrayLike] | None = None, rank_tol: float = 1e-8,
+) -> PayloadEstimate:
+    """Estimate phi_L from Y_L (M, 10) and tau_L (M,) (eq. 6-7).
+
+    weights: (M,) row weights (1/variance); for 'wls' without weights they come from the OLS
+    residuals per joint (needs ``n_joints``). ellipsoid: (center (3,), semi-axes (3,)) m, the
+    payload's mass must lie inside ('lmi' only). com_box: (low (3,), high (3,)) m for the COM.
+    """
+    if method not in METHODS:
+        raise InvalidValueError(f"unknown method {method!r}; use one of {METHODS}")
+    ymat = as_float_array(y, "Y_L")
+    if ymat.ndim != 2 or ymat.shape[1] != 10:
+        raise ShapeError(f"Y_L must have shape (M, 10), got {ymat.shape}")
+    rhs = as_float_array(tau, "tau_L").ravel()
+    if rhs.shape != (ymat.shape[0],):
+        raise ShapeError(f"tau_L must have {ymat.shape[0]} entries (rows of Y_L), got {rhs.size}")
+    if method == "wls" and weights is None:
+        if n_joints is None:
+            raise InvalidValueError("wls without weights needs n_joints to estimate per-joint noise")
+        weights = _weights_from_residuals(ymat, rhs, n_joints)
+    w = np.ones(len(rhs)) if weights is None else as_float_array(weights, "weights", (len(rhs),))
+    if np.any(w <= 0):
+        raise InvalidValueError("weights must be positive")
+    sw = np.sqrt(w)
+    a, b = ymat * sw[:, None], rhs * sw
+    sv = np.linalg.svd(a, compute_uv=False)
+    rank = int(np.sum(sv > rank_tol * sv[0])) if sv[0] > 0 else 0
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    identifiable = None
+    if rank < 10:
+        _, _, vt = np.linalg.svd(a, full_matrices=False)
+        identifiable = vt[:rank].T
+        weak = [PHI_NAMES[i] for i in np.argsort(-np.abs(vt[rank:]).sum(axis=0))[: 10 - rank]]
+        warnings.warn(f"Y_L has rank {rank} < 10: only {rank} combinations of phi are identifiable; "
+                      f"least determined: {', '.join(weak)}. The trajectory does not excite enough.",
+                      stacklevel=2)
+    start = time.perf_counter()
+    covariance = None
+    if method in ("ols", "wls"):
+        phi, *_ = np.linalg.lstsq(a, b, rcond=None)
+        dof = max(len(b) - rank, 1)
+        sigma2 = float(np.sum((b - a @ phi) ** 2) / dof)
+        if rank == 10:
+            covariance = sigma2 * np.linalg.inv(a.T @ a)
+        status = "ok"
+    else:
+        phi, status = _solve_sdp(a, b, method, ellipsoid, com_box)
+    elapsed = time.perf_counter() - start
+    payload = InertialParameters.from_phi(phi) if phi[9] > 0 else None
+    res = rhs - ymat @ phi
+    return PayloadEstimate(
+        phi=phi, payload=payload, method=method, rank=rank, cond=cond, status=status,
+        solve_time=elapsed, residual_rms=float(np.sqrt(np.mean(res**2))), covariance=covariance,
+        identifiable=identifiable, consistent=not consistency_violations(phi, tol=1e-6),
+    )
+
+
+def _solve_sdp(a: Array, b: Array, method: str, ellipsoid: tuple[ArrayLike, ArrayLike] | None,
+               com_box: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array, str]:
+    import cvxpy as cp
+
+    # ||a phi - b||^2 = ||r phi - q^T b||^2 + const with a = q r: a 10 x 10 problem.
+    q, r = np.linalg.qr(a)
+    z = q.T @ b
+    scale = np.maximum(np.linalg.norm(r, axis=0), 1e-12)  # column scaling for the solver
+    rs = r / scale
+    x = cp.Variable(10)
+    phi = cp.multiply(x, 1.0 / scale)
+    inertia = cp.bmat([[phi[0], phi[1], phi[2]], [phi[1], phi[3], phi[4]], [phi[2], phi[4], phi[5]]])
+    mass, first = phi[9], phi[6:9]
+    constraints = []
+    if method == "sdp":
+        constraints += [mass >= 0, inertia >> 0]
+    else:
+        sigma = 0.5 * cp.trace(inertia) * np.eye(3) - inertia
+        pseudo = cp.bmat([[sigma, cp.reshape(first, (3, 1), order="F")],
+                          [cp.reshape(first, (1, 3), order="F"), cp.reshape(mass, (1, 1), order="F")]])
+        constraints.append(0.5 * (pseudo + pseudo.T) >> 0)
+        if ellipsoid is not None:
+            center = np.asarray(ellipsoid[0], float)
+            inv_sq = np.diag(1.0 / np.asarray(ellipsoid[1], float) ** 2)
+            big_q = np.block([[-inv_sq, (inv_sq @ center)[:, None]],
+                              [(inv_sq @ center)[None, :], np.array([[1.0 - center @ inv_sq @ center]])]])
+            constraints.append(cp.trace(big_q @ pseudo) >= 0)
+    if com_box is not None:
+        low, high = (np.asarray(v, float) for v in com_box)
+        constraints += [first >= mass * low, first <= mass * high]
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(rs @ x - z)), constraints)
+    try:
+        problem.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError as err:
+        raise EstimationError(f"the {method} solver failed: {err}") from err
+    if x.value is None:
+        raise EstimationError(f"the {method} problem is {problem.status}")
+    status = "ok" if problem.status == cp.OPTIMAL else str(problem.status)
+    return np.asarray(x.value) / scale, status

@@ -1,0 +1,71 @@
+"""Simulated torque measurements for payload identification (paper Sec. IV.C, eq. 5-6).
+
+tau' is the full inverse dynamics of the links plus the payload (eq. 3, 5), tau the known links
+alone (eq. 4); tau_L = tau' - tau is what Y_L phi_L explains (eq. 6). Noise models: 'paper'
+(zero mean, std = rel * |tau'| per sample and joint, on the measured tau'), 'load' (std =
+rel * |tau_L|, on tau_L only) and 'absolute' (std per joint, N m, on tau').
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite.dynamics.inertia import InertialParameters
+from excite.dynamics.inverse import inverse_dynamics
+from excite.exceptions import InvalidValueError
+from excite.robot.model import RobotModel
+
+Array = NDArray[np.float64]
+NoiseKind = Literal["paper", "load", "absolute", "none"]
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Measurement noise: kind and level (relative for 'paper'/'load', N m per joint for
+    'absolute', scalar or (n,))."""
+
+    kind: NoiseKind = "paper"
+    level: float | Array = 0.01
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("paper", "load", "absolute", "none"):
+            raise InvalidValueError(f"unknown noise model {self.kind!r}; use paper, load, absolute or none")
+        if np.any(np.asarray(self.level) < 0):
+            raise InvalidValueError("noise level must be >= 0")
+
+
+@dataclass(frozen=True)
+class TorqueMeasurement:
+    """Torques along a trajectory, each (N, n), N m: measured tau' (with noise), true tau' and the
+    known-link model tau, and tau_L = measured tau' - tau (eq. 6)."""
+
+    measured: Array
+    true: Array
+    links: Array
+
+    @property
+    def load(self) -> Array:
+        return self.measured - self.links
+
+
+def simulate_torques(model: RobotModel, payload: InertialParameters, q: ArrayLike, dq: ArrayLike,
+                     ddq: ArrayLike, noise: NoiseModel | None = None,
+                     rng: np.random.Generator | int | None = None) -> TorqueMeasurement:
+    """Torques of ``model`` carrying ``payload`` (in the last joint frame) at states (N, n)."""
+    noise = noise or NoiseModel()
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    links = inverse_dynamics(model, q, dq, ddq)
+    true = inverse_dynamics(model.with_payload(payload), q, dq, ddq)
+    if noise.kind == "none":
+        return TorqueMeasurement(true.copy(), true, links)
+    if noise.kind == "paper":
+        std = noise.level * np.abs(true)
+    elif noise.kind == "load":
+        std = noise.level * np.abs(true - links)
+    else:
+        std = np.broadcast_to(np.asarray(noise.level, dtype=float), true.shape)
+    return TorqueMeasurement(true + std * gen.standard_normal(true.shape), true, links)
