@@ -10,6 +10,7 @@ the exact gradient, keeping the best feasible point found in time ("prediction a
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
@@ -208,30 +209,42 @@ class Planner:
 
     def _refine(self, objective: ExcitationObjective, x: Array, bounds: Array,
                 deadline: float) -> tuple[Array, float, int]:
-        """Projected-gradient steps with backtracking, each point projected onto the
-        constraint set (Remark 2), until ``deadline``; returns the best point found."""
-        g, k = self._groups, self._k
-        f, grad = objective.value_and_grad(x)
-        steps, step_cost = 0, 0.0
-        if not np.isfinite(f):
-            return x, f, 0
-        eta = 0.05 * np.linalg.norm(x) / max(np.linalg.norm(grad), 1e-300)
-        while True:
-            t0 = time.perf_counter()
-            if t0 + 2.0 * step_cost > deadline:
-                break
-            ab = np.concatenate([grad[: g * k].reshape(g, k), grad[g * k:].reshape(g, k)], axis=1)
-            tangent = ab @ self._eq_projector
-            direction = np.concatenate([tangent[:, :k].ravel(), tangent[:, k:].ravel()])
-            trial = self.postprocess(x - eta * direction, bounds)
-            f_trial, g_trial = objective.value_and_grad(trial)
-            if f_trial < f:
-                x, f, grad = trial, f_trial, g_trial
-                eta *= 1.5
-                steps += 1
-            else:
-                eta *= 0.3
-                if eta < 1e-12:
-                    break
-            step_cost = max(step_cost, time.perf_counter() - t0)
-        return x, f, steps
+        """SLSQP iterations of Problem 1 from x until ``deadline`` (checked after every
+        iteration); each iterate is post-processed back into the constraint set and the best
+        feasible point seen is returned with its f and the number of improving iterations."""
+        from scipy.optimize import minimize
+
+        from excite.design.solver import _EpigraphProblem
+        from excite.trajectory.constraints import Bounds
+
+        f0 = objective.value(x)
+        if not np.isfinite(f0):
+            return x, f0, 0
+        problem = _EpigraphProblem(objective, Bounds(*bounds), self.limits)
+        pairs = problem.pairs
+        best = [f0, x, 0]
+        step_cost = [0.0, time.perf_counter()]
+
+        def fun(z: Array) -> tuple[float, Array]:
+            f, g = problem.fun(z)
+            return f / f0, g / f0
+
+        def callback(zk: Array) -> None:
+            now = time.perf_counter()
+            candidate = self.postprocess(zk[: 2 * pairs], bounds)
+            f = objective.value(candidate)
+            if f < best[0]:
+                best[0], best[1], best[2] = f, candidate, best[2] + 1
+            step_cost[0] = max(step_cost[0], now - step_cost[1])
+            step_cost[1] = time.perf_counter()
+            if step_cost[1] + 1.5 * step_cost[0] > deadline:
+                raise StopIteration
+
+        if time.perf_counter() + 2e-3 < deadline:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                minimize(fun, problem.lift(x), jac=True, method="SLSQP",
+                         constraints=problem.constraints(), callback=callback,
+                         bounds=[(None, None)] * (2 * pairs) + [(0.0, None)] * pairs,
+                         options={"maxiter": 100, "ftol": 1e-9})
+        return best[1], best[0], best[2]
