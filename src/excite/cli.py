@@ -426,6 +426,61 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_demo(args: argparse.Namespace) -> int:
+    import numpy as np
+    from rich.table import Table
+
+    from excite.demo import run_demo
+
+    console = _console()
+    with console.status("planning, simulating and estimating ..."):
+        result = run_demo(args.q0, seed=args.seed, method=args.method, out_dir=args.out)
+    traj, est, true = result.trajectory, result.estimate, result.payload
+    console.print(f"[bold]excite demo[/bold] on ur5e from q0 = {np.round(traj.q0, 3).tolist()} rad")
+    console.print(f"1. trajectory planned online in [bold]{result.latency_s * 1e6:.0f} us[/bold] "
+                  f"({traj.method}): f = cond + 1/sigma_min = {traj.f:.4g}")
+    console.print(f"2. simulated {true.mass:g} kg payload, noise 1% of |tau'| on {traj.spec.n_samples} "
+                  f"samples at {traj.spec.n_samples / traj.spec.duration:g} Hz")
+    console.print(f"3. {est.method} estimate in {est.solve_time * 1e3:.1f} ms (rank {est.rank}, "
+                  f"physically consistent: {est.consistent})")
+    table = Table(title="payload: true vs estimated (last joint frame)")
+    for col in ("quantity", "true", "estimated", "error"):
+        table.add_column(col, justify="right")
+    hat = est.payload
+    if hat is None:
+        console.print("[red]the estimate has no positive mass[/red]")
+        return 1
+    table.add_row("mass [kg]", f"{true.mass:.4f}", f"{hat.mass:.4f}",
+                  f"{100 * (hat.mass - true.mass) / true.mass:+.2f} %")
+    for i, axis in enumerate("xyz"):
+        table.add_row(f"COM {axis} [mm]", f"{1e3 * true.com[i]:.2f}", f"{1e3 * hat.com[i]:.2f}",
+                      f"{1e3 * (hat.com[i] - true.com[i]):+.2f} mm")
+    for (i, j), name in zip(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)),
+                            ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"), strict=True):
+        table.add_row(f"{name} about COM [kg m²]", f"{true.inertia_com[i, j]:.2e}",
+                      f"{hat.inertia_com[i, j]:.2e}", f"{hat.inertia_com[i, j] - true.inertia_com[i, j]:+.1e}")
+    console.print(table)
+    console.print(f"relative error ||phi_hat - phi|| / ||phi|| = [bold]{100 * result.relative_error:.2f} %"
+                  "[/bold] (paper metric)")
+    for path in result.figures:
+        console.print(f"wrote {path}")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from excite.reproduce import Settings, reproduce
+
+    settings = Settings.quick(args.robot, args.seed) if args.quick else Settings(
+        robot=args.robot, n=args.n, seed=args.seed, workers=args.workers)
+    console = _console()
+    start = time.perf_counter()
+    results = reproduce(settings, args.out, data=args.data, log=console.print)
+    ratio = results["f_ratio"]
+    console.print(f"done in {time.perf_counter() - start:.0f} s. f ratio (median): " +
+                  ", ".join(f"{k} {v['median']:.4f}" for k, v in ratio.items()))
+    return 0
+
+
 class _UsageError(Exception):
     pass
 
@@ -444,6 +499,21 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_, description=help_)
         p.set_defaults(func=func)
         return p
+
+    p = add("demo", cmd_demo, "the main job on ur5e: plan online, simulate a 2 kg payload, estimate it")
+    p.add_argument("--q0", type=_floats, help="start configuration (default: random in Q)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--method", default="lmi", choices=("ols", "wls", "sdp", "lmi"))
+    p.add_argument("--out", default="excite-demo", help="folder for the figures (excite-demo)")
+
+    p = add("reproduce", cmd_reproduce, "the paper's Section IV protocol with its figures and a report")
+    p.add_argument("--robot", default="ur5e")
+    p.add_argument("--n", type=int, default=2000, help="M, start configurations (2000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true", help="a small run (M = 40) for a smoke test")
+    p.add_argument("--data", help="reuse this data set instead of out/dataset-*.sqlite")
+    p.add_argument("--workers", type=int, default=None)
+    p.add_argument("--out", default="results", help="output folder (results)")
 
     add("robots", cmd_robots, "list the built-in robots")
     p = add("regressor", cmd_regressor, "build Y_L for a sample trajectory and summarise it")

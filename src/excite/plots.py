@@ -53,3 +53,67 @@ def plot_trajectory(trajectory: FourierTrajectory, bounds: Bounds | None, path: 
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def plot_estimate(t: np.ndarray, tau_load: np.ndarray, tau_fit: np.ndarray, phi_true: np.ndarray,
+                  phi_hat: np.ndarray, path: str | Path, title: str = "") -> Path:
+    """Write measured vs fitted load torques per joint and true vs estimated phi to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = tau_load.shape[1]
+    fig = plt.figure(figsize=(11, 7), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, height_ratios=[1.3, 1])
+    ax = fig.add_subplot(grid[0, :])
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i in range(n):
+        c = colors[i % len(colors)]
+        ax.plot(t, tau_load[:, i], ".", color=c, ms=3, alpha=0.6)
+        ax.plot(t, tau_fit[:, i], "-", color=c, lw=1.2, label=f"joint {i + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tau_L [N m]")
+    ax.set_title("load torques: measured (dots) and Y_L @ phi_hat (lines)")
+    ax.legend(ncol=n, fontsize=8)
+    ax.grid(alpha=0.3)
+    names = ["Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "m px", "m py", "m pz", "m"]
+    for j, (sl, label) in enumerate(((slice(0, 6), "inertia about the frame origin [kg m²]"),
+                                     (slice(6, 10), "first moments [kg m], mass [kg]"))):
+        ax2 = fig.add_subplot(grid[1, j])
+        idx = np.arange(sl.stop - sl.start)
+        ax2.bar(idx - 0.2, phi_true[sl], 0.4, label="true")
+        ax2.bar(idx + 0.2, phi_hat[sl], 0.4, label="estimated")
+        ax2.set_xticks(idx, names[sl])
+        ax2.set_title(label, fontsize=10)
+        ax2.grid(alpha=0.3, axis="y")
+        ax2.legend(fontsize=8)
+    fig.suptitle(title or "payload estimate")
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def box_plot(groups: dict[str, np.ndarray], path: str | Path, title: str, ylabel: str,
+             log: bool = False) -> Path:
+    """A box plot of each named group of values (the paper's Fig. 1-4 style)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    labels = list(groups)
+    ax.boxplot([np.asarray(groups[k], float) for k in labels], tick_labels=labels, showfliers=True)
+    if log:
+        ax.set_yscale("log")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3, axis="y")
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -14,7 +14,8 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Literal
+from functools import lru_cache
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -139,17 +140,19 @@ def estimate_payload(
     )
 
 
-def _solve_sdp(a: Array, b: Array, method: str, ellipsoid: tuple[ArrayLike, ArrayLike] | None,
-               com_box: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array, str]:
+@lru_cache(maxsize=8)
+def _sdp_problem(method: str, ellipsoid: tuple[tuple[float, ...], tuple[float, ...]] | None,
+                 com_box: tuple[tuple[float, ...], tuple[float, ...]] | None) -> tuple[Any, Any, Any, Any]:
+    """A parametrised cvxpy problem min ||R x - z||^2 s.t. the method's LMIs, with phi = x / scale.
+
+    Parameters R (10, 10), z (10,), inv_scale (10,); compiled once per method and options (DPP),
+    so each solve skips cvxpy's canonicalisation.
+    """
     import cvxpy as cp
 
-    # ||a phi - b||^2 = ||r phi - q^T b||^2 + const with a = q r: a 10 x 10 problem.
-    q, r = np.linalg.qr(a)
-    z = q.T @ b
-    scale = np.maximum(np.linalg.norm(r, axis=0), 1e-12)  # column scaling for the solver
-    rs = r / scale
+    r_par, z_par, inv_scale = cp.Parameter((10, 10)), cp.Parameter(10), cp.Parameter(10, nonneg=True)
     x = cp.Variable(10)
-    phi = cp.multiply(x, 1.0 / scale)
+    phi = cp.multiply(inv_scale, x)
     inertia = cp.bmat([[phi[0], phi[1], phi[2]], [phi[1], phi[3], phi[4]], [phi[2], phi[4], phi[5]]])
     mass, first = phi[9], phi[6:9]
     constraints = []
@@ -169,7 +172,18 @@ def _solve_sdp(a: Array, b: Array, method: str, ellipsoid: tuple[ArrayLike, Arra
     if com_box is not None:
         low, high = (np.asarray(v, float) for v in com_box)
         constraints += [first >= mass * low, first <= mass * high]
-    problem = cp.Problem(cp.Minimize(cp.sum_squares(rs @ x - z)), constraints)
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(r_par @ x - z_par)), constraints)
+    return problem, x, (r_par, z_par, inv_scale), cp
+
+
+def _solve_sdp(a: Array, b: Array, method: str, ellipsoid: tuple[ArrayLike, ArrayLike] | None,
+               com_box: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array, str]:
+    # ||a phi - b||^2 = ||r phi - q^T b||^2 + const with a = q r: a 10 x 10 problem.
+    q, r = np.linalg.qr(a)
+    scale = np.maximum(np.linalg.norm(r, axis=0), 1e-12)  # column scaling for the solver
+    key = lambda v: None if v is None else tuple(tuple(float(c) for c in np.ravel(p)) for p in v)  # noqa: E731
+    problem, x, (r_par, z_par, inv_scale), cp = _sdp_problem(method, key(ellipsoid), key(com_box))
+    r_par.value, z_par.value, inv_scale.value = r / scale, q.T @ b, 1.0 / scale
     try:
         problem.solve(solver=cp.CLARABEL)
     except cp.error.SolverError as err:

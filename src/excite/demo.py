@@ -1,0 +1,69 @@
+"""The main job end to end on one start configuration: plan online, simulate, estimate."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from excite.dynamics.inertia import InertialParameters
+from excite.dynamics.regressor import payload_regressor
+from excite.estimation.estimators import PayloadEstimate, estimate_payload, relative_error
+from excite.estimation.simulate import NoiseModel, simulate_torques
+from excite.learning.planner import PlannedTrajectory, Planner
+from excite.trajectory.constraints import joint_bounds
+
+Array = NDArray[np.float64]
+
+DEMO_PAYLOAD = InertialParameters.box(2.0, [0.08, 0.06, 0.10], com=[0.01, -0.02, 0.06])
+
+
+@dataclass(frozen=True, eq=False)
+class DemoResult:
+    """What ``excite demo`` shows: the trajectory, its planning latency, the estimate."""
+
+    trajectory: PlannedTrajectory
+    latency_s: float
+    payload: InertialParameters
+    estimate: PayloadEstimate
+    relative_error: float
+    figures: tuple[Path, ...]
+
+
+def run_demo(q0: ArrayLike | None = None, seed: int = 0, payload: InertialParameters = DEMO_PAYLOAD,
+             noise: NoiseModel | None = None, method: str = "lmi", out_dir: str | Path | None = None,
+             planner: Planner | None = None) -> DemoResult:
+    """Plan an exciting trajectory for q0 (default: random in the training region) with the
+    shipped ur5e model, simulate the arm carrying ``payload`` with the paper's noise (1% of
+    |tau'|), estimate the payload, and write two figures to ``out_dir`` if given."""
+    planner = planner or Planner.load()
+    rng = np.random.default_rng(seed)
+    if q0 is None:
+        lo, hi = planner.region
+        q0 = rng.uniform(lo, hi, planner.robot.n_joints)
+    q0 = np.asarray(q0, dtype=float)
+    planner.plan(q0)  # warm, so the latency shown is the online one
+    traj = planner.plan(q0)
+    latency = traj.elapsed_s
+    q, dq, ddq = traj.samples()
+    measured = simulate_torques(planner.robot, payload, q, dq, ddq, noise or NoiseModel("paper", 0.01), rng)
+    y = payload_regressor(planner.robot, q, dq, ddq)
+    est = estimate_payload(y, measured.load.ravel(), method, n_joints=planner.robot.n_joints)  # type: ignore[arg-type]
+    figures: tuple[Path, ...] = ()
+    if out_dir is not None:
+        from excite.plots import plot_estimate, plot_trajectory
+
+        out = Path(out_dir)
+        bounds = joint_bounds(planner.robot, q0, planner.limits)
+        figures = (
+            plot_trajectory(traj, bounds, out / "trajectory.png",
+                            f"{planner.robot.name}: planned in {latency * 1e6:.0f} us, f = {traj.f:.4g}",
+                            planner.robot.joint_names),
+            plot_estimate(traj.spec.times, measured.load, (y @ est.phi).reshape(measured.load.shape),
+                          payload.to_phi(), est.phi, out / "estimate.png",
+                          f"{est.method} estimate of a {payload.mass:g} kg payload, "
+                          f"error {100 * relative_error(est.phi, payload.to_phi()):.2f}%"),
+        )
+    return DemoResult(traj, latency, payload, est, relative_error(est.phi, payload.to_phi()), figures)
