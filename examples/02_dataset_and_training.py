@@ -11,8 +11,14 @@ from excite.robot import load_robot
 
 model = load_robot("ur5e")
 with tempfile.TemporaryDirectory() as tmp:
-    store = generate(model, n=24, store=Path(tmp) / "ur5e.sqlite", seed=0,
-                     solver=SolverSettings(starts=2), workers=1)
+    store = generate(
+        model,
+        n=24,
+        store=Path(tmp) / "ur5e.sqlite",
+        seed=0,
+        solver=SolverSettings(starts=2),
+        workers=1,
+    )
     print("solved:", store.status_counts())
     store.close()
     train(Path(tmp) / "ur5e.sqlite", "poly", Path(tmp) / "poly.excite")

@@ -29,14 +29,20 @@ def with_prismatic() -> RobotModel:
     return RobotModel(**{**kwargs, "name": "ur5e-p", "prismatic": prismatic, "axes": axes})
 
 
-ROBOTS = {"ur5e": lambda: load_robot("ur5e"), "puma560": lambda: load_robot("puma560"),
-          "prismatic": with_prismatic}
+ROBOTS = {
+    "ur5e": lambda: load_robot("ur5e"),
+    "puma560": lambda: load_robot("puma560"),
+    "prismatic": with_prismatic,
+}
 
 
 def random_payload(rng):
     rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-    return InertialParameters(rng.uniform(0.5, 5), rng.normal(scale=0.1, size=3),
-                              rot @ np.diag(rng.uniform(0.005, 0.05, 3)) @ rot.T)
+    return InertialParameters(
+        rng.uniform(0.5, 5),
+        rng.normal(scale=0.1, size=3),
+        rot @ np.diag(rng.uniform(0.005, 0.05, 3)) @ rot.T,
+    )
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -46,7 +52,9 @@ def test_regressor_times_phi_is_torque_difference(name, rng):
     q[:5] *= 1e-3  # near the zero configuration (singular for the UR5e wrist)
     for _ in range(3):
         payload = random_payload(rng)
-        tau_l = inverse_dynamics(model.with_payload(payload), q, dq, ddq) - inverse_dynamics(model, q, dq, ddq)
+        tau_l = inverse_dynamics(model.with_payload(payload), q, dq, ddq) - inverse_dynamics(
+            model, q, dq, ddq
+        )
         y = payload_regressor(model, q, dq, ddq)
         scale = np.abs(tau_l).max()
         assert np.abs(y @ payload.to_phi() - tau_l.ravel()).max() <= 1e-9 * scale
@@ -72,8 +80,9 @@ def test_full_regressor_reproduces_torques(name, rng):
     q, dq, ddq = rng.normal(size=(3, 10, 6))
     y = full_regressor(model, q, dq, ddq)
     assert y.shape == (60, 60)
-    np.testing.assert_allclose(y @ model.link_phi.ravel(), inverse_dynamics(model, q, dq, ddq).ravel(),
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        y @ model.link_phi.ravel(), inverse_dynamics(model, q, dq, ddq).ravel(), atol=1e-10
+    )
     np.testing.assert_allclose(y[:, -10:], payload_regressor(model, q, dq, ddq), atol=1e-12)
 
 
@@ -91,7 +100,8 @@ def test_vjp_matches_finite_differences(name, rng):
 
     bars = payload_regressor_vjp(model, q, dq, ddq, w)
     fast = _kernels.payload_regressor_vjp_kernel(
-        *kernel_arrays(model), q.T.copy(), dq.T.copy(), ddq.T.copy(), w.transpose(2, 1, 0).copy())
+        *kernel_arrays(model), q.T.copy(), dq.T.copy(), ddq.T.copy(), w.transpose(2, 1, 0).copy()
+    )
     eps = 1e-6
     for which, bar in enumerate(bars):
         np.testing.assert_allclose(fast[which].T, bar, atol=1e-11 * np.abs(bar).max())
@@ -114,7 +124,9 @@ def test_base_parameters_rank():
     # A single joint moving: far fewer payload combinations are identifiable.
     q1 = np.zeros((50, 6))
     q1[:, 5] = np.linspace(0, 2, 50)
-    rank1, basis1 = base_parameters(payload_regressor(model, q1, np.zeros_like(q1), np.zeros_like(q1)))
+    rank1, basis1 = base_parameters(
+        payload_regressor(model, q1, np.zeros_like(q1), np.zeros_like(q1))
+    )
     assert rank1 < 10 and basis1.shape == (10, rank1)
 
 

@@ -20,7 +20,9 @@ def random_body(rng):
     a = rng.normal(size=(3, 3))
     rot, _ = np.linalg.qr(a)
     moments = rng.uniform(0.01, 0.1, 3)
-    return InertialParameters(rng.uniform(0.5, 5), rng.normal(scale=0.1, size=3), rot @ np.diag(moments) @ rot.T)
+    return InertialParameters(
+        rng.uniform(0.5, 5), rng.normal(scale=0.1, size=3), rot @ np.diag(moments) @ rot.T
+    )
 
 
 def test_phi_order_and_round_trip():
@@ -41,7 +43,9 @@ def test_bracket_map_matches_spatial_inertia(rng):
     for _ in range(5):
         phi = random_body(rng).to_phi()
         x = rng.normal(size=6)
-        np.testing.assert_allclose(spatial_inertia(phi) @ x, inertia_matrix_product(x) @ phi, atol=1e-14)
+        np.testing.assert_allclose(
+            spatial_inertia(phi) @ x, inertia_matrix_product(x) @ phi, atol=1e-14
+        )
 
 
 def test_payload_attachment_is_eq3(rng):
@@ -51,16 +55,22 @@ def test_payload_attachment_is_eq3(rng):
     m_n, p_n = model.link_phi[-1, 9], model.link_phi[-1, 6:9] / model.link_phi[-1, 9]
     m_new = loaded.link_phi[-1, 9]
     assert m_new == pytest.approx(m_n + payload.mass)
-    np.testing.assert_allclose(loaded.link_phi[-1, 6:9] / m_new,
-                               (m_n * p_n + payload.mass * payload.com) / (m_n + payload.mass))
-    np.testing.assert_allclose(loaded.link_phi[-1, :6], model.link_phi[-1, :6] + payload.to_phi()[:6])
+    np.testing.assert_allclose(
+        loaded.link_phi[-1, 6:9] / m_new,
+        (m_n * p_n + payload.mass * payload.com) / (m_n + payload.mass),
+    )
+    np.testing.assert_allclose(
+        loaded.link_phi[-1, :6], model.link_phi[-1, :6] + payload.to_phi()[:6]
+    )
     np.testing.assert_array_equal(loaded.link_phi[:-1], model.link_phi[:-1])
 
 
 def test_tool_frame_transform(rng):
     body = random_body(rng)
     angle = 0.7
-    rot = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    rot = np.array(
+        [[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]]
+    )
     trans = np.array([0.0, 0.0, 0.12])
     moved = body.transformed(rot, trans)
     np.testing.assert_allclose(moved.com, rot @ body.com + trans)

@@ -33,7 +33,9 @@ TWO_LINK_URDF = """<?xml version="1.0"?>
 
 def write_urdf(tmp_path, mass="2.0", ixy="0", axis="0 0 1", text=None):
     path = tmp_path / "arm.urdf"
-    path.write_text(text if text is not None else TWO_LINK_URDF.format(mass=mass, ixy=ixy, axis=axis))
+    path.write_text(
+        text if text is not None else TWO_LINK_URDF.format(mass=mass, ixy=ixy, axis=axis)
+    )
     return path
 
 
@@ -53,7 +55,7 @@ def test_ur5e_pins_published_values():
     # Flange: with q = 0 the UR5e's tool flange sits at x = -(0.425 + 0.3922), y = -(0.1333 + 0.0996)
     from excite.dynamics import forward_kinematics
 
-    rot, pos = forward_kinematics(model, np.zeros(6))
+    _rot, pos = forward_kinematics(model, np.zeros(6))
     assert pos[-1] == pytest.approx([-0.8172, -0.2329, 0.1625 - 0.0997], abs=1e-12)
 
 
@@ -71,7 +73,9 @@ def test_ur5e_inertia_rotated_from_ros_frames():
     for i in (1, 2, 5):
         np.testing.assert_allclose(dh[i], ros[i])
     for i in range(6):  # a rotation keeps the principal moments
-        np.testing.assert_allclose(np.linalg.eigvalsh(dh[i]), np.linalg.eigvalsh(ros[i]), rtol=1e-12)
+        np.testing.assert_allclose(
+            np.linalg.eigvalsh(dh[i]), np.linalg.eigvalsh(ros[i]), rtol=1e-12
+        )
 
 
 def test_puma_limits_in_radians():
@@ -107,7 +111,11 @@ def test_urdf_merges_fixed_locks_and_converts(tmp_path):
     link = 2.0 * (0.2**2 * np.eye(3) - np.outer([0.2, 0, 0], [0.2, 0, 0])) + expected
     np.testing.assert_allclose(inertia_origin, link + tool, atol=1e-12)
     three = load_urdf(path)
-    assert three.joint_names == ("j1", "j2", "j_finger") and three.prismatic.tolist() == [False, False, True]
+    assert three.joint_names == ("j1", "j2", "j_finger") and three.prismatic.tolist() == [
+        False,
+        False,
+        True,
+    ]
     tip = load_urdf(path, tip_link="l2", lock_joints={"j_finger": 0.02})
     assert tip.n_joints == 2
 

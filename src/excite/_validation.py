@@ -24,8 +24,10 @@ def as_float_array(
         if arr.ndim != len(shape) or any(
             want is not None and got != want for got, want in zip(arr.shape, shape, strict=True)
         ):
-            want_txt = "(" + ", ".join("N" if s is None else str(s) for s in shape) + (
-                ",)" if len(shape) == 1 else ")"
+            want_txt = (
+                "("
+                + ", ".join("N" if s is None else str(s) for s in shape)
+                + (",)" if len(shape) == 1 else ")")
             )
             raise ShapeError(f"{name} must have shape {want_txt}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):

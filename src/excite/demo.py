@@ -32,9 +32,15 @@ class DemoResult:
     figures: tuple[Path, ...]
 
 
-def run_demo(q0: ArrayLike | None = None, seed: int = 0, payload: InertialParameters = DEMO_PAYLOAD,
-             noise: NoiseModel | None = None, method: str = "lmi", out_dir: str | Path | None = None,
-             planner: Planner | None = None) -> DemoResult:
+def run_demo(
+    q0: ArrayLike | None = None,
+    seed: int = 0,
+    payload: InertialParameters = DEMO_PAYLOAD,
+    noise: NoiseModel | None = None,
+    method: str = "lmi",
+    out_dir: str | Path | None = None,
+    planner: Planner | None = None,
+) -> DemoResult:
     """Plan an exciting trajectory for q0 (default: random in the training region) with the
     shipped ur5e model, simulate the arm carrying ``payload`` with the paper's noise (1% of
     |tau'|), estimate the payload, and write two figures to ``out_dir`` if given."""
@@ -48,7 +54,9 @@ def run_demo(q0: ArrayLike | None = None, seed: int = 0, payload: InertialParame
     traj = planner.plan(q0)
     latency = traj.elapsed_s
     q, dq, ddq = traj.samples()
-    measured = simulate_torques(planner.robot, payload, q, dq, ddq, noise or NoiseModel("paper", 0.01), rng)
+    measured = simulate_torques(
+        planner.robot, payload, q, dq, ddq, noise or NoiseModel("paper", 0.01), rng
+    )
     y = payload_regressor(planner.robot, q, dq, ddq)
     est = estimate_payload(y, measured.load.ravel(), method, n_joints=planner.robot.n_joints)  # type: ignore[arg-type]
     figures: tuple[Path, ...] = ()
@@ -58,12 +66,24 @@ def run_demo(q0: ArrayLike | None = None, seed: int = 0, payload: InertialParame
         out = Path(out_dir)
         bounds = joint_bounds(planner.robot, q0, planner.limits)
         figures = (
-            plot_trajectory(traj, bounds, out / "trajectory.png",
-                            f"{planner.robot.name}: planned in {latency * 1e6:.0f} us, f = {traj.f:.4g}",
-                            planner.robot.joint_names),
-            plot_estimate(traj.spec.times, measured.load, (y @ est.phi).reshape(measured.load.shape),
-                          payload.to_phi(), est.phi, out / "estimate.png",
-                          f"{est.method} estimate of a {payload.mass:g} kg payload, "
-                          f"error {100 * relative_error(est.phi, payload.to_phi()):.2f}%"),
+            plot_trajectory(
+                traj,
+                bounds,
+                out / "trajectory.png",
+                f"{planner.robot.name}: planned in {latency * 1e6:.0f} us, f = {traj.f:.4g}",
+                planner.robot.joint_names,
+            ),
+            plot_estimate(
+                traj.spec.times,
+                measured.load,
+                (y @ est.phi).reshape(measured.load.shape),
+                payload.to_phi(),
+                est.phi,
+                out / "estimate.png",
+                f"{est.method} estimate of a {payload.mass:g} kg payload, "
+                f"error {100 * relative_error(est.phi, payload.to_phi()):.2f}%",
+            ),
         )
-    return DemoResult(traj, latency, payload, est, relative_error(est.phi, payload.to_phi()), figures)
+    return DemoResult(
+        traj, latency, payload, est, relative_error(est.phi, payload.to_phi()), figures
+    )

@@ -12,8 +12,13 @@ if TYPE_CHECKING:
     from excite.trajectory.fourier import FourierTrajectory
 
 
-def plot_trajectory(trajectory: FourierTrajectory, bounds: Bounds | None, path: str | Path,
-                    title: str = "", joint_names: tuple[str, ...] | None = None) -> Path:
+def plot_trajectory(
+    trajectory: FourierTrajectory,
+    bounds: Bounds | None,
+    path: str | Path,
+    title: str = "",
+    joint_names: tuple[str, ...] | None = None,
+) -> Path:
     """Write q, dq, ddq over one period (dense grid, samples marked) with the limits to ``path``."""
     import matplotlib
 
@@ -36,13 +41,19 @@ def plot_trajectory(trajectory: FourierTrajectory, bounds: Bounds | None, path: 
             if bounds is not None:
                 if d == 0:
                     for sign in (-1, 1):
-                        ax.axhline(trajectory.q0[i] + sign * bounds.q_range[i], color=c, ls=":", lw=0.8)
+                        ax.axhline(
+                            trajectory.q0[i] + sign * bounds.q_range[i], color=c, ls=":", lw=0.8
+                        )
                 else:
                     limit = (bounds.dq_max if d == 1 else bounds.ddq_max)[i]
                     if np.isfinite(limit):
                         for sign in (-1, 1):
-                            ax.axhline(sign * limit, color="k" if np.allclose(
-                                bounds.stacked()[d], limit) else c, ls="--", lw=0.8)
+                            ax.axhline(
+                                sign * limit,
+                                color="k" if np.allclose(bounds.stacked()[d], limit) else c,
+                                ls="--",
+                                lw=0.8,
+                            )
         ax.set_ylabel(labels[d])
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=min(6, trajectory.n_joints), fontsize=8, loc="upper right")
@@ -55,8 +66,15 @@ def plot_trajectory(trajectory: FourierTrajectory, bounds: Bounds | None, path: 
     return out
 
 
-def plot_estimate(t: np.ndarray, tau_load: np.ndarray, tau_fit: np.ndarray, phi_true: np.ndarray,
-                  phi_hat: np.ndarray, path: str | Path, title: str = "") -> Path:
+def plot_estimate(
+    t: np.ndarray,
+    tau_load: np.ndarray,
+    tau_fit: np.ndarray,
+    phi_true: np.ndarray,
+    phi_hat: np.ndarray,
+    path: str | Path,
+    title: str = "",
+) -> Path:
     """Write measured vs fitted load torques per joint and true vs estimated phi to ``path``."""
     import matplotlib
 
@@ -78,8 +96,12 @@ def plot_estimate(t: np.ndarray, tau_load: np.ndarray, tau_fit: np.ndarray, phi_
     ax.legend(ncol=n, fontsize=8)
     ax.grid(alpha=0.3)
     names = ["Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "m px", "m py", "m pz", "m"]
-    for j, (sl, label) in enumerate(((slice(0, 6), "inertia about the frame origin [kg m²]"),
-                                     (slice(6, 10), "first moments [kg m], mass [kg]"))):
+    for j, (sl, label) in enumerate(
+        (
+            (slice(0, 6), "inertia about the frame origin [kg m²]"),
+            (slice(6, 10), "first moments [kg m], mass [kg]"),
+        )
+    ):
         ax2 = fig.add_subplot(grid[1, j])
         idx = np.arange(sl.stop - sl.start)
         ax2.bar(idx - 0.2, phi_true[sl], 0.4, label="true")
@@ -96,8 +118,9 @@ def plot_estimate(t: np.ndarray, tau_load: np.ndarray, tau_fit: np.ndarray, phi_
     return out
 
 
-def box_plot(groups: dict[str, np.ndarray], path: str | Path, title: str, ylabel: str,
-             log: bool = False) -> Path:
+def box_plot(
+    groups: dict[str, np.ndarray], path: str | Path, title: str, ylabel: str, log: bool = False
+) -> Path:
     """A box plot of each named group of values (the paper's Fig. 1-4 style)."""
     import matplotlib
 

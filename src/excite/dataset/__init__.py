@@ -4,5 +4,14 @@ from excite.dataset.generate import Progress, SolverSettings, generate, solve_ta
 from excite.dataset.sampling import SAMPLERS, instance_rng, sample_q0
 from excite.dataset.store import DatasetStore, StoreError
 
-__all__ = ["SAMPLERS", "DatasetStore", "Progress", "SolverSettings", "StoreError", "generate",
-           "instance_rng", "sample_q0", "solve_task"]
+__all__ = [
+    "SAMPLERS",
+    "DatasetStore",
+    "Progress",
+    "SolverSettings",
+    "StoreError",
+    "generate",
+    "instance_rng",
+    "sample_q0",
+    "solve_task",
+]

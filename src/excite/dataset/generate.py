@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from excite import __version__
 from excite.dataset.sampling import SAMPLERS, Sampler, instance_rng, sample_q0
 from excite.dataset.store import DatasetStore, amplitude_names
+from excite.design.objective import Criterion
 from excite.exceptions import InvalidValueError
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits
@@ -31,8 +32,17 @@ from excite.trajectory.fourier import TrajectorySpec
 
 Array = NDArray[np.float64]
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
-FINGERPRINT = ("robot_hash", "n_joints", "spec", "limits", "solver", "seed", "sampler", "region",
-               "amplitude_columns")
+FINGERPRINT = (
+    "robot_hash",
+    "n_joints",
+    "spec",
+    "limits",
+    "solver",
+    "seed",
+    "sampler",
+    "region",
+    "amplitude_columns",
+)
 
 
 @dataclass(frozen=True)
@@ -41,13 +51,18 @@ class SolverSettings:
 
     starts: int = 8
     per_joint: bool = False
-    criterion: str = "paper"
+    criterion: Criterion = "paper"
     max_iterations: int = 200
     tolerance: float = 1e-7
 
     def to_dict(self) -> dict[str, Any]:
-        return {"starts": self.starts, "per_joint": self.per_joint, "criterion": self.criterion,
-                "max_iterations": self.max_iterations, "tolerance": self.tolerance}
+        return {
+            "starts": self.starts,
+            "per_joint": self.per_joint,
+            "criterion": self.criterion,
+            "max_iterations": self.max_iterations,
+            "tolerance": self.tolerance,
+        }
 
 
 @dataclass(frozen=True)
@@ -72,17 +87,31 @@ def solve_task(task: Task) -> dict[str, Any]:
     row.update({f"q0_{i + 1}": float(v) for i, v in enumerate(task.q0)})
     s = task.solver
     try:
-        result = design(task.model, task.q0, task.spec, task.limits, starts=s.starts,
-                        rng=instance_rng(task.seed, task.index), per_joint=s.per_joint,
-                        criterion=s.criterion, max_iterations=s.max_iterations,  # type: ignore[arg-type]
-                        tolerance=s.tolerance)
+        result = design(
+            task.model,
+            task.q0,
+            task.spec,
+            task.limits,
+            starts=s.starts,
+            rng=instance_rng(task.seed, task.index),
+            per_joint=s.per_joint,
+            criterion=s.criterion,
+            max_iterations=s.max_iterations,  # type: ignore[arg-type]
+            tolerance=s.tolerance,
+        )
     except Exception as err:  # recorded in the store, not raised: one bad q0 must not stop a run
         row.update(status=f"error: {type(err).__name__}: {err}", time_s=time.perf_counter() - start)
         return row
     names = amplitude_names(task.spec.n_harmonics, task.model.n_joints if s.per_joint else None)
     row.update(dict(zip(names, result.amplitudes.vector.tolist(), strict=True)))
-    row.update(f=result.f, cond=result.cond, sigma_min=result.sigma_min, status=result.status,
-               iterations=result.iterations, time_s=time.perf_counter() - start)
+    row.update(
+        f=result.f,
+        cond=result.cond,
+        sigma_min=result.sigma_min,
+        status=result.status,
+        iterations=result.iterations,
+        time_s=time.perf_counter() - start,
+    )
     return row
 
 
@@ -126,8 +155,9 @@ def _local_results(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}
     for var in _THREAD_VARS:  # inherited by the spawned workers before numpy loads there
         os.environ[var] = "1"
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_pin_threads)
+    pool = ProcessPoolExecutor(
+        workers, mp_context=multiprocessing.get_context("spawn"), initializer=_pin_threads
+    )
     for var, value in saved.items():
         if value is None:
             os.environ.pop(var, None)
@@ -160,7 +190,10 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         client.run(_pin_threads)
         queue = iter(tasks)
-        window = [client.submit(solve_task, t, pure=False) for t, _ in zip(queue, range(2 * n_workers))]
+        window = [
+            client.submit(solve_task, t, pure=False)
+            for t, _ in zip(queue, range(2 * n_workers), strict=False)
+        ]
         results = as_completed(window)
         for future in results:
             yield future.result()
@@ -205,11 +238,19 @@ def generate(
         raise InvalidValueError(f"workers must be at least 1, got {workers}")
     columns = amplitude_names(spec.n_harmonics, model.n_joints if solver.per_joint else None)
     meta = {
-        "robot": model.name, "robot_hash": model.content_hash, "n_joints": model.n_joints,
-        "joint_names": list(model.joint_names), "spec": spec.to_dict(), "limits": limits.to_dict(),
-        "solver": solver.to_dict(), "seed": int(seed), "sampler": sampler,
-        "region": [float(region[0]), float(region[1])], "amplitude_columns": list(columns),
-        "n_requested": int(n), "excite_version": __version__,
+        "robot": model.name,
+        "robot_hash": model.content_hash,
+        "n_joints": model.n_joints,
+        "joint_names": list(model.joint_names),
+        "spec": spec.to_dict(),
+        "limits": limits.to_dict(),
+        "solver": solver.to_dict(),
+        "seed": int(seed),
+        "sampler": sampler,
+        "region": [float(region[0]), float(region[1])],
+        "amplitude_columns": list(columns),
+        "n_requested": int(n),
+        "excite_version": __version__,
     }
     keys = FINGERPRINT if sampler == "uniform" else (*FINGERPRINT, "n_requested")
     db = DatasetStore.create_or_resume(store, meta, keys)
@@ -217,7 +258,9 @@ def generate(
     high = np.full(model.n_joints, region[1])
     q0 = sample_q0(n, low, high, seed, sampler)
     done = db.done_indices()
-    todo = [Task(i, q0[i], int(seed), model, spec, limits, solver) for i in range(n) if i not in done]
+    todo = [
+        Task(i, q0[i], int(seed), model, spec, limits, solver) for i in range(n) if i not in done
+    ]
     skipped = sum(1 for i in done if i < n)
     failed = sum(c for s, c in db.status_counts().items() if s != "ok")
     state = Progress(total=n, done=skipped, failed=failed, skipped=skipped, elapsed=0.0)

@@ -52,8 +52,13 @@ class Columns:
 def amplitude_names(n_harmonics: int, n_joints: int | None) -> tuple[str, ...]:
     """A_k, B_k (shared) or A_<joint>_<k>, B_<joint>_<k> (per joint), in solver-vector order."""
     if n_joints is None:
-        return (*(f"A_{k + 1}" for k in range(n_harmonics)), *(f"B_{k + 1}" for k in range(n_harmonics)))
-    return tuple(f"{ab}_{j + 1}_{k + 1}" for ab in "AB" for j in range(n_joints) for k in range(n_harmonics))
+        return (
+            *(f"A_{k + 1}" for k in range(n_harmonics)),
+            *(f"B_{k + 1}" for k in range(n_harmonics)),
+        )
+    return tuple(
+        f"{ab}_{j + 1}_{k + 1}" for ab in "AB" for j in range(n_joints) for k in range(n_harmonics)
+    )
 
 
 class DatasetStore:
@@ -93,22 +98,32 @@ class DatasetStore:
             raise StoreError(f"{p} is not an excite data set")
         if meta.get("format_version") != FORMAT_VERSION:
             db.close()
-            raise StoreError(f"{p} has data-set format version {meta.get('format_version')}; "
-                             f"this excite reads version {FORMAT_VERSION}")
+            raise StoreError(
+                f"{p} has data-set format version {meta.get('format_version')}; "
+                f"this excite reads version {FORMAT_VERSION}"
+            )
         return cls(p, db, meta)
 
     @classmethod
-    def create_or_resume(cls, path: str | Path, meta: Mapping[str, Any],
-                         fingerprint_keys: tuple[str, ...]) -> DatasetStore:
+    def create_or_resume(
+        cls, path: str | Path, meta: Mapping[str, Any], fingerprint_keys: tuple[str, ...]
+    ) -> DatasetStore:
         """Create the file with ``meta``, or reopen it if its ``fingerprint_keys`` match."""
         p = Path(path)
         if p.exists():
             store = cls.open(p)
-            diffs = [k for k in fingerprint_keys if store.meta.get(k) != json.loads(json.dumps(meta.get(k)))]
+            diffs = [
+                k
+                for k in fingerprint_keys
+                if store.meta.get(k) != json.loads(json.dumps(meta.get(k)))
+            ]
             if diffs:
                 store.close()
-                detail = "; ".join(f"{k}: file has {cls._short(store.meta.get(k))}, "
-                                   f"run has {cls._short(meta.get(k))}" for k in diffs)
+                detail = "; ".join(
+                    f"{k}: file has {cls._short(store.meta.get(k))}, "
+                    f"run has {cls._short(meta.get(k))}"
+                    for k in diffs
+                )
                 raise StoreError(f"{p} was made with other settings ({detail}); use another --out")
             return store
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -118,9 +133,13 @@ class DatasetStore:
         numeric = ", ".join(f'"{c}" REAL' for c in columns.numeric)
         with db:
             db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
-            db.executemany("INSERT INTO meta VALUES (?, ?)", [(k, json.dumps(v)) for k, v in full.items()])
-            db.execute(f"CREATE TABLE instances (idx INTEGER PRIMARY KEY, {numeric}, "
-                       "status TEXT NOT NULL, worker TEXT)")
+            db.executemany(
+                "INSERT INTO meta VALUES (?, ?)", [(k, json.dumps(v)) for k, v in full.items()]
+            )
+            db.execute(
+                f"CREATE TABLE instances (idx INTEGER PRIMARY KEY, {numeric}, "
+                "status TEXT NOT NULL, worker TEXT)"
+            )
         return cls(p, db, json.loads(json.dumps(full)))
 
     @staticmethod
@@ -138,12 +157,18 @@ class DatasetStore:
         placeholders = ", ".join("?" for _ in cols)
         names = ", ".join(f'"{c}"' for c in cols)
         with self._db:
-            self._db.execute(f"INSERT OR IGNORE INTO instances ({names}) VALUES ({placeholders})", values)
+            self._db.execute(
+                f"INSERT OR IGNORE INTO instances ({names}) VALUES ({placeholders})", values
+            )
 
     def count(self, status: str | None = None) -> int:
         if status is None:
             return int(self._db.execute("SELECT COUNT(*) FROM instances").fetchone()[0])
-        return int(self._db.execute("SELECT COUNT(*) FROM instances WHERE status = ?", (status,)).fetchone()[0])
+        return int(
+            self._db.execute(
+                "SELECT COUNT(*) FROM instances WHERE status = ?", (status,)
+            ).fetchone()[0]
+        )
 
     def status_counts(self) -> dict[str, int]:
         rows = self._db.execute("SELECT status, COUNT(*) FROM instances GROUP BY status").fetchall()
@@ -151,7 +176,10 @@ class DatasetStore:
 
     def rows(self) -> Iterator[tuple[Any, ...]]:
         yield from self._db.execute(
-            "SELECT " + ", ".join(f'"{c}"' for c in self.columns.all) + " FROM instances ORDER BY idx")
+            "SELECT "
+            + ", ".join(f'"{c}"' for c in self.columns.all)
+            + " FROM instances ORDER BY idx"
+        )
 
     def arrays(self, status: str | None = "ok") -> dict[str, Array]:
         """Columns as arrays, rows ordered by idx; ``status=None`` keeps every row.
@@ -167,8 +195,11 @@ class DatasetStore:
         return {
             "idx": np.array([r[0] for r in data], dtype=int),
             "q0": table[:, :n],
-            "amplitudes": table[:, n:n + p],
-            **{name: table[:, n + p + i] for i, name in enumerate(("f", "cond", "sigma_min", "iterations", "time_s"))},
+            "amplitudes": table[:, n : n + p],
+            **{
+                name: table[:, n + p + i]
+                for i, name in enumerate(("f", "cond", "sigma_min", "iterations", "time_s"))
+            },
             "status": np.array([r[-2] for r in data], dtype=str),
             "worker": np.array([r[-1] or "" for r in data], dtype=str),
         }
@@ -179,7 +210,7 @@ class DatasetStore:
         suffix = out.suffix.lower()
         if suffix == ".npz":
             arrays = self.arrays(status=None)
-            np.savez_compressed(out, meta=json.dumps(self.meta), **arrays)
+            np.savez_compressed(out, meta=json.dumps(self.meta), **arrays)  # type: ignore[arg-type]
         elif suffix == ".csv":
             import csv
 

@@ -19,4 +19,11 @@ class _CallableModule(types.ModuleType):
 
 sys.modules[__name__].__class__ = _CallableModule
 
-__all__ = ["CRITERIA", "DesignResult", "ExcitationObjective", "ObjectiveReport", "design", "random_start"]
+__all__ = [
+    "CRITERIA",
+    "DesignResult",
+    "ExcitationObjective",
+    "ObjectiveReport",
+    "design",
+    "random_start",
+]

@@ -65,9 +65,15 @@ class ExcitationObjective:
     weights applied to Y_L's columns first (the paper's footnote 1).
     """
 
-    def __init__(self, model: RobotModel, q0: ArrayLike, spec: TrajectorySpec | None = None,
-                 per_joint: bool = False, criterion: Criterion = "paper",
-                 column_scale: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        model: RobotModel,
+        q0: ArrayLike,
+        spec: TrajectorySpec | None = None,
+        per_joint: bool = False,
+        criterion: Criterion = "paper",
+        column_scale: ArrayLike | None = None,
+    ) -> None:
         if criterion not in CRITERIA:
             raise InvalidValueError(f"unknown criterion {criterion!r}; use one of {CRITERIA}")
         self.model = model
@@ -103,8 +109,9 @@ class ExcitationObjective:
 
     def amplitudes(self, x: ArrayLike) -> Amplitudes:
         """The amplitudes of solver variables x (n_variables,)."""
-        return Amplitudes.from_vector(x, self.spec.n_harmonics,
-                                      self.model.n_joints if self.per_joint else None)
+        return Amplitudes.from_vector(
+            x, self.spec.n_harmonics, self.model.n_joints if self.per_joint else None
+        )
 
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         if x.shape != (self.n_variables,) or not np.all(np.isfinite(x)):
@@ -142,7 +149,7 @@ class ExcitationObjective:
         y = self.regressor(x)
         if self.column_scale is not None:
             y = y * self.column_scale
-        sv = np.linalg.svd(y, compute_uv=False)
+        sv = np.asarray(np.linalg.svd(y, compute_uv=False), dtype=float)
         if sv[0] == 0 or sv[-1] <= RANK_TOL * sv[0]:
             return ObjectiveReport(np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient")
         f, _ = _criterion(self.criterion, sv)
@@ -165,8 +172,10 @@ class ExcitationObjective:
             raise ShapeError(f"xs must be finite with shape (m, {self.n_variables}), got {x.shape}")
         m, n, samples = len(x), self.model.n_joints, self.spec.n_samples
         coef = x[:, self._gather]  # (m, n, 2K)
-        states = [np.ascontiguousarray((coef @ basis).transpose(1, 0, 2).reshape(n, m * samples))
-                  for basis in self._basis_t]
+        states = [
+            np.ascontiguousarray((coef @ basis).transpose(1, 0, 2).reshape(n, m * samples))
+            for basis in self._basis_t
+        ]
         states[0] += self.q0[:, None]
         y = payload_regressor_kernel(*self._kernel_args, *states).reshape(10, n, m, samples)
         out = np.empty(m)
@@ -198,7 +207,9 @@ class ExcitationObjective:
                 weight_flat = self.column_scale[:, None] * weight_flat
             weight = weight_flat.reshape(y.shape)
         bars = payload_regressor_vjp_kernel(*self._kernel_args, *states, weight)
-        grad_coef = sum(bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True))  # (n, 2K)
+        grad_coef = sum(
+            bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True)
+        )  # (n, 2K)
         k = self.spec.n_harmonics
         if self.per_joint:
             grad = np.concatenate([grad_coef[:, :k].ravel(), grad_coef[:, k:].ravel()])

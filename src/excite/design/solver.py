@@ -86,13 +86,15 @@ class _EpigraphProblem:
         self.pairs = self.groups * k
         self.k = k
         weights = constraint_weights(spec)  # (3, K)
-        rhs = bounds.stacked() if objective.per_joint else bounds.stacked().min(axis=1, keepdims=True)
+        rhs = (
+            bounds.stacked() if objective.per_joint else bounds.stacked().min(axis=1, keepdims=True)
+        )
         rows, values = [], []
         for c in range(3):
             for g in range(self.groups):
                 if np.isfinite(rhs[c, g]):
                     row = np.zeros(self.pairs)
-                    row[g * k:(g + 1) * k] = weights[c]
+                    row[g * k : (g + 1) * k] = weights[c]
                     rows.append(row)
                     values.append(rhs[c, g])
         self.lin_rows, self.lin_rhs = np.array(rows), np.array(values)
@@ -107,14 +109,14 @@ class _EpigraphProblem:
         for g in range(self.groups):
             for row in eq_one:
                 full = np.zeros(3 * p)
-                full[g * k:(g + 1) * k] = row[:k]
-                full[p + g * k:p + (g + 1) * k] = row[k:]
+                full[g * k : (g + 1) * k] = row[:k]
+                full[p + g * k : p + (g + 1) * k] = row[k:]
                 eq_rows.append(full)
         self.eq = np.array(eq_rows)
 
     def split(self, z: Array) -> tuple[Array, Array, Array]:
         p = self.pairs
-        return z[:p], z[p:2 * p], z[2 * p:]
+        return z[:p], z[p : 2 * p], z[2 * p :]
 
     def constraints(self) -> list[dict[str, object]]:
         p = self.pairs
@@ -131,40 +133,55 @@ class _EpigraphProblem:
         return [
             {"type": "eq", "fun": lambda z: self.eq @ z, "jac": lambda z: self.eq},
             {"type": "ineq", "fun": cone, "jac": cone_jac},
-            {"type": "ineq", "fun": lambda z: self.lin_rhs - self.lin_rows @ z[2 * p:],
-             "jac": lambda z: -lin_jac},
+            {
+                "type": "ineq",
+                "fun": lambda z: self.lin_rhs - self.lin_rows @ z[2 * p :],
+                "jac": lambda z: -lin_jac,
+            },
         ]
 
     def fun(self, z: Array) -> tuple[float, Array]:
-        f, g = self.objective.value_and_grad(z[:2 * self.pairs])
+        f, g = self.objective.value_and_grad(z[: 2 * self.pairs])
         if not np.isfinite(f):
             return _BIG, np.zeros_like(z)
         return f, np.concatenate([g, np.zeros(self.pairs)])
 
     def lift(self, x: Array) -> Array:
-        a, b = x[:self.pairs], x[self.pairs:]
+        a, b = x[: self.pairs], x[self.pairs :]
         return np.concatenate([x, np.hypot(a, b)])
 
 
-def random_start(objective: ExcitationObjective, bounds: Bounds, limits: Limits,
-                 rng: np.random.Generator) -> Amplitudes:
+def random_start(
+    objective: ExcitationObjective, bounds: Bounds, limits: Limits, rng: np.random.Generator
+) -> Amplitudes:
     """A random feasible design: Gaussian amplitudes decaying with k, projected (Remark 2)."""
     spec = objective.spec
     k = np.arange(1, spec.n_harmonics + 1)
-    shape = (objective.model.n_joints, spec.n_harmonics) if objective.per_joint else (spec.n_harmonics,)
+    shape = (
+        (objective.model.n_joints, spec.n_harmonics) if objective.per_joint else (spec.n_harmonics,)
+    )
     raw = Amplitudes(rng.normal(size=shape) / k, rng.normal(size=shape) / k)
     return project(raw, spec, bounds, "euclidean", limits.zero_initial_acceleration)
 
 
-def _finalise(objective: ExcitationObjective, amplitudes: Amplitudes, bounds: Bounds,
-              limits: Limits) -> Amplitudes:
+def _finalise(
+    objective: ExcitationObjective, amplitudes: Amplitudes, bounds: Bounds, limits: Limits
+) -> Amplitudes:
     """Exact equalities (Euclidean projection), then scale down if any inequality is exceeded."""
-    fixed = project(amplitudes, objective.spec, bounds, "euclidean", limits.zero_initial_acceleration,
-                    allow_up=False)
+    fixed = project(
+        amplitudes,
+        objective.spec,
+        bounds,
+        "euclidean",
+        limits.zero_initial_acceleration,
+        allow_up=False,
+    )
     return fixed.canonical()
 
 
-def _torque_safe(model: RobotModel, trajectory: FourierTrajectory, limits: Limits) -> FourierTrajectory:
+def _torque_safe(
+    model: RobotModel, trajectory: FourierTrajectory, limits: Limits
+) -> FourierTrajectory:
     """Scale the motion down (bisection) until the worst-case payload torques are within limits."""
     if limits.torque_payload_mass is None or not np.all(np.isfinite(model.tau_max)):
         return trajectory
@@ -176,8 +193,9 @@ def _torque_safe(model: RobotModel, trajectory: FourierTrajectory, limits: Limit
     if peak_torque_ratio(model, trajectory, limits) <= 1.0:
         return trajectory
     if peak_torque_ratio(model, scaled(0.0), limits) > 1.0:
-        warnings.warn("torque limits are exceeded by gravity alone at q0; motion left unscaled",
-                      stacklevel=3)
+        warnings.warn(
+            "torque limits are exceeded by gravity alone at q0; motion left unscaled", stacklevel=3
+        )
         return trajectory
     lo, hi = 0.0, 1.0
     for _ in range(30):
@@ -215,8 +233,11 @@ def design(
     objective = ExcitationObjective(model, q0_arr, spec, per_joint, criterion, column_scale)
     problem = _EpigraphProblem(objective, bounds, limits)
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    start_list = ([random_start(objective, bounds, limits, generator) for _ in range(starts)]
-                  if isinstance(starts, int) else list(starts))
+    start_list = (
+        [random_start(objective, bounds, limits, generator) for _ in range(starts)]
+        if isinstance(starts, int)
+        else list(starts)
+    )
     best: tuple[float, Amplitudes, int, bool] | None = None
     start_f = np.full(len(start_list), np.inf)
     for i, start in enumerate(start_list):
@@ -228,14 +249,22 @@ def design(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             sol = minimize(
-                lambda z, s=scale: tuple(v / s for v in problem.fun(z)), z0, jac=True,
-                method="SLSQP", constraints=problem.constraints(),
+                lambda z, s=scale: tuple(v / s for v in problem.fun(z)),
+                z0,
+                jac=True,
+                method="SLSQP",
+                constraints=problem.constraints(),
                 bounds=[(None, None)] * (2 * problem.pairs) + [(0.0, None)] * problem.pairs,
                 options={"maxiter": max_iterations, "ftol": tolerance},
             )
-        candidate = _finalise(objective, Amplitudes.from_vector(
-            sol.x[:2 * problem.pairs], spec.n_harmonics, model.n_joints if per_joint else None),
-            bounds, limits)
+        candidate = _finalise(
+            objective,
+            Amplitudes.from_vector(
+                sol.x[: 2 * problem.pairs], spec.n_harmonics, model.n_joints if per_joint else None
+            ),
+            bounds,
+            limits,
+        )
         f = objective.value(candidate.vector)
         if not np.isfinite(f) or f > f0:  # keep the (feasible) start if SLSQP made it worse
             candidate, f = start.canonical(), f0
@@ -243,24 +272,39 @@ def design(
         if best is None or f < best[0]:
             best = (f, candidate, int(sol.nit), bool(sol.status == 9))
     if best is None:
-        amplitudes = start_list[0] if start_list else Amplitudes(np.zeros(spec.n_harmonics),
-                                                                 np.zeros(spec.n_harmonics))
+        amplitudes = (
+            start_list[0]
+            if start_list
+            else Amplitudes(np.zeros(spec.n_harmonics), np.zeros(spec.n_harmonics))
+        )
         best = (np.inf, amplitudes, 0, False)
     _, amplitudes, iterations, hit_cap = best
     trajectory = _torque_safe(model, FourierTrajectory(spec, q0_arr, amplitudes), limits)
     amplitudes = trajectory.amplitudes
     report = objective.report(amplitudes.vector)
     status = "failed" if report.status != "ok" else ("not_converged" if hit_cap else "ok")
-    used = problem.lin_rows @ problem.lift(amplitudes.vector)[2 * problem.pairs:]
-    active = tuple(name for name, u, r in zip(problem.lin_names, used, problem.lin_rhs, strict=True)
-                   if u >= r * (1 - 1e-6))
+    used = problem.lin_rows @ problem.lift(amplitudes.vector)[2 * problem.pairs :]
+    active = tuple(
+        name
+        for name, u, r in zip(problem.lin_names, used, problem.lin_rhs, strict=True)
+        if u >= r * (1 - 1e-6)
+    )
     assert constraint_violation(amplitudes, spec, bounds, limits.zero_initial_acceleration) <= 1e-8
     return DesignResult(
-        amplitudes=amplitudes, f=report.f, cond=report.cond, sigma_min=report.sigma_min,
-        status=status, iterations=iterations, n_starts=len(start_list),
-        elapsed=time.perf_counter() - t_start, trajectory=trajectory, start_f=start_f,
-        active=active, peak=peak_motion(trajectory),
-        torque_ratio=None if limits.torque_payload_mass is None
+        amplitudes=amplitudes,
+        f=report.f,
+        cond=report.cond,
+        sigma_min=report.sigma_min,
+        status=status,
+        iterations=iterations,
+        n_starts=len(start_list),
+        elapsed=time.perf_counter() - t_start,
+        trajectory=trajectory,
+        start_f=start_f,
+        active=active,
+        peak=peak_motion(trajectory),
+        torque_ratio=None
+        if limits.torque_payload_mass is None
         else peak_torque_ratio(model, trajectory, limits),
     )
 

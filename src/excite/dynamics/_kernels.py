@@ -27,12 +27,44 @@ def _sincos(x):  # type: ignore[no-untyped-def]
     k = np.rint(x * _TWO_OVER_PI)
     r = (x - k * _PIO2_HI) - k * _PIO2_LO
     z = r * r
-    s = r + r * z * (-1.66666666666666307295e-1 + z * (8.33333333332211858878e-3 + z * (
-        -1.98412698295895385996e-4 + z * (2.75573136213857245213e-6 + z * (
-            -2.50507477628578072866e-8 + z * 1.58962301576546568060e-10)))))
-    c = 1.0 - 0.5 * z + z * z * (4.16666666666665929218e-2 + z * (-1.38888888888730564116e-3 + z * (
-        2.48015872888517045348e-5 + z * (-2.75573141792967388112e-7 + z * (
-            2.08757008419747316778e-9 + z * -1.13585365213876817300e-11)))))
+    s = r + r * z * (
+        -1.66666666666666307295e-1
+        + z
+        * (
+            8.33333333332211858878e-3
+            + z
+            * (
+                -1.98412698295895385996e-4
+                + z
+                * (
+                    2.75573136213857245213e-6
+                    + z * (-2.50507477628578072866e-8 + z * 1.58962301576546568060e-10)
+                )
+            )
+        )
+    )
+    c = (
+        1.0
+        - 0.5 * z
+        + z
+        * z
+        * (
+            4.16666666666665929218e-2
+            + z
+            * (
+                -1.38888888888730564116e-3
+                + z
+                * (
+                    2.48015872888517045348e-5
+                    + z
+                    * (
+                        -2.75573141792967388112e-7
+                        + z * (2.08757008419747316778e-9 + z * -1.13585365213876817300e-11)
+                    )
+                )
+            )
+        )
+    )
     quadrant = np.int64(k)
     swap = np.float64(quadrant & 1)  # branch-free quadrant selection keeps the loop vectorisable
     sign_s = 1.0 - 2.0 * np.float64((quadrant >> 1) & 1)
@@ -79,7 +111,14 @@ def _crm_t(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-u
 @njit(inline="always", **_JIT)
 def _inertia_mul(w, k, j, x0, x1, x2, x3, x4, x5):  # type: ignore[no-untyped-def]
     """G(w) x with G the spatial inertia (eq. 12) of the 10-vector w[:, k, j]."""
-    ixx, ixy, ixz, iyy, iyz, izz = w[0, k, j], w[1, k, j], w[2, k, j], w[3, k, j], w[4, k, j], w[5, k, j]
+    ixx, ixy, ixz, iyy, iyz, izz = (
+        w[0, k, j],
+        w[1, k, j],
+        w[2, k, j],
+        w[3, k, j],
+        w[4, k, j],
+        w[5, k, j],
+    )
     h0, h1, h2, m = w[6, k, j], w[7, k, j], w[8, k, j], w[9, k, j]
     return (
         ixx * x0 + ixy * x1 + ixz * x2 + h1 * x5 - h2 * x4,
@@ -115,8 +154,14 @@ def tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: i
         if prismatic[i]:
             for r in range(3):
                 for j in range(ns):
-                    rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
-                    pos[r, j] += (tmp[r, 0, j] * ax0 + tmp[r, 1, j] * ax1 + tmp[r, 2, j] * ax2) * q[i, j]
+                    rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = (
+                        tmp[r, 0, j],
+                        tmp[r, 1, j],
+                        tmp[r, 2, j],
+                    )
+                    pos[r, j] += (tmp[r, 0, j] * ax0 + tmp[r, 1, j] * ax1 + tmp[r, 2, j] * ax2) * q[
+                        i, j
+                    ]
         else:
             for j in range(ns):
                 s, cq = _sincos(q[i, j])
@@ -136,23 +181,28 @@ def tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: i
                 axis_world[i, r, j] = rot[r, 0, j] * ax0 + rot[r, 1, j] * ax1 + rot[r, 2, j] * ax2
     jac = np.empty((6, n, ns))
     for i in range(n):
-        for j in range(ns):
-            w0, w1, w2 = axis_world[i, 0, j], axis_world[i, 1, j], axis_world[i, 2, j]
-            if prismatic[i]:
-                l0, l1, l2 = w0, w1, w2
-                w0 = w1 = w2 = 0.0
-            else:
+        if prismatic[i]:  # branch outside the sample loop, which then vectorises
+            for j in range(ns):
+                w0, w1, w2 = axis_world[i, 0, j], axis_world[i, 1, j], axis_world[i, 2, j]
+                for r in range(3):
+                    jac[r, i, j] = 0.0
+                    jac[3 + r, i, j] = rot[0, r, j] * w0 + rot[1, r, j] * w1 + rot[2, r, j] * w2
+        else:
+            for j in range(ns):
+                w0, w1, w2 = axis_world[i, 0, j], axis_world[i, 1, j], axis_world[i, 2, j]
                 d0 = pos[0, j] - frame_pos[i, 0, j]
                 d1 = pos[1, j] - frame_pos[i, 1, j]
                 d2 = pos[2, j] - frame_pos[i, 2, j]
                 l0, l1, l2 = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0
-            for r in range(3):
-                jac[r, i, j] = rot[0, r, j] * w0 + rot[1, r, j] * w1 + rot[2, r, j] * w2
-                jac[3 + r, i, j] = rot[0, r, j] * l0 + rot[1, r, j] * l1 + rot[2, r, j] * l2
+                for r in range(3):
+                    jac[r, i, j] = rot[0, r, j] * w0 + rot[1, r, j] * w1 + rot[2, r, j] * w2
+                    jac[3 + r, i, j] = rot[0, r, j] * l0 + rot[1, r, j] * l1 + rot[2, r, j] * l2
     grav = np.zeros((6, ns))
     for r in range(3):
         for j in range(ns):
-            grav[3 + r, j] = rot[0, r, j] * a0_lin[0] + rot[1, r, j] * a0_lin[1] + rot[2, r, j] * a0_lin[2]
+            grav[3 + r, j] = (
+                rot[0, r, j] * a0_lin[0] + rot[1, r, j] * a0_lin[1] + rot[2, r, j] * a0_lin[2]
+            )
     v = np.zeros((6, ns))
     a = grav.copy()
     v_before = np.empty((n, 6, ns))
@@ -200,10 +250,19 @@ def payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, d
     out = np.empty((10, n, ns))
     for k in range(n):
         for j in range(ns):
-            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
+            x0, x1, x2, x3, x4, x5 = (
+                jac[0, k, j],
+                jac[1, k, j],
+                jac[2, k, j],
+                jac[3, k, j],
+                jac[4, k, j],
+                jac[5, k, j],
+            )
             v0, v1, v2, v3, v4, v5 = v[0, j], v[1, j], v[2, j], v[3, j], v[4, j], v[5, j]
             u = _crm(v0, v1, v2, v3, v4, v5, x0, x1, x2, x3, x4, x5)
-            ya = _bracket_left(x0, x1, x2, x3, x4, x5, a[0, j], a[1, j], a[2, j], a[3, j], a[4, j], a[5, j])
+            ya = _bracket_left(
+                x0, x1, x2, x3, x4, x5, a[0, j], a[1, j], a[2, j], a[3, j], a[4, j], a[5, j]
+            )
             yv = _bracket_left(u[0], u[1], u[2], u[3], u[4], u[5], v0, v1, v2, v3, v4, v5)
             for c in range(10):
                 out[c, k, j] = ya[c] - yv[c]
@@ -225,7 +284,14 @@ def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, d
     v_bar = np.zeros((6, ns))
     for k in range(n):
         for j in range(ns):
-            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
+            x0, x1, x2, x3, x4, x5 = (
+                jac[0, k, j],
+                jac[1, k, j],
+                jac[2, k, j],
+                jac[3, k, j],
+                jac[4, k, j],
+                jac[5, k, j],
+            )
             v0, v1, v2, v3, v4, v5 = v[0, j], v[1, j], v[2, j], v[3, j], v[4, j], v[5, j]
             ga = _inertia_mul(weight, k, j, a[0, j], a[1, j], a[2, j], a[3, j], a[4, j], a[5, j])
             gv = _inertia_mul(weight, k, j, v0, v1, v2, v3, v4, v5)
@@ -244,8 +310,22 @@ def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, d
     e = np.empty((6, n, ns))
     for k in range(n):
         for j in range(ns):
-            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
-            b0, b1, b2, b3, b4, b5 = a_bar[0, j], a_bar[1, j], a_bar[2, j], a_bar[3, j], a_bar[4, j], a_bar[5, j]
+            x0, x1, x2, x3, x4, x5 = (
+                jac[0, k, j],
+                jac[1, k, j],
+                jac[2, k, j],
+                jac[3, k, j],
+                jac[4, k, j],
+                jac[5, k, j],
+            )
+            b0, b1, b2, b3, b4, b5 = (
+                a_bar[0, j],
+                a_bar[1, j],
+                a_bar[2, j],
+                a_bar[3, j],
+                a_bar[4, j],
+                a_bar[5, j],
+            )
             p0, p1, p2 = v_before[k, 0, j], v_before[k, 1, j], v_before[k, 2, j]
             p3, p4, p5 = v_before[k, 3, j], v_before[k, 4, j], v_before[k, 5, j]
             d, dd = dq[k, j], ddq[k, j]
@@ -253,9 +333,20 @@ def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, d
             ddq_bar[k, j] = x0 * b0 + x1 * b1 + x2 * b2 + x3 * b3 + x4 * b4 + x5 * b5
             pj = _crm(p0, p1, p2, p3, p4, p5, x0, x1, x2, x3, x4, x5)
             pt = _crm_t(p0, p1, p2, p3, p4, p5, b0, b1, b2, b3, b4, b5)
-            dq_bar[k, j] = (pj[0] * b0 + pj[1] * b1 + pj[2] * b2 + pj[3] * b3 + pj[4] * b4 + pj[5] * b5
-                            + x0 * v_bar[0, j] + x1 * v_bar[1, j] + x2 * v_bar[2, j]
-                            + x3 * v_bar[3, j] + x4 * v_bar[4, j] + x5 * v_bar[5, j])
+            dq_bar[k, j] = (
+                pj[0] * b0
+                + pj[1] * b1
+                + pj[2] * b2
+                + pj[3] * b3
+                + pj[4] * b4
+                + pj[5] * b5
+                + x0 * v_bar[0, j]
+                + x1 * v_bar[1, j]
+                + x2 * v_bar[2, j]
+                + x3 * v_bar[3, j]
+                + x4 * v_bar[4, j]
+                + x5 * v_bar[5, j]
+            )
             ek = _crm_t(x0, x1, x2, x3, x4, x5, b0, b1, b2, b3, b4, b5)
             for r in range(6):
                 jac_bar[r, k, j] += a_bar[r, j] * dd + (pt[r] + v_bar[r, j]) * d
@@ -273,17 +364,54 @@ def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, d
             dq_bar[i, j] += s_
     # q enters through J_i (dJ_i/dq_k = crm(J_i) J_k, i < k) and g (dg/dq_k = crm(g) J_k).
     for j in range(ns):
-        cg = _crm_t(grav[0, j], grav[1, j], grav[2, j], grav[3, j], grav[4, j], grav[5, j],
-                    a_bar[0, j], a_bar[1, j], a_bar[2, j], a_bar[3, j], a_bar[4, j], a_bar[5, j])
+        cg = _crm_t(
+            grav[0, j],
+            grav[1, j],
+            grav[2, j],
+            grav[3, j],
+            grav[4, j],
+            grav[5, j],
+            a_bar[0, j],
+            a_bar[1, j],
+            a_bar[2, j],
+            a_bar[3, j],
+            a_bar[4, j],
+            a_bar[5, j],
+        )
         for r in range(6):
             acc[r, j] = cg[r]
     for k in range(n):
         for j in range(ns):
-            x0, x1, x2, x3, x4, x5 = jac[0, k, j], jac[1, k, j], jac[2, k, j], jac[3, k, j], jac[4, k, j], jac[5, k, j]
-            q_bar[k, j] = (x0 * acc[0, j] + x1 * acc[1, j] + x2 * acc[2, j]
-                           + x3 * acc[3, j] + x4 * acc[4, j] + x5 * acc[5, j])
-            cj = _crm_t(x0, x1, x2, x3, x4, x5, jac_bar[0, k, j], jac_bar[1, k, j], jac_bar[2, k, j],
-                        jac_bar[3, k, j], jac_bar[4, k, j], jac_bar[5, k, j])
+            x0, x1, x2, x3, x4, x5 = (
+                jac[0, k, j],
+                jac[1, k, j],
+                jac[2, k, j],
+                jac[3, k, j],
+                jac[4, k, j],
+                jac[5, k, j],
+            )
+            q_bar[k, j] = (
+                x0 * acc[0, j]
+                + x1 * acc[1, j]
+                + x2 * acc[2, j]
+                + x3 * acc[3, j]
+                + x4 * acc[4, j]
+                + x5 * acc[5, j]
+            )
+            cj = _crm_t(
+                x0,
+                x1,
+                x2,
+                x3,
+                x4,
+                x5,
+                jac_bar[0, k, j],
+                jac_bar[1, k, j],
+                jac_bar[2, k, j],
+                jac_bar[3, k, j],
+                jac_bar[4, k, j],
+                jac_bar[5, k, j],
+            )
             for r in range(6):
                 acc[r, j] += cj[r]
     return q_bar, dq_bar, ddq_bar

@@ -65,7 +65,9 @@ class InertialParameters:
         return cls(mass, np.asarray(com, dtype=float), np.zeros((3, 3)))
 
     @classmethod
-    def box(cls, mass: float, size: ArrayLike, com: ArrayLike = (0.0, 0.0, 0.0)) -> InertialParameters:
+    def box(
+        cls, mass: float, size: ArrayLike, com: ArrayLike = (0.0, 0.0, 0.0)
+    ) -> InertialParameters:
         """A solid box of ``mass`` (kg) and edge lengths ``size`` (m, (3,)), axes aligned."""
         a, b, c = as_float_array(size, "size", (3,))
         diag = mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
@@ -74,7 +76,9 @@ class InertialParameters:
     def to_phi(self) -> Array:
         """phi (10,): inertia about the frame origin, first moments, mass (eq. 2)."""
         inertia_origin = self.inertia_com + _steiner(self.mass, self.com)
-        return np.concatenate([vector_from_inertia(inertia_origin), self.mass * self.com, [self.mass]])
+        return np.concatenate(
+            [vector_from_inertia(inertia_origin), self.mass * self.com, [self.mass]]
+        )
 
     def transformed(self, rotation: ArrayLike, translation: ArrayLike) -> InertialParameters:
         """Express the body in a parent frame: ``x_parent = rotation @ x_self + translation``.
@@ -91,7 +95,9 @@ class InertialParameters:
     def __repr__(self) -> str:
         com = np.array2string(self.com, precision=4)
         diag = np.array2string(np.diag(self.inertia_com), precision=5)
-        return f"InertialParameters(mass={self.mass:.4g} kg, com={com} m, diag(I_com)={diag} kg m^2)"
+        return (
+            f"InertialParameters(mass={self.mass:.4g} kg, com={com} m, diag(I_com)={diag} kg m^2)"
+        )
 
 
 def pseudo_inertia(phi: ArrayLike) -> Array:
@@ -137,5 +143,7 @@ def check_physical_consistency(phi: ArrayLike, name: str = "phi", tol: float = 1
     """Return phi (10,) as an array if it is physically consistent, else raise naming why."""
     problems = consistency_violations(phi, tol)
     if problems:
-        raise PhysicalConsistencyError(f"{name} is not physically consistent: " + "; ".join(problems))
+        raise PhysicalConsistencyError(
+            f"{name} is not physically consistent: " + "; ".join(problems)
+        )
     return np.asarray(phi, dtype=float)

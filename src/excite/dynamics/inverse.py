@@ -34,7 +34,11 @@ def motion_subspaces(model: RobotModel) -> Array:
 
 
 def inverse_dynamics(
-    model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, link_phi: ArrayLike | None = None
+    model: RobotModel,
+    q: ArrayLike,
+    dq: ArrayLike,
+    ddq: ArrayLike,
+    link_phi: ArrayLike | None = None,
 ) -> Array:
     """Joint torques tau (..., n) in N m (N for prismatic joints) of eq. (1) without friction.
 
@@ -59,14 +63,27 @@ def inverse_dynamics(
         aw_prev, al_prev = a[..., :3], a[..., 3:]
         p = trans[..., i, :]
         # Ad_i: motion from frame i-1 to frame i.
-        v = np.concatenate([
-            np.einsum("...ij,...j->...i", rt, w_prev),
-            np.einsum("...ij,...j->...i", rt, v_prev + np.cross(w_prev, p)),
-        ], axis=-1) + s[i] * dq[..., i, None]
-        a = np.concatenate([
-            np.einsum("...ij,...j->...i", rt, aw_prev),
-            np.einsum("...ij,...j->...i", rt, al_prev + np.cross(aw_prev, p)),
-        ], axis=-1) + s[i] * ddq[..., i, None] + cross_motion(v, s[i] * dq[..., i, None])
+        v = (
+            np.concatenate(
+                [
+                    np.einsum("...ij,...j->...i", rt, w_prev),
+                    np.einsum("...ij,...j->...i", rt, v_prev + np.cross(w_prev, p)),
+                ],
+                axis=-1,
+            )
+            + s[i] * dq[..., i, None]
+        )
+        a = (
+            np.concatenate(
+                [
+                    np.einsum("...ij,...j->...i", rt, aw_prev),
+                    np.einsum("...ij,...j->...i", rt, al_prev + np.cross(aw_prev, p)),
+                ],
+                axis=-1,
+            )
+            + s[i] * ddq[..., i, None]
+            + cross_motion(v, s[i] * dq[..., i, None])
+        )
         gv = np.einsum("ij,...j->...i", inertia[i], v)
         forces.append(np.einsum("ij,...j->...i", inertia[i], a) + _cross_force(v, gv))
     tau = np.empty_like(q)

@@ -30,7 +30,9 @@ def joint_transforms(model: RobotModel, q: Array) -> tuple[Array, Array]:
         )
     if np.any(model.prismatic):
         p = model.prismatic
-        trans[..., p, :] += np.einsum("...ij,...j->...i", rot[..., p, :, :], axes[p] * q[..., p, None])
+        trans[..., p, :] += np.einsum(
+            "...ij,...j->...i", rot[..., p, :, :], axes[p] * q[..., p, None]
+        )
     return rot, trans
 
 

@@ -22,7 +22,9 @@ Array = NDArray[np.float64]
 _BRACKET_BASIS = inertia_matrix_product(np.eye(6))  # (6, 6, 10)
 
 
-def _states(model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> tuple[Array, Array, Array]:
+def _states(
+    model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike
+) -> tuple[Array, Array, Array]:
     n = model.n_joints
     arrays = [as_batch(x, name, n) for x, name in ((q, "q"), (dq, "dq"), (ddq, "ddq"))]
     return tuple(np.broadcast_arrays(*arrays))  # type: ignore[return-value]
@@ -42,7 +44,9 @@ def _wrench_regressor(a: Array, v: Array) -> Array:
     return inertia_matrix_product(a) - np.swapaxes(crm(v), -1, -2) @ inertia_matrix_product(v)
 
 
-def payload_regressor_samples(model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike) -> Array:
+def payload_regressor_samples(
+    model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike
+) -> Array:
     """Per-sample payload regressor, (..., n, 10): tau_L(sample) = Y @ phi_L."""
     q, dq, ddq = _states(model, q, dq, ddq)
     jac, grav = tip_jacobian(model, q)
@@ -134,8 +138,10 @@ def _crm_adjoint(b: Array) -> Array:
     """The 6-vector c with <crm(x), b> = x . c for b (..., 6, 6)."""
 
     def vee_asym(c: Array) -> Array:
-        return np.stack([c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0],
-                         c[..., 1, 0] - c[..., 0, 1]], axis=-1)
+        return np.stack(
+            [c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0], c[..., 1, 0] - c[..., 0, 1]],
+            axis=-1,
+        )
 
     top = vee_asym(b[..., :3, :3]) + vee_asym(b[..., 3:, 3:])
     return np.concatenate([top, vee_asym(b[..., 3:, :3])], axis=-1)
@@ -156,8 +162,11 @@ def full_regressor(model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLik
         r_t = np.swapaxes(rot[..., body, :, :], -1, -2)
         lever = pos[..., body : body + 1, :] - pos[..., : body + 1, :]
         ang = np.where(rev[: body + 1, None], axis_world[..., : body + 1, :], 0.0)
-        lin = np.where(rev[: body + 1, None], np.cross(axis_world[..., : body + 1, :], lever),
-                       axis_world[..., : body + 1, :])
+        lin = np.where(
+            rev[: body + 1, None],
+            np.cross(axis_world[..., : body + 1, :], lever),
+            axis_world[..., : body + 1, :],
+        )
         jac = np.zeros((*q.shape[:-1], 6, n))
         jac[..., :3, : body + 1] = r_t @ np.swapaxes(ang, -1, -2)
         jac[..., 3:, : body + 1] = r_t @ np.swapaxes(lin, -1, -2)

@@ -10,6 +10,17 @@ from excite.estimation.estimators import (
 from excite.estimation.logs import JointLog, LogError, read_log, write_log
 from excite.estimation.simulate import NoiseModel, TorqueMeasurement, simulate_torques
 
-__all__ = ["METHODS", "EstimationError", "JointLog", "LogError", "NoiseModel", "PayloadEstimate",
-           "TorqueMeasurement", "estimate_payload", "read_log", "relative_error", "simulate_torques",
-           "write_log"]
+__all__ = [
+    "METHODS",
+    "EstimationError",
+    "JointLog",
+    "LogError",
+    "NoiseModel",
+    "PayloadEstimate",
+    "TorqueMeasurement",
+    "estimate_payload",
+    "read_log",
+    "relative_error",
+    "simulate_torques",
+    "write_log",
+]

@@ -81,9 +81,14 @@ def _weights_from_residuals(y: Array, tau: Array, n_joints: int) -> Array:
 
 
 def estimate_payload(
-    y: ArrayLike, tau: ArrayLike, method: Method = "lmi", weights: ArrayLike | None = None,
-    n_joints: int | None = None, ellipsoid: tuple[ArrayLike, ArrayLike] | None = None,
-    com_box: tuple[ArrayLike, ArrayLike] | None = None, rank_tol: float = 1e-8,
+    y: ArrayLike,
+    tau: ArrayLike,
+    method: Method = "lmi",
+    weights: ArrayLike | None = None,
+    n_joints: int | None = None,
+    ellipsoid: tuple[ArrayLike, ArrayLike] | None = None,
+    com_box: tuple[ArrayLike, ArrayLike] | None = None,
+    rank_tol: float = 1e-8,
 ) -> PayloadEstimate:
     """Estimate phi_L from Y_L (M, 10) and tau_L (M,) (eq. 6-7).
 
@@ -101,7 +106,9 @@ def estimate_payload(
         raise ShapeError(f"tau_L must have {ymat.shape[0]} entries (rows of Y_L), got {rhs.size}")
     if method == "wls" and weights is None:
         if n_joints is None:
-            raise InvalidValueError("wls without weights needs n_joints to estimate per-joint noise")
+            raise InvalidValueError(
+                "wls without weights needs n_joints to estimate per-joint noise"
+            )
         weights = _weights_from_residuals(ymat, rhs, n_joints)
     w = np.ones(len(rhs)) if weights is None else as_float_array(weights, "weights", (len(rhs),))
     if np.any(w <= 0):
@@ -116,17 +123,19 @@ def estimate_payload(
         _, _, vt = np.linalg.svd(a, full_matrices=False)
         identifiable = vt[:rank].T
         weak = [PHI_NAMES[i] for i in np.argsort(-np.abs(vt[rank:]).sum(axis=0))[: 10 - rank]]
-        warnings.warn(f"Y_L has rank {rank} < 10: only {rank} combinations of phi are identifiable; "
-                      f"least determined: {', '.join(weak)}. The trajectory does not excite enough.",
-                      stacklevel=2)
+        warnings.warn(
+            f"Y_L has rank {rank} < 10: only {rank} combinations of phi are identifiable; "
+            f"least determined: {', '.join(weak)}. The trajectory does not excite enough.",
+            stacklevel=2,
+        )
     start = time.perf_counter()
     covariance = None
     if method in ("ols", "wls"):
-        phi, *_ = np.linalg.lstsq(a, b, rcond=None)
+        phi = np.linalg.lstsq(a, b, rcond=None)[0].astype(float)
         dof = max(len(b) - rank, 1)
         sigma2 = float(np.sum((b - a @ phi) ** 2) / dof)
         if rank == 10:
-            covariance = sigma2 * np.linalg.inv(a.T @ a)
+            covariance = np.asarray(sigma2 * np.linalg.inv(a.T @ a), dtype=float)
         status = "ok"
     else:
         phi, status = _solve_sdp(a, b, method, ellipsoid, com_box)
@@ -134,15 +143,26 @@ def estimate_payload(
     payload = InertialParameters.from_phi(phi) if phi[9] > 0 else None
     res = rhs - ymat @ phi
     return PayloadEstimate(
-        phi=phi, payload=payload, method=method, rank=rank, cond=cond, status=status,
-        solve_time=elapsed, residual_rms=float(np.sqrt(np.mean(res**2))), covariance=covariance,
-        identifiable=identifiable, consistent=not consistency_violations(phi, tol=1e-6),
+        phi=phi,
+        payload=payload,
+        method=method,
+        rank=rank,
+        cond=cond,
+        status=status,
+        solve_time=elapsed,
+        residual_rms=float(np.sqrt(np.mean(res**2))),
+        covariance=covariance,
+        identifiable=identifiable,
+        consistent=not consistency_violations(phi, tol=1e-6),
     )
 
 
 @lru_cache(maxsize=8)
-def _sdp_problem(method: str, ellipsoid: tuple[tuple[float, ...], tuple[float, ...]] | None,
-                 com_box: tuple[tuple[float, ...], tuple[float, ...]] | None) -> tuple[Any, Any, Any, Any]:
+def _sdp_problem(
+    method: str,
+    ellipsoid: tuple[tuple[float, ...], tuple[float, ...]] | None,
+    com_box: tuple[tuple[float, ...], tuple[float, ...]] | None,
+) -> tuple[Any, Any, Any, Any]:
     """A parametrised cvxpy problem min ||R x - z||^2 s.t. the method's LMIs, with phi = x / scale.
 
     Parameters R (10, 10), z (10,), inv_scale (10,); compiled once per method and options (DPP),
@@ -150,24 +170,38 @@ def _sdp_problem(method: str, ellipsoid: tuple[tuple[float, ...], tuple[float, .
     """
     import cvxpy as cp
 
-    r_par, z_par, inv_scale = cp.Parameter((10, 10)), cp.Parameter(10), cp.Parameter(10, nonneg=True)
+    r_par, z_par, inv_scale = (
+        cp.Parameter((10, 10)),
+        cp.Parameter(10),
+        cp.Parameter(10, nonneg=True),
+    )
     x = cp.Variable(10)
     phi = cp.multiply(inv_scale, x)
-    inertia = cp.bmat([[phi[0], phi[1], phi[2]], [phi[1], phi[3], phi[4]], [phi[2], phi[4], phi[5]]])
+    inertia = cp.bmat(
+        [[phi[0], phi[1], phi[2]], [phi[1], phi[3], phi[4]], [phi[2], phi[4], phi[5]]]
+    )
     mass, first = phi[9], phi[6:9]
     constraints = []
     if method == "sdp":
         constraints += [mass >= 0, inertia >> 0]
     else:
         sigma = 0.5 * cp.trace(inertia) * np.eye(3) - inertia
-        pseudo = cp.bmat([[sigma, cp.reshape(first, (3, 1), order="F")],
-                          [cp.reshape(first, (1, 3), order="F"), cp.reshape(mass, (1, 1), order="F")]])
+        pseudo = cp.bmat(
+            [
+                [sigma, cp.reshape(first, (3, 1), order="F")],
+                [cp.reshape(first, (1, 3), order="F"), cp.reshape(mass, (1, 1), order="F")],
+            ]
+        )
         constraints.append(0.5 * (pseudo + pseudo.T) >> 0)
         if ellipsoid is not None:
             center = np.asarray(ellipsoid[0], float)
             inv_sq = np.diag(1.0 / np.asarray(ellipsoid[1], float) ** 2)
-            big_q = np.block([[-inv_sq, (inv_sq @ center)[:, None]],
-                              [(inv_sq @ center)[None, :], np.array([[1.0 - center @ inv_sq @ center]])]])
+            big_q = np.block(
+                [
+                    [-inv_sq, (inv_sq @ center)[:, None]],
+                    [(inv_sq @ center)[None, :], np.array([[1.0 - center @ inv_sq @ center]])],
+                ]
+            )
             constraints.append(cp.trace(big_q @ pseudo) >= 0)
     if com_box is not None:
         low, high = (np.asarray(v, float) for v in com_box)
@@ -176,8 +210,13 @@ def _sdp_problem(method: str, ellipsoid: tuple[tuple[float, ...], tuple[float, .
     return problem, x, (r_par, z_par, inv_scale), cp
 
 
-def _solve_sdp(a: Array, b: Array, method: str, ellipsoid: tuple[ArrayLike, ArrayLike] | None,
-               com_box: tuple[ArrayLike, ArrayLike] | None) -> tuple[Array, str]:
+def _solve_sdp(
+    a: Array,
+    b: Array,
+    method: str,
+    ellipsoid: tuple[ArrayLike, ArrayLike] | None,
+    com_box: tuple[ArrayLike, ArrayLike] | None,
+) -> tuple[Array, str]:
     # ||a phi - b||^2 = ||r phi - q^T b||^2 + const with a = q r: a 10 x 10 problem.
     q, r = np.linalg.qr(a)
     scale = np.maximum(np.linalg.norm(r, axis=0), 1e-12)  # column scaling for the solver

@@ -47,9 +47,13 @@ def _columns(header: list[str], prefix: str) -> list[int]:
     found = {}
     for i, name in enumerate(header):
         name = name.strip().lower()
-        if name.startswith(prefix) and name[len(prefix):].isdigit():
-            found[int(name[len(prefix):])] = i
-    return [found[j] for j in sorted(found)] if found and sorted(found) == list(range(1, len(found) + 1)) else []
+        if name.startswith(prefix) and name[len(prefix) :].isdigit():
+            found[int(name[len(prefix) :])] = i
+    return (
+        [found[j] for j in sorted(found)]
+        if found and sorted(found) == list(range(1, len(found) + 1))
+        else []
+    )
 
 
 def read_log(path: str | Path, n_joints: int | None = None, window_s: float = 0.2) -> JointLog:
@@ -66,7 +70,9 @@ def read_log(path: str | Path, n_joints: int | None = None, window_s: float = 0.
         raise LogError(f"{p} is empty")
     header = [h.strip().lower() for h in rows[0]]
     if "t" not in header:
-        raise LogError(f"{p}: missing time column 't' (header must be t, q1..qn, [dq.., ddq..,] tau1..taun)")
+        raise LogError(
+            f"{p}: missing time column 't' (header must be t, q1..qn, [dq.., ddq..,] tau1..taun)"
+        )
     qi, dqi, ddqi, taui = (_columns(header, pre) for pre in ("q", "dq", "ddq", "tau"))
     if not qi or not taui:
         raise LogError(f"{p}: needs columns q1..qn and tau1..taun, found {rows[0]}")
@@ -93,12 +99,14 @@ def read_log(path: str | Path, n_joints: int | None = None, window_s: float = 0.
     if np.any(dt <= 0):
         raise LogError(f"{p}: time is not strictly increasing (row {int(np.argmax(dt <= 0)) + 2})")
     if np.max(np.abs(dt - dt.mean())) > 0.01 * dt.mean():
-        raise LogError(f"{p}: uneven sampling (dt from {dt.min():.4g} to {dt.max():.4g} s); resample it")
+        raise LogError(
+            f"{p}: uneven sampling (dt from {dt.min():.4g} to {dt.max():.4g} s); resample it"
+        )
     q, tau = data[:, qi], data[:, taui]
     if dqi:
         return JointLog(p, t, q, data[:, dqi], data[:, ddqi], tau, False)
     step = float(dt.mean())
-    window = max(5, int(round(window_s / step)) | 1)
+    window = max(5, round(window_s / step) | 1)
     if window >= len(t):
         raise LogError(f"{p}: too short to differentiate q (window {window} samples)")
     dq = savgol_filter(q, window, 3, deriv=1, delta=step, axis=0)
@@ -106,8 +114,14 @@ def read_log(path: str | Path, n_joints: int | None = None, window_s: float = 0.
     return JointLog(p, t, q, dq, ddq, tau, True)
 
 
-def write_log(path: str | Path, t: Array, q: Array, tau: Array, dq: Array | None = None,
-              ddq: Array | None = None) -> Path:
+def write_log(
+    path: str | Path,
+    t: Array,
+    q: Array,
+    tau: Array,
+    dq: Array | None = None,
+    ddq: Array | None = None,
+) -> Path:
     """Write a log in the format :func:`read_log` reads."""
     n = q.shape[1]
     cols = [t[:, None], q] + ([dq, ddq] if dq is not None and ddq is not None else []) + [tau]
@@ -116,6 +130,7 @@ def write_log(path: str | Path, t: Array, q: Array, tau: Array, dq: Array | None
         header += [*(f"dq{i + 1}" for i in range(n)), *(f"ddq{i + 1}" for i in range(n))]
     header += [f"tau{i + 1}" for i in range(n)]
     out = Path(path)
-    np.savetxt(out, np.column_stack(cols), delimiter=",", header=",".join(header), comments="",
-               fmt="%.12g")
+    np.savetxt(
+        out, np.column_stack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.12g"
+    )
     return out

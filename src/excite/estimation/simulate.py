@@ -33,7 +33,9 @@ class NoiseModel:
 
     def __post_init__(self) -> None:
         if self.kind not in ("paper", "load", "absolute", "none"):
-            raise InvalidValueError(f"unknown noise model {self.kind!r}; use paper, load, absolute or none")
+            raise InvalidValueError(
+                f"unknown noise model {self.kind!r}; use paper, load, absolute or none"
+            )
         if np.any(np.asarray(self.level) < 0):
             raise InvalidValueError("noise level must be >= 0")
 
@@ -52,9 +54,15 @@ class TorqueMeasurement:
         return self.measured - self.links
 
 
-def simulate_torques(model: RobotModel, payload: InertialParameters, q: ArrayLike, dq: ArrayLike,
-                     ddq: ArrayLike, noise: NoiseModel | None = None,
-                     rng: np.random.Generator | int | None = None) -> TorqueMeasurement:
+def simulate_torques(
+    model: RobotModel,
+    payload: InertialParameters,
+    q: ArrayLike,
+    dq: ArrayLike,
+    ddq: ArrayLike,
+    noise: NoiseModel | None = None,
+    rng: np.random.Generator | int | None = None,
+) -> TorqueMeasurement:
     """Torques of ``model`` carrying ``payload`` (in the last joint frame) at states (N, n)."""
     noise = noise or NoiseModel()
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)

@@ -5,5 +5,16 @@ from excite.learning.models import MODELS, CubicPolynomial, GaussianProcess, Nea
 from excite.learning.planner import PlannedTrajectory, Planner
 from excite.learning.training import input_joints, train
 
-__all__ = ["MODELS", "CubicPolynomial", "GaussianProcess", "ModelFileError", "NearestNeighbours",
-           "PlannedTrajectory", "Planner", "input_joints", "load_model_file", "save_model_file", "train"]
+__all__ = [
+    "MODELS",
+    "CubicPolynomial",
+    "GaussianProcess",
+    "ModelFileError",
+    "NearestNeighbours",
+    "PlannedTrajectory",
+    "Planner",
+    "input_joints",
+    "load_model_file",
+    "save_model_file",
+    "train",
+]

@@ -42,8 +42,11 @@ def save_model_file(path: str | Path, meta: dict[str, Any], arrays: dict[str, Ar
     out.parent.mkdir(parents=True, exist_ok=True)
     full = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
     with out.open("wb") as fh:  # a file handle keeps numpy from appending '.npz'
-        np.savez_compressed(fh, __meta__=np.array(json.dumps(full)),
-                            **{f"a_{k}": np.asarray(v) for k, v in arrays.items()})
+        np.savez_compressed(
+            fh,
+            __meta__=np.array(json.dumps(full)),
+            **{f"a_{k}": np.asarray(v) for k, v in arrays.items()},  # type: ignore[arg-type]
+        )
     return out
 
 
@@ -55,12 +58,21 @@ def load_model_file(path: str | Path) -> ModelFile:
         with np.load(p, allow_pickle=False) as data:
             meta = json.loads(str(data["__meta__"]))
             arrays = {k[2:]: np.array(data[k]) for k in data.files if k.startswith("a_")}
-    except (zipfile.BadZipFile, ValueError, KeyError, OSError, EOFError, json.JSONDecodeError) as err:
+    except (
+        zipfile.BadZipFile,
+        ValueError,
+        KeyError,
+        OSError,
+        EOFError,
+        json.JSONDecodeError,
+    ) as err:
         raise ModelFileError(f"{p} is not a readable excite model file: {err}") from err
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ModelFileError(f"{p} is not an excite model file")
     version = meta.get("format_version")
     if not isinstance(version, int) or version > FORMAT_VERSION:
-        raise ModelFileError(f"{p} has model format version {version}; this excite reads up to "
-                             f"{FORMAT_VERSION}: upgrade excite")
+        raise ModelFileError(
+            f"{p} has model format version {version}; this excite reads up to "
+            f"{FORMAT_VERSION}: upgrade excite"
+        )
     return ModelFile(meta, arrays)

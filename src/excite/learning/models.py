@@ -28,8 +28,10 @@ def _check_predict(est: BaseEstimator, x: ArrayLike) -> Array:
     one = arr.ndim == 1
     arr = np.atleast_2d(arr)
     if arr.shape[1] != est.n_features_in_:
-        raise ValueError(f"X has {arr.shape[1]} features, but {type(est).__name__} is expecting "
-                         f"{est.n_features_in_} features as input")
+        raise ValueError(
+            f"X has {arr.shape[1]} features, but {type(est).__name__} is expecting "
+            f"{est.n_features_in_} features as input"
+        )
     if not np.all(np.isfinite(arr)):
         raise ValueError("Input X contains NaN or infinity.")
     return arr[0] if one else arr
@@ -51,8 +53,11 @@ class CubicPolynomial(RegressorMixin, BaseEstimator):
         x, targets = validate_data(self, X, y, multi_output=True, y_numeric=True)
         targets = np.asarray(targets, dtype=float).reshape(len(x), -1)
         d = x.shape[1]
-        terms = [np.bincount(c, minlength=d) for r in range(self.degree + 1)
-                 for c in combinations_with_replacement(range(d), r)]
+        terms = [
+            np.bincount(c, minlength=d)
+            for r in range(self.degree + 1)
+            for c in combinations_with_replacement(range(d), r)
+        ]
         self.powers_ = np.array(terms, dtype=float)
         self.x_mean_ = x.mean(axis=0)
         self.x_scale_ = np.where(x.std(axis=0) > 0, x.std(axis=0), 1.0)
@@ -72,13 +77,22 @@ class CubicPolynomial(RegressorMixin, BaseEstimator):
 
     def to_arrays(self) -> dict[str, Array]:
         check_is_fitted(self)
-        return {"powers": self.powers_, "x_mean": self.x_mean_, "x_scale": self.x_scale_, "coef": self.coef_}
+        return {
+            "powers": self.powers_,
+            "x_mean": self.x_mean_,
+            "x_scale": self.x_scale_,
+            "coef": self.coef_,
+        }
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, Array], params: dict[str, Any]) -> CubicPolynomial:
         est = cls(**params)
         est.powers_, est.x_mean_, est.x_scale_, est.coef_ = (
-            arrays["powers"], arrays["x_mean"], arrays["x_scale"], arrays["coef"])
+            arrays["powers"],
+            arrays["x_mean"],
+            arrays["x_scale"],
+            arrays["coef"],
+        )
         est.n_features_in_, est.n_outputs_ = est.powers_.shape[1], est.coef_.shape[1]
         return est
 
@@ -109,9 +123,14 @@ class GaussianProcess(RegressorMixin, BaseEstimator):
         scales, signal, noise, alpha = [], [], [], []
         for o in range(outputs):
             kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(
-                np.ones(d) if self.ard else 1.0, (1e-2, 1e2)) + WhiteKernel(1e-2, (1e-8, 1.0))
-            gp = GaussianProcessRegressor(kernel, normalize_y=False, n_restarts_optimizer=self.n_restarts,
-                                          random_state=self.random_state).fit(x, standard[:, o])
+                np.ones(d) if self.ard else 1.0, (1e-2, 1e2)
+            ) + WhiteKernel(1e-2, (1e-8, 1.0))
+            gp = GaussianProcessRegressor(
+                kernel,
+                normalize_y=False,
+                n_restarts_optimizer=self.n_restarts,
+                random_state=self.random_state,
+            ).fit(x, standard[:, o])
             k = gp.kernel_
             scales.append(np.broadcast_to(k.k1.k2.length_scale, (d,)))
             signal.append(k.k1.k1.constant_value)
@@ -148,8 +167,15 @@ class GaussianProcess(RegressorMixin, BaseEstimator):
 
     def to_arrays(self) -> dict[str, Array]:
         check_is_fitted(self)
-        return {"x_train": self.x_train_, "length_scales": self.length_scales_, "signal": self.signal_,
-                "noise": self.noise_, "alpha": self.alpha_, "y_mean": self.y_mean_, "y_scale": self.y_scale_}
+        return {
+            "x_train": self.x_train_,
+            "length_scales": self.length_scales_,
+            "signal": self.signal_,
+            "noise": self.noise_,
+            "alpha": self.alpha_,
+            "y_mean": self.y_mean_,
+            "y_scale": self.y_scale_,
+        }
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, Array], params: dict[str, Any]) -> GaussianProcess:
@@ -206,4 +232,8 @@ class NearestNeighbours(RegressorMixin, BaseEstimator):
         return est
 
 
-MODELS: dict[str, type[Any]] = {"poly": CubicPolynomial, "gp": GaussianProcess, "knn": NearestNeighbours}
+MODELS: dict[str, type[Any]] = {
+    "poly": CubicPolynomial,
+    "gp": GaussianProcess,
+    "knn": NearestNeighbours,
+}

@@ -67,7 +67,8 @@ class Planner:
         if robot.content_hash != meta["robot_hash"]:
             raise ModelFileError(
                 f"model was trained for robot {meta['robot']!r} (hash {meta['robot_hash']}), "
-                f"not {robot.name!r} (hash {robot.content_hash})")
+                f"not {robot.name!r} (hash {robot.content_hash})"
+            )
         self.meta = meta
         self.estimator = estimator
         self.robot = robot
@@ -77,8 +78,9 @@ class Planner:
         self.inputs = np.asarray(meta["input_joints"], dtype=int)
         self.region = tuple(meta["region"])
         self.n_candidates = int(meta.get("candidates", 1))
-        self._objective = ExcitationObjective(robot, np.zeros(robot.n_joints), self.spec, self.per_joint,
-                                              meta["solver"]["criterion"])
+        self._objective = ExcitationObjective(
+            robot, np.zeros(robot.n_joints), self.spec, self.per_joint, meta["solver"]["criterion"]
+        )
         n, k = robot.n_joints, self.spec.n_harmonics
         self._groups = n if self.per_joint else 1
         self._k = k
@@ -88,13 +90,17 @@ class Planner:
         self._kk = kk
         eq = equality_matrix(self.spec, self.limits.zero_initial_acceleration)
         self._eq_projector = np.eye(2 * k) - eq.T @ np.linalg.solve(eq @ eq.T, eq)
-        self._static = [np.broadcast_to(np.asarray(v, float), (n,)) for v in
-                        (self.limits.q_range, self.limits.dq_max, self.limits.ddq_max)]
+        self._static = [
+            np.broadcast_to(np.asarray(v, float), (n,))
+            for v in (self.limits.q_range, self.limits.dq_max, self.limits.ddq_max)
+        ]
         if self.limits.use_robot_limits:
             self._static[1] = np.minimum(self._static[1], robot.dq_max)
             self._static[2] = np.minimum(self._static[2], robot.ddq_max)
         # Load the compiled kernels now, so that the first plan() is as fast as the others.
-        x = self.postprocess(np.linspace(1.0, 2.0, self._objective.n_variables), np.stack(self._static))
+        x = self.postprocess(
+            np.linspace(1.0, 2.0, self._objective.n_variables), np.stack(self._static)
+        )
         self._objective.value_and_grad(x)
         self._objective.values(x[None])
 
@@ -125,8 +131,10 @@ class Planner:
             q_range = np.minimum(q_range, np.minimum(q0 - self.robot.q_min, self.robot.q_max - q0))
         if np.any(q_range <= 0):
             i = int(np.argmin(q_range))
-            raise InfeasibleLimitsError(f"joint {self.robot.joint_names[i]!r} has no room to move from "
-                                        f"q0[{i}] = {q0[i]:.4g}")
+            raise InfeasibleLimitsError(
+                f"joint {self.robot.joint_names[i]!r} has no room to move from "
+                f"q0[{i}] = {q0[i]:.4g}"
+            )
         return np.stack([q_range, self._static[1], self._static[2]])
 
     def postprocess(self, x: Array, bounds: Array) -> Array:
@@ -134,7 +142,7 @@ class Planner:
         the boundary of (14)-(16)."""
         g, k = self._groups, self._k
         a = x[: g * k].reshape(g, k)
-        b = x[g * k:].reshape(g, k)
+        b = x[g * k :].reshape(g, k)
         if self.limits.zero_initial_acceleration:
             ab = np.concatenate([a, b], axis=1) @ self._eq_projector
             a, b = ab[:, :k], ab[:, k:]
@@ -153,12 +161,16 @@ class Planner:
         q = as_float_array(q0, "q0")
         n = self.robot.n_joints
         if q.shape != (n,):
-            raise ShapeError(f"q0 must have shape ({n},) for robot {self.robot.name!r}, got {q.shape}")
+            raise ShapeError(
+                f"q0 must have shape ({n},) for robot {self.robot.name!r}, got {q.shape}"
+            )
         outside = (q < self.robot.q_min) | (q > self.robot.q_max)
         if np.any(outside):
             i = int(np.argmax(outside))
-            raise InfeasibleLimitsError(f"q0[{i}] = {q[i]:.4g} is outside joint {self.robot.joint_names[i]!r} "
-                                        f"limits [{self.robot.q_min[i]:.4g}, {self.robot.q_max[i]:.4g}]")
+            raise InfeasibleLimitsError(
+                f"q0[{i}] = {q[i]:.4g} is outside joint {self.robot.joint_names[i]!r} "
+                f"limits [{self.robot.q_min[i]:.4g}, {self.robot.q_max[i]:.4g}]"
+            )
         return q
 
     def predict(self, q0: ArrayLike) -> Array:
@@ -167,7 +179,9 @@ class Planner:
         bounds = self._bounds(q)
         return self.postprocess(self.estimator.predict_one(q[self.inputs]), bounds)
 
-    def plan(self, q0: ArrayLike, budget_ms: float | None = None, refine_outside: bool = False) -> PlannedTrajectory:
+    def plan(
+        self, q0: ArrayLike, budget_ms: float | None = None, refine_outside: bool = False
+    ) -> PlannedTrajectory:
         """A feasible exciting trajectory from q0 (n,), rad.
 
         budget_ms: time for prediction plus correction steps (None: prediction only; the f of
@@ -186,8 +200,12 @@ class Planner:
         features = q[self.inputs]
         f_best: float | None = None
         if self.n_candidates > 1 and hasattr(self.estimator, "candidates"):
-            xs = np.array([self.postprocess(c, bounds)
-                           for c in self.estimator.candidates(features, self.n_candidates)])
+            xs = np.array(
+                [
+                    self.postprocess(c, bounds)
+                    for c in self.estimator.candidates(features, self.n_candidates)
+                ]
+            )
             fs = objective.values(xs)
             best = int(np.argmin(fs))
             f_best, x_best = float(fs[best]), xs[best]
@@ -199,16 +217,26 @@ class Planner:
         if deadline is not None:
             x_best, f_best, steps = self._refine(objective, x_best, bounds, deadline)
             method += f" + {steps} correction steps"
-        amp = Amplitudes.from_vector(x_best, self.spec.n_harmonics, self.robot.n_joints if self.per_joint else None)
-        traj = PlannedTrajectory(self.spec, q, amp, in_training_region=inside, refined_steps=steps,
-                                 elapsed_s=time.perf_counter() - start, method=method,
-                                 _objective=objective)
+        amp = Amplitudes.from_vector(
+            x_best, self.spec.n_harmonics, self.robot.n_joints if self.per_joint else None
+        )
+        traj = PlannedTrajectory(
+            self.spec,
+            q,
+            amp,
+            in_training_region=inside,
+            refined_steps=steps,
+            elapsed_s=time.perf_counter() - start,
+            method=method,
+            _objective=objective,
+        )
         if f_best is not None and np.isfinite(f_best):
             traj.__dict__["f"] = float(f_best)
         return traj
 
-    def _refine(self, objective: ExcitationObjective, x: Array, bounds: Array,
-                deadline: float) -> tuple[Array, float, int]:
+    def _refine(
+        self, objective: ExcitationObjective, x: Array, bounds: Array, deadline: float
+    ) -> tuple[Array, float, int]:
         """SLSQP iterations of Problem 1 from x until ``deadline`` (checked after every
         iteration); each iterate is post-processed back into the constraint set and the best
         feasible point seen is returned with its f and the number of improving iterations."""
@@ -222,7 +250,7 @@ class Planner:
             return x, f0, 0
         problem = _EpigraphProblem(objective, Bounds(*bounds), self.limits)
         pairs = problem.pairs
-        best = [f0, x, 0]
+        best_f, best_x, improved = f0, x, 0
         step_cost = [0.0, time.perf_counter()]
 
         def fun(z: Array) -> tuple[float, Array]:
@@ -230,11 +258,12 @@ class Planner:
             return f / f0, g / f0
 
         def callback(zk: Array) -> None:
+            nonlocal best_f, best_x, improved
             now = time.perf_counter()
             candidate = self.postprocess(zk[: 2 * pairs], bounds)
             f = objective.value(candidate)
-            if f < best[0]:
-                best[0], best[1], best[2] = f, candidate, best[2] + 1
+            if f < best_f:
+                best_f, best_x, improved = f, candidate, improved + 1
             step_cost[0] = max(step_cost[0], now - step_cost[1])
             step_cost[1] = time.perf_counter()
             if step_cost[1] + 1.5 * step_cost[0] > deadline:
@@ -243,8 +272,14 @@ class Planner:
         if time.perf_counter() + 2e-3 < deadline:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
-                minimize(fun, problem.lift(x), jac=True, method="SLSQP",
-                         constraints=problem.constraints(), callback=callback,
-                         bounds=[(None, None)] * (2 * pairs) + [(0.0, None)] * pairs,
-                         options={"maxiter": 100, "ftol": 1e-9})
-        return best[1], best[0], best[2]
+                minimize(
+                    fun,
+                    problem.lift(x),
+                    jac=True,
+                    method="SLSQP",
+                    constraints=problem.constraints(),
+                    callback=callback,
+                    bounds=[(None, None)] * (2 * pairs) + [(0.0, None)] * pairs,
+                    options={"maxiter": 100, "ftol": 1e-9},
+                )
+        return best_x, best_f, improved

@@ -32,13 +32,21 @@ def input_joints(model: RobotModel) -> list[int]:
 
 def dataset_id(store: DatasetStore, rows: int) -> str:
     """Content id of the training data: hash of the store's settings and the rows used."""
-    text = json.dumps({k: v for k, v in store.meta.items() if k != "excite_version"}, sort_keys=True)
+    text = json.dumps(
+        {k: v for k, v in store.meta.items() if k != "excite_version"}, sort_keys=True
+    )
     return hashlib.sha256(f"{text}|{rows}".encode()).hexdigest()[:16]
 
 
-def train(store_path: str | Path, kind: str = "knn", out: str | Path | None = None,
-          params: dict[str, Any] | None = None, n_train: int | None = None, candidates: int = 8,
-          robot: RobotModel | None = None) -> tuple[Any, dict[str, Any]]:
+def train(
+    store_path: str | Path,
+    kind: str = "knn",
+    out: str | Path | None = None,
+    params: dict[str, Any] | None = None,
+    n_train: int | None = None,
+    candidates: int = 8,
+    robot: RobotModel | None = None,
+) -> tuple[Any, dict[str, Any]]:
     """Fit model ``kind`` ('poly', 'gp', 'knn') on the first ``n_train`` solved instances (by
     index; default all) of a data set; write a model file to ``out`` if given.
 
@@ -54,24 +62,38 @@ def train(store_path: str | Path, kind: str = "knn", out: str | Path | None = No
             keep = data["idx"] < n_train
             data = {k: v[keep] for k, v in data.items()}
         if len(data["idx"]) < 2:
-            raise ExciteError(f"{store_path} has only {len(data['idx'])} solved instances to train on")
+            raise ExciteError(
+                f"{store_path} has only {len(data['idx'])} solved instances to train on"
+            )
         ds_id = dataset_id(store, len(data["idx"]))
     model = robot or load_robot(meta_ds["robot"])
     if model.content_hash != meta_ds["robot_hash"]:
-        raise ExciteError(f"{store_path} was made for another robot model (hash {meta_ds['robot_hash']})")
+        raise ExciteError(
+            f"{store_path} was made for another robot model (hash {meta_ds['robot_hash']})"
+        )
     inputs = input_joints(model)
     estimator = MODELS[kind](**(params or {}))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # scikit-learn's GP convergence chatter
         estimator.fit(data["q0"][:, inputs], data["amplitudes"])
     meta = {
-        "kind": kind, "params": estimator.get_params(), "robot": model.name, "robot_hash": model.content_hash,
-        "spec": meta_ds["spec"], "limits": meta_ds["limits"], "solver": meta_ds["solver"],
-        "per_joint": meta_ds["solver"]["per_joint"], "region": meta_ds["region"],
-        "input_joints": inputs, "amplitude_columns": meta_ds["amplitude_columns"],
-        "dataset_id": ds_id, "dataset_file": Path(store_path).name, "n_train": int(len(data["idx"])),
+        "kind": kind,
+        "params": estimator.get_params(),
+        "robot": model.name,
+        "robot_hash": model.content_hash,
+        "spec": meta_ds["spec"],
+        "limits": meta_ds["limits"],
+        "solver": meta_ds["solver"],
+        "per_joint": meta_ds["solver"]["per_joint"],
+        "region": meta_ds["region"],
+        "input_joints": inputs,
+        "amplitude_columns": meta_ds["amplitude_columns"],
+        "dataset_id": ds_id,
+        "dataset_file": Path(store_path).name,
+        "n_train": len(data["idx"]),
         "candidates": int(candidates) if kind == "knn" else 1,
-        "excite_version": __version__, "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "excite_version": __version__,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
     }
     if out is not None:
         save_model_file(out, meta, estimator.to_arrays())

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,7 +25,7 @@ Array = NDArray[np.float64]
 
 
 def _frozen(value: ArrayLike, shape: tuple[int, ...], name: str, dtype: type = float) -> NDArray:
-    arr = np.array(value, dtype=dtype)
+    arr: NDArray[Any] = np.array(value, dtype=dtype)
     if arr.shape != shape:
         raise RobotModelError(f"{name} must have shape {shape}, got {arr.shape}")
     if dtype is float and np.any(np.isnan(arr)):
@@ -106,8 +106,18 @@ class RobotModel:
     def content_hash(self) -> str:
         """SHA-256 of everything that changes the dynamics or the limits (16 hex digits)."""
         h = hashlib.sha256()
-        for arr in (self.placements, self.axes, self.prismatic, self.link_phi, self.q_min,
-                    self.q_max, self.dq_max, self.ddq_max, self.tau_max, self.gravity):
+        for arr in (
+            self.placements,
+            self.axes,
+            self.prismatic,
+            self.link_phi,
+            self.q_min,
+            self.q_max,
+            self.dq_max,
+            self.ddq_max,
+            self.tau_max,
+            self.gravity,
+        ):
             h.update(np.ascontiguousarray(arr, dtype=float).round(12).tobytes())
         return h.hexdigest()[:16]
 
@@ -129,7 +139,9 @@ class RobotModel:
 
     def __repr__(self) -> str:
         kinds = "".join("P" if p else "R" for p in self.prismatic)
-        return f"RobotModel({self.name!r}, {self.n_joints} joints {kinds}, hash {self.content_hash})"
+        return (
+            f"RobotModel({self.name!r}, {self.n_joints} joints {kinds}, hash {self.content_hash})"
+        )
 
 
 def _check_link(joint: str, phi: Array) -> None:
@@ -141,4 +153,6 @@ def _check_link(joint: str, phi: Array) -> None:
     ixx, ixy, ixz, iyy, iyz, izz = phi[:6]
     moments = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
     if moments[0] < -1e-9 * max(1.0, float(np.max(np.abs(moments)))):
-        raise RobotModelError(f"link of joint {joint!r} has an inertia that is not positive semidefinite")
+        raise RobotModelError(
+            f"link of joint {joint!r} has an inertia that is not positive semidefinite"
+        )

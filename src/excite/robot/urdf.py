@@ -35,8 +35,9 @@ def _parse(path: Path) -> Any:
     except ElementTree.ParseError as err:
         raise URDFError(f"cannot parse URDF {path}: malformed XML ({err})") from err
     try:
-        urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
-                                  load_collision_meshes=False)
+        urdf = yourdfpy.URDF.load(
+            str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        )
     except Exception as err:  # yourdfpy/lxml raise many types for malformed files
         raise URDFError(f"cannot parse URDF {path}: {err}") from err
     if urdf.robot is None or not urdf.robot.links:
@@ -67,7 +68,9 @@ def _link_phi(link: Any, pose: Array) -> Array:
     if not np.isfinite(mass) or mass < 0:
         raise URDFError(f"link {link.name!r} has invalid mass {mass}")
     origin = inertial.origin if inertial.origin is not None else np.eye(4)
-    inertia = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), float)
+    inertia = np.asarray(
+        inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)), float
+    )
     if not np.allclose(inertia, inertia.T):
         raise URDFError(f"link {link.name!r} has a non-symmetric inertia")
     if np.linalg.eigvalsh(inertia)[0] < -1e-12 * max(1.0, np.abs(inertia).max()):
@@ -93,7 +96,9 @@ def load_urdf(
     """
     path = Path(path)
     robot = _parse(path)
-    locked = dict(lock_joints) if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints, 0.0)
+    locked = (
+        dict(lock_joints) if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints, 0.0)
+    )
     joints = {j.name: j for j in robot.joints}
     links = {link.name: link for link in robot.links}
     unknown = sorted(set(locked) - set(joints))
@@ -187,8 +192,9 @@ def load_urdf(
                 )
             origin = j.origin if j.origin is not None else np.eye(4)
             body_of[j.child] = body
-            pose_in_body[j.child] = pose_in_body[link_name] @ origin @ _joint_motion(
-                j, locked.get(j.name, 0.0))
+            pose_in_body[j.child] = (
+                pose_in_body[link_name] @ origin @ _joint_motion(j, locked.get(j.name, 0.0))
+            )
             absorb(j.child)
 
     for link_name in [base_link] + [j.child for j in chain]:
@@ -214,8 +220,18 @@ def load_urdf(
         axes=np.array(axes),
         prismatic=np.array([j.type == "prismatic" for j in moving]),
         link_phi=phi[1:],
-        q_min=np.array([limit(j, "lower", -np.inf) if b else -np.inf for j, b in zip(moving, bounded, strict=True)]),
-        q_max=np.array([limit(j, "upper", np.inf) if b else np.inf for j, b in zip(moving, bounded, strict=True)]),
+        q_min=np.array(
+            [
+                limit(j, "lower", -np.inf) if b else -np.inf
+                for j, b in zip(moving, bounded, strict=True)
+            ]
+        ),
+        q_max=np.array(
+            [
+                limit(j, "upper", np.inf) if b else np.inf
+                for j, b in zip(moving, bounded, strict=True)
+            ]
+        ),
         dq_max=np.array([v if v > 0 else np.inf for v in velocity]),
         ddq_max=np.full(len(moving), np.inf),
         tau_max=np.array([e if e > 0 else np.inf for e in effort]),

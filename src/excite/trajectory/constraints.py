@@ -47,7 +47,9 @@ class Limits:
         for name in ("q_range", "dq_max", "ddq_max"):
             value = np.asarray(getattr(self, name), dtype=float)
             if value.ndim > 1 or np.any(np.isnan(value)) or np.any(value <= 0):
-                raise InvalidValueError(f"{name} must be positive (scalar or one per joint), got {value}")
+                raise InvalidValueError(
+                    f"{name} must be positive (scalar or one per joint), got {value}"
+                )
             value.setflags(write=False)
             object.__setattr__(self, name, value if value.ndim else float(value))
         if self.torque_payload_mass is not None and not self.torque_payload_mass >= 0:
@@ -57,11 +59,15 @@ class Limits:
         def enc(v: float | Array) -> object:
             return np.asarray(v).tolist()
 
-        return {"q_range": enc(self.q_range), "dq_max": enc(self.dq_max), "ddq_max": enc(self.ddq_max),
-                "use_robot_limits": self.use_robot_limits,
-                "zero_initial_acceleration": self.zero_initial_acceleration,
-                "torque_payload_mass": self.torque_payload_mass,
-                "torque_payload_radius": self.torque_payload_radius}
+        return {
+            "q_range": enc(self.q_range),
+            "dq_max": enc(self.dq_max),
+            "ddq_max": enc(self.ddq_max),
+            "use_robot_limits": self.use_robot_limits,
+            "zero_initial_acceleration": self.zero_initial_acceleration,
+            "torque_payload_mass": self.torque_payload_mass,
+            "torque_payload_radius": self.torque_payload_radius,
+        }
 
 
 @dataclass(frozen=True)
@@ -102,7 +108,9 @@ def joint_bounds(model: RobotModel, q0: ArrayLike, limits: Limits) -> Bounds:
     def per_joint(value: float | Array, name: str) -> Array:
         arr = np.asarray(value, dtype=float)
         if arr.ndim == 1 and arr.shape != (n,):
-            raise ShapeError(f"limits.{name} must be a scalar or have shape ({n},), got {arr.shape}")
+            raise ShapeError(
+                f"limits.{name} must be a scalar or have shape ({n},), got {arr.shape}"
+            )
         return np.broadcast_to(arr, (n,)).copy()
 
     q_range = per_joint(limits.q_range, "q_range")
@@ -147,7 +155,10 @@ def conservative_bounds_used(amplitudes: Amplitudes, spec: TrajectorySpec, n_joi
 
 
 def constraint_violation(
-    amplitudes: Amplitudes, spec: TrajectorySpec, bounds: Bounds, zero_initial_acceleration: bool = False
+    amplitudes: Amplitudes,
+    spec: TrajectorySpec,
+    bounds: Bounds,
+    zero_initial_acceleration: bool = False,
 ) -> float:
     """Largest violation of (14)-(18) (rad, rad/s or rad/s^2); <= 0 means feasible."""
     n = bounds.q_range.size
@@ -173,19 +184,23 @@ def peak_motion(trajectory: FourierTrajectory, oversample: int = 20) -> PeakMoti
     t = np.arange(spec.n_samples * oversample) * (spec.duration / (spec.n_samples * oversample))
     q, dq, ddq = trajectory.at(t)
     return PeakMotion(
-        np.max(np.abs(q - trajectory.q0), axis=0), np.max(np.abs(dq), axis=0), np.max(np.abs(ddq), axis=0)
+        np.max(np.abs(q - trajectory.q0), axis=0),
+        np.max(np.abs(dq), axis=0),
+        np.max(np.abs(ddq), axis=0),
     )
 
 
-def peak_torque_ratio(model: RobotModel, trajectory: FourierTrajectory, limits: Limits,
-                      oversample: int = 4) -> float:
+def peak_torque_ratio(
+    model: RobotModel, trajectory: FourierTrajectory, limits: Limits, oversample: int = 4
+) -> float:
     """max_t,i |tau_i(t)| / tau_max_i with the worst-case payload of ``limits`` (0 kg if unset)."""
     from excite.dynamics.inertia import InertialParameters
     from excite.dynamics.inverse import inverse_dynamics
 
     mass = limits.torque_payload_mass or 0.0
     loaded = model.with_payload(
-        InertialParameters.point_mass(mass, [0.0, 0.0, limits.torque_payload_radius]))
+        InertialParameters.point_mass(mass, [0.0, 0.0, limits.torque_payload_radius])
+    )
     spec = trajectory.spec
     t = np.arange(spec.n_samples * oversample) * (spec.duration / (spec.n_samples * oversample))
     tau = inverse_dynamics(loaded, *trajectory.at(t))

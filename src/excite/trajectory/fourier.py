@@ -46,12 +46,12 @@ class TrajectorySpec:
     @property
     def times(self) -> Array:
         """Sample times t_j = j * duration / N, shape (N,), s."""
-        return np.arange(self.n_samples) * (self.duration / self.n_samples)
+        return np.arange(self.n_samples, dtype=float) * (self.duration / self.n_samples)
 
     @property
     def frequencies(self) -> Array:
         """Harmonic frequencies k * omega_f, shape (K,), rad/s."""
-        return self.omega_f * np.arange(1, self.n_harmonics + 1)
+        return self.omega_f * np.arange(1, self.n_harmonics + 1, dtype=float)
 
     def basis(self, t: ArrayLike | None = None) -> Array:
         """Basis (3, T, 2K): [q - q0, dq, ddq] at times t = coefficients @ basis[d].T ...
@@ -64,15 +64,21 @@ class TrajectorySpec:
         w = self.frequencies
         arg = times[:, None] * w
         s, c = np.sin(arg), np.cos(arg)
-        return np.stack([
-            np.concatenate([s, c], axis=1),
-            np.concatenate([w * c, -w * s], axis=1),
-            np.concatenate([-(w**2) * s, -(w**2) * c], axis=1),
-        ])
+        return np.stack(
+            [
+                np.concatenate([s, c], axis=1),
+                np.concatenate([w * c, -w * s], axis=1),
+                np.concatenate([-(w**2) * s, -(w**2) * c], axis=1),
+            ]
+        )
 
     def to_dict(self) -> dict[str, float | int]:
-        return {"omega_f": self.omega_f, "n_harmonics": self.n_harmonics,
-                "duration": self.duration, "n_samples": self.n_samples}
+        return {
+            "omega_f": self.omega_f,
+            "n_harmonics": self.n_harmonics,
+            "duration": self.duration,
+            "n_samples": self.n_samples,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +93,9 @@ class Amplitudes:
         a = as_float_array(self.A, "A")
         b = as_float_array(self.B, "B")
         if a.shape != b.shape or a.ndim not in (1, 2) or a.shape[-1] == 0:
-            raise ShapeError(f"A and B must both have shape (K,) or (n, K), got {a.shape} and {b.shape}")
+            raise ShapeError(
+                f"A and B must both have shape (K,) or (n, K), got {a.shape} and {b.shape}"
+            )
         a.setflags(write=False)
         b.setflags(write=False)
         object.__setattr__(self, "A", a)
@@ -120,7 +128,9 @@ class Amplitudes:
         """Stacked [A; B] per joint, shape (2K, n): q - q0 = basis[0] @ coefficients."""
         if self.per_joint:
             if self.A.shape[0] != n_joints:
-                raise ShapeError(f"per-joint amplitudes have {self.A.shape[0]} rows, robot has {n_joints} joints")
+                raise ShapeError(
+                    f"per-joint amplitudes have {self.A.shape[0]} rows, robot has {n_joints} joints"
+                )
             return np.concatenate([self.A, self.B], axis=1).T
         return np.repeat(np.concatenate([self.A, self.B])[:, None], n_joints, axis=1)
 
@@ -154,7 +164,8 @@ class FourierTrajectory:
             raise ShapeError(f"q0 must have shape (n,), got {q0.shape}")
         if self.amplitudes.n_harmonics != self.spec.n_harmonics:
             raise ShapeError(
-                f"amplitudes have K={self.amplitudes.n_harmonics}, spec has K={self.spec.n_harmonics}")
+                f"amplitudes have K={self.amplitudes.n_harmonics}, spec has K={self.spec.n_harmonics}"
+            )
         self.amplitudes.coefficients(q0.size)  # validates the per-joint row count
         q0.setflags(write=False)
         object.__setattr__(self, "q0", q0)

@@ -21,7 +21,9 @@ EqualityMethod = Literal["paper", "euclidean"]
 
 
 def project_equalities(
-    amplitudes: Amplitudes, spec: TrajectorySpec, method: EqualityMethod = "paper",
+    amplitudes: Amplitudes,
+    spec: TrajectorySpec,
+    method: EqualityMethod = "paper",
     zero_initial_acceleration: bool = False,
 ) -> Amplitudes:
     """Amplitudes satisfying (17) sum B_k = 0 and (18) sum k A_k = 0 (per joint).
@@ -52,8 +54,9 @@ def boundary_scale(amplitudes: Amplitudes, spec: TrajectorySpec, bounds: Bounds)
     return float(np.min(ratios))
 
 
-def scale_to_boundary(amplitudes: Amplitudes, spec: TrajectorySpec, bounds: Bounds,
-                      allow_up: bool = True) -> Amplitudes:
+def scale_to_boundary(
+    amplitudes: Amplitudes, spec: TrajectorySpec, bounds: Bounds, allow_up: bool = True
+) -> Amplitudes:
     """Scale uniformly so that the tightest of (14)-(16) holds with equality (Remark 2, step 2).
 
     ``allow_up=False`` only scales down. Zero amplitudes are returned unchanged.
@@ -64,9 +67,14 @@ def scale_to_boundary(amplitudes: Amplitudes, spec: TrajectorySpec, bounds: Boun
     return Amplitudes(amplitudes.A * s, amplitudes.B * s)
 
 
-def project(amplitudes: Amplitudes, spec: TrajectorySpec, bounds: Bounds,
-            method: EqualityMethod = "paper", zero_initial_acceleration: bool = False,
-            allow_up: bool = True) -> Amplitudes:
+def project(
+    amplitudes: Amplitudes,
+    spec: TrajectorySpec,
+    bounds: Bounds,
+    method: EqualityMethod = "paper",
+    zero_initial_acceleration: bool = False,
+    allow_up: bool = True,
+) -> Amplitudes:
     """Remark 2: equalities (17)-(18), then uniform scaling to the boundary of (14)-(16)."""
     eq = project_equalities(amplitudes, spec, method, zero_initial_acceleration)
     return scale_to_boundary(eq, spec, bounds, allow_up)
