@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from excite import __version__
+from excite._json import dumps
 
 EXIT_USAGE = 2
 
@@ -20,17 +21,6 @@ def _floats(text: str) -> list[float]:
         return [float(v) for v in text.replace(" ", "").split(",") if v != ""]
     except ValueError as err:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from err
-
-
-def _finite(value: Any) -> Any:
-    """JSON-safe copy: non-finite floats become null (strict JSON has no Infinity/NaN)."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    if (isinstance(value, float) and value != value) or value in (float("inf"), float("-inf")):
-        return None
-    return value
 
 
 def _console() -> Any:
@@ -169,7 +159,7 @@ def cmd_design(args: argparse.Namespace) -> int:
             },
             "spec": spec.to_dict(),
         }
-        print(json.dumps(_finite(out), indent=2))
+        print(dumps(out, indent=2))
     else:
         from rich.table import Table
 
@@ -418,7 +408,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         "B": traj.amplitudes.B.tolist(),
     }
     if args.json:
-        print(json.dumps(_finite(info), indent=2))
+        print(dumps(info, indent=2))
     else:
         console = _console()
         console.print(
@@ -594,7 +584,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
         "residual_rms": est.residual_rms,
     }
     if args.json:
-        print(json.dumps(_finite(out), indent=2))
+        print(dumps(out, indent=2))
         return 0
     from rich.table import Table
 

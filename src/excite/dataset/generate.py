@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from itertools import islice
 from pathlib import Path
 from typing import Any
 
@@ -190,10 +191,7 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         client.run(_pin_threads)
         queue = iter(tasks)
-        window = [
-            client.submit(solve_task, t, pure=False)
-            for t, _ in zip(queue, range(2 * n_workers), strict=False)
-        ]
+        window = [client.submit(solve_task, t, pure=False) for t in islice(queue, 2 * n_workers)]
         results = as_completed(window)
         for future in results:
             yield future.result()
@@ -254,6 +252,8 @@ def generate(
     }
     keys = FINGERPRINT if sampler == "uniform" else (*FINGERPRINT, "n_requested")
     db = DatasetStore.create_or_resume(store, meta, keys)
+    if n > int(db.meta.get("n_requested", 0)):  # a uniform data set may grow on resume
+        db.set_meta("n_requested", int(n))
     low = np.full(model.n_joints, region[0])
     high = np.full(model.n_joints, region[1])
     q0 = sample_q0(n, low, high, seed, sampler)

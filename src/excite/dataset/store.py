@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._json import dumps, finite
 from excite.exceptions import ExciteError
 
 Array = NDArray[np.float64]
@@ -115,7 +116,7 @@ class DatasetStore:
             diffs = [
                 k
                 for k in fingerprint_keys
-                if store.meta.get(k) != json.loads(json.dumps(meta.get(k)))
+                if finite(store.meta.get(k)) != json.loads(dumps(meta.get(k)))
             ]
             if diffs:
                 store.close()
@@ -134,18 +135,24 @@ class DatasetStore:
         with db:
             db.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
             db.executemany(
-                "INSERT INTO meta VALUES (?, ?)", [(k, json.dumps(v)) for k, v in full.items()]
+                "INSERT INTO meta VALUES (?, ?)", [(k, dumps(v)) for k, v in full.items()]
             )
             db.execute(
                 f"CREATE TABLE instances (idx INTEGER PRIMARY KEY, {numeric}, "
                 "status TEXT NOT NULL, worker TEXT)"
             )
-        return cls(p, db, json.loads(json.dumps(full)))
+        return cls(p, db, json.loads(dumps(full)))
 
     @staticmethod
     def _short(value: Any) -> str:
         text = json.dumps(value)
         return text if len(text) < 60 else text[:57] + "..."
+
+    def set_meta(self, key: str, value: Any) -> None:
+        """Update one metadata entry (only for entries outside the settings fingerprint)."""
+        with self._db:
+            self._db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, dumps(value)))
+        self.meta[key] = json.loads(dumps(value))
 
     def done_indices(self) -> set[int]:
         return {int(r[0]) for r in self._db.execute("SELECT idx FROM instances")}
@@ -210,7 +217,7 @@ class DatasetStore:
         suffix = out.suffix.lower()
         if suffix == ".npz":
             arrays = self.arrays(status=None)
-            np.savez_compressed(out, meta=json.dumps(self.meta), **arrays)  # type: ignore[arg-type]
+            np.savez_compressed(out, meta=dumps(self.meta), **arrays)  # type: ignore[arg-type]
         elif suffix == ".csv":
             import csv
 
@@ -226,7 +233,7 @@ class DatasetStore:
                 raise StoreError("Parquet export needs pyarrow: pip install pyarrow") from err
             rows = list(self.rows())
             columns = {name: [r[i] for r in rows] for i, name in enumerate(self.columns.all)}
-            table = pa.table(columns).replace_schema_metadata({"excite": json.dumps(self.meta)})
+            table = pa.table(columns).replace_schema_metadata({"excite": dumps(self.meta)})
             pq.write_table(table, out)
         else:
             raise StoreError(f"unknown export format {suffix!r}; use .npz, .csv or .parquet")

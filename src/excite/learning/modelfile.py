@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._json import dumps
 from excite.exceptions import ExciteError
 
 Array = NDArray[np.float64]
@@ -44,7 +45,7 @@ def save_model_file(path: str | Path, meta: dict[str, Any], arrays: dict[str, Ar
     with out.open("wb") as fh:  # a file handle keeps numpy from appending '.npz'
         np.savez_compressed(
             fh,
-            __meta__=np.array(json.dumps(full)),
+            __meta__=np.array(dumps(full)),
             **{f"a_{k}": np.asarray(v) for k, v in arrays.items()},  # type: ignore[arg-type]
         )
     return out

@@ -73,7 +73,7 @@ class Planner:
         self.estimator = estimator
         self.robot = robot
         self.spec = TrajectorySpec(**meta["spec"])
-        self.limits = Limits(**meta["limits"])
+        self.limits = Limits.from_dict(meta["limits"])
         self.per_joint = bool(meta["per_joint"])
         self.inputs = np.asarray(meta["input_joints"], dtype=int)
         self.region = tuple(meta["region"])

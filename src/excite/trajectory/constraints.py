@@ -9,6 +9,7 @@ an optional ddq(0) = 0, and a torque check for a worst-case payload.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -54,6 +55,21 @@ class Limits:
             object.__setattr__(self, name, value if value.ndim else float(value))
         if self.torque_payload_mass is not None and not self.torque_payload_mass >= 0:
             raise InvalidValueError("torque_payload_mass must be >= 0 kg")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Limits:
+        """Inverse of :meth:`to_dict`; null bounds (JSON has no inf) mean no bound."""
+
+        def dec(v: Any) -> Any:
+            if v is None:
+                return np.inf
+            if isinstance(v, list):
+                return np.array([np.inf if x is None else x for x in v], dtype=float)
+            return v
+
+        bounds = {k: dec(data[k]) for k in ("q_range", "dq_max", "ddq_max") if k in data}
+        rest = {k: v for k, v in data.items() if k not in bounds}
+        return cls(**bounds, **rest)
 
     def to_dict(self) -> dict[str, object]:
         def enc(v: float | Array) -> object:
