@@ -200,16 +200,15 @@ class Planner:
         features = q[self.inputs]
         f_best: float | None = None
         if self.n_candidates > 1 and hasattr(self.estimator, "candidates"):
+            # With time to spare, look at more neighbours: a better basin beats more steps.
+            count = self.n_candidates * (4 if deadline is not None else 1)
             xs = np.array(
-                [
-                    self.postprocess(c, bounds)
-                    for c in self.estimator.candidates(features, self.n_candidates)
-                ]
+                [self.postprocess(c, bounds) for c in self.estimator.candidates(features, count)]
             )
             fs = objective.values(xs)
             best = int(np.argmin(fs))
             f_best, x_best = float(fs[best]), xs[best]
-            method = f"best of {self.n_candidates} neighbours"
+            method = f"best of {len(xs)} neighbours"
         else:
             x_best = self.postprocess(self.estimator.predict_one(features), bounds)
             method = f"{self.meta['kind']} prediction"
