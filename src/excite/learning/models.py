@@ -49,6 +49,18 @@ class CubicPolynomial(RegressorMixin, BaseEstimator):
         z = (x - self.x_mean_) / self.x_scale_
         return np.prod(z[..., None, :] ** self.powers_, axis=-1)
 
+    def _factor_index(self) -> NDArray[np.intp]:
+        """(terms, degree) indices into [1, z_1..z_d] whose products are the monomials."""
+        cached = self.__dict__.get("_factors")
+        if cached is None:
+            rows = []
+            for powers in self.powers_.astype(int):
+                idx = [i + 1 for i, p in enumerate(powers) for _ in range(p)]
+                rows.append(idx + [0] * (self.degree - len(idx)))
+            cached = np.array(rows, dtype=np.intp).reshape(len(rows), max(self.degree, 1))
+            self.__dict__["_factors"] = cached
+        return cached
+
     def fit(self, X: ArrayLike, y: ArrayLike) -> CubicPolynomial:
         x, targets = validate_data(self, X, y, multi_output=True, y_numeric=True)
         targets = np.asarray(targets, dtype=float).reshape(len(x), -1)
@@ -73,7 +85,8 @@ class CubicPolynomial(RegressorMixin, BaseEstimator):
 
     def predict_one(self, x: Array) -> Array:
         """Online path: one validated input (d,) -> outputs, plain numpy."""
-        return self._features(x) @ self.coef_
+        z = np.concatenate([[1.0], (x - self.x_mean_) / self.x_scale_])
+        return np.prod(z[self._factor_index()], axis=1) @ self.coef_
 
     def to_arrays(self) -> dict[str, Array]:
         check_is_fitted(self)
@@ -155,14 +168,25 @@ class GaussianProcess(RegressorMixin, BaseEstimator):
         out = out * self.y_scale_ + self.y_mean_
         return out[0] if x.ndim == 1 else out
 
+    def _online_terms(self) -> tuple[Array, Array, Array]:
+        """Precomputed per-output scaled training inputs (O, d, M), their squared norms (O, M)
+        and signal-weighted dual coefficients (O, M), so a query costs one batched product."""
+        cached = self.__dict__.get("_online")
+        if cached is None:
+            scaled = self.x_train_[None, :, :] / self.length_scales_[:, None, :]
+            norms = np.einsum("omd,omd->om", scaled, scaled)
+            layout = np.ascontiguousarray(scaled.transpose(0, 2, 1))  # (O, d, M): fast matmul
+            cached = (layout, norms, self.signal_[:, None] * self.alpha_.T)
+            self.__dict__["_online"] = cached
+        return cached
+
     def predict_one(self, x: Array) -> Array:
         """Online path: one validated input (d,) -> outputs, plain numpy."""
-        diff = x - self.x_train_
-        out = np.empty(self.n_outputs_)
-        for o in range(self.n_outputs_):
-            scaled = diff / self.length_scales_[o]
-            k = np.exp(-0.5 * np.einsum("md,md->m", scaled, scaled))
-            out[o] = self.signal_[o] * (k @ self.alpha_[:, o])
+        scaled, norms, weights = self._online_terms()
+        z = x / self.length_scales_  # (O, d)
+        cross = np.matmul(z[:, None, :], scaled)[:, 0, :]  # (O, M)
+        sq = norms - 2.0 * cross + np.einsum("od,od->o", z, z)[:, None]
+        out = np.einsum("om,om->o", weights, np.exp(-0.5 * sq))
         return out * self.y_scale_ + self.y_mean_
 
     def to_arrays(self) -> dict[str, Array]:

@@ -27,7 +27,7 @@ from excite.learning.modelfile import ModelFileError, load_model_file
 from excite.learning.models import MODELS
 from excite.robot import load_robot
 from excite.robot.model import RobotModel
-from excite.trajectory.constraints import Limits, constraint_weights, equality_matrix
+from excite.trajectory.constraints import MIN_RANGE, Limits, constraint_weights, equality_matrix
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
 
 Array = NDArray[np.float64]
@@ -85,9 +85,10 @@ class Planner:
         self._groups = n if self.per_joint else 1
         self._k = k
         weights = constraint_weights(self.spec)  # (3, K)
-        self._weights = weights
         kk = np.arange(1, k + 1, dtype=float)
         self._kk = kk
+        self._inv_sum_k = 1.0 / kk.sum()
+        self._weights_t = np.ascontiguousarray(weights.T)  # (K, 3)
         eq = equality_matrix(self.spec, self.limits.zero_initial_acceleration)
         self._eq_projector = np.eye(2 * k) - eq.T @ np.linalg.solve(eq @ eq.T, eq)
         self._static = [
@@ -129,17 +130,20 @@ class Planner:
         q_range = self._static[0]
         if self.limits.use_robot_limits:
             q_range = np.minimum(q_range, np.minimum(q0 - self.robot.q_min, self.robot.q_max - q0))
-        if np.any(q_range <= 0):
+        if q_range.min() <= MIN_RANGE:
             i = int(np.argmin(q_range))
             raise InfeasibleLimitsError(
-                f"joint {self.robot.joint_names[i]!r} has no room to move from "
-                f"q0[{i}] = {q0[i]:.4g}"
+                f"joint {self.robot.joint_names[i]!r} has no room to move from q0[{i}] = {q0[i]:.4g}"
             )
         return np.stack([q_range, self._static[1], self._static[2]])
 
+    def _rhs(self, bounds: Array) -> Array:
+        """Right-hand sides of (14)-(16) per amplitude group, (groups, 3)."""
+        return bounds.T if self.per_joint else bounds.min(axis=1)[None, :]
+
     def postprocess(self, x: Array, bounds: Array) -> Array:
         """Remark 2 on solver-layout amplitudes x: paper mean subtraction, then uniform scaling to
-        the boundary of (14)-(16)."""
+        the boundary of (14)-(16). bounds: (3, n) from the q0 at hand."""
         g, k = self._groups, self._k
         a = x[: g * k].reshape(g, k)
         b = x[g * k :].reshape(g, k)
@@ -147,26 +151,26 @@ class Planner:
             ab = np.concatenate([a, b], axis=1) @ self._eq_projector
             a, b = ab[:, :k], ab[:, k:]
         else:
-            a = a - (a @ self._kk)[:, None] / self._kk.sum()
+            a = a - (a @ self._kk)[:, None] * self._inv_sum_k
             b = b - b.mean(axis=1, keepdims=True)
-        used = np.hypot(a, b) @ self._weights.T  # (g, 3)
-        rhs = bounds.T if self.per_joint else bounds.min(axis=1)[None, :]
-        with np.errstate(divide="ignore"):
-            scale = np.min(np.where(used > 0, rhs / used, np.inf))
-        if not np.isfinite(scale):
-            scale = 1.0
+        used = np.sqrt(a * a + b * b) @ self._weights_t  # (g, 3)
+        positive = used > 0
+        if not positive.any():
+            return np.concatenate([a.ravel(), b.ravel()])
+        scale = (self._rhs(bounds)[positive] / used[positive]).min()
         return np.concatenate([a.ravel(), b.ravel()]) * scale
 
     def _check(self, q0: ArrayLike) -> Array:
-        q = as_float_array(q0, "q0")
+        q = np.asarray(q0, dtype=float)
         n = self.robot.n_joints
         if q.shape != (n,):
             raise ShapeError(
                 f"q0 must have shape ({n},) for robot {self.robot.name!r}, got {q.shape}"
             )
-        outside = (q < self.robot.q_min) | (q > self.robot.q_max)
-        if np.any(outside):
-            i = int(np.argmax(outside))
+        inside = (q >= self.robot.q_min) & (q <= self.robot.q_max)  # False for NaN
+        if not inside.all():
+            as_float_array(q, "q0")  # names NaN or inf
+            i = int(np.argmin(inside))
             raise InfeasibleLimitsError(
                 f"q0[{i}] = {q[i]:.4g} is outside joint {self.robot.joint_names[i]!r} "
                 f"limits [{self.robot.q_min[i]:.4g}, {self.robot.q_max[i]:.4g}]"
