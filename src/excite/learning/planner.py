@@ -240,9 +240,10 @@ class Planner:
     def _refine(
         self, objective: ExcitationObjective, x: Array, bounds: Array, deadline: float
     ) -> tuple[Array, float, int]:
-        """SLSQP iterations of Problem 1 from x until ``deadline`` (checked after every
-        iteration); each iterate is post-processed back into the constraint set and the best
-        feasible point seen is returned with its f and the number of improving iterations."""
+        """SLSQP iterations of Problem 1 from x until ``deadline``; each iterate is
+        post-processed back into the constraint set and the best feasible point seen is returned
+        with its f and the number of improving iterations. The clock is checked before every
+        objective evaluation, so the overrun is at most one evaluation."""
         from scipy.optimize import minimize
 
         from excite.design.solver import _EpigraphProblem
@@ -254,25 +255,26 @@ class Planner:
         problem = _EpigraphProblem(objective, Bounds(*bounds), self.limits)
         pairs = problem.pairs
         best_f, best_x, improved = f0, x, 0
-        step_cost = [0.0, time.perf_counter()]
+        cost = [0.0]  # slowest objective evaluation so far, s
 
         def fun(z: Array) -> tuple[float, Array]:
+            start = time.perf_counter()
+            if start + 2.0 * cost[0] > deadline:
+                raise _OutOfTime
             f, g = problem.fun(z)
+            cost[0] = max(cost[0], time.perf_counter() - start)
             return f / f0, g / f0
 
         def callback(zk: Array) -> None:
             nonlocal best_f, best_x, improved
-            now = time.perf_counter()
+            if time.perf_counter() + cost[0] > deadline:
+                raise _OutOfTime
             candidate = self.postprocess(zk[: 2 * pairs], bounds)
             f = objective.value(candidate)
             if f < best_f:
                 best_f, best_x, improved = f, candidate, improved + 1
-            step_cost[0] = max(step_cost[0], now - step_cost[1])
-            step_cost[1] = time.perf_counter()
-            if step_cost[1] + 1.5 * step_cost[0] > deadline:
-                raise StopIteration
 
-        if time.perf_counter() + 2e-3 < deadline:
+        try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 minimize(
@@ -285,4 +287,10 @@ class Planner:
                     bounds=[(None, None)] * (2 * pairs) + [(0.0, None)] * pairs,
                     options={"maxiter": 100, "ftol": 1e-9},
                 )
+        except _OutOfTime:
+            pass
         return best_x, best_f, improved
+
+
+class _OutOfTime(Exception):
+    """Raised inside the correction loop when the time budget is spent."""
