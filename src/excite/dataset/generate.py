@@ -10,6 +10,7 @@ or the number of workers.
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import time
 from collections.abc import Callable, Iterator
@@ -144,6 +145,13 @@ def _pin_threads() -> None:
         pass
 
 
+def _init_worker() -> None:
+    """Pool worker set-up: one numeric thread, and Ctrl-C left to the parent (which stops the
+    run cleanly) instead of a traceback from every worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _pin_threads()
+
+
 def _local_results(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
     """Solve tasks on a process pool, yielding rows as they finish (at most 2 per worker queued)."""
     if workers == 1:
@@ -157,7 +165,7 @@ def _local_results(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
     for var in _THREAD_VARS:  # inherited by the spawned workers before numpy loads there
         os.environ[var] = "1"
     pool = ProcessPoolExecutor(
-        workers, mp_context=multiprocessing.get_context("spawn"), initializer=_pin_threads
+        workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
     )
     for var, value in saved.items():
         if value is None:
