@@ -31,6 +31,13 @@ _EXPORTS = {
     "Limits": "excite.trajectory",
     "design": "excite.design",
     "DesignResult": "excite.design",
+    "generate": "excite.dataset",
+    "DatasetStore": "excite.dataset",
+    "train": "excite.learning",
+    "Planner": "excite.learning",
+    "simulate_torques": "excite.estimation",
+    "NoiseModel": "excite.estimation",
+    "estimate_payload": "excite.estimation",
 }
 
 __all__ = ["__version__", *sorted(_EXPORTS)]
