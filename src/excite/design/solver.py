@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 from excite.design.objective import Criterion, ExcitationObjective
 from excite.exceptions import InvalidValueError
@@ -75,8 +76,16 @@ class DesignResult:
         return int(1 + np.sum(np.diff(finite) > 1e-4 * finite[1:]))
 
 
-class _EpigraphProblem:
-    """SLSQP form of Problem 1: z = [x (2P), r (P)], P = K or n K amplitude pairs."""
+class _SlsqpProblem:
+    """SLSQP form of Problem 1 on x = [A (P), B (P)], P = K or n K amplitude pairs.
+
+    Inequalities (14)-(16) use the smoothed radius rho_k = sqrt(A_k^2 + B_k^2 + eps^2): smooth
+    everywhere, never below the true radius (so never looser than the paper's constraint), and
+    with a gradient that does not vanish when one harmonic is switched off (an epigraph form
+    r_k^2 >= A_k^2 + B_k^2 does, and stalls SLSQP there).
+    """
+
+    EPS = 1e-9  # rad
 
     def __init__(self, objective: ExcitationObjective, bounds: Bounds, limits: Limits) -> None:
         spec = objective.spec
@@ -84,71 +93,55 @@ class _EpigraphProblem:
         self.objective = objective
         self.groups = n if objective.per_joint else 1
         self.pairs = self.groups * k
-        self.k = k
         weights = constraint_weights(spec)  # (3, K)
-        rhs = (
-            bounds.stacked() if objective.per_joint else bounds.stacked().min(axis=1, keepdims=True)
-        )
-        rows, values = [], []
-        for c in range(3):
+        stacked = bounds.stacked()
+        rhs = stacked if objective.per_joint else stacked.min(axis=1, keepdims=True)
+        rows, values, names = [], [], []
+        for c, name in enumerate(("range (14)", "velocity (15)", "acceleration (16)")):
             for g in range(self.groups):
                 if np.isfinite(rhs[c, g]):
                     row = np.zeros(self.pairs)
                     row[g * k : (g + 1) * k] = weights[c]
                     rows.append(row)
                     values.append(rhs[c, g])
-        self.lin_rows, self.lin_rhs = np.array(rows), np.array(values)
-        self.lin_names = []
-        for c, name in enumerate(("range (14)", "velocity (15)", "acceleration (16)")):
-            for g in range(self.groups):
-                if np.isfinite(rhs[c, g]):
-                    self.lin_names.append(name if self.groups == 1 else f"{name} joint {g + 1}")
+                    names.append(name if self.groups == 1 else f"{name} joint {g + 1}")
+        self.lin_rows, self.lin_rhs, self.lin_names = np.array(rows), np.array(values), names
         eq_one = equality_matrix(spec, limits.zero_initial_acceleration)  # (m, 2K) on [A; B]
         p = self.pairs
         eq_rows = []
         for g in range(self.groups):
             for row in eq_one:
-                full = np.zeros(3 * p)
+                full = np.zeros(2 * p)
                 full[g * k : (g + 1) * k] = row[:k]
                 full[p + g * k : p + (g + 1) * k] = row[k:]
                 eq_rows.append(full)
         self.eq = np.array(eq_rows)
 
-    def split(self, z: Array) -> tuple[Array, Array, Array]:
-        p = self.pairs
-        return z[:p], z[p : 2 * p], z[2 * p :]
+    def radii(self, x: Array) -> Array:
+        """True radii sqrt(A_k^2 + B_k^2), (P,)."""
+        return np.hypot(x[: self.pairs], x[self.pairs :])
 
     def constraints(self) -> list[dict[str, object]]:
-        p = self.pairs
+        p, eps2 = self.pairs, self.EPS**2
 
-        def cone(z: Array) -> Array:
-            a, b, r = self.split(z)
-            return r * r - a * a - b * b
+        def ineq(x: Array) -> Array:
+            rho = np.sqrt(x[:p] ** 2 + x[p:] ** 2 + eps2)
+            return self.lin_rhs - self.lin_rows @ rho
 
-        def cone_jac(z: Array) -> Array:
-            a, b, r = self.split(z)
-            return np.hstack([np.diag(-2 * a), np.diag(-2 * b), np.diag(2 * r)])
+        def ineq_jac(x: Array) -> Array:
+            rho = np.sqrt(x[:p] ** 2 + x[p:] ** 2 + eps2)
+            return -np.hstack([self.lin_rows * (x[:p] / rho), self.lin_rows * (x[p:] / rho)])
 
-        lin_jac = np.hstack([np.zeros((len(self.lin_rhs), 2 * p)), self.lin_rows])
         return [
-            {"type": "eq", "fun": lambda z: self.eq @ z, "jac": lambda z: self.eq},
-            {"type": "ineq", "fun": cone, "jac": cone_jac},
-            {
-                "type": "ineq",
-                "fun": lambda z: self.lin_rhs - self.lin_rows @ z[2 * p :],
-                "jac": lambda z: -lin_jac,
-            },
+            {"type": "eq", "fun": lambda x: self.eq @ x, "jac": lambda x: self.eq},
+            {"type": "ineq", "fun": ineq, "jac": ineq_jac},
         ]
 
-    def fun(self, z: Array) -> tuple[float, Array]:
-        f, g = self.objective.value_and_grad(z[: 2 * self.pairs])
+    def fun(self, x: Array) -> tuple[float, Array]:
+        f, g = self.objective.value_and_grad(x)
         if not np.isfinite(f):
-            return _BIG, np.zeros_like(z)
-        return f, np.concatenate([g, np.zeros(self.pairs)])
-
-    def lift(self, x: Array) -> Array:
-        a, b = x[: self.pairs], x[self.pairs :]
-        return np.concatenate([x, np.hypot(a, b)])
+            return _BIG, np.zeros_like(x)
+        return f, g
 
 
 def random_start(
@@ -204,6 +197,48 @@ def _torque_safe(
     return scaled(lo)
 
 
+def _solve_starts(
+    objective: ExcitationObjective,
+    problem: _SlsqpProblem,
+    start_list: list[Amplitudes],
+    bounds: Bounds,
+    limits: Limits,
+    layout: int | None,
+    max_iterations: int,
+    tolerance: float,
+) -> tuple[tuple[float, Amplitudes, int, bool] | None, Array]:
+    """SLSQP from every start; the best (f, amplitudes, iterations, hit the cap) and all f."""
+    spec = objective.spec
+    best: tuple[float, Amplitudes, int, bool] | None = None
+    start_f = np.full(len(start_list), np.inf)
+    for i, given in enumerate(start_list):
+        start = _finalise(objective, given, bounds, limits)  # explicit starts may be off by a hair
+        f0 = objective.value(start.vector)
+        if not np.isfinite(f0):
+            continue
+        scale = max(abs(f0), 1.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sol = minimize(
+                lambda x, s=scale: tuple(v / s for v in problem.fun(x)),
+                start.vector,
+                jac=True,
+                method="SLSQP",
+                constraints=problem.constraints(),
+                options={"maxiter": max_iterations, "ftol": tolerance},
+            )
+        candidate = _finalise(
+            objective, Amplitudes.from_vector(sol.x, spec.n_harmonics, layout), bounds, limits
+        )
+        f = objective.value(candidate.vector)
+        if not np.isfinite(f) or f > f0:  # keep the (feasible) start if SLSQP made it worse
+            candidate, f = start, f0
+        start_f[i] = f
+        if best is None or f < best[0]:
+            best = (f, candidate, int(sol.nit), bool(sol.status == 9))
+    return best, start_f
+
+
 def design(
     model: RobotModel,
     q0: ArrayLike,
@@ -231,46 +266,18 @@ def design(
     bounds = joint_bounds(model, q0, limits)
     q0_arr = np.asarray(q0, dtype=float)
     objective = ExcitationObjective(model, q0_arr, spec, per_joint, criterion, column_scale)
-    problem = _EpigraphProblem(objective, bounds, limits)
+    problem = _SlsqpProblem(objective, bounds, limits)
     generator = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     start_list = (
         [random_start(objective, bounds, limits, generator) for _ in range(starts)]
         if isinstance(starts, int)
         else list(starts)
     )
-    best: tuple[float, Amplitudes, int, bool] | None = None
-    start_f = np.full(len(start_list), np.inf)
-    for i, start in enumerate(start_list):
-        z0 = problem.lift(start.vector)
-        f0 = objective.value(start.vector)
-        if not np.isfinite(f0):
-            continue
-        scale = max(abs(f0), 1.0)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            sol = minimize(
-                lambda z, s=scale: tuple(v / s for v in problem.fun(z)),
-                z0,
-                jac=True,
-                method="SLSQP",
-                constraints=problem.constraints(),
-                bounds=[(None, None)] * (2 * problem.pairs) + [(0.0, None)] * problem.pairs,
-                options={"maxiter": max_iterations, "ftol": tolerance},
-            )
-        candidate = _finalise(
-            objective,
-            Amplitudes.from_vector(
-                sol.x[: 2 * problem.pairs], spec.n_harmonics, model.n_joints if per_joint else None
-            ),
-            bounds,
-            limits,
+    layout = model.n_joints if per_joint else None
+    with threadpool_limits(1, user_api="blas"):  # tiny matrices: BLAS threads only spin
+        best, start_f = _solve_starts(
+            objective, problem, start_list, bounds, limits, layout, max_iterations, tolerance
         )
-        f = objective.value(candidate.vector)
-        if not np.isfinite(f) or f > f0:  # keep the (feasible) start if SLSQP made it worse
-            candidate, f = start.canonical(), f0
-        start_f[i] = f
-        if best is None or f < best[0]:
-            best = (f, candidate, int(sol.nit), bool(sol.status == 9))
     if best is None:
         amplitudes = (
             start_list[0]
@@ -283,7 +290,7 @@ def design(
     amplitudes = trajectory.amplitudes
     report = objective.report(amplitudes.vector)
     status = "failed" if report.status != "ok" else ("not_converged" if hit_cap else "ok")
-    used = problem.lin_rows @ problem.lift(amplitudes.vector)[2 * problem.pairs :]
+    used = problem.lin_rows @ problem.radii(amplitudes.vector)
     active = tuple(
         name
         for name, u, r in zip(problem.lin_names, used, problem.lin_rhs, strict=True)

@@ -245,15 +245,15 @@ class Planner:
         with its f and the number of improving iterations. The clock is checked before every
         objective evaluation, so the overrun is at most one evaluation."""
         from scipy.optimize import minimize
+        from threadpoolctl import threadpool_limits
 
-        from excite.design.solver import _EpigraphProblem
+        from excite.design.solver import _SlsqpProblem
         from excite.trajectory.constraints import Bounds
 
         f0 = objective.value(x)
         if not np.isfinite(f0):
             return x, f0, 0
-        problem = _EpigraphProblem(objective, Bounds(*bounds), self.limits)
-        pairs = problem.pairs
+        problem = _SlsqpProblem(objective, Bounds(*bounds), self.limits)
         best_f, best_x, improved = f0, x, 0
         cost = [0.0]  # slowest objective evaluation so far, s
 
@@ -269,22 +269,21 @@ class Planner:
             nonlocal best_f, best_x, improved
             if time.perf_counter() + cost[0] > deadline:
                 raise _OutOfTime
-            candidate = self.postprocess(zk[: 2 * pairs], bounds)
+            candidate = self.postprocess(zk, bounds)
             f = objective.value(candidate)
             if f < best_f:
                 best_f, best_x, improved = f, candidate, improved + 1
 
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), threadpool_limits(1, user_api="blas"):
                 warnings.simplefilter("ignore", RuntimeWarning)
                 minimize(
                     fun,
-                    problem.lift(x),
+                    x,
                     jac=True,
                     method="SLSQP",
                     constraints=problem.constraints(),
                     callback=callback,
-                    bounds=[(None, None)] * (2 * pairs) + [(0.0, None)] * pairs,
                     options={"maxiter": 100, "ftol": 1e-9},
                 )
         except _OutOfTime:
