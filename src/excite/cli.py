@@ -548,9 +548,11 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     y = payload_regressor(model, log.q, log.dq, log.ddq)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        est = estimate_payload(y, tau_load.ravel(), args.method, n_joints=model.n_joints)
-    for w in caught:
-        print(f"excite estimate: warning: {w.message}", file=sys.stderr)
+        try:
+            est = estimate_payload(y, tau_load.ravel(), args.method, n_joints=model.n_joints)
+        finally:  # the rank warning explains a solver failure: show it either way
+            for w in caught:
+                print(f"excite estimate: warning: {w.message}", file=sys.stderr)
     if est.payload is None:
         print(
             "excite estimate: error: the estimate has no positive mass; the log does not identify "

@@ -127,7 +127,9 @@ def consistency_violations(phi: ArrayLike, tol: float = 1e-9) -> list[str]:
     problems = []
     body = InertialParameters.from_phi(p)
     moments = np.linalg.eigvalsh(body.inertia_com)
-    scale = max(float(np.max(np.abs(moments))), 1e-300)
+    # Relative to the body's inertia about the frame origin too, so that a near-point mass
+    # (moments ~ 0) on the boundary is not flagged for rounding errors.
+    scale = max(float(np.max(np.abs(moments))), float(np.trace(inertia_from_vector(p[:6]))), 1e-300)
     if moments[0] < -tol * scale:
         problems.append("inertia about the COM must be positive semidefinite")
     j1, j2, j3 = moments

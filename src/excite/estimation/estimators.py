@@ -98,6 +98,10 @@ def estimate_payload(
     """
     if method not in METHODS:
         raise InvalidValueError(f"unknown method {method!r}; use one of {METHODS}")
+    if ellipsoid is not None and method != "lmi":
+        raise InvalidValueError("a bounding ellipsoid needs method='lmi'")
+    if com_box is not None and method not in ("sdp", "lmi"):
+        raise InvalidValueError("a COM box needs a constrained method ('sdp' or 'lmi')")
     ymat = as_float_array(y, "Y_L")
     if ymat.ndim != 2 or ymat.shape[1] != 10:
         raise ShapeError(f"Y_L must have shape (M, 10), got {ymat.shape}")
@@ -206,7 +210,10 @@ def _sdp_problem(
     if com_box is not None:
         low, high = (np.asarray(v, float) for v in com_box)
         constraints += [first >= mass * low, first <= mass * high]
-    problem = cp.Problem(cp.Minimize(cp.sum_squares(r_par @ x - z_par)), constraints)
+    # A tiny ridge on the scaled variables (columns of R have unit norm, so 1e-10 is relative)
+    # makes the solution unique when Y_L is rank deficient; otherwise it changes nothing.
+    objective = cp.sum_squares(r_par @ x - z_par) + 1e-10 * cp.sum_squares(x)
+    problem = cp.Problem(cp.Minimize(objective), constraints)
     return problem, x, (r_par, z_par, inv_scale), cp
 
 
@@ -219,14 +226,21 @@ def _solve_sdp(
 ) -> tuple[Array, str]:
     # ||a phi - b||^2 = ||r phi - q^T b||^2 + const with a = q r: a 10 x 10 problem.
     q, r = np.linalg.qr(a)
-    scale = np.maximum(np.linalg.norm(r, axis=0), 1e-12)  # column scaling for the solver
+    norms = np.linalg.norm(r, axis=0)  # column scaling for the solver, floored relative to the
+    scale = np.maximum(norms, 1e-6 * norms.max())  # best column (unexcited ones stay bounded)
     key = lambda v: None if v is None else tuple(tuple(float(c) for c in np.ravel(p)) for p in v)  # noqa: E731
-    problem, x, (r_par, z_par, inv_scale), cp = _sdp_problem(method, key(ellipsoid), key(com_box))
-    r_par.value, z_par.value, inv_scale.value = r / scale, q.T @ b, 1.0 / scale
-    try:
-        problem.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError as err:
-        raise EstimationError(f"the {method} solver failed: {err}") from err
+    args = (method, key(ellipsoid), key(com_box))
+    # The cached, compiled problem first; a solver failure gets one retry on a fresh copy.
+    for build in (_sdp_problem, _sdp_problem.__wrapped__):
+        problem, x, (r_par, z_par, inv_scale), cp = build(*args)
+        r_par.value, z_par.value, inv_scale.value = r / scale, q.T @ b, 1.0 / scale
+        try:
+            problem.solve(solver=cp.CLARABEL, warm_start=False)
+            break
+        except cp.error.SolverError as err:
+            failure = err
+    else:
+        raise EstimationError(f"the {method} solver failed: {failure}") from failure
     if x.value is None:
         raise EstimationError(f"the {method} problem is {problem.status}")
     status = "ok" if problem.status == cp.OPTIMAL else str(problem.status)

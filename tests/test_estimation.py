@@ -1,0 +1,686 @@
+"""Payload estimation (paper Sec. IV.C): simulated torques, the four estimators, logs and the CLI.
+
+The payload's phi_L = [Ixx Ixy Ixz Iyy Iyz Izz, m px, m py, m pz, m] (inertia about the last
+joint frame's origin, in that frame) is estimated from Y_L phi_L = tau_L = tau' - tau (eq. 6-7).
+The reference set-up is the paper's: the UR5e on its optimal trajectory (100 samples at 25 Hz),
+noise std = 1 % of |tau'| per sample and joint on the measured tau', 10 repetitions, accuracy
+||phi_hat - phi|| / ||phi||.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import excite
+from conftest import random_payload
+from excite.cli import main
+from excite.dynamics import (
+    InertialParameters,
+    consistency_violations,
+    payload_regressor,
+    pseudo_inertia,
+)
+from excite.estimation import (
+    METHODS,
+    EstimationError,
+    LogError,
+    NoiseModel,
+    estimate_payload,
+    read_log,
+    relative_error,
+    simulate_torques,
+    write_log,
+)
+from excite.estimation.estimators import PHI_NAMES
+from excite.exceptions import InvalidValueError, ShapeError
+from excite.robot import load_robot
+
+Q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
+N_REPS = 10  # the paper's repetitions
+PSD_NAME = "pseudo-inertia must be positive semidefinite"
+
+
+def box_payload(mass: float, size, com, rpy=(0.0, 0.0, 0.0)) -> InertialParameters:
+    """A solid box of ``mass`` (kg) and edges ``size`` (m), rotated by ``rpy`` about its COM,
+    with its COM at ``com`` (m) in the payload frame."""
+    rot = Rotation.from_euler("xyz", rpy).as_matrix()
+    return InertialParameters.box(mass, size).transformed(rot, np.asarray(com, dtype=float))
+
+
+PAYLOAD_2KG = box_payload(2.0, (0.08, 0.10, 0.12), (0.01, -0.02, 0.06), (0.3, -0.2, 0.5))
+PAYLOAD_4KG = box_payload(4.0, (0.15, 0.10, 0.20), (-0.03, 0.02, 0.09), (-0.4, 0.1, 1.0))
+EMPTY = InertialParameters.point_mass(0.0, (0.0, 0.0, 0.0))
+
+
+# -- shared set-up ----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def ur5e():
+    return load_robot("ur5e")
+
+
+@pytest.fixture(scope="module")
+def optimal(ur5e):
+    """The optimal trajectory from Q0 (Problem 1, seeded)."""
+    result = excite.design(ur5e, Q0, rng=0)
+    assert result.status == "ok"
+    return result.trajectory
+
+
+@pytest.fixture(scope="module")
+def states(optimal):
+    """(q, dq, ddq), each (100, 6): the paper's 100 samples at 25 Hz."""
+    return optimal.samples()
+
+
+@pytest.fixture(scope="module")
+def y_l(ur5e, states):
+    return payload_regressor(ur5e, *states)
+
+
+def load_torque(model, payload, states, noise, seed):
+    """tau_L (N*n,) of one noisy draw."""
+    return simulate_torques(model, payload, *states, noise, rng=seed).load.ravel()
+
+
+def only_last_joint_moves(n_samples: int = 100, rate: float = 25.0):
+    """(t, q, dq, ddq): joints 1-5 fixed at a generic pose, joint 6 a sine (does not excite)."""
+    t = np.arange(n_samples) / rate
+    q = np.tile([0.2, -1.2, 1.0, 0.3, 0.5, 0.0], (n_samples, 1))
+    dq, ddq = np.zeros_like(q), np.zeros_like(q)
+    w, a = np.pi / 2, 0.8
+    q[:, 5] += a * np.sin(w * t)
+    dq[:, 5] = a * w * np.cos(w * t)
+    ddq[:, 5] = -a * w * w * np.sin(w * t)
+    return t, q, dq, ddq
+
+
+def inertia_about_origin(phi) -> np.ndarray:
+    return np.asarray(phi)[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3)
+
+
+def assert_sdp_feasible(phi) -> None:
+    """The paper's constraints: m >= 0 and the inertia about the frame origin PSD (to solver
+    precision)."""
+    inertia = inertia_about_origin(phi)
+    eig = np.linalg.eigvalsh(inertia)
+    assert phi[9] >= -1e-9, phi
+    assert eig[0] >= -1e-8 * max(eig[-1], 1e-12), eig
+
+
+# -- noise-free recovery ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("method", METHODS)
+def test_noise_free_recovers_payload(method, ur5e, states, y_l):
+    rng = np.random.default_rng(7)
+    payloads = [PAYLOAD_2KG, PAYLOAD_4KG, *(random_payload(rng) for _ in range(3))]
+    for payload in payloads:
+        phi = payload.to_phi()
+        tau = load_torque(ur5e, payload, states, NoiseModel("none"), None)
+        np.testing.assert_allclose(tau, y_l @ phi, rtol=1e-9, atol=1e-9 * np.abs(tau).max())
+        est = estimate_payload(y_l, tau, method, n_joints=6)
+        assert est.rank == 10 and est.identifiable is None
+        assert est.status == "ok"
+        assert relative_error(est.phi, phi) <= 1e-6, (method, payload)
+        assert est.payload is not None
+        assert est.payload.mass == pytest.approx(payload.mass, rel=1e-6)
+        assert est.consistent
+
+
+def test_relative_error_is_the_paper_metric():
+    phi = PAYLOAD_2KG.to_phi()
+    delta = np.zeros(10)
+    delta[9] = 0.01 * np.linalg.norm(phi)
+    assert relative_error(phi + delta, phi) == pytest.approx(0.01)
+    assert relative_error(phi, phi) == 0.0
+
+
+# -- paper noise ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def paper_noise_estimates(ur5e, states, y_l):
+    """{method: [PayloadEstimate] * 10}: 2 kg payload, 1 % of |tau'|, the same 10 draws."""
+    out: dict[str, list] = {m: [] for m in METHODS}
+    for seed in range(N_REPS):
+        tau = load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("paper", 0.01), seed)
+        for method in METHODS:
+            out[method].append(estimate_payload(y_l, tau, method, n_joints=6))
+    return out
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_paper_noise_median_error(method, paper_noise_estimates):
+    errors = [relative_error(e.phi, PAYLOAD_2KG.to_phi()) for e in paper_noise_estimates[method]]
+    print(f"{method}: median {np.median(errors):.4f}, max {np.max(errors):.4f}")
+    assert np.median(errors) <= 0.015
+    assert all(e.status == "ok" for e in paper_noise_estimates[method])
+
+
+def test_constrained_estimators_are_consistent_with_paper_noise(paper_noise_estimates):
+    for est in paper_noise_estimates["sdp"]:
+        assert_sdp_feasible(est.phi)
+    for est in paper_noise_estimates["lmi"]:
+        assert PSD_NAME not in consistency_violations(est.phi, tol=1e-6)
+        assert est.consistent  # a 2 kg box is well inside the feasible set
+
+
+def test_wls_not_worse_than_ols(paper_noise_estimates):
+    phi = PAYLOAD_2KG.to_phi()
+    ols = np.median([relative_error(e.phi, phi) for e in paper_noise_estimates["ols"]])
+    wls = np.median([relative_error(e.phi, phi) for e in paper_noise_estimates["wls"]])
+    print(f"median relative error: ols {ols:.4f}, wls {wls:.4f}")
+    assert wls <= ols
+
+
+def test_hard_case_tiny_payload_heavy_noise(ur5e, states, y_l):
+    """0.05 kg with 5 % noise: OLS returns physically impossible payloads, the constrained
+    estimators never do."""
+    tiny = box_payload(0.05, (0.03, 0.03, 0.03), (0.0, 0.0, 0.03))
+    ols_bad = lmi_bad = 0
+    for seed in range(N_REPS):
+        tau = load_torque(ur5e, tiny, states, NoiseModel("paper", 0.05), seed)
+        ols = estimate_payload(y_l, tau, "ols")
+        sdp = estimate_payload(y_l, tau, "sdp")
+        lmi = estimate_payload(y_l, tau, "lmi")
+        ols_bad += bool(consistency_violations(ols.phi, tol=1e-6))
+        lmi_bad += PSD_NAME in consistency_violations(lmi.phi, tol=1e-6)
+        assert_sdp_feasible(sdp.phi)
+        if seed == 0:  # the same draw: OLS impossible, LMI not
+            assert consistency_violations(ols.phi, tol=1e-6) and not ols.consistent
+            assert np.linalg.eigvalsh(pseudo_inertia(ols.phi))[0] < 0
+            assert np.linalg.eigvalsh(pseudo_inertia(lmi.phi))[0] >= -1e-9 * lmi.phi[9]
+    assert ols_bad >= N_REPS // 2
+    assert lmi_bad == 0
+
+
+# -- ellipsoid / COM box ----------------------------------------------------------------------
+
+def test_ellipsoid_keeps_com_inside(ur5e, states, y_l):
+    """An ellipsoid that excludes the true COM (|c| = 6.4 cm, ellipsoid radius 4 cm around the
+    origin): the estimate's whole mass, hence its COM, stays inside."""
+    center, axes = np.zeros(3), np.full(3, 0.04)
+    assert np.sum(((PAYLOAD_2KG.com - center) / axes) ** 2) > 1.5
+    for seed in range(3):
+        tau = load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("paper", 0.01), seed)
+        est = estimate_payload(y_l, tau, "lmi", ellipsoid=(center, axes))
+        assert est.payload is not None
+        assert np.sum(((est.payload.com - center) / axes) ** 2) <= 1.0 + 1e-6
+        assert PSD_NAME not in consistency_violations(est.phi, tol=1e-6)
+    # an ellipsoid around the truth costs nothing
+    tau = load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("paper", 0.01), 0)
+    free = estimate_payload(y_l, tau, "lmi")
+    bounded = estimate_payload(y_l, tau, "lmi", ellipsoid=(PAYLOAD_2KG.com, np.full(3, 0.2)))
+    np.testing.assert_allclose(bounded.phi, free.phi, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["sdp", "lmi"])
+def test_com_box_keeps_com_inside(method, ur5e, states, y_l):
+    low, high = np.array([-0.05, -0.05, 0.0]), np.array([0.05, 0.05, 0.04])  # true z: 0.06
+    assert PAYLOAD_2KG.com[2] > high[2]
+    for seed in range(3):
+        tau = load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("paper", 0.01), seed)
+        est = estimate_payload(y_l, tau, method, com_box=(low, high))
+        assert est.payload is not None
+        assert np.all(est.payload.com >= low - 1e-6) and np.all(est.payload.com <= high + 1e-6)
+        assert est.payload.com[2] == pytest.approx(high[2], abs=1e-4)  # the bound is active
+
+
+# -- covariance -------------------------------------------------------------------------------
+
+def test_ols_covariance_is_calibrated(ur5e, states, y_l):
+    """With 'absolute' (homoscedastic) noise the OLS covariance sigma^2 (Y^T Y)^-1 predicts the
+    spread of phi_hat: z-scores over many draws have unit standard deviation."""
+    phi = PAYLOAD_2KG.to_phi()
+    z = []
+    for seed in range(200):
+        tau = load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("absolute", 0.05), seed)
+        est = estimate_payload(y_l, tau, "ols")
+        assert est.covariance.shape == (10, 10)
+        z.append((est.phi - phi) / np.sqrt(np.diag(est.covariance)))
+    cov = est.covariance
+    np.testing.assert_allclose(cov, cov.T, rtol=1e-10, atol=1e-14)
+    assert np.linalg.eigvalsh(cov)[0] > 0
+    spread = np.std(z, axis=0)
+    print("z-score std per parameter:", np.round(spread, 3))
+    assert np.all((spread >= 0.7) & (spread <= 1.3)), spread
+    assert np.all(np.abs(np.mean(z, axis=0)) < 0.3)  # unbiased
+
+
+def test_covariance_only_for_least_squares(paper_noise_estimates):
+    assert paper_noise_estimates["wls"][0].covariance.shape == (10, 10)
+    assert paper_noise_estimates["sdp"][0].covariance is None
+    assert paper_noise_estimates["lmi"][0].covariance is None
+
+
+# -- rank deficiency and input errors ---------------------------------------------------------
+
+def _rank_deficient_problem(ur5e):
+    _, q, dq, ddq = only_last_joint_moves()
+    y = payload_regressor(ur5e, q, dq, ddq)
+    tau = load_torque(ur5e, PAYLOAD_2KG, (q, dq, ddq), NoiseModel("none"), None)
+    return y, tau
+
+
+@pytest.mark.parametrize("method", ["ols", "wls", "sdp", "lmi"])
+def test_rank_deficient_trajectory_warns(method, ur5e):
+    """Only joint 6 moves: the payload spins about its z axis, so Ixx, Ixy, Iyy never act."""
+    y, tau = _rank_deficient_problem(ur5e)
+    with pytest.warns(UserWarning, match="rank") as record:
+        est = estimate_payload(y, tau, method, n_joints=6)
+    assert est.rank < 10
+    message = next(str(w.message) for w in record if "rank" in str(w.message))
+    named = set(message.split("least determined: ")[1].split(".")[0].split(", "))
+    assert named == {"Ixx", "Ixy", "Iyy"}, message
+    assert est.identifiable.shape == (10, est.rank)
+    unseen = [PHI_NAMES.index(n) for n in ("Ixx", "Ixy", "Iyy")]
+    assert np.abs(est.identifiable[unseen]).max() < 1e-6
+    assert est.covariance is None
+    # what is identifiable is recovered (noise-free)
+    proj = est.identifiable.T
+    np.testing.assert_allclose(proj @ est.phi, proj @ PAYLOAD_2KG.to_phi(), rtol=1e-5, atol=1e-6)
+
+
+def test_shape_and_value_errors(y_l):
+    tau = y_l @ PAYLOAD_2KG.to_phi()
+    with pytest.raises(ShapeError, match="Y_L"):
+        estimate_payload(y_l[:, :9], tau, "ols")
+    with pytest.raises(ShapeError, match="Y_L"):
+        estimate_payload(y_l.ravel(), tau, "ols")
+    with pytest.raises(ShapeError, match="tau_L"):
+        estimate_payload(y_l, tau[:-1], "ols")
+    with pytest.raises(ShapeError, match="tau_L"):
+        estimate_payload(y_l, np.append(tau, 0.0), "lmi")
+    bad_y = y_l.copy()
+    bad_y[3, 4] = np.nan
+    with pytest.raises(InvalidValueError, match="Y_L contains NaN"):  # not a ShapeError
+        estimate_payload(bad_y, tau, "ols")
+    bad_tau = tau.copy()
+    bad_tau[0] = np.inf
+    with pytest.raises(InvalidValueError, match="tau_L contains NaN"):
+        estimate_payload(y_l, bad_tau, "sdp")
+    with pytest.raises(InvalidValueError, match="unknown method"):
+        estimate_payload(y_l, tau, "ridge")
+    with pytest.raises(InvalidValueError, match="n_joints"):
+        estimate_payload(y_l, tau, "wls")
+    with pytest.raises(ShapeError, match="weights"):
+        estimate_payload(y_l, tau, "wls", weights=np.ones(5))
+    with pytest.raises(InvalidValueError, match="positive"):
+        estimate_payload(y_l, tau, "wls", weights=-np.ones(len(tau)))
+
+
+def test_tau_may_be_given_per_joint(ur5e, states, y_l):
+    meas = simulate_torques(ur5e, PAYLOAD_2KG, *states, NoiseModel("none"))
+    est = estimate_payload(y_l, meas.load, "ols")  # (N, n) is raveled row-major like Y_L
+    assert relative_error(est.phi, PAYLOAD_2KG.to_phi()) <= 1e-9
+
+
+# -- noise models -----------------------------------------------------------------------------
+
+def _draws(model, states, noise, n_draws, payload=PAYLOAD_2KG):
+    out = [simulate_torques(model, payload, *states, noise, rng=s) for s in range(n_draws)]
+    return out[0], np.array([m.measured - m.true for m in out])
+
+
+def test_paper_noise_scales_with_true_torque(ur5e, states):
+    first, noise = _draws(ur5e, states, NoiseModel("paper", 0.01), 300)
+    spread = noise.std(axis=0)  # (N, n): per sample and joint
+    expected = 0.01 * np.abs(first.true)
+    big = expected > 0.05 * expected.max()
+    ratio = spread[big] / expected[big]
+    assert np.median(np.abs(ratio - 1.0)) < 0.06
+    assert np.corrcoef(spread.ravel(), expected.ravel())[0, 1] > 0.99
+    np.testing.assert_allclose(np.std(noise / np.abs(first.true)), 0.01, rtol=0.03)
+
+
+def test_load_noise_only_perturbs_tau_l(ur5e, states):
+    first, noise = _draws(ur5e, states, NoiseModel("load", 0.02), 300)
+    tau_l = first.true - first.links
+    big = np.abs(tau_l) > 0.05 * np.abs(tau_l).max()
+    ratio = noise.std(axis=0)[big] / (0.02 * np.abs(tau_l[big]))
+    assert np.median(np.abs(ratio - 1.0)) < 0.06
+    exact = simulate_torques(ur5e, PAYLOAD_2KG, *states, NoiseModel("none"))
+    np.testing.assert_array_equal(first.links, exact.links)
+    np.testing.assert_array_equal(first.true, exact.true)
+    # without a payload there is nothing to perturb
+    empty = simulate_torques(ur5e, EMPTY, *states, NoiseModel("load", 0.5), rng=0)
+    np.testing.assert_allclose(empty.measured, empty.links, rtol=0, atol=1e-12)
+
+
+def test_absolute_noise_per_joint(ur5e, states):
+    level = np.array([0.1, 0.2, 0.3, 0.05, 0.02, 0.01])
+    _, noise = _draws(ur5e, states, NoiseModel("absolute", level), 100)
+    per_joint = noise.reshape(-1, 6).std(axis=0)
+    np.testing.assert_allclose(per_joint, level, rtol=0.05)
+    _, noise = _draws(ur5e, states, NoiseModel("absolute", 0.1), 50)
+    np.testing.assert_allclose(noise.reshape(-1, 6).std(axis=0), 0.1, rtol=0.05)
+
+
+def test_measurement_parts(ur5e, states, y_l):
+    meas = simulate_torques(ur5e, PAYLOAD_2KG, *states, NoiseModel("paper", 0.01), rng=3)
+    np.testing.assert_array_equal(meas.load, meas.measured - meas.links)
+    np.testing.assert_allclose((meas.true - meas.links).ravel(), y_l @ PAYLOAD_2KG.to_phi(),
+                               rtol=1e-9, atol=1e-9 * np.abs(meas.true).max())
+    exact = simulate_torques(ur5e, PAYLOAD_2KG, *states, NoiseModel("none"), rng=3)
+    np.testing.assert_array_equal(exact.measured, exact.true)
+    assert exact.measured is not exact.true
+    assert meas.measured.shape == meas.true.shape == meas.links.shape == (100, 6)
+
+
+def test_noise_is_seeded(ur5e, states):
+    noise = NoiseModel("paper", 0.01)
+    a = simulate_torques(ur5e, PAYLOAD_2KG, *states, noise, rng=11).measured
+    b = simulate_torques(ur5e, PAYLOAD_2KG, *states, noise, rng=11).measured
+    c = simulate_torques(ur5e, PAYLOAD_2KG, *states, noise, rng=12).measured
+    d = simulate_torques(ur5e, PAYLOAD_2KG, *states, noise, rng=np.random.default_rng(11)).measured
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, d)
+    assert not np.allclose(a, c)
+    gen = np.random.default_rng(5)  # a Generator is consumed: successive draws differ
+    e = simulate_torques(ur5e, PAYLOAD_2KG, *states, noise, rng=gen).measured
+    f = simulate_torques(ur5e, PAYLOAD_2KG, *states, noise, rng=gen).measured
+    assert not np.allclose(e, f)
+
+
+def test_noise_model_validation():
+    with pytest.raises(InvalidValueError, match="unknown noise model"):
+        NoiseModel("gaussian", 0.01)
+    with pytest.raises(InvalidValueError, match=">= 0"):
+        NoiseModel("paper", -0.01)
+    with pytest.raises(InvalidValueError, match=">= 0"):
+        NoiseModel("absolute", np.array([0.1, -0.1]))
+    assert NoiseModel() == NoiseModel("paper", 0.01)  # the paper's default
+
+
+# -- tool frame -------------------------------------------------------------------------------
+
+def test_tool_frame_round_trip(ur5e, states, y_l):
+    tau = load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("none"), None)
+    est = estimate_payload(y_l, tau, "lmi")
+    rot = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
+    trans = np.array([0.02, -0.01, 0.1])
+    tool = est.in_tool_frame(rot, trans)
+    np.testing.assert_allclose(tool.com, rot.T @ (est.payload.com - trans), atol=1e-12)
+    back = tool.transformed(rot, trans)
+    assert back.mass == pytest.approx(est.payload.mass, rel=1e-12)
+    np.testing.assert_allclose(back.com, est.payload.com, atol=1e-12)
+    np.testing.assert_allclose(back.inertia_com, est.payload.inertia_com, atol=1e-12)
+    np.testing.assert_allclose(back.to_phi(), est.phi, rtol=1e-9, atol=1e-12)
+    # the inertia about the COM keeps its principal moments
+    np.testing.assert_allclose(np.linalg.eigvalsh(tool.inertia_com),
+                               np.linalg.eigvalsh(est.payload.inertia_com), atol=1e-12)
+
+
+def test_tool_frame_needs_positive_mass(ur5e, states, y_l):
+    tau = -load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("none"), None)  # mass -2 kg
+    est = estimate_payload(y_l, tau, "ols")
+    assert est.phi[9] < 0 and est.payload is None and not est.consistent
+    with pytest.raises(EstimationError, match="positive mass"):
+        est.in_tool_frame(np.eye(3), np.zeros(3))
+
+
+# -- logs -------------------------------------------------------------------------------------
+
+def test_log_round_trip_with_derivatives(tmp_path, optimal, ur5e):
+    t, q, dq, ddq = optimal.resample(100.0)
+    tau = simulate_torques(ur5e, PAYLOAD_2KG, q, dq, ddq, NoiseModel("paper", 0.01), rng=0).measured
+    path = write_log(tmp_path / "run.csv", t, q, tau, dq, ddq)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:2] == ["t", "q1"] and header[7] == "dq1" and header[13] == "ddq1"
+    assert header[-1] == "tau6" and len(header) == 1 + 4 * 6
+    log = read_log(path, n_joints=6)
+    assert not log.differentiated and log.n_joints == 6 and log.path == path
+    for got, ref in ((log.t, t), (log.q, q), (log.dq, dq), (log.ddq, ddq), (log.tau, tau)):
+        np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-12)
+
+
+def test_log_round_trip_savitzky_golay(tmp_path, optimal):
+    """No dq/ddq columns: they are differentiated from q (500 Hz, smooth trajectory)."""
+    t, q, dq, ddq = optimal.resample(500.0)
+    path = write_log(tmp_path / "run.csv", t, q, np.zeros_like(q))
+    assert len(path.read_text().splitlines()[0].split(",")) == 1 + 2 * 6
+    log = read_log(path)
+    assert log.differentiated and log.n_joints == 6
+    np.testing.assert_allclose(log.q, q, rtol=1e-10, atol=1e-12)
+    inner = slice(100, -100)  # the 0.2 s window's half at each end
+    err_dq = np.abs(log.dq[inner] - dq[inner]).max() / np.abs(dq).max()
+    err_ddq = np.abs(log.ddq[inner] - ddq[inner]).max() / np.abs(ddq).max()
+    print(f"Savitzky-Golay relative error: dq {err_dq:.2e}, ddq {err_ddq:.2e}")
+    assert err_dq < 1e-3
+    assert err_ddq < 1e-2
+
+
+def _write_csv(path: Path, header: list[str], rows) -> Path:
+    lines = [",".join(header)] + [",".join(repr(float(v)) for v in r) for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _header(n: int, derivatives: bool = False, drop: str | None = None) -> list[str]:
+    cols = ["t", *(f"q{i}" for i in range(1, n + 1))]
+    if derivatives:
+        cols += [*(f"dq{i}" for i in range(1, n + 1)), *(f"ddq{i}" for i in range(1, n + 1))]
+    cols += [f"tau{i}" for i in range(1, n + 1)]
+    return [c for c in cols if drop is None or not c.startswith(drop)]
+
+
+def _rows(header: list[str], n_rows: int = 50, dt: float = 0.01) -> np.ndarray:
+    data = np.random.default_rng(0).normal(size=(n_rows, len(header)))
+    if "t" in header:
+        data[:, header.index("t")] = np.arange(n_rows) * dt
+    return data
+
+
+def _bad_log(tmp_path: Path, case: str) -> tuple[Path, dict]:
+    """(path, read_log kwargs) of a log that is wrong in the way ``case`` names."""
+    path = tmp_path / f"{case}.csv"
+    kwargs: dict = {}
+    if case == "missing_file":
+        return tmp_path / "nope.csv", kwargs
+    if case == "no_t":
+        header = ["time", *_header(6)[1:]]
+        _write_csv(path, header, _rows(header))
+    elif case == "no_tau":
+        header = _header(6, drop="tau")
+        _write_csv(path, header, _rows(header))
+    elif case == "nan_row":
+        header = _header(6)
+        rows = _rows(header)
+        rows[7, 3] = np.nan
+        _write_csv(path, header, rows)
+    elif case == "non_monotonic":
+        header = _header(6)
+        rows = _rows(header)
+        rows[[10, 11], 0] = rows[[11, 10], 0]
+        _write_csv(path, header, rows)
+    elif case == "uneven":
+        header = _header(6)
+        rows = _rows(header)
+        rows[25:, 0] += 0.005
+        _write_csv(path, header, rows)
+    elif case == "joint_count":
+        header = _header(5)
+        _write_csv(path, header, _rows(header))
+        kwargs["n_joints"] = 6
+    elif case == "too_few":
+        header = _header(6)
+        _write_csv(path, header, _rows(header, n_rows=5))
+    elif case == "dq_without_ddq":
+        header = [c for c in _header(6, derivatives=True) if not c.startswith("ddq")]
+        _write_csv(path, header, _rows(header))
+    elif case == "empty":
+        path.write_text("")
+    elif case == "non_numeric":
+        header = _header(6)
+        _write_csv(path, header, _rows(header))
+        text = path.read_text().splitlines()
+        text[5] = text[5].replace(text[5].split(",")[2], "abc", 1)
+        path.write_text("\n".join(text) + "\n")
+    else:  # pragma: no cover
+        raise AssertionError(case)
+    return path, kwargs
+
+
+LOG_ERRORS = {
+    "missing_file": "not found",
+    "no_t": "missing time column 't'",
+    "no_tau": "tau1..taun",
+    "nan_row": "NaN or inf in data row 8",
+    "non_monotonic": "not strictly increasing",
+    "uneven": "uneven sampling",
+    "joint_count": "has 5 joints, the robot has 6",
+    "too_few": "too few",
+    "dq_without_ddq": "give both dq1..dq6 and ddq1..ddq6",
+    "empty": "empty",
+    "non_numeric": "non-numeric",
+}
+
+
+@pytest.mark.parametrize("case", sorted(LOG_ERRORS))
+def test_read_log_errors(tmp_path, case):
+    path, kwargs = _bad_log(tmp_path, case)
+    with pytest.raises(LogError, match=LOG_ERRORS[case]) as info:
+        read_log(path, **kwargs)
+    assert "\n" not in str(info.value)
+    if case != "missing_file":
+        assert path.name in str(info.value)
+
+
+def test_log_too_short_to_differentiate(tmp_path):
+    header = _header(6)
+    path = _write_csv(tmp_path / "short.csv", header, _rows(header, n_rows=30, dt=0.001))
+    with pytest.raises(LogError, match="too short to differentiate"):
+        read_log(path)  # the 0.2 s window is 201 samples at 1 kHz
+    assert read_log(path, window_s=0.01).differentiated  # 11 samples fit
+
+
+# -- CLI --------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def run_100hz(optimal):
+    """The optimal trajectory streamed at 100 Hz (401 samples)."""
+    return optimal.resample(100.0)
+
+
+def _simulated_log(path, model, payload, run, seed, noise=0.01, derivatives=True):
+    t, q, dq, ddq = run
+    tau = simulate_torques(model, payload, q, dq, ddq, NoiseModel("paper", noise), rng=seed).measured
+    return write_log(path, t, q, tau, dq if derivatives else None, ddq if derivatives else None)
+
+
+def _estimate_json(capsys, argv) -> dict:
+    code = main(["estimate", *argv, "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return json.loads(out)
+
+
+def _estimate_error(capsys, argv, code=2) -> str:
+    got = main(["estimate", *argv])
+    out, err = capsys.readouterr()
+    assert got == code
+    assert "Traceback" not in err and "Traceback" not in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("excite estimate: error: ")
+    return lines[0]
+
+
+def test_cli_estimate_with_link_model(tmp_path, capsys, ur5e, run_100hz):
+    log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run_100hz, seed=1)
+    out = _estimate_json(capsys, ["--log", str(log), "--robot", "ur5e"])
+    assert set(out) == {"payload", "info"}
+    mass, com = out["payload"]["mass"], np.array(out["payload"]["com"])
+    assert abs(mass - 2.0) <= 0.03 * 2.0
+    assert np.linalg.norm(com - PAYLOAD_2KG.com) <= 0.005
+    assert np.array(out["payload"]["inertia_com"]).shape == (3, 3)
+    info = out["info"]
+    assert info["method"] == "lmi" and info["rank"] == 10 and info["consistent"]
+    assert info["samples"] == 401 and not info["differentiated"]
+    assert "link model" in info["torque_source"]
+
+
+def test_cli_estimate_with_baseline(tmp_path, capsys, ur5e, run_100hz):
+    log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run_100hz, seed=2)
+    base = _simulated_log(tmp_path / "empty.csv", ur5e, EMPTY, run_100hz, seed=3)
+    out = _estimate_json(capsys, ["--log", str(log), "--baseline", str(base)])
+    assert abs(out["payload"]["mass"] - 2.0) <= 0.03 * 2.0
+    assert "baseline" in out["info"]["torque_source"]
+    for method in ("ols", "wls", "sdp"):
+        out = _estimate_json(capsys, ["--log", str(log), "--baseline", str(base), "--method", method])
+        assert abs(out["payload"]["mass"] - 2.0) <= 0.03 * 2.0, method
+        assert out["info"]["method"] == method
+
+
+def test_cli_estimate_differentiates_positions(tmp_path, capsys, ur5e, optimal):
+    run = optimal.resample(500.0)
+    log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run, seed=4, derivatives=False)
+    out = _estimate_json(capsys, ["--log", str(log)])
+    assert out["info"]["differentiated"]
+    assert abs(out["payload"]["mass"] - 2.0) <= 0.03 * 2.0
+
+
+def test_cli_estimate_tool_frame(tmp_path, capsys, ur5e, run_100hz):
+    log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run_100hz, seed=5)
+    frame = [0.0, 0.0, 0.05, 0.0, 0.0, np.pi / 2]
+    out = _estimate_json(capsys, ["--log", str(log), "--tool-frame", ",".join(map(str, frame))])
+    assert set(out) == {"payload", "tool", "info"}
+    rot = Rotation.from_euler("xyz", frame[3:]).as_matrix()
+    payload_com = np.array(out["payload"]["com"])
+    np.testing.assert_allclose(out["tool"]["com"], rot.T @ (payload_com - frame[:3]), atol=1e-9)
+    assert out["tool"]["mass"] == pytest.approx(out["payload"]["mass"])
+    # and the table output
+    assert main(["estimate", "--log", str(log), "--tool-frame", ",".join(map(str, frame))]) == 0
+    text, _ = capsys.readouterr()
+    assert "payload estimate" in text and "tool" in text
+
+
+@pytest.mark.parametrize("case", ["missing_file", "nan_row", "joint_count", "uneven", "no_tau"])
+def test_cli_estimate_bad_logs_exit_2(tmp_path, capsys, case):
+    path, _ = _bad_log(tmp_path, case)
+    line = _estimate_error(capsys, ["--log", str(path), "--robot", "ur5e"])
+    assert LOG_ERRORS[case] in line
+
+
+def test_cli_estimate_bad_baseline_and_tool_frame(tmp_path, capsys, ur5e, run_100hz, optimal):
+    log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run_100hz, seed=6)
+    other = _simulated_log(tmp_path / "other.csv", ur5e, EMPTY, optimal.resample(50.0), seed=7)
+    line = _estimate_error(capsys, ["--log", str(log), "--baseline", str(other)])
+    assert "same time stamps" in line
+    t, q, dq, ddq = run_100hz
+    moved = write_log(tmp_path / "moved.csv", t, q + 0.1, np.zeros_like(q), dq, ddq)
+    line = _estimate_error(capsys, ["--log", str(log), "--baseline", str(moved)])
+    assert "another trajectory" in line
+    line = _estimate_error(capsys, ["--log", str(log), "--tool-frame", "0,0,0.1"])
+    assert "--tool-frame" in line
+
+
+def _non_exciting_log(tmp_path, ur5e):
+    t, q, dq, ddq = only_last_joint_moves(400, 100.0)
+    tau = simulate_torques(ur5e, PAYLOAD_2KG, q, dq, ddq, NoiseModel("paper", 0.01), rng=0).measured
+    return write_log(tmp_path / "j6.csv", t, q, tau, dq, ddq)
+
+
+@pytest.mark.parametrize("method", ["ols", "wls", "sdp"])
+def test_cli_non_exciting_log_warns_about_rank(tmp_path, capsys, ur5e, method):
+    log = _non_exciting_log(tmp_path, ur5e)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cvxpy's own 'inaccurate' warning is printed, not raised
+        code = main(["estimate", "--log", str(log), "--method", method, "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0
+    assert "Traceback" not in err
+    assert any("warning" in line and "rank 7 < 10" in line for line in err.splitlines()), err
+    assert json.loads(out)["info"]["rank"] == 7
+
+
+def test_cli_non_exciting_log_default_method_warns(tmp_path, capsys, ur5e):
+    log = _non_exciting_log(tmp_path, ur5e)
+    main(["estimate", "--log", str(log)])
+    _, err = capsys.readouterr()
+    assert "rank" in err
