@@ -29,7 +29,7 @@ _EXPORTS = {
     "FourierTrajectory": "excite.trajectory",
     "Amplitudes": "excite.trajectory",
     "Limits": "excite.trajectory",
-    "design": "excite.design",
+    "design": "",  # the callable module excite.design: excite.design(model, q0) solves Problem 1
     "DesignResult": "excite.design",
     "generate": "excite.dataset",
     "DatasetStore": "excite.dataset",
@@ -45,7 +45,12 @@ __all__ = ["__version__", *sorted(_EXPORTS)]
 
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        module = _EXPORTS[name]
+        value = (
+            importlib.import_module(f"excite.{name}")
+            if not module
+            else getattr(importlib.import_module(module), name)
+        )
         globals()[name] = value
         return value
     raise AttributeError(f"module 'excite' has no attribute {name!r}")

@@ -87,6 +87,7 @@ class ExcitationObjective:
         if self.column_scale is not None and self.column_scale.shape != (10,):
             raise ShapeError(f"column_scale must have shape (10,), got {self.column_scale.shape}")
         self._kernel_args = kernel_arrays(model)
+        self._scale = np.ones(10) if self.column_scale is None else self.column_scale
         self._basis_t = np.ascontiguousarray(self.spec.basis().transpose(0, 2, 1))  # (3, 2K, N)
         n, k = model.n_joints, self.spec.n_harmonics
         self.n_variables = 2 * k * (n if per_joint else 1)
@@ -113,36 +114,31 @@ class ExcitationObjective:
             x, self.spec.n_harmonics, self.model.n_joints if self.per_joint else None
         )
 
-    def _states(self, x: Array) -> tuple[Array, Array, Array]:
-        if x.shape != (self.n_variables,) or not np.all(np.isfinite(x)):
-            raise ShapeError(f"x must be finite with shape ({self.n_variables},), got {x.shape}")
-        coef_t = x[self._gather]  # (n, 2K)
-        q = coef_t @ self._basis_t[0]
-        q += self.q0[:, None]
-        return q, coef_t @ self._basis_t[1], coef_t @ self._basis_t[2]
+    def _check(self, x: ArrayLike) -> Array:
+        xv = np.asarray(x, dtype=float)
+        if xv.shape != (self.n_variables,) or not np.isfinite(xv.sum()):
+            raise ShapeError(f"x must be finite with shape ({self.n_variables},), got {xv.shape}")
+        return xv
+
+    def _evaluate(self, x: Array) -> tuple[Array, Array, Array, Array | None, bool]:
+        """Y (10, n, N) of x and the singular values (descending), right singular vectors
+        (10, 10) and, from the SVD route only, left singular vectors (n N, 10) of the (scaled)
+        Y_L; the flag tells whether Y_L is rank deficient."""
+        from excite.dynamics._kernels import objective_kernel
+
+        y, lam, vec = objective_kernel(
+            *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
+        )
+        if lam[-1] > _GRAM_RATIO**2 * lam[0]:
+            return y, np.sqrt(lam), vec, None, False
+        flat = y.reshape(10, -1) * self._scale[:, None]
+        u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
+        return y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0])
 
     def regressor(self, x: ArrayLike) -> Array:
         """Y_L (N*n, 10) of the trajectory with solver variables x, rows sample-major (eq. 7)."""
-        from excite.dynamics._kernels import payload_regressor_kernel
-
-        y = payload_regressor_kernel(*self._kernel_args, *self._states(np.asarray(x, float)))
+        y = self._evaluate(self._check(x))[0]
         return y.transpose(2, 1, 0).reshape(-1, 10)
-
-    def _spectrum(self, y: Array) -> tuple[Array, Array, Array | None, bool]:
-        """Singular values (descending), right singular vectors (10, 10) and, from the SVD route
-        only, left singular vectors (n N, 10) of the (scaled) regressor y (10, n, N) or
-        (10, n N); the flag tells whether Y_L is rank deficient."""
-        from excite.dynamics._kernels import gram_eigh
-
-        flat = y.reshape(10, -1)
-        if self.column_scale is not None:
-            flat = flat * self.column_scale[:, None]
-        lam, vec = gram_eigh(flat)
-        lam, vec = lam[::-1], vec[:, ::-1]
-        if lam[-1] > _GRAM_RATIO**2 * lam[0]:
-            return np.sqrt(lam), vec, None, False
-        u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
-        return sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0])
 
     def report(self, x: ArrayLike) -> ObjectiveReport:
         """f, cond, sigma_min, sigma_max from an exact SVD of Y_L (slower; for results)."""
@@ -157,56 +153,33 @@ class ExcitationObjective:
 
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
-        from excite.dynamics._kernels import payload_regressor_kernel
-
-        y = payload_regressor_kernel(*self._kernel_args, *self._states(np.asarray(x, float)))
-        sv, _, _, deficient = self._spectrum(y)
+        _, sv, _, _, deficient = self._evaluate(self._check(x))
         return np.inf if deficient else _criterion(self.criterion, sv)[0]
 
     def values(self, xs: ArrayLike) -> Array:
-        """f for a batch of solver variables xs (m, n_variables), one compiled call: (m,)."""
-        from excite.dynamics._kernels import payload_regressor_kernel
-
+        """f for a batch of solver variables xs (m, n_variables): (m,)."""
         x = np.asarray(xs, dtype=float)
-        if x.ndim != 2 or x.shape[1] != self.n_variables or not np.all(np.isfinite(x)):
-            raise ShapeError(f"xs must be finite with shape (m, {self.n_variables}), got {x.shape}")
-        m, n, samples = len(x), self.model.n_joints, self.spec.n_samples
-        coef = x[:, self._gather]  # (m, n, 2K)
-        states = [
-            np.ascontiguousarray((coef @ basis).transpose(1, 0, 2).reshape(n, m * samples))
-            for basis in self._basis_t
-        ]
-        states[0] += self.q0[:, None]
-        y = payload_regressor_kernel(*self._kernel_args, *states).reshape(10, n, m, samples)
-        out = np.empty(m)
-        for i in range(m):
-            flat = np.ascontiguousarray(y[:, :, i, :]).reshape(10, -1)
-            sv, _, _, deficient = self._spectrum(flat)
-            out[i] = np.inf if deficient else _criterion(self.criterion, sv)[0]
-        return out
+        if x.ndim != 2 or x.shape[1] != self.n_variables:
+            raise ShapeError(f"xs must have shape (m, {self.n_variables}), got {x.shape}")
+        return np.array([self.value(row) for row in x])
 
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""
-        from excite.dynamics._kernels import payload_regressor_kernel, payload_regressor_vjp_kernel
+        from excite.dynamics._kernels import objective_vjp_kernel
 
-        xv = np.asarray(x, dtype=float)
-        states = self._states(xv)
-        y = payload_regressor_kernel(*self._kernel_args, *states)
-        sv, vec, left, deficient = self._spectrum(y)
+        xv = self._check(x)
+        y, sv, vec, left, deficient = self._evaluate(xv)
         if deficient:
             return np.inf, np.zeros(self.n_variables)
         f, dsv = _criterion(self.criterion, sv)
         if left is None:  # dF/dY = Y V diag(F'/sigma) V^T, transposed to the (10, n N) layout
-            weight_cols = (vec * (dsv / sv)) @ vec.T
-            if self.column_scale is not None:
-                weight_cols = self.column_scale[:, None] * weight_cols * self.column_scale
+            weight_cols = self._scale[:, None] * ((vec * (dsv / sv)) @ vec.T) * self._scale
             weight = (weight_cols @ y.reshape(10, -1)).reshape(y.shape)
         else:  # dF/dY = U diag(F') V^T: accurate also when sigma_min is tiny
-            weight_flat = (vec * dsv) @ left.T
-            if self.column_scale is not None:
-                weight_flat = self.column_scale[:, None] * weight_flat
-            weight = weight_flat.reshape(y.shape)
-        bars = payload_regressor_vjp_kernel(*self._kernel_args, *states, weight)
+            weight = (self._scale[:, None] * ((vec * dsv) @ left.T)).reshape(y.shape)
+        bars = objective_vjp_kernel(
+            *self._kernel_args, xv, self._gather, self._basis_t, self.q0, weight
+        )
         grad_coef = sum(
             bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True)
         )  # (n, 2K)

@@ -239,6 +239,9 @@ def _solve_starts(
     return best, start_f
 
 
+# One BLAS thread: the matrices are tiny (threads only spin), and results then have the same
+# bits in every process, whatever its BLAS threading.
+@threadpool_limits.wrap(limits=1, user_api="blas")
 def design(
     model: RobotModel,
     q0: ArrayLike,
@@ -274,10 +277,9 @@ def design(
         else list(starts)
     )
     layout = model.n_joints if per_joint else None
-    with threadpool_limits(1, user_api="blas"):  # tiny matrices: BLAS threads only spin
-        best, start_f = _solve_starts(
-            objective, problem, start_list, bounds, limits, layout, max_iterations, tolerance
-        )
+    best, start_f = _solve_starts(
+        objective, problem, start_list, bounds, limits, layout, max_iterations, tolerance
+    )
     if best is None:
         amplitudes = (
             start_list[0]

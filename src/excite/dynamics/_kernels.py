@@ -418,6 +418,50 @@ def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, d
 
 
 @njit(**_JIT)
-def gram_eigh(flat):  # type: ignore[no-untyped-def]
-    """Eigenvalues (ascending) and eigenvectors of flat @ flat.T for flat (10, M)."""
-    return np.linalg.eigh(flat @ flat.T)
+def fourier_states(x, gather, basis, q0):  # type: ignore[no-untyped-def]
+    """q, dq, ddq (n, N) of eq. (9)-(11): coefficients x[gather] (n, 2K) times basis (3, 2K, N),
+    plus q0 (n,) on the positions."""
+    n, m = gather.shape
+    ns = basis.shape[2]
+    q = np.empty((n, ns))
+    dq = np.empty((n, ns))
+    ddq = np.empty((n, ns))
+    for i in range(n):
+        for j in range(ns):
+            q[i, j] = q0[i]
+            dq[i, j] = 0.0
+            ddq[i, j] = 0.0
+        for c in range(m):
+            w = x[gather[i, c]]
+            for j in range(ns):
+                q[i, j] += w * basis[0, c, j]
+                dq[i, j] += w * basis[1, c, j]
+                ddq[i, j] += w * basis[2, c, j]
+    return q, dq, ddq
+
+
+@njit(**_JIT)
+def objective_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale):  # type: ignore[no-untyped-def]
+    """For solver variables x: Y (10, n, N) of the trajectory and the eigen-decomposition of
+    (D Y)(D Y)^T with D = diag(scale): eigenvalues descending (10,), eigenvectors (10, 10)."""
+    q, dq, ddq = fourier_states(x, gather, basis, q0)
+    y = payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+    flat = y.reshape(10, -1)
+    gram = np.empty((10, 10))
+    for a in range(10):  # plain loops, not BLAS: the same bits whatever the BLAS threading
+        for b in range(a, 10):
+            acc = 0.0
+            for j in range(flat.shape[1]):
+                acc += flat[a, j] * flat[b, j]
+            gram[a, b] = gram[b, a] = acc * scale[a] * scale[b]
+    lam, vec = np.linalg.eigh(gram)
+    return y, lam[::-1].copy(), np.ascontiguousarray(vec[:, ::-1])
+
+
+@njit(**_JIT)
+def objective_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, weight):  # type: ignore[no-untyped-def]
+    """payload_regressor_vjp_kernel at the states of solver variables x."""
+    q, dq, ddq = fourier_states(x, gather, basis, q0)
+    return payload_regressor_vjp_kernel(
+        place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq, weight
+    )
