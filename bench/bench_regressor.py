@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from excite.design import ExcitationObjective
 from excite.dynamics import payload_regressor
 from excite.robot import load_robot
 
@@ -278,10 +279,27 @@ def main(argv: list[str] | None = None) -> int:
             r["ratio_vs_ours_median"] = ratio
             print(f"{name:<24} {what:<20} {r['median_s'] * 1e6:10.1f} {r['p10_s'] * 1e6:9.1f} "
                   f"{r['p90_s'] * 1e6:9.1f} {r['reps']:7d} {ratio:7.2f}")
+    # (f) the path the design solver runs: amplitudes -> q, dq, ddq -> Y_L -> f, one compiled
+    # call (Gram eigenvalues instead of an SVD), checked against the SVD objective above.
+    design_objective = ExcitationObjective(model, Q0)
+    x = np.concatenate([A, B])
+    f_design = design_objective.value(x)
+    f_svd = objective(y_ref)
+    results["ours (design objective)"] = {
+        "trajectory+regressor+objective": time_it(lambda: design_objective.value(x), args.repeat,
+                                                  args.min_time, args.max_time)}
+    r = results["ours (design objective)"]["trajectory+regressor+objective"]
+    print(f"{'ours (design objective)':<24} {'traj+regr+objective':<20} {r['median_s'] * 1e6:10.1f} "
+          f"{r['p10_s'] * 1e6:9.1f} {r['p90_s'] * 1e6:9.1f} {r['reps']:7d}   "
+          f"(f = {f_design:.12g}, rel. diff to SVD {abs(f_design / f_svd - 1):.1e})")
+    check["ours (design objective)"] = {"objective": f_design, "rel_diff_vs_svd": abs(f_design / f_svd - 1)}
     if "pinocchio loop" in results:
-        ratio = results["pinocchio loop"]["regressor+objective"]["median_s"] / \
-            ours["regressor+objective"]["median_s"]
-        print(f"\npeer/ours (median, regressor+objective): {ratio:.2f}x")
+        peer = results["pinocchio loop"]["regressor+objective"]["median_s"]
+        ratio = peer / ours["regressor+objective"]["median_s"]
+        print(f"\npeer/ours (median, regressor+objective via payload_regressor + SVD): {ratio:.2f}x")
+        ratio = peer / r["median_s"]
+        r["speedup_vs_pinocchio_loop"] = ratio
+        print(f"peer/ours (median, the design objective, which also builds the trajectory): {ratio:.2f}x")
 
     extra: dict[str, object] = {}
     if not args.no_subprocess:

@@ -8,6 +8,8 @@ belong to sample j.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -54,6 +56,7 @@ def payload_regressor_samples(
     return np.swapaxes(jac, -1, -2) @ _wrench_regressor(a, v)
 
 
+@lru_cache(maxsize=32)  # models are frozen; hashed by identity
 def kernel_arrays(model: RobotModel) -> tuple[Array, Array, Array, NDArray[np.bool_], Array]:
     """The model arrays the compiled kernels take: placement rotations (n, 3, 3) and
     translations (n, 3), axes (n, 3), prismatic flags (n,), a0_lin = -gravity (3,)."""
