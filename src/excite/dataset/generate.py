@@ -102,6 +102,8 @@ def solve_task(task: Task) -> dict[str, Any]:
             tolerance=s.tolerance,
         )
     except Exception as err:  # recorded in the store, not raised: one bad q0 must not stop a run
+        if _interrupted(err):  # Ctrl-C inside a numba kernel arrives wrapped in a SystemError
+            raise KeyboardInterrupt from err
         row.update(status=f"error: {type(err).__name__}: {err}", time_s=time.perf_counter() - start)
         return row
     names = amplitude_names(task.spec.n_harmonics, task.model.n_joints if s.per_joint else None)
@@ -115,6 +117,16 @@ def solve_task(task: Task) -> dict[str, Any]:
         time_s=time.perf_counter() - start,
     )
     return row
+
+
+def _interrupted(err: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is anywhere in the exception's cause/context chain."""
+    seen: BaseException | None = err
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return True
+        seen = seen.__cause__ or seen.__context__
+    return False
 
 
 @dataclass

@@ -74,12 +74,15 @@ class DatasetStore:
     @staticmethod
     def _connect(path: Path) -> sqlite3.Connection:
         try:
-            db = sqlite3.connect(str(path), timeout=30.0)
-            db.execute("PRAGMA journal_mode=WAL")
-            db.execute("PRAGMA synchronous=NORMAL")
+            return sqlite3.connect(str(path), timeout=30.0)
         except sqlite3.DatabaseError as err:
             raise StoreError(f"{path} is not a readable data-set file: {err}") from err
-        return db
+
+    @staticmethod
+    def _enable_wal(db: sqlite3.Connection) -> None:
+        """WAL journaling: each committed instance survives a crash; set only on our own files."""
+        db.execute("PRAGMA journal_mode=WAL")
+        db.execute("PRAGMA synchronous=NORMAL")
 
     @classmethod
     def open(cls, path: str | Path) -> DatasetStore:
@@ -93,7 +96,11 @@ class DatasetStore:
         except sqlite3.DatabaseError as err:
             db.close()
             raise StoreError(f"{p} is not an excite data set (no meta table): {err}") from err
-        meta = {k: json.loads(v) for k, v in rows}
+        try:
+            meta = {k: json.loads(v) for k, v in rows}
+        except (TypeError, json.JSONDecodeError) as err:
+            db.close()
+            raise StoreError(f"{p} is not an excite data set (unreadable meta table)") from err
         if meta.get("format") != FORMAT:
             db.close()
             raise StoreError(f"{p} is not an excite data set")
@@ -103,6 +110,7 @@ class DatasetStore:
                 f"{p} has data-set format version {meta.get('format_version')}; "
                 f"this excite reads version {FORMAT_VERSION}"
             )
+        cls._enable_wal(db)
         return cls(p, db, meta)
 
     @classmethod
@@ -129,6 +137,7 @@ class DatasetStore:
             return store
         p.parent.mkdir(parents=True, exist_ok=True)
         db = cls._connect(p)
+        cls._enable_wal(db)
         full = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
         columns = Columns(int(full["n_joints"]), tuple(full["amplitude_columns"]))
         numeric = ", ".join(f'"{c}" REAL' for c in columns.numeric)

@@ -59,8 +59,10 @@ def load_model_file(path: str | Path) -> ModelFile:
         with np.load(p, allow_pickle=False) as data:
             meta = json.loads(str(data["__meta__"]))
             arrays = {k[2:]: np.array(data[k]) for k in data.files if k.startswith("a_")}
-    except (
+    except (  # every way a damaged archive shows up
         zipfile.BadZipFile,
+        zlib.error,
+        NotImplementedError,
         ValueError,
         KeyError,
         OSError,

@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from excite._validation import as_float_array
 from excite.design.objective import ExcitationObjective
-from excite.exceptions import InfeasibleLimitsError, ShapeError
+from excite.exceptions import InfeasibleLimitsError, InvalidValueError, ShapeError
 from excite.learning.modelfile import ModelFileError, load_model_file
 from excite.learning.models import MODELS
 from excite.robot import load_robot
@@ -161,7 +161,10 @@ class Planner:
         return np.concatenate([a.ravel(), b.ravel()]) * scale
 
     def _check(self, q0: ArrayLike) -> Array:
-        q = np.asarray(q0, dtype=float)
+        try:
+            q = np.asarray(q0, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise InvalidValueError(f"q0 must be numeric, got {q0!r}") from err
         n = self.robot.n_joints
         if q.shape != (n,):
             raise ShapeError(
