@@ -474,7 +474,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     from excite.dataset import DatasetStore
     from excite.learning import Planner
-    from excite.trajectory import constraint_violation, joint_bounds, peak_motion
+    from excite.trajectory import is_feasible, joint_bounds
 
     planner = Planner.load(args.model)
     with DatasetStore.open(args.data) as store:
@@ -489,16 +489,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         traj = planner.plan(q0, budget_ms=args.budget_ms)
         latency.append(time.perf_counter() - t0)
         bounds = joint_bounds(planner.robot, q0, planner.limits)
-        peak = peak_motion(traj)
-        ok = (
-            constraint_violation(
-                traj.amplitudes, planner.spec, bounds, planner.limits.zero_initial_acceleration
-            )
-            <= 1e-9
-            and np.all(peak.q_offset <= bounds.q_range + 1e-9)
-            and np.all(peak.ddq <= bounds.ddq_max + 1e-9)
-        )
-        feasible += bool(ok)
+        feasible += is_feasible(traj, bounds, planner.limits.zero_initial_acceleration)
         ratios.append(traj.f / fo)
     r, lat = np.array(ratios), np.array(latency) * 1e6
     print(f"{planner.meta['kind']} model on {len(r)} test designs of {args.data}:")
@@ -831,9 +822,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """'--q0 -0.1,0.2' -> '--q0=-0.1,0.2': argparse would read '-0.1,0.2' as an option."""
+    out: list[str] = []
+    for arg in argv:
+        if (
+            out
+            and out[-1] in _LIST_OPTIONS
+            and arg[:1] == "-"
+            and (arg[1:2].isdigit() or arg[1:2] == ".")
+        ):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
+_LIST_OPTIONS = ("--q0", "--tool-frame")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

@@ -166,10 +166,12 @@ def _init_worker() -> None:
 
 def _local_results(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
     """Solve tasks on a process pool, yielding rows as they finish (at most 2 per worker queued)."""
-    if workers == 1:
-        _pin_threads()
-        for task in tasks:
-            yield solve_task(task)
+    if workers == 1:  # in this process: one BLAS thread while solving, restored afterwards
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):
+            for task in tasks:
+                yield solve_task(task)
         return
     import multiprocessing
 

@@ -17,9 +17,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 Array = NDArray[np.float64]
+
+
+class _MultiOutput:
+    """Declares the estimators multi-output (one target per amplitude) to scikit-learn."""
+
+    def __sklearn_tags__(self):  # type: ignore[no-untyped-def]
+        tags = super().__sklearn_tags__()  # type: ignore[misc]
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = False
+        return tags
 
 
 def _check_predict(est: BaseEstimator, x: ArrayLike) -> Array:
@@ -37,7 +48,7 @@ def _check_predict(est: BaseEstimator, x: ArrayLike) -> Array:
     return arr[0] if one else arr
 
 
-class CubicPolynomial(RegressorMixin, BaseEstimator):
+class CubicPolynomial(_MultiOutput, RegressorMixin, BaseEstimator):
     """Least squares on all monomials of the inputs up to ``degree`` (paper: 3), with a tiny
     ridge ``alpha`` for conditioning; inputs are standardised first."""
 
@@ -110,7 +121,7 @@ class CubicPolynomial(RegressorMixin, BaseEstimator):
         return est
 
 
-class GaussianProcess(RegressorMixin, BaseEstimator):
+class GaussianProcess(_MultiOutput, RegressorMixin, BaseEstimator):
     """One GP per output: y = GP(x) + noise, kernel alpha exp(-|x1 - x2|^2 / (2 l^2)) (paper IV.B.2).
 
     Hyperparameters (signal variance, length scale(s), noise) maximise the marginal likelihood,
@@ -210,7 +221,7 @@ class GaussianProcess(RegressorMixin, BaseEstimator):
         return est
 
 
-class NearestNeighbours(RegressorMixin, BaseEstimator):
+class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
     """A library of solved designs: ``predict`` returns the nearest neighbour's amplitudes,
     ``candidates`` the k nearest (Euclidean distance in the inputs)."""
 
@@ -231,7 +242,11 @@ class NearestNeighbours(RegressorMixin, BaseEstimator):
 
     def candidates(self, x: ArrayLike, k: int | None = None) -> Array:
         """The k nearest stored designs (k, outputs) for one input x (d,), nearest first."""
+        if not hasattr(self, "x_train_"):
+            raise NotFittedError("NearestNeighbours is not fitted yet; call fit first")
         z = np.asarray(x, dtype=float)
+        if z.shape != (self.n_features_in_,):
+            raise ValueError(f"x must have shape ({self.n_features_in_},), got {z.shape}")
         k = min(k or self.k, len(self.x_train_))
         dist = np.einsum("md,md->m", self.x_train_ - z, self.x_train_ - z)
         nearest = np.argpartition(dist, k - 1)[:k] if k < len(dist) else np.arange(len(dist))

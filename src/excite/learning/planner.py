@@ -207,15 +207,22 @@ class Planner:
         features = q[self.inputs]
         f_best: float | None = None
         if self.n_candidates > 1 and hasattr(self.estimator, "candidates"):
-            # With time to spare, look at more neighbours: a better basin beats more steps.
+            # With time to spare, look at up to 4k neighbours (a better basin beats more steps),
+            # nearest first, for at most a third of the budget.
             count = self.n_candidates * (4 if deadline is not None else 1)
-            xs = np.array(
-                [self.postprocess(c, bounds) for c in self.estimator.candidates(features, count)]
-            )
-            fs = objective.values(xs)
-            best = int(np.argmin(fs))
-            f_best, x_best = float(fs[best]), xs[best]
-            method = f"best of {len(xs)} neighbours"
+            scout_until = start + (budget_ms or 0.0) * 1e-3 / 3
+            candidates = self.estimator.candidates(features, count)
+            x_best = self.postprocess(candidates[0], bounds)
+            f_best, seen = objective.value(x_best), 1
+            for cand in candidates[1:]:
+                if seen >= self.n_candidates and time.perf_counter() > scout_until:
+                    break
+                x = self.postprocess(cand, bounds)
+                f = objective.value(x)
+                seen += 1
+                if f < f_best:
+                    f_best, x_best = f, x
+            method = f"best of {seen} neighbours"
         else:
             x_best = self.postprocess(self.estimator.predict_one(features), bounds)
             method = f"{self.meta['kind']} prediction"

@@ -221,3 +221,26 @@ def peak_torque_ratio(
     t = np.arange(spec.n_samples * oversample) * (spec.duration / (spec.n_samples * oversample))
     tau = inverse_dynamics(loaded, *trajectory.at(t))
     return float(np.max(np.abs(tau) / model.tau_max))
+
+
+def is_feasible(
+    trajectory: FourierTrajectory,
+    bounds: Bounds,
+    zero_initial_acceleration: bool = False,
+    tol: float = 1e-9,
+) -> bool:
+    """(14)-(18) hold to ``tol`` and the true peaks of |q - q0|, |dq|, |ddq| on the dense grid
+    are within the bounds: what every planned or designed trajectory must satisfy."""
+    if (
+        constraint_violation(
+            trajectory.amplitudes, trajectory.spec, bounds, zero_initial_acceleration
+        )
+        > tol
+    ):
+        return False
+    peak = peak_motion(trajectory)
+    return bool(
+        np.all(peak.q_offset <= bounds.q_range + tol)
+        and np.all(peak.dq <= bounds.dq_max + tol)
+        and np.all(peak.ddq <= bounds.ddq_max + tol)
+    )

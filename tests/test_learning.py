@@ -1,0 +1,721 @@
+"""Learning q0 -> amplitudes and the online planner (``excite.learning``, ``excite train | plan |
+evaluate``).
+
+- the three regressors against scikit-learn's estimator checks (``parametrize_with_checks``; the
+  checks that fail by design are listed in ``EXPECTED_FAILED_CHECKS`` with the reason) and a
+  curated contract subset; what each model must fit; to_arrays / from_arrays and predict_one;
+- which joints are model inputs (joint 1 dropped only when its axis is vertical);
+- the portable model file: round trip, and refusal of another robot, a newer format, damaged,
+  missing and pickled files, all as ModelFileError;
+- the planner's promise: every trajectory satisfies (14)-(18) and its dense-grid peaks stay inside
+  the bounds, for 200 q0 inside Q and 100 outside, for every model kind; a time budget never makes
+  f worse; the shipped default model; input errors;
+- the CLI commands around it.
+
+Nothing here reads the committed-or-not ``data/ur5e-table1.sqlite``: a 40-instance data set (2
+solver starts each, ~2-5 s) is generated once per module; models are trained on its first 32.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import struct
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.estimator_checks import parametrize_with_checks
+from threadpoolctl import threadpool_limits
+
+from excite.cli import main
+from excite.dataset import DatasetStore, SolverSettings, generate
+from excite.design import ExcitationObjective
+from excite.exceptions import InfeasibleLimitsError, InvalidValueError, ShapeError
+from excite.learning import (
+    CubicPolynomial,
+    GaussianProcess,
+    ModelFileError,
+    NearestNeighbours,
+    Planner,
+    input_joints,
+    load_model_file,
+    save_model_file,
+    train,
+)
+from excite.robot import load_robot
+from excite.trajectory import Amplitudes, Limits, constraint_violation, joint_bounds, peak_motion
+
+N_DATA = 40
+N_TRAIN = 32
+KINDS = ("poly", "gp", "knn")
+Q_BOX = np.pi / 4
+TOL = 1e-9
+Q0 = [0.1, -0.4, 0.3, 0.0, 0.2, 0.0]
+Q0_TEXT = "0.1,-0.4,0.3,0,0.2,0"  # starts with a digit: argparse takes '-0.1,...' for an option
+
+
+# ------------------------------------------------------------------------------ fixtures
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_blas_thread():
+    """Small dense algebra (GP fits, 40 x 40 Cholesky) is 10-40x slower with a multi-threaded
+    OpenBLAS on a busy 2-core machine; one thread keeps this module fast and its timing stable."""
+    with threadpool_limits(limits=1):
+        yield
+
+
+@pytest.fixture(scope="module")
+def ur5e():
+    return load_robot("ur5e")
+
+
+@pytest.fixture(scope="module")
+def data_path(tmp_path_factory, ur5e) -> Path:
+    path = tmp_path_factory.mktemp("learning") / "d.sqlite"
+    store = generate(ur5e, n=N_DATA, store=path, seed=0, solver=SolverSettings(starts=2), workers=1)
+    counts = store.status_counts()
+    store.close()
+    assert counts == {"ok": N_DATA}, counts
+    return path
+
+
+@pytest.fixture(scope="module")
+def data(data_path) -> dict[str, np.ndarray]:
+    with DatasetStore.open(data_path) as store:
+        return store.arrays()
+
+
+@pytest.fixture(scope="module")
+def model_files(data_path) -> dict[str, Path]:
+    """One model file per kind, trained on the first N_TRAIN instances (knn: best of 8)."""
+    out = {}
+    for kind in KINDS:
+        path = data_path.parent / f"{kind}.excite"
+        train(data_path, kind, out=path, n_train=N_TRAIN, candidates=8)
+        out[kind] = path
+    return out
+
+
+@pytest.fixture(scope="module")
+def planners(model_files) -> dict[str, Planner]:
+    return {kind: Planner.load(path) for kind, path in model_files.items()}
+
+
+@pytest.fixture(scope="module")
+def default_planner() -> Planner:
+    return Planner.load()
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def smooth_data(n: int, d: int = 5, outputs: int = 2, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-1.0, 1.0, size=(n, d))
+    y = np.column_stack([np.sin(x @ rng.normal(size=d)) + 0.1 * o for o in range(outputs)])
+    return x, y
+
+
+def check_feasible(planner: Planner, traj: Any, q0: np.ndarray) -> None:
+    """(14)-(18) to TOL against joint_bounds(.., Limits()), dense-grid peaks inside the bounds,
+    q(0) = q0 and dq(0) = 0."""
+    bounds = joint_bounds(planner.robot, q0, Limits())
+    violation = constraint_violation(traj.amplitudes, planner.spec, bounds)
+    assert violation <= TOL, (q0, violation)
+    peak = peak_motion(traj)
+    assert np.all(peak.q_offset <= bounds.q_range + TOL), (q0, peak.q_offset, bounds.q_range)
+    assert np.all(peak.dq <= bounds.dq_max + TOL), (q0, peak.dq, bounds.dq_max)
+    assert np.all(peak.ddq <= bounds.ddq_max + TOL), (q0, peak.ddq, bounds.ddq_max)
+    q, dq, _ = traj.at(0.0)
+    np.testing.assert_allclose(q, q0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(dq, 0.0, rtol=0, atol=1e-12)
+
+
+def exact_f(planner: Planner, q0: np.ndarray, x: np.ndarray) -> float:
+    """f of amplitudes x at q0 from a fresh objective (exact SVD), independent of the planner."""
+    return ExcitationObjective(planner.robot, q0, planner.spec).report(x).f
+
+
+def q0_inside(n: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-Q_BOX, Q_BOX, size=(n, 6))
+
+
+def q0_outside(n: int, seed: int) -> np.ndarray:
+    """Uniform in [-2.5, 2.5]^6 (inside the UR5e's limits: +-2 pi, joint 3 +-pi) with at least
+    one model input (joints 2..6) outside Q."""
+    rng = np.random.default_rng(seed)
+    rows: list[np.ndarray] = []
+    while len(rows) < n:
+        q = rng.uniform(-2.5, 2.5, size=6)
+        if np.any(np.abs(q[1:]) > Q_BOX):
+            rows.append(q)
+    return np.array(rows)
+
+
+def rewrite_npz(src: Path, dst: Path, meta_update: dict[str, Any] | None = None,
+                drop: tuple[str, ...] = (), add: dict[str, np.ndarray] | None = None) -> None:
+    """Copy a model file (npz: '__meta__' JSON string + 'a_*' arrays), changing it."""
+    with np.load(src, allow_pickle=False) as z:
+        meta = json.loads(str(z["__meta__"]))
+        arrays = {k: np.array(z[k]) for k in z.files if k != "__meta__" and k not in drop}
+    meta.update(meta_update or {})
+    arrays.update(add or {})
+    with dst.open("wb") as fh:
+        np.savez_compressed(fh, __meta__=np.array(json.dumps(meta)), **arrays)
+
+
+def run_cli(capsys, argv: list[str]) -> tuple[int, str, str]:
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# ------------------------------------------------------------------------------ scikit-learn contract
+
+# The one check that fails by design (verified with scikit-learn 1.9):
+# - check_fit2d_predict1d: predict accepts a 1-d x of n_features_in_ values as one sample (a
+#   convenience for a single q0), where scikit-learn wants a "Reshape your data" ValueError.
+EXPECTED_FAILED_CHECKS = {
+    "check_fit2d_predict1d": "predict accepts a 1-d x as a single sample by design",
+}
+
+
+def _expected_failed(estimator: Any) -> dict[str, str]:
+    return dict(EXPECTED_FAILED_CHECKS)
+
+
+@parametrize_with_checks([CubicPolynomial(), GaussianProcess(), NearestNeighbours()],
+                         expected_failed_checks=_expected_failed)
+def test_sklearn_estimator_checks(estimator, check):
+    check(estimator)
+
+
+ESTIMATORS = [CubicPolynomial(degree=2, alpha=1e-6), GaussianProcess(), NearestNeighbours(k=3)]
+EST_IDS = ["poly", "gp", "knn"]
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS, ids=EST_IDS)
+def test_params_clone_and_fit_returns_self(estimator):
+    params = estimator.get_params()
+    copy = clone(estimator)
+    assert copy is not estimator and copy.get_params() == params
+    assert type(estimator)().set_params(**params).get_params() == params
+    x, y = smooth_data(30)
+    assert copy.fit(x, y) is copy
+    assert copy.n_features_in_ == 5 and copy.n_outputs_ == 2
+    assert clone(copy).get_params() == params
+    with pytest.raises(NotFittedError):
+        clone(copy).predict(x)
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS, ids=EST_IDS)
+def test_not_fitted_wrong_features_nan(estimator):
+    x, y = smooth_data(30)
+    est = clone(estimator)
+    with pytest.raises(NotFittedError):
+        est.predict(x)
+    with pytest.raises(NotFittedError):
+        est.to_arrays()
+    est.fit(x, y)
+    with pytest.raises(ValueError, match=r"4 features.*expecting 5"):
+        est.predict(x[:, :4])
+    with pytest.raises(ValueError, match="features"):
+        est.predict(np.zeros(6))
+    bad = x.copy()
+    bad[3, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        est.predict(bad)
+    with pytest.raises(ValueError):
+        clone(estimator).fit(bad, y)
+    with pytest.raises(ValueError):
+        clone(estimator).fit(x, y[:-1])
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS, ids=EST_IDS)
+def test_predictions_are_deterministic(estimator):
+    x, y = smooth_data(30)
+    xt, _ = smooth_data(10, seed=1)
+    a = clone(estimator).fit(x, y)
+    b = clone(estimator).fit(x, y)
+    np.testing.assert_array_equal(a.predict(xt), a.predict(xt))
+    np.testing.assert_array_equal(a.predict(xt), b.predict(xt))
+
+
+# ------------------------------------------------------------------------------ what each model fits
+
+
+def test_poly_is_exact_on_a_cubic_polynomial():
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, size=(200, 5))
+    xt = rng.uniform(-1, 1, size=(50, 5))
+
+    def target(z: np.ndarray) -> np.ndarray:
+        return np.column_stack([
+            1 + 2 * z[:, 0] - z[:, 1] * z[:, 2] + 0.5 * z[:, 3] ** 3 - z[:, 0] * z[:, 1] * z[:, 4],
+            z[:, 4] ** 2 * z[:, 2] - 3 * z[:, 1] + 0.25,
+        ])
+
+    est = CubicPolynomial().fit(x, target(x))
+    assert est.powers_.shape == (56, 5)  # all monomials of degree <= 3 in 5 inputs
+    np.testing.assert_allclose(est.predict(xt), target(xt), rtol=0, atol=1e-6)
+
+
+def test_gp_interpolates_a_smooth_function():
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-1, 1, size=(40, 2))
+    xt = rng.uniform(-0.9, 0.9, size=(100, 2))
+
+    def target(z: np.ndarray) -> np.ndarray:
+        return np.column_stack([np.sin(2 * z[:, 0]) * np.cos(z[:, 1]), np.cos(1.5 * z[:, 1]) + 0.3 * z[:, 0]])
+
+    for ard in (False, True):
+        est = GaussianProcess(ard=ard).fit(x, target(x))
+        assert est.length_scales_.shape == (2, 2)
+        if not ard:
+            assert np.all(est.length_scales_[:, 0] == est.length_scales_[:, 1])
+        np.testing.assert_allclose(est.predict(x), target(x), rtol=0, atol=1e-3)
+        np.testing.assert_allclose(est.predict(xt), target(xt), rtol=0, atol=2e-2)
+
+
+def test_knn_returns_the_nearest_training_target_and_sorted_candidates():
+    x, y = smooth_data(50)
+    est = NearestNeighbours(k=4).fit(x, y)
+    np.testing.assert_array_equal(est.predict(x), y)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        z = rng.uniform(-1, 1, size=5)
+        order = np.argsort(((x - z) ** 2).sum(axis=1))
+        np.testing.assert_array_equal(est.predict(z[None])[0], y[order[0]])
+        np.testing.assert_array_equal(est.predict_one(z), y[order[0]])
+        np.testing.assert_array_equal(est.candidates(z), y[order[:4]])
+        for k in (1, 7):
+            cand = est.candidates(z, k)
+            assert cand.shape == (k, 2)
+            np.testing.assert_array_equal(cand, y[order[:k]])  # nearest first
+    assert est.candidates(x[0], 500).shape == (50, 2)  # k > M: all of them
+
+
+@pytest.mark.parametrize("estimator", ESTIMATORS, ids=EST_IDS)
+def test_to_from_arrays_and_predict_one(estimator, tmp_path):
+    x, y = smooth_data(40)
+    xt, _ = smooth_data(15, seed=2)
+    est = clone(estimator).fit(x, y)
+    again = type(est).from_arrays(est.to_arrays(), est.get_params())
+    np.testing.assert_array_equal(again.predict(xt), est.predict(xt))
+    assert again.get_params() == est.get_params()
+    # through the file format too (npz, no pickle)
+    path = save_model_file(tmp_path / "m.excite", {"kind": "x"}, est.to_arrays())
+    loaded = type(est).from_arrays(load_model_file(path).arrays, est.get_params())
+    np.testing.assert_array_equal(loaded.predict(xt), est.predict(xt))
+    for z in np.vstack([xt, x[:3]]):  # also at training points (the GP's online form cancels there)
+        np.testing.assert_allclose(est.predict_one(z), est.predict(z[None])[0], rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(est.predict_one(z), est.predict(z), rtol=1e-10, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------ input joints
+
+
+def test_input_joints_drop_a_vertical_first_axis(ur5e):
+    assert ur5e.first_axis_vertical
+    assert input_joints(ur5e) == [1, 2, 3, 4, 5]
+
+
+def test_input_joints_keep_a_tilted_first_axis(ur5e):
+    placements = np.array(ur5e.placements)
+    c, s = np.cos(0.3), np.sin(0.3)
+    placements[0, :3, :3] = np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) @ placements[0, :3, :3]
+    tilted = dataclasses.replace(ur5e, placements=placements)
+    assert not tilted.first_axis_vertical
+    assert tilted.content_hash != ur5e.content_hash
+    assert input_joints(tilted) == [0, 1, 2, 3, 4, 5]
+
+
+# ------------------------------------------------------------------------------ model files
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_train_save_load_round_trip(kind, data_path, data, model_files, planners, ur5e):
+    est, meta = train(data_path, kind, n_train=N_TRAIN)
+    planner = planners[kind]
+    assert planner.robot.name == "ur5e"
+    for key in ("kind", "params", "robot", "robot_hash", "spec", "limits", "input_joints",
+                "n_train", "dataset_id", "region"):
+        assert planner.meta[key] == meta[key], key
+    assert meta["n_train"] == N_TRAIN
+    assert meta["input_joints"] == [1, 2, 3, 4, 5]
+    assert meta["robot_hash"] == ur5e.content_hash
+    assert meta["candidates"] == (8 if kind == "knn" else 1)
+    features = data["q0"][:, 1:]
+    np.testing.assert_array_equal(planner.estimator.predict(features), est.predict(features))
+    if kind == "knn":  # the training targets themselves
+        np.testing.assert_array_equal(planner.estimator.predict(features[:N_TRAIN]),
+                                      data["amplitudes"][:N_TRAIN])
+
+
+def test_model_file_for_another_robot_is_refused(model_files):
+    with pytest.raises(ModelFileError, match=r"'ur5e'.*'puma560'"):
+        Planner.load(model_files["poly"], robot=load_robot("puma560"))
+
+
+def test_newer_format_version_is_refused(model_files, tmp_path):
+    path = tmp_path / "v99.excite"
+    rewrite_npz(model_files["poly"], path, {"format_version": 99})
+    with pytest.raises(ModelFileError, match=r"version 99.*upgrade excite"):
+        Planner.load(path)
+    rewrite_npz(model_files["poly"], path, {"format": "something-else"})
+    with pytest.raises(ModelFileError, match="not an excite model file"):
+        load_model_file(path)
+
+
+def test_missing_array_or_unknown_kind_is_refused(model_files, tmp_path):
+    path = tmp_path / "m.excite"
+    rewrite_npz(model_files["gp"], path, drop=("a_alpha",))
+    with pytest.raises(ModelFileError, match="damaged: missing 'alpha'"):
+        Planner.load(path)
+    rewrite_npz(model_files["gp"], path, {"kind": "forest"})
+    with pytest.raises(ModelFileError, match="unknown model kind 'forest'"):
+        Planner.load(path)
+
+
+def test_missing_file_is_refused(tmp_path):
+    with pytest.raises(ModelFileError, match="not found"):
+        Planner.load(tmp_path / "nope.excite")
+    with pytest.raises(ModelFileError, match="not found"):
+        load_model_file(tmp_path)  # a folder is not a model file
+
+
+def _corrupt(src: bytes, how: str) -> bytes:
+    rng = np.random.default_rng(7)
+    if how == "empty":
+        return b""
+    if how == "truncated-half":
+        return src[: len(src) // 2]
+    if how == "truncated-tail":
+        return src[:-10]
+    if how == "random-bytes":
+        return rng.integers(0, 256, size=len(src), dtype=np.uint8).tobytes()
+    if how == "text":
+        return b"this is not a model file\n" * 20
+    raise AssertionError(how)
+
+
+@pytest.mark.parametrize("how", ["empty", "truncated-half", "truncated-tail", "random-bytes", "text"])
+def test_damaged_file_is_refused(model_files, tmp_path, how):
+    path = tmp_path / "bad.excite"
+    path.write_bytes(_corrupt(model_files["knn"].read_bytes(), how))
+    with pytest.raises(ModelFileError, match="is not a readable excite model file"):
+        Planner.load(path)
+
+
+def test_npz_without_meta_or_with_bad_json_is_refused(tmp_path):
+    path = tmp_path / "plain.excite"
+    with path.open("wb") as fh:
+        np.savez(fh, x=np.arange(3.0))
+    with pytest.raises(ModelFileError, match="not a readable excite model file"):
+        load_model_file(path)
+    with path.open("wb") as fh:
+        np.savez(fh, __meta__=np.array("{not json"))
+    with pytest.raises(ModelFileError, match="not a readable excite model file"):
+        load_model_file(path)
+
+
+def _reference_file(tmp_path: Path) -> tuple[Path, bytes, zipfile.ZipInfo]:
+    """A model file with fixed content (so its compressed bytes do not depend on training)."""
+    x = np.linspace(0.0, 1.0, 600).reshape(120, 5)
+    path = save_model_file(tmp_path / "ref.excite", {"kind": "knn", "params": {"k": 1}},
+                           {"x_train": x, "y_train": np.cos(x @ np.ones((5, 6)))})
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("a_x_train.npy")
+    return path, path.read_bytes(), info
+
+
+def _member_data_offset(raw: bytes, info: zipfile.ZipInfo) -> int:
+    off = info.header_offset
+    name_len, extra_len = struct.unpack("<HH", raw[off + 26: off + 30])
+    return off + 30 + name_len + extra_len
+
+
+def test_flipped_bytes_fail_the_crc(model_files, tmp_path):
+    # an uncompressed (stored) archive: any flipped data byte is caught by the CRC-32
+    path = tmp_path / "stored.excite"
+    with np.load(model_files["knn"], allow_pickle=False) as z:
+        arrays = {k: np.array(z[k]) for k in z.files}
+    with path.open("wb") as fh:
+        np.savez(fh, **arrays)
+    Planner.load(path)  # intact: loads
+    raw = path.read_bytes()
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("a_y_train.npy")
+    assert info.compress_type == zipfile.ZIP_STORED
+    bad = bytearray(raw)
+    at = _member_data_offset(raw, info) + info.compress_size // 2
+    bad[at] ^= 0xFF
+    path.write_bytes(bytes(bad))
+    with pytest.raises(ModelFileError, match=r"not a readable excite model file.*CRC"):
+        Planner.load(path)
+
+
+# zlib.error (a damaged deflate stream) and NotImplementedError (a damaged zip header naming an
+# unknown compression method) used to escape load_model_file; about 40 % of random byte flips in
+# a model file hit one of them.
+def test_damaged_deflate_stream_is_refused(tmp_path):
+    path, raw, info = _reference_file(tmp_path)
+    bad = bytearray(raw)
+    bad[_member_data_offset(raw, info)] = 0xFF  # deflate block type 3: reserved, invalid
+    path.write_bytes(bytes(bad))
+    with pytest.raises(ModelFileError, match="not a readable excite model file"):
+        load_model_file(path)
+
+
+def test_damaged_compression_method_is_refused(tmp_path):
+    path, raw, _ = _reference_file(tmp_path)
+    first = raw.find(b"PK\x01\x02")  # the first central-directory entry
+    assert first > 0
+    bad = bytearray(raw)
+    bad[first + 10: first + 12] = struct.pack("<H", 99)  # its compression method := 99 (unknown)
+    path.write_bytes(bytes(bad))
+    with pytest.raises(ModelFileError, match="not a readable excite model file"):
+        load_model_file(path)
+
+
+def test_random_byte_flips_give_model_file_error_or_an_intact_load(model_files, tmp_path):
+    raw = model_files["poly"].read_bytes()
+    rng = np.random.default_rng(8)
+    path = tmp_path / "flipped.excite"
+    refused = 0
+    for _ in range(200):
+        bad = bytearray(raw)
+        for at in rng.integers(0, len(raw), size=rng.integers(1, 20)):
+            bad[at] = rng.integers(0, 256)
+        path.write_bytes(bytes(bad))
+        try:
+            Planner.load(path)
+        except ModelFileError:
+            refused += 1
+    assert refused > 150  # nearly every flip is detected; none raises anything else
+
+
+def test_loading_never_unpickles(model_files, tmp_path, monkeypatch):
+    # a file holding an object array (which only pickle could load) is refused ...
+    path = tmp_path / "obj.excite"
+    rewrite_npz(model_files["knn"], path, add={"a_x_train": np.array([{"evil": 1}, None], dtype=object)})
+    with pytest.raises(ModelFileError, match="not a readable excite model file"):
+        Planner.load(path)
+    # ... and every np.load call made while loading refuses pickles
+    calls: list[dict[str, Any]] = []
+    real_load = np.load
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        calls.append(kwargs)
+        return real_load(*args, **kwargs)
+
+    monkeypatch.setattr(np, "load", spy)
+    Planner.load(model_files["knn"])
+    with pytest.raises(ModelFileError):
+        Planner.load(path)
+    assert calls and all(c.get("allow_pickle") is False for c in calls), calls
+
+
+# ------------------------------------------------------------------------------ planner feasibility
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_planner_is_always_feasible(kind, planners):
+    planner = planners[kind]
+    assert planner.limits.to_dict() == Limits().to_dict()
+    inside, outside = q0_inside(200, seed=11), q0_outside(100, seed=12)
+    for i, q0 in enumerate(np.vstack([inside, outside])):
+        traj = planner.plan(q0)
+        check_feasible(planner, traj, q0)
+        assert traj.in_training_region == (i < len(inside)), q0
+        assert traj.refined_steps == 0
+        assert np.isfinite(traj.f) and traj.f > 1
+        if kind != "knn":  # plan = predict + Remark 2 (knn: best of 8 instead of the nearest)
+            np.testing.assert_array_equal(planner.predict(q0), traj.amplitudes.vector)
+        # the budget path: never worse than the plain prediction, feasible too
+        f_plain = exact_f(planner, q0, traj.amplitudes.vector)
+        assert traj.f == pytest.approx(f_plain, rel=1e-9)
+        refined = planner.plan(q0, budget_ms=5)
+        check_feasible(planner, refined, q0)
+        assert refined.in_training_region == traj.in_training_region
+        f_refined = exact_f(planner, q0, refined.amplitudes.vector)
+        assert refined.f == pytest.approx(f_refined, rel=1e-9)
+        assert f_refined <= f_plain * (1 + 1e-9), (q0, f_refined, f_plain)
+        assert "correction steps" in refined.method
+
+
+def test_joint_one_is_not_an_input_for_the_training_region(planners):
+    q0 = np.array([2.0, 0.1, -0.2, 0.3, 0.0, 0.5])  # only joint 1 outside Q
+    for planner in planners.values():
+        traj = planner.plan(q0)
+        assert traj.in_training_region
+        check_feasible(planner, traj, q0)
+        assert not planner.plan(q0 + np.array([0, 1.0, 0, 0, 0, 0])).in_training_region
+
+
+def test_knn_keeps_the_best_candidate(planners, data):
+    planner = planners["knn"]
+    for q0 in q0_inside(10, seed=13):
+        traj = planner.plan(q0)
+        assert traj.method == "best of 8 neighbours"
+        cands = planner.estimator.candidates(q0[1:], 8)
+        bounds = planner._bounds(q0)
+        fs = [exact_f(planner, q0, planner.postprocess(c, bounds)) for c in cands]
+        assert traj.f == pytest.approx(min(fs), rel=1e-9)
+
+
+def test_plan_result_trajectory_helpers(planners):
+    traj = planners["gp"].plan(np.array(Q0))
+    q, dq, ddq = traj.samples()
+    assert q.shape == dq.shape == ddq.shape == (100, 6)
+    t, q, dq, ddq = traj.resample(100)
+    assert t.shape == (401,) and q.shape == (401, 6)
+    np.testing.assert_allclose(q[-1], Q0, atol=1e-12)  # periodic: back at q0 after 4 s
+    assert traj.elapsed_s > 0 and traj.method == "gp prediction"
+
+
+def test_refine_outside_uses_a_budget(planners):
+    q0 = q0_outside(1, seed=14)[0]
+    traj = planners["poly"].plan(q0, refine_outside=True)
+    assert not traj.in_training_region and "correction steps" in traj.method
+    check_feasible(planners["poly"], traj, q0)
+    assert "correction" not in planners["poly"].plan(q0_inside(1, 15)[0], refine_outside=True).method
+
+
+# ------------------------------------------------------------------------------ shipped default model
+
+
+def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
+    assert default_planner.robot.name == "ur5e"
+    assert default_planner.robot.content_hash == ur5e.content_hash
+    assert default_planner.meta["kind"] in KINDS
+    for q0 in np.vstack([q0_inside(30, seed=21), q0_outside(20, seed=22)]):
+        traj = default_planner.plan(q0)
+        check_feasible(default_planner, traj, q0)
+        assert np.isfinite(traj.f)
+        assert traj.in_training_region == bool(np.all(np.abs(q0[1:]) <= Q_BOX))
+        x = default_planner.predict(q0)
+        assert constraint_violation(Amplitudes.from_vector(x, 3), default_planner.spec,
+                                    joint_bounds(ur5e, q0, Limits())) <= TOL
+
+
+@pytest.mark.parametrize("q0, error, match", [
+    (np.zeros(5), ShapeError, r"shape \(6,\).*got \(5,\)"),
+    (np.zeros((1, 6)), ShapeError, r"shape \(6,\).*got \(1, 6\)"),
+    ([0.0, 0.0, np.nan, 0.0, 0.0, 0.0], InvalidValueError, "NaN"),
+    ([0.0, 0.0, np.inf, 0.0, 0.0, 0.0], InvalidValueError, "NaN or inf"),
+    ("abc", InvalidValueError, "numeric"),
+    ([0.0, 0.0, 3.2, 0.0, 0.0, 0.0], InfeasibleLimitsError, r"q0\[2\] = 3.2 is outside joint 'joint3'"),
+    ([7.0, 0.0, 0.0, 0.0, 0.0, 0.0], InfeasibleLimitsError, r"q0\[0\] = 7 is outside joint 'joint1'"),
+    ([0.0, 0.0, np.pi, 0.0, 0.0, 0.0], InfeasibleLimitsError, "no room to move"),
+], ids=["short", "2d", "nan", "inf", "text", "joint3-limit", "joint1-limit", "at-limit"])
+def test_bad_q0_raises_clear_errors(default_planner, q0, error, match):
+    with pytest.raises(error, match=match):
+        default_planner.plan(q0)
+    with pytest.raises(error, match=match):
+        default_planner.predict(q0)
+
+
+# ------------------------------------------------------------------------------ CLI
+
+
+def test_cli_train_writes_a_model_file(capsys, data_path, tmp_path):
+    out = tmp_path / "cli-gp.excite"
+    code, text, err = run_cli(capsys, ["train", str(data_path), "--model", "gp", "--ard",
+                                       "--n-train", str(N_TRAIN), "--out", str(out)])
+    assert code == 0, err
+    assert f"trained gp on {N_TRAIN} designs of ur5e" in text and "joints [2, 3, 4, 5, 6]" in text
+    planner = Planner.load(out)
+    assert planner.meta["params"]["ard"] is True
+    assert planner.estimator.length_scales_.shape == (6, 5)
+    out_knn = tmp_path / "cli-knn.excite"
+    assert run_cli(capsys, ["train", str(data_path), "--candidates", "3", "--out", str(out_knn)])[0] == 0
+    assert Planner.load(out_knn).n_candidates == 3
+
+
+def test_cli_plan_csv(capsys, model_files, tmp_path):
+    csv_path = tmp_path / "traj.csv"
+    code, text, err = run_cli(capsys, ["plan", "--model", str(model_files["poly"]), "--q0", Q0_TEXT,
+                                       "--out", str(csv_path), "--rate", "100"])
+    assert code == 0, err
+    assert "f = " in text and "wrote" in text
+    lines = csv_path.read_text().splitlines()
+    header = lines[0].split(",")
+    assert header == ["t", *(f"q{i}" for i in range(1, 7)), *(f"dq{i}" for i in range(1, 7)),
+                      *(f"ddq{i}" for i in range(1, 7))]
+    table = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    assert table.shape == (401, 19)  # t = 0, 0.01, ..., 4.0 s
+    np.testing.assert_allclose(table[:, 0], np.arange(401) / 100, atol=1e-12)
+    np.testing.assert_allclose(table[0, 1:7], Q0, atol=1e-9)
+    np.testing.assert_allclose(table[-1, 1:7], Q0, atol=1e-8)
+    np.testing.assert_allclose(table[0, 7:13], 0.0, atol=1e-9)
+    assert np.all(np.abs(table[:, 13:]) <= 4.0 + 1e-8)
+
+
+def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
+    json_path, png = tmp_path / "traj.json", tmp_path / "traj.png"
+    code, text, err = run_cli(capsys, ["plan", "--model", str(model_files["knn"]), f"--q0={Q0_TEXT}",
+                                       "--out", str(json_path), "--plot", str(png), "--json"])
+    assert code == 0, err
+    info = json.loads(text)
+    assert info["robot"] == "ur5e" and info["q0"] == Q0
+    assert np.isfinite(info["f"]) and info["f"] > 1
+    assert info["method"] == "best of 8 neighbours"
+    assert info["in_training_region"] is True
+    assert info["latency_ms"] > 0 and len(info["A"]) == len(info["B"]) == 3
+    saved = json.loads(json_path.read_text())
+    assert saved["rate_hz"] == 500 and len(saved["t"]) == 2001
+    assert np.array(saved["q"]).shape == (2001, 6)
+    assert saved["A"] == info["A"] and saved["joint_names"][0] == "joint1"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_plan_default_model_and_budget(capsys):
+    code, text, err = run_cli(capsys, ["plan", "--q0", "0.1,2.0,0.3,0,0.2,0", "--budget-ms", "5", "--json"])
+    assert code == 0, err
+    info = json.loads(text)
+    assert info["in_training_region"] is False
+    assert "correction steps" in info["method"]
+
+
+def test_cli_evaluate(capsys, model_files, data_path):
+    code, text, err = run_cli(capsys, ["evaluate", "--model", str(model_files["gp"]), "--data",
+                                       str(data_path), "--from-index", str(N_TRAIN)])
+    assert code == 0, err
+    assert f"on {N_DATA - N_TRAIN} test designs" in text
+    for word in ("median", "p90", "max", "latency", "p50", "p99"):
+        assert word in text, word
+    assert f"feasible: {N_DATA - N_TRAIN}/{N_DATA - N_TRAIN} (100.0%)" in text
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["plan", "--model", "/nonexistent/m.excite", "--q0", Q0_TEXT], "model file not found"),
+    (["plan", "--q0", "0.1,0.2,0.3"], r"shape \(6,\)"),
+    (["plan", "--q0", "0,0,3.5,0,0,0"], "outside joint 'joint3'"),
+    (["plan", "--q0", Q0_TEXT, "--out", "traj.txt"], "must end in .csv or .json"),
+    (["plan"], "needs --q0"),
+    (["evaluate", "--model", "/nonexistent/m.excite", "--data", "x.sqlite"], "model file not found"),
+    (["train", "/nonexistent/d.sqlite", "--out", "m.excite"], "not found"),
+])
+def test_cli_errors_exit_2(capsys, tmp_path, monkeypatch, argv, message):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(capsys, argv)
+    assert code == 2
+    assert "Traceback" not in err
+    line = err.strip().splitlines()
+    assert len(line) == 1 and line[0].startswith(f"excite {argv[0]}: error: "), err
+    assert re.search(message, line[0]), line[0]
+
+
+def test_cli_damaged_model_file_exits_2(capsys, model_files, tmp_path):
+    bad = tmp_path / "bad.excite"
+    bad.write_bytes(model_files["poly"].read_bytes()[:100])
+    code, _, err = run_cli(capsys, ["plan", "--model", str(bad), "--q0", Q0_TEXT])
+    assert code == 2 and "not a readable excite model file" in err
