@@ -4,7 +4,7 @@ trajectories of the UR5e.
 What is measured
 ----------------
 Test configurations: the last 400 instances of the data set (``idx >= 1600`` of
-``data/ur5e-table1.sqlite``; ``--n-q0`` of them, in index order). Their stored amplitudes are the
+``data/ur5e-2000-seed0.sqlite``; ``--n-q0`` of them, in index order). Their stored amplitudes are the
 optimal designs of Problem 1 (``excite.design``, 8 starts), so they are used directly as the
 *optimal* trajectories. *Predicted* trajectories come from ``Planner.plan(q0)`` (prediction +
 Remark 2, no refinement) with
@@ -12,9 +12,8 @@ Remark 2, no refinement) with
 * ``knn-shipped``: the model shipped with excite (``Planner.load()``). It was trained on ALL 2000
   instances, these 400 test rows included, so it mostly returns the stored designs themselves
   (leakage; reported, but not an honest generalisation test);
-* ``knn-1600`` and ``poly-1600``: the same model kinds trained on ``idx < 1600`` only
-  (``/tmp/p-knn.excite`` / ``/tmp/p-poly.excite`` if they exist and were trained that way, else
-  trained here into a temporary folder).
+* ``knn-1600`` and ``poly-1600``: the same model kinds trained here, into a temporary
+  folder, on ``idx < 1600`` only.
 
 *Random* trajectories are ``excite.design.random_start`` feasible designs (one per q0, seeded).
 All trajectories use the data set's spec (100 samples at 25 Hz) and limits.
@@ -86,7 +85,7 @@ from excite.robot import load_robot
 from excite.trajectory import Amplitudes, FourierTrajectory, Limits, TrajectorySpec, joint_bounds
 
 ROOT = Path(__file__).resolve().parent.parent
-DATA = ROOT / "data" / "ur5e-table1.sqlite"
+DATA = ROOT / "data" / "ur5e-2000-seed0.sqlite"
 N_TRAIN = 1600
 NOISE_LEVEL = 0.01
 LSQ = ("ols", "wls")
@@ -173,17 +172,7 @@ def payloads() -> dict[str, InertialParameters]:
 
 
 def planner_file(kind: str, tmp: Path) -> tuple[Path, str]:
-    """A model file of ``kind`` trained on idx < 1600: /tmp/p-<kind>.excite if it is one, else
-    trained now."""
-    candidate = Path(f"/tmp/p-{kind}.excite")
-    if candidate.is_file():
-        try:
-            meta = Planner.load(candidate).meta
-            if (meta.get("kind") == kind and int(meta.get("n_train", -1)) == N_TRAIN
-                    and meta.get("dataset_file") == DATA.name):
-                return candidate, f"existing {candidate} (n_train {N_TRAIN})"
-        except Exception:
-            pass
+    """A model file of ``kind`` trained here on idx < 1600 of the data set."""
     out = tmp / f"{kind}-{N_TRAIN}.excite"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -1,6 +1,6 @@
 """Benchmark of online trajectory generation (paper Sec. IV.B-C, Fig. 1) on the UR5e data set.
 
-Protocol (the paper's): the M = 2000 solved instances of ``data/ur5e-table1.sqlite`` (Problem 1,
+Protocol (the paper's): the M = 2000 solved instances of ``data/ur5e-2000-seed0.sqlite`` (Problem 1,
 8 starts each, q0 ~ U([-pi/4, pi/4]^6)) are split by index: idx < 1600 train, idx >= 1600 test
 (400). For each online method
 
@@ -40,7 +40,7 @@ Run
 ---
     python bench/bench_online.py                      # full: ~10 min on 2 busy cores
     python bench/bench_online.py --quick              # 400 train / 100 test, no ARD: ~1 min
-    python bench/bench_online.py --data data/ur5e-table1.sqlite --json bench/results/bench_online.json
+    python bench/bench_online.py --data data/ur5e-2000-seed0.sqlite --json bench/results/bench_online.json
 """
 
 from __future__ import annotations
@@ -387,7 +387,7 @@ def print_tables(results: dict[str, Any], design: dict[str, Any], figs: dict[str
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
-    parser.add_argument("--data", default=str(ROOT / "data" / "ur5e-table1.sqlite"))
+    parser.add_argument("--data", default=str(ROOT / "data" / "ur5e-2000-seed0.sqlite"))
     parser.add_argument("--json", default=None,
                         help="output (default bench/results/bench_online.json, "
                              "bench_online_quick.json with --quick)")

@@ -290,10 +290,14 @@ def _dataset_generate(args: argparse.Namespace) -> int:
                 progress=report,
             )
     except KeyboardInterrupt:
+        from pathlib import Path
+
         from excite.dataset import DatasetStore
 
-        with DatasetStore.open(args.out) as partial:
-            done = partial.count()
+        done = 0
+        if Path(args.out).is_file():
+            with DatasetStore.open(args.out) as partial:
+                done = partial.count()
         console.print(
             f"[yellow]interrupted[/yellow]: {done} of {args.n} instances are safely stored "
             f"in {args.out}; run the same command again to resume"

@@ -147,14 +147,12 @@ class Progress:
 
 
 def _pin_threads() -> None:
+    """One thread for every numeric library in this (worker) process."""
+    from threadpoolctl import threadpool_limits
+
     for var in _THREAD_VARS:
         os.environ[var] = "1"
-    try:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-    except ImportError:  # threadpoolctl is optional; the environment variables still apply
-        pass
+    threadpool_limits(1)
 
 
 def _init_worker() -> None:
@@ -284,7 +282,9 @@ def generate(
         Task(i, q0[i], int(seed), model, spec, limits, solver) for i in range(n) if i not in done
     ]
     skipped = sum(1 for i in done if i < n)
-    failed = sum(c for s, c in db.status_counts().items() if s != "ok")
+    failed = sum(
+        c for s, c in db.status_counts().items() if s != "ok" and not s.startswith("error:")
+    )
     state = Progress(total=n, done=skipped, failed=failed, skipped=skipped, elapsed=0.0)
     start = time.perf_counter()
     if progress:
@@ -301,6 +301,9 @@ def generate(
             state.elapsed = time.perf_counter() - start
             if progress:
                 progress(state)
+    except BaseException:  # Ctrl-C or a worker crash: what is stored stays; release the file
+        db.close()
+        raise
     finally:
         close = getattr(rows, "close", None)
         if close:

@@ -164,17 +164,19 @@ class DatasetStore:
         self.meta[key] = json.loads(dumps(value))
 
     def done_indices(self) -> set[int]:
-        return {int(r[0]) for r in self._db.execute("SELECT idx FROM instances")}
+        """Indices of finished instances; rows that ended in an error are retried on resume."""
+        rows = self._db.execute("SELECT idx FROM instances WHERE status NOT LIKE 'error:%'")
+        return {int(r[0]) for r in rows}
 
     def write(self, row: Mapping[str, Any]) -> None:
-        """Insert one finished instance in its own transaction (idempotent on idx)."""
+        """Store one finished instance in its own transaction; a retried error row is replaced."""
         cols = self.columns.all
         values = [row.get(c) for c in cols]
         placeholders = ", ".join("?" for _ in cols)
         names = ", ".join(f'"{c}"' for c in cols)
         with self._db:
             self._db.execute(
-                f"INSERT OR IGNORE INTO instances ({names}) VALUES ({placeholders})", values
+                f"INSERT OR REPLACE INTO instances ({names}) VALUES ({placeholders})", values
             )
 
     def count(self, status: str | None = None) -> int:

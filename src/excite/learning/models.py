@@ -180,25 +180,24 @@ class GaussianProcess(_MultiOutput, RegressorMixin, BaseEstimator):
         return out[0] if x.ndim == 1 else out
 
     def _online_terms(self) -> tuple[Array, Array, Array]:
-        """Precomputed per-output scaled training inputs (O, d, M), their squared norms (O, M)
-        and signal-weighted dual coefficients (O, M), so a query costs one batched product."""
+        """Precomputed 1 / l^2 per input and output (d, O), the training inputs' scaled squared
+        norms (M, O) and the signal-weighted dual coefficients (M, O): a query is then one
+        (M, d) x (d, O) product and one exp of an (M, O) array."""
         cached = self.__dict__.get("_online")
         if cached is None:
-            scaled = self.x_train_[None, :, :] / self.length_scales_[:, None, :]
-            norms = np.einsum("omd,omd->om", scaled, scaled)
-            layout = np.ascontiguousarray(scaled.transpose(0, 2, 1))  # (O, d, M): fast matmul
-            cached = (layout, norms, self.signal_[:, None] * self.alpha_.T)
+            inv_sq = np.ascontiguousarray((1.0 / self.length_scales_**2).T)
+            norms = (self.x_train_**2) @ inv_sq
+            cached = (inv_sq, norms, self.alpha_ * self.signal_)
             self.__dict__["_online"] = cached
         return cached
 
     def predict_one(self, x: Array) -> Array:
         """Online path: one validated input (d,) -> outputs, plain numpy."""
-        scaled, norms, weights = self._online_terms()
-        z = x / self.length_scales_  # (O, d)
-        cross = np.matmul(z[:, None, :], scaled)[:, 0, :]  # (O, M)
-        sq = norms - 2.0 * cross + np.einsum("od,od->o", z, z)[:, None]
-        out = np.einsum("om,om->o", weights, np.exp(-0.5 * sq))
-        return out * self.y_scale_ + self.y_mean_
+        inv_sq, norms, weights = self._online_terms()
+        w = x[:, None] * inv_sq  # (d, O)
+        sq = norms - 2.0 * (self.x_train_ @ w) + (x @ w)
+        k = np.exp(-0.5 * sq)
+        return np.einsum("mo,mo->o", weights, k) * self.y_scale_ + self.y_mean_
 
     def to_arrays(self) -> dict[str, Array]:
         check_is_fitted(self)
