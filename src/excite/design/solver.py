@@ -18,8 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize
-from threadpoolctl import threadpool_limits
 
+from excite._threads import on_one_blas_thread
 from excite.design.objective import Criterion, ExcitationObjective
 from excite.exceptions import InvalidValueError
 from excite.robot.model import RobotModel
@@ -239,9 +239,7 @@ def _solve_starts(
     return best, start_f
 
 
-# One BLAS thread: the matrices are tiny (threads only spin), and results then have the same
-# bits in every process, whatever its BLAS threading.
-@threadpool_limits.wrap(limits=1, user_api="blas")
+@on_one_blas_thread  # same bits in every process, whatever its BLAS threading
 def design(
     model: RobotModel,
     q0: ArrayLike,

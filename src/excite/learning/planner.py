@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._threads import one_blas_thread
 from excite._validation import as_float_array
 from excite.design.objective import ExcitationObjective
 from excite.exceptions import InfeasibleLimitsError, InvalidValueError, ShapeError
@@ -255,7 +256,6 @@ class Planner:
         with its f and the number of improving iterations. The clock is checked before every
         objective evaluation, so the overrun is at most one evaluation."""
         from scipy.optimize import minimize
-        from threadpoolctl import threadpool_limits
 
         from excite.design.solver import _SlsqpProblem
         from excite.trajectory.constraints import Bounds
@@ -285,7 +285,7 @@ class Planner:
                 best_f, best_x, improved = f, candidate, improved + 1
 
         try:
-            with warnings.catch_warnings(), threadpool_limits(1, user_api="blas"):
+            with warnings.catch_warnings(), one_blas_thread():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 minimize(
                     fun,
