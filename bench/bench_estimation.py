@@ -284,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     arrays = store.arrays()
     store.close()
     spec = TrajectorySpec(**meta["spec"])
-    limits = Limits(**meta["limits"])
+    limits = Limits.from_dict(meta["limits"])
     test = arrays["idx"] >= N_TRAIN
     q0s, amps, f_stored = arrays["q0"][test], arrays["amplitudes"][test], arrays["f"][test]
     n_q0 = min(args.n_q0, len(q0s))

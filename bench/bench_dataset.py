@@ -1,0 +1,365 @@
+"""Benchmark of training-data generation (``excite.dataset.generate``): instances per second.
+
+What is measured
+----------------
+The UR5e with the Table I settings (``TrajectorySpec()``, ``Limits()``: K = 3, N = 100 samples
+over 4 s, q-bar = pi/4, ddq-bar = 4 rad/s^2) and 8 solver starts per instance
+(``SolverSettings(starts=8)``), q0 ~ U([-pi/4, pi/4]^6), the same seed for every
+configuration, each into a fresh temporary SQLite store:
+
+(a) ``workers=1``: solved in this process (no pool; the first solve loads the numba cache);
+(b) ``workers=2``: a local spawn-based process pool of 2;
+(c) ``scheduler=Client(LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+    host='127.0.0.1'))``: a 2-worker Dask cluster on this machine. The cluster is started
+    (and timed) before the run; its workers import excite on their first task.
+
+For each: the wall time of the ``generate`` call (including pool start-up), the time to the first
+stored instance, and the rate both *including* start-up (stored / wall) and *excluding* it
+(timed from the first finished instance to the last: (stored - 1) / span, from the progress
+callback). Printed: speed-up of 2 local workers over 1 and the Dask / local-pool ratio (both on
+the rates excluding start-up), and a check that the three stores hold bitwise-identical rows
+(q0, amplitudes, f, cond, sigma_min, iterations, status by idx). Should a configuration store
+fewer rows than asked, the missing idx are listed, the rows in common are compared, and the
+same call is made once more on that store (a resume) to see whether that completes it.
+
+``--full`` also generates the paper's data set, M = 2000 instances, with 2 local workers and
+reports its wall time end to end (pool start-up included; target: under 5 minutes).
+
+Run
+---
+    python bench/bench_dataset.py                       # n = 200 per configuration
+    python bench/bench_dataset.py --n 50                # quicker
+    python bench/bench_dataset.py --full --json bench/results/bench_dataset.json
+
+It prints a markdown-like table and, with --json, writes date, CPU (model name, os.cpu_count()),
+versions, settings, the load average (/proc/loadavg) before each run, and the results. Timings
+are wall-clock on whatever else runs on the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import excite
+from excite.dataset import Progress, SolverSettings, generate
+from excite.robot import load_robot
+from excite.trajectory import Limits, TrajectorySpec
+
+COMPARE = ("q0", "amplitudes", "f", "cond", "sigma_min", "iterations", "status")
+PAPER_M = 2000
+TARGET_FULL_S = 300.0
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def loadavg() -> str | None:
+    try:
+        return Path("/proc/loadavg").read_text().strip()
+    except OSError:
+        return None
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version(), "excite": excite.__version__}
+    for name in ("numpy", "scipy", "numba", "dask", "distributed"):
+        try:
+            out[name] = __import__(name).__version__
+        except ImportError:
+            out[name] = "not installed"
+    return out
+
+
+def timed_generate(
+    model: Any, n: int, path: Path, seed: int, solver: SolverSettings, **where: Any
+) -> dict[str, Any]:
+    """One generate() call with per-instance timestamps from the progress callback."""
+    stamps: list[float] = []
+    start_skipped: list[int] = []
+
+    def progress(p: Progress) -> None:
+        if not start_skipped:
+            start_skipped.append(p.skipped)
+            return
+        stamps.append(time.perf_counter())
+
+    load = loadavg()
+    t0 = time.perf_counter()
+    store = generate(
+        model,
+        n,
+        path,
+        seed=seed,
+        spec=TrajectorySpec(),
+        limits=Limits(),
+        solver=solver,
+        progress=progress,
+        **where,
+    )
+    wall = time.perf_counter() - t0
+    try:
+        arrays = store.arrays(status=None)
+        counts = store.status_counts()
+    finally:
+        store.close()
+    solved = len(stamps)
+    span = stamps[-1] - stamps[0] if solved >= 2 else float("nan")
+    return {
+        "loadavg_before": load,
+        "asked": n,
+        "skipped_at_start": start_skipped[0] if start_skipped else 0,
+        "solved_now": solved,
+        "stored": int(arrays["idx"].size),
+        "status_counts": counts,
+        "wall_s": wall,
+        "first_result_s": stamps[0] - t0 if stamps else float("nan"),
+        "span_first_to_last_s": span,
+        "rate_incl_startup": solved / wall if wall > 0 else float("nan"),
+        "rate_excl_startup": (solved - 1) / span if solved >= 2 and span > 0 else float("nan"),
+        "median_solve_s": float(np.median(arrays["time_s"]))
+        if arrays["idx"].size
+        else float("nan"),
+        "workers_seen": sorted(set(arrays["worker"].tolist())),
+        "_arrays": arrays,
+    }
+
+
+def compare(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Bitwise comparison on the idx both stores hold."""
+    common, ia, ib = np.intersect1d(a["idx"], b["idx"], return_indices=True)
+    equal = {k: bool(np.array_equal(a[k][ia], b[k][ib])) for k in COMPARE}
+    return {
+        "common_rows": int(common.size),
+        "only_in_first": np.setdiff1d(a["idx"], b["idx"]).tolist(),
+        "only_in_second": np.setdiff1d(b["idx"], a["idx"]).tolist(),
+        "bitwise_equal_on_common": all(equal.values()),
+        "per_column": equal,
+        "identical": all(equal.values()) and common.size == a["idx"].size == b["idx"].size,
+    }
+
+
+def finite_json(value: Any) -> Any:
+    """Strict JSON: non-finite floats (e.g. the unbounded dq_max) become null."""
+    if isinstance(value, dict):
+        return {str(k): finite_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_json(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def fmt(v: float, spec: str = ".2f") -> str:
+    return "n/a" if v is None or not np.isfinite(v) else format(v, spec)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--n", type=int, default=200, help="instances per configuration (200)")
+    parser.add_argument("--seed", type=int, default=2026)
+    parser.add_argument("--starts", type=int, default=8, help="solver starts per instance (8)")
+    parser.add_argument(
+        "--full", action="store_true", help=f"also time M = {PAPER_M} on 2 local workers"
+    )
+    parser.add_argument("--no-dask", action="store_true", help="skip the Dask configuration")
+    parser.add_argument("--json", type=Path, help="write the results here")
+    args = parser.parse_args(argv)
+
+    model = load_robot("ur5e")
+    solver = SolverSettings(starts=args.starts)
+    load_start = loadavg()
+    results: dict[str, dict[str, Any]] = {}
+    extra: dict[str, Any] = {}
+    print(
+        f"excite {excite.__version__}: ur5e, Table I, {args.starts} starts, n = {args.n}, "
+        f"seed {args.seed}; "
+        f"{cpu_model()}, {os.cpu_count()} CPUs; load {load_start}",
+        flush=True,
+    )
+
+    with tempfile.TemporaryDirectory(prefix="bench_dataset_") as tmp_dir:
+        tmp = Path(tmp_dir)
+        for label, workers in (("local, 1 worker", 1), ("local, 2 workers", 2)):
+            print(f"  running {label} ...", flush=True)
+            results[label] = timed_generate(
+                model, args.n, tmp / f"w{workers}.sqlite", args.seed, solver, workers=workers
+            )
+        dask_label = "Dask LocalCluster, 2 workers"
+        if not args.no_dask:
+            try:
+                from distributed import Client, LocalCluster
+            except ImportError:
+                print("  distributed not installed: no Dask run", flush=True)
+            else:
+                print(f"  running {dask_label} ...", flush=True)
+                t0 = time.perf_counter()
+                cluster = LocalCluster(
+                    n_workers=2,
+                    threads_per_worker=1,
+                    processes=True,
+                    host="127.0.0.1",
+                    dashboard_address=None,
+                )
+                client = Client(cluster)
+                try:
+                    client.wait_for_workers(2, timeout=120)
+                    extra["dask_cluster_start_s"] = time.perf_counter() - t0
+                    path = tmp / "dask.sqlite"
+                    results[dask_label] = timed_generate(
+                        model, args.n, path, args.seed, solver, scheduler=client
+                    )
+                    if results[dask_label]["stored"] < args.n:  # see whether a resume completes it
+                        print(
+                            "  Dask run stored fewer rows than asked; resuming once ...", flush=True
+                        )
+                        results[dask_label + " (resumed)"] = timed_generate(
+                            model, args.n, path, args.seed, solver, scheduler=client
+                        )
+                finally:
+                    client.close()
+                    cluster.close()
+
+        full = None
+        if args.full:
+            print(f"  running the paper's data set, M = {PAPER_M}, 2 local workers ...", flush=True)
+            full = timed_generate(model, PAPER_M, tmp / "full.sqlite", args.seed, solver, workers=2)
+            f = full["_arrays"]["f"][full["_arrays"]["status"] == "ok"]
+            full["f_min_median_max"] = (
+                [float(f.min()), float(np.median(f)), float(f.max())] if f.size else None
+            )
+            full["target_s"] = TARGET_FULL_S
+            full["under_target"] = bool(full["wall_s"] < TARGET_FULL_S)
+
+    # ---- comparisons
+    one, two = results["local, 1 worker"], results["local, 2 workers"]
+    comparisons = {"local 2 vs local 1": compare(one["_arrays"], two["_arrays"])}
+    if dask_label in results:
+        comparisons["Dask vs local 2"] = compare(two["_arrays"], results[dask_label]["_arrays"])
+        if dask_label + " (resumed)" in results:
+            comparisons["Dask (resumed) vs local 2"] = compare(
+                two["_arrays"], results[dask_label + " (resumed)"]["_arrays"]
+            )
+    speedup = {
+        "incl_startup": two["rate_incl_startup"] / one["rate_incl_startup"],
+        "excl_startup": two["rate_excl_startup"] / one["rate_excl_startup"],
+    }
+    dask_ratio = None
+    if dask_label in results:
+        d = results[dask_label]
+        dask_ratio = {
+            "incl_startup": d["rate_incl_startup"] / two["rate_incl_startup"],
+            "excl_startup": d["rate_excl_startup"] / two["rate_excl_startup"],
+        }
+
+    # ---- table
+    print()
+    print(
+        "| configuration | stored/asked | wall s | first result s | rate incl. start-up /s "
+        "| rate excl. start-up /s | median solve s |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    rows = dict(results)
+    if full is not None:
+        rows[f"full M = {PAPER_M}, local, 2 workers"] = full
+    for label, r in rows.items():
+        print(
+            f"| {label} | {r['stored']}/{r['asked']} (new {r['solved_now']}) "
+            f"| {fmt(r['wall_s'], '.1f')} | {fmt(r['first_result_s'])} "
+            f"| {fmt(r['rate_incl_startup'])} | {fmt(r['rate_excl_startup'])} "
+            f"| {fmt(r['median_solve_s'], '.3f')} |"
+        )
+    print()
+    print(
+        f"speed-up 2 local workers vs 1: {fmt(speedup['excl_startup'])}x excluding start-up, "
+        f"{fmt(speedup['incl_startup'])}x including"
+    )
+    if dask_ratio is not None:
+        print(
+            f"Dask / local-pool rate (2 workers each): {fmt(dask_ratio['excl_startup'])} excluding "
+            f"start-up, {fmt(dask_ratio['incl_startup'])} including "
+            f"(cluster start-up {fmt(extra.get('dask_cluster_start_s', float('nan')), '.1f')} s, "
+            "not included)"
+        )
+    for name, c in comparisons.items():
+        status = (
+            "identical"
+            if c["identical"]
+            else (
+                f"NOT identical: {c['common_rows']} rows in common, bitwise equal there: "
+                f"{c['bitwise_equal_on_common']}; only in first {c['only_in_first']}, "
+                f"only in second {c['only_in_second']}"
+            )
+        )
+        print(f"rows, {name}: {status}")
+    if full is not None:
+        fm = full["f_min_median_max"]
+        print(
+            f"full M = {PAPER_M}: {full['wall_s']:.1f} s end to end "
+            f"({'under' if full['under_target'] else 'OVER'} the {TARGET_FULL_S:.0f} s target), "
+            f"status {full['status_counts']}, f min/median/max "
+            + (", ".join(f"{v:.4g}" for v in fm) if fm else "n/a")
+        )
+    load_end = loadavg()
+    print(f"load average: start {load_start}, end {load_end}")
+
+    if args.json:
+
+        def clean(r: dict[str, Any]) -> dict[str, Any]:
+            return {k: v for k, v in r.items() if not k.startswith("_")}
+
+        out = {
+            "benchmark": "bench_dataset",
+            "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "machine": {
+                "cpu_model": cpu_model(),
+                "cpu_count": os.cpu_count(),
+                "platform": platform.platform(),
+            },
+            "versions": versions(),
+            "loadavg": {"start": load_start, "end": load_end},
+            "settings": {
+                "robot": "ur5e",
+                "robot_hash": model.content_hash,
+                "n": args.n,
+                "seed": args.seed,
+                "solver": solver.to_dict(),
+                "spec": TrajectorySpec().to_dict(),
+                "limits": Limits().to_dict(),
+                "sampler": "uniform",
+                "full_M": PAPER_M if args.full else None,
+            },
+            "results": {k: clean(v) for k, v in results.items()},
+            "dask_cluster_start_s": extra.get("dask_cluster_start_s"),
+            "speedup_2_vs_1": speedup,
+            "dask_vs_local_2": dask_ratio,
+            "row_comparisons": comparisons,
+            "full": clean(full) if full is not None else None,
+        }
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(finite_json(out), indent=2, allow_nan=False) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

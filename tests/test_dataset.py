@@ -1,0 +1,824 @@
+"""Training-data generation (``excite.dataset`` and ``excite dataset``): stored columns and
+feasibility, reproducibility across executors and worker counts, resume, crash safety (kill -9
+and Ctrl-C), Dask, refusal of foreign or mismatched stores, export, ``info`` and failed instances.
+
+Every solve uses 2 starts (about 25 ms an instance on the UR5e) and small n; processes are only
+spawned where the test is about them (a 2-worker pool, a 2-worker Dask LocalCluster, the CLI).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from excite.cli import main
+from excite.dataset import DatasetStore, Progress, SolverSettings, StoreError, generate, sample_q0
+from excite.dataset.generate import Task, solve_task
+from excite.exceptions import InvalidValueError
+from excite.robot import load_robot
+from excite.trajectory import Amplitudes, Limits, TrajectorySpec, constraint_violation, joint_bounds
+
+SOLVER = SolverSettings(starts=2)
+N_REF = 10  # reference data set: seed 0, n = 10, in-process (workers=1)
+N_CLI = 30  # kill -9 / Ctrl-C data set: seed 3, n = 30
+REGION = np.pi / 4
+# numeric results that must not depend on executor, worker count or resume (time_s does)
+RESULT_KEYS = ("idx", "q0", "amplitudes", "f", "cond", "sigma_min", "iterations", "status")
+HOST = socket.gethostname()
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def assert_same_results(
+    a: dict[str, np.ndarray], b: dict[str, np.ndarray], rows: Any = slice(None)
+) -> None:
+    """Bitwise-equal results; ``rows`` selects from ``b`` (a prefix or an index array)."""
+    for key in RESULT_KEYS:
+        assert np.array_equal(a[key], b[key][rows]), key
+
+
+def read_rows(path: Path) -> dict[int, tuple[Any, ...]]:
+    """All rows of table ``instances`` by idx, read-only; {} while the file or table is not there
+    yet or the database is locked."""
+    try:
+        db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=0.2)
+    except sqlite3.Error:
+        return {}
+    try:
+        return {int(r[0]): tuple(r) for r in db.execute("SELECT * FROM instances ORDER BY idx")}
+    except sqlite3.Error:  # missing table, 'database is locked', file being created
+        return {}
+    finally:
+        db.close()
+
+
+def cli_command(out: Path, n: int = N_CLI, seed: int = 3, workers: int = 1) -> list[str]:
+    args = f"dataset --robot ur5e -n {n} --starts 2 --workers {workers} --seed {seed} --out".split()
+    return [sys.executable, "-m", "excite.cli", *args, str(out)]
+
+
+def start_cli_and_wait_for_rows(out: Path, rows: int, workers: int = 1) -> subprocess.Popen[str]:
+    """Start the CLI in its own process group; return once ``rows`` instances are stored."""
+    proc = subprocess.Popen(
+        cli_command(out, workers=workers),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 90
+    while len(read_rows(out)) < rows:
+        if proc.poll() is not None:
+            stdout, stderr = proc.communicate()
+            pytest.fail(f"CLI ended (rc {proc.returncode}) before {rows} rows:\n{stdout}\n{stderr}")
+        if time.monotonic() > deadline:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            pytest.fail(f"fewer than {rows} rows after 90 s")
+        time.sleep(0.005)
+    return proc
+
+
+def one_line_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
+    """main(argv) must exit 2 with exactly one line on stderr and no traceback."""
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert code == 2, (out, err)
+    assert "Traceback" not in out + err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("excite dataset: error: ")
+    return lines[0]
+
+
+def flat(text: str) -> str:
+    """Rich wraps long lines at 80 columns when not on a terminal: join everything back up."""
+    return " ".join(text.split())
+
+
+# ------------------------------------------------------------------------------ fixtures
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _restore_thread_settings():
+    """generate(workers=1) solves in the calling process on one BLAS thread; it once left the
+    caller pinned (and OMP_NUM_THREADS & co. set). Restore both after this module regardless,
+    so later test files are unaffected."""
+    saved_env = {
+        v: os.environ.get(v)
+        for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
+    }
+    try:
+        from threadpoolctl import ThreadpoolController
+
+        saved_pools = [(lib, lib.num_threads) for lib in ThreadpoolController().lib_controllers]
+    except ImportError:
+        saved_pools = []
+    yield
+    for var, value in saved_env.items():
+        if value is None:
+            os.environ.pop(var, None)
+        else:
+            os.environ[var] = value
+    for lib, n in saved_pools:
+        lib.set_num_threads(n)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_robot("ur5e")
+
+
+@pytest.fixture(scope="module")
+def reference(model, tmp_path_factory) -> tuple[Path, dict[str, np.ndarray]]:
+    """ur5e, n = 10, seed 0, 2 starts, in this process; the store is closed again."""
+    path = tmp_path_factory.mktemp("ref") / "ref.sqlite"
+    store = generate(model, N_REF, path, seed=0, solver=SOLVER, workers=1)
+    try:
+        arrays = store.arrays(status=None)
+    finally:
+        store.close()
+    return path, arrays
+
+
+@pytest.fixture(scope="module")
+def reference_seed3(model, tmp_path_factory) -> dict[str, np.ndarray]:
+    """An uninterrupted run of what the CLI tests run: n = 30, seed 3, 2 starts."""
+    path = tmp_path_factory.mktemp("ref3") / "ref3.sqlite"
+    with generate(model, N_CLI, path, seed=3, solver=SOLVER, workers=1) as store:
+        return store.arrays(status=None)
+
+
+@pytest.fixture
+def ref_copy(reference, tmp_path) -> Path:
+    path = tmp_path / "copy.sqlite"
+    shutil.copyfile(reference[0], path)
+    return path
+
+
+# ------------------------------------------------------------------------------ stored rows
+
+
+def test_every_instance_is_stored_with_all_columns(model, reference):
+    path, arrays = reference
+    db = sqlite3.connect(path)
+    columns = [r[1] for r in db.execute("PRAGMA table_info(instances)")]
+    db.close()
+    q0_cols = [f"q0_{i}" for i in range(1, 7)]
+    amp_cols = ["A_1", "A_2", "A_3", "B_1", "B_2", "B_3"]
+    for col in (
+        *q0_cols,
+        *amp_cols,
+        "f",
+        "cond",
+        "sigma_min",
+        "status",
+        "iterations",
+        "time_s",
+        "worker",
+    ):
+        assert col in columns, col
+    assert arrays["idx"].tolist() == list(range(N_REF))
+    assert set(arrays["status"]) == {"ok"}
+    assert arrays["q0"].shape == (N_REF, 6) and arrays["amplitudes"].shape == (N_REF, 6)
+    assert np.all(np.isfinite(arrays["f"]))
+    assert np.all(arrays["cond"] >= 1.0) and np.all(arrays["sigma_min"] > 0.0)
+    np.testing.assert_allclose(arrays["f"], arrays["cond"] + 1.0 / arrays["sigma_min"], rtol=1e-12)
+    assert np.all(arrays["iterations"] >= 1) and np.all(arrays["time_s"] > 0.0)
+    assert np.all(np.abs(arrays["q0"]) <= REGION)
+    # workers=1 solves in the calling process
+    assert set(arrays["worker"]) == {f"{HOST}:{os.getpid()}"}
+
+
+def test_stored_amplitudes_satisfy_the_constraints(model, reference):
+    _, arrays = reference
+    for q0, x in zip(arrays["q0"], arrays["amplitudes"], strict=True):
+        amp = Amplitudes.from_vector(x, 3)
+        assert (
+            constraint_violation(amp, TrajectorySpec(), joint_bounds(model, q0, Limits())) <= 1e-8
+        )
+        assert np.any(x != 0.0)
+
+
+def test_in_process_run_leaves_the_callers_thread_settings_alone(model, tmp_path, monkeypatch):
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+
+    def pools() -> list[tuple[str, int]]:
+        return [
+            (lib["internal_api"], lib["num_threads"]) for lib in threadpoolctl.threadpool_info()
+        ]
+
+    with threadpoolctl.threadpool_limits(2):  # a known state, whatever earlier tests left
+        before = pools()
+        generate(model, 1, tmp_path / "one.sqlite", seed=0, solver=SOLVER, workers=1).close()
+        assert pools() == before
+    assert os.environ["OMP_NUM_THREADS"] == os.environ["OPENBLAS_NUM_THREADS"] == "2"
+
+
+def test_meta_records_the_settings(model, reference):
+    with DatasetStore.open(reference[0]) as store:
+        meta = store.meta
+        assert store.count() == N_REF and store.status_counts() == {"ok": N_REF}
+    assert meta["format"] == "excite-dataset" and meta["format_version"] == 1
+    assert meta["robot"] == "ur5e" and meta["robot_hash"] == model.content_hash
+    assert meta["seed"] == 0 and meta["sampler"] == "uniform" and meta["n_requested"] == N_REF
+    assert meta["solver"] == SOLVER.to_dict()
+    assert meta["spec"] == TrajectorySpec().to_dict()
+    assert meta["amplitude_columns"] == ["A_1", "A_2", "A_3", "B_1", "B_2", "B_3"]
+    np.testing.assert_allclose(meta["region"], [-REGION, REGION])
+
+
+# ------------------------------------------------------------------------------ reproducibility
+
+
+def test_two_local_workers_give_bitwise_the_same_rows(model, reference, tmp_path):
+    with generate(model, N_REF, tmp_path / "w2.sqlite", seed=0, solver=SOLVER, workers=2) as store:
+        arrays = store.arrays(status=None)
+    assert_same_results(arrays, reference[1])
+    workers = set(arrays["worker"])
+    assert f"{HOST}:{os.getpid()}" not in workers  # solved in the pool, not here
+    assert 1 <= len(workers) <= 2
+
+
+def test_uniform_q0_is_a_prefix_of_a_larger_run(model, reference, tmp_path):
+    low, high = np.full(6, -REGION), np.full(6, REGION)
+    np.testing.assert_array_equal(sample_q0(4, low, high, 0), sample_q0(6, low, high, 0)[:4])
+    with generate(model, 4, tmp_path / "n4.sqlite", seed=0, solver=SOLVER, workers=1) as store:
+        arrays = store.arrays(status=None)
+    assert_same_results(arrays, reference[1], slice(0, 4))
+    assert not np.array_equal(sample_q0(4, low, high, 1), sample_q0(4, low, high, 0))
+
+
+@pytest.mark.parametrize("sampler", ["sobol", "lhs"])
+def test_sobol_and_lhs_stay_in_the_region_and_are_reproducible(model, sampler, tmp_path):
+    low, high = np.full(6, -REGION), np.full(6, REGION)
+    q = sample_q0(64, low, high, 7, sampler)
+    assert q.shape == (64, 6)
+    assert np.all(q >= low) and np.all(q <= high)
+    np.testing.assert_array_equal(q, sample_q0(64, low, high, 7, sampler))
+    assert not np.array_equal(q, sample_q0(64, low, high, 8, sampler))
+    if sampler == "lhs":  # one point in each of the 64 strata of every coordinate
+        strata = np.floor((q - low) / (high - low) * 64).astype(int)
+        assert all(sorted(strata[:, j]) == list(range(64)) for j in range(6))
+    path = tmp_path / f"{sampler}.sqlite"
+    with generate(model, 4, path, seed=7, solver=SOLVER, sampler=sampler, workers=1) as store:
+        arrays = store.arrays(status=None)
+        assert store.meta["sampler"] == sampler
+    np.testing.assert_array_equal(arrays["q0"], sample_q0(4, low, high, 7, sampler))
+    # these samplers depend on n, so a store is only resumed with the same n
+    with pytest.raises(StoreError, match="other settings"):
+        generate(model, 8, path, seed=7, solver=SOLVER, sampler=sampler, workers=1)
+
+
+# ------------------------------------------------------------------------------ resume
+
+
+def test_resume_solves_only_the_missing_instances(model, reference, tmp_path):
+    path = tmp_path / "resume.sqlite"
+    with generate(model, 6, path, seed=0, solver=SOLVER, workers=1) as store:
+        first = store.arrays(status=None)
+    calls: list[Progress] = []
+    with generate(
+        model,
+        N_REF,
+        path,
+        seed=0,
+        solver=SOLVER,
+        workers=1,
+        progress=lambda p: calls.append(dataclasses.replace(p)),
+    ) as store:
+        final = store.arrays(status=None)
+        assert store.count() == N_REF
+    assert (calls[0].done, calls[0].skipped, calls[0].total) == (6, 6, N_REF)
+    assert len(calls) == 1 + 4  # the start, then one call per newly solved instance
+    assert [c.done for c in calls] == [6, 7, 8, 9, 10]
+    assert all(c.skipped == 6 and c.failed == 0 for c in calls)
+    assert calls[-1].rate > 0.0
+    # the first 6 rows were not touched (time_s would differ if they had been solved again)
+    assert np.array_equal(final["time_s"][:6], first["time_s"])
+    assert_same_results(final, reference[1])
+    # resuming a complete store solves nothing
+    calls.clear()
+    generate(
+        model,
+        N_REF,
+        path,
+        seed=0,
+        solver=SOLVER,
+        workers=1,
+        progress=lambda p: calls.append(dataclasses.replace(p)),
+    ).close()
+    assert [(c.done, c.skipped) for c in calls] == [(N_REF, N_REF)]
+
+
+def test_resume_with_larger_n_updates_n_requested(model, tmp_path, capsys):
+    path = tmp_path / "grow.sqlite"
+    generate(model, 2, path, seed=0, solver=SOLVER, workers=1).close()
+    with generate(model, 3, path, seed=0, solver=SOLVER, workers=1) as store:
+        assert store.meta["n_requested"] == 3
+    with DatasetStore.open(path) as store:
+        assert store.meta["n_requested"] == 3
+    assert main(["dataset", "info", str(path)]) == 0
+    assert "3 of 3 instances stored" in flat(capsys.readouterr().out)
+    # a smaller n later does not shrink it (the rows are still there)
+    generate(model, 2, path, seed=0, solver=SOLVER, workers=1).close()
+    with DatasetStore.open(path) as store:
+        assert store.meta["n_requested"] == 3 and store.count() == 3
+
+
+# ------------------------------------------------------------------------------ crash safety
+
+
+def test_kill_9_loses_nothing_and_resume_completes(reference_seed3, tmp_path):
+    out = tmp_path / "killed.sqlite"
+    proc = start_cli_and_wait_for_rows(out, 5)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=30)
+    assert proc.returncode == -signal.SIGKILL
+    before = read_rows(out)
+    assert 5 <= len(before) < N_CLI, "the run finished before the kill; nothing was tested"
+
+    done = subprocess.run(cli_command(out), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    after = read_rows(out)
+    assert all(after[i] == row for i, row in before.items())  # none lost, none changed
+    db = sqlite3.connect(out)
+    try:
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        assert db.execute("SELECT COUNT(*), COUNT(DISTINCT idx) FROM instances").fetchone() == (
+            N_CLI,
+            N_CLI,
+        )
+    finally:
+        db.close()
+    with DatasetStore.open(out) as store:
+        arrays = store.arrays(status=None)
+    assert arrays["idx"].tolist() == list(range(N_CLI))
+    assert_same_results(arrays, reference_seed3)
+    # the resumed rows came from another process than the killed one
+    killed = {row[-1] for row in before.values()}
+    assert len(killed) == 1
+    assert killed.isdisjoint(
+        w for i, w in zip(arrays["idx"], arrays["worker"], strict=True) if i not in before
+    )
+
+
+@pytest.mark.parametrize(
+    "workers", [1, 2], ids=["1 worker, SIGINT to the CLI", "2 workers, SIGINT to the group"]
+)
+def test_ctrl_c_exits_130_and_the_store_is_resumable(model, reference_seed3, tmp_path, workers):
+    out = tmp_path / "interrupted.sqlite"
+    proc = start_cli_and_wait_for_rows(out, 3, workers)
+    before = read_rows(out)
+    if workers == 1:
+        os.kill(proc.pid, signal.SIGINT)
+    else:  # what a terminal does: the pool workers get it too
+        os.killpg(proc.pid, signal.SIGINT)
+    try:
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    # (a Ctrl-C landing inside a numba kernel once came out as 'error: SystemError' rows and an
+    # exit code 0; see test_interrupt_inside_a_numba_kernel_stops_the_run)
+    assert "error:" not in stdout, stdout
+    assert proc.returncode == 130, stdout + stderr
+    assert "interrupted" in stdout + stderr
+    assert "Traceback" not in stdout + stderr
+    after = read_rows(out)
+    assert len(after) < N_CLI, "the run finished before the interrupt; nothing was tested"
+    assert all(after[i] == row for i, row in before.items())
+    assert f"{len(after)} of {N_CLI} instances are safely stored" in flat(stdout + stderr)
+    with DatasetStore.open(out) as store:
+        partial = store.arrays(status=None)
+    assert_same_results(partial, reference_seed3, partial["idx"])
+    # resume (same settings as the CLI: default spec, limits, solver with 2 starts)
+    calls: list[Progress] = []
+    with generate(
+        model,
+        N_CLI,
+        out,
+        seed=3,
+        solver=SOLVER,
+        workers=1,
+        progress=lambda p: calls.append(dataclasses.replace(p)),
+    ) as store:
+        final = store.arrays(status=None)
+    assert calls[0].skipped == len(after) and calls[-1].done == N_CLI
+    assert_same_results(final, reference_seed3)
+
+
+def test_interrupt_inside_a_numba_kernel_stops_the_run(model, tmp_path, monkeypatch):
+    """A Ctrl-C that lands while a numba kernel runs surfaces as SystemError ('CPUDispatcher(...)
+    returned a result with an exception set', __cause__ KeyboardInterrupt): about 1 in 7
+    interrupts around design() (SIGALRM + a raising handler), and about 1 in 5 CLI Ctrl-C runs.
+    solve_task once recorded it as an 'error: SystemError' row and went on (interrupt swallowed,
+    a bogus failed row stored for good). Made deterministic here: design() for instance 2 raises
+    SystemError from KeyboardInterrupt; the run must stop with KeyboardInterrupt, no error row."""
+    import excite.design.solver as solver_module
+
+    real_design = solver_module.design
+    bad_q0 = sample_q0(4, np.full(6, -REGION), np.full(6, REGION), 0)[2]
+
+    def design(model_, q0, *args: Any, **kwargs: Any):
+        if np.array_equal(q0, bad_q0):
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as err:
+                raise SystemError(
+                    "CPUDispatcher(<function payload_regressor_vjp_kernel>) returned a result "
+                    "with an exception set"
+                ) from err
+        return real_design(model_, q0, *args, **kwargs)
+
+    monkeypatch.setattr(solver_module, "design", design)
+    path = tmp_path / "ki.sqlite"
+    with pytest.raises(KeyboardInterrupt):
+        generate(model, 4, path, seed=0, solver=SOLVER, workers=1).close()
+    with DatasetStore.open(path) as store:
+        assert store.status_counts() == {"ok": 2}
+
+
+# ------------------------------------------------------------------------------ Dask
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed")
+    cluster = client = None
+    try:
+        cluster = distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+        client = distributed.Client(cluster)
+        client.wait_for_workers(2, timeout=60)
+        yield client
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+@pytest.fixture(scope="module")
+def dask_run(model, dask_client, tmp_path_factory) -> tuple[Path, dict[str, np.ndarray]]:
+    """n = 8 (more than the 2-per-worker submit window) via the Client, seed 0."""
+    path = tmp_path_factory.mktemp("dask") / "dask.sqlite"
+    with generate(model, 8, path, seed=0, solver=SOLVER, scheduler=dask_client) as store:
+        return path, store.arrays(status=None)
+
+
+def test_dask_rows_equal_the_local_pool_rows(model, reference, dask_client, dask_run):
+    path, arrays = dask_run
+    assert len(arrays["idx"]) >= 1 and np.all(arrays["idx"] < 8)
+    assert_same_results(arrays, reference[1], arrays["idx"])  # bitwise
+    pids = dask_client.run(os.getpid).values()
+    assert set(arrays["worker"]) <= {f"{HOST}:{pid}" for pid in pids}
+    # a rerun on the cluster completes the store (whatever the first run left out)
+    with generate(model, 8, path, seed=0, solver=SOLVER, scheduler=dask_client) as store:
+        assert_same_results(store.arrays(status=None), reference[1], slice(0, 8))
+
+
+def test_dask_run_stores_every_instance(dask_run):
+    # the first submit window once used zip(queue, range(2 * n_workers)), which swallowed
+    # task 2 * n_workers (idx 4 here); fixed with islice in 211d6a0
+    assert dask_run[1]["idx"].tolist() == list(range(8))
+
+
+def test_dask_scheduler_address(model, reference, dask_client, tmp_path):
+    address = dask_client.scheduler.address
+    with generate(
+        model, 4, tmp_path / "addr.sqlite", seed=0, solver=SOLVER, scheduler=address
+    ) as store:
+        arrays = store.arrays(status=None)
+    assert_same_results(arrays, reference[1], slice(0, 4))
+    pids = dask_client.run(os.getpid).values()
+    assert set(arrays["worker"]) <= {f"{HOST}:{pid}" for pid in pids}
+
+
+# ------------------------------------------------------------------------------ refusal
+
+
+@pytest.mark.parametrize(
+    ("change", "key"),
+    [
+        ({"solver": SolverSettings(starts=3)}, "solver"),
+        ({"seed": 1}, "seed"),
+        ({"robot": "puma560"}, "robot_hash"),
+        ({"spec": TrajectorySpec(n_harmonics=4)}, "spec"),
+        ({"limits": Limits(ddq_max=3.0)}, "limits"),
+    ],
+    ids=["starts", "seed", "robot", "spec", "limits"],
+)
+def test_store_with_other_settings_is_refused(model, ref_copy, change, key):
+    kwargs: dict[str, Any] = {"seed": 0, "solver": SOLVER, "workers": 1, **change}
+    robot = load_robot(kwargs.pop("robot")) if "robot" in kwargs else model
+    with pytest.raises(StoreError, match="other settings") as err:
+        generate(robot, N_REF, ref_copy, **kwargs)
+    assert key in str(err.value)
+    with DatasetStore.open(ref_copy) as store:  # untouched
+        assert store.count() == N_REF and store.meta["seed"] == 0
+
+
+def test_cli_refuses_other_settings(ref_copy, capsys):
+    line = one_line_error(
+        capsys,
+        [
+            "dataset",
+            "-n",
+            "10",
+            "--starts",
+            "3",
+            "--seed",
+            "0",
+            "--workers",
+            "1",
+            "--out",
+            str(ref_copy),
+        ],
+    )
+    assert "other settings" in line
+
+
+def _random_bytes(path: Path, good: Path) -> None:
+    path.write_bytes(np.random.default_rng(0).bytes(8192))
+
+
+def _other_sqlite(path: Path, good: Path) -> None:
+    db = sqlite3.connect(path)
+    db.execute("CREATE TABLE things (x INTEGER)")
+    db.commit()
+    db.close()
+
+
+def _other_format_version(path: Path, good: Path) -> None:
+    shutil.copyfile(good, path)
+    db = sqlite3.connect(path)
+    db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(2),))
+    db.commit()
+    db.close()
+
+
+def _other_format(path: Path, good: Path) -> None:
+    shutil.copyfile(good, path)
+    db = sqlite3.connect(path)
+    db.execute("UPDATE meta SET value = ? WHERE key = 'format'", (json.dumps("something-else"),))
+    db.commit()
+    db.close()
+
+
+def _empty_file(path: Path, good: Path) -> None:
+    path.write_bytes(b"")
+
+
+def _missing(path: Path, good: Path) -> None:
+    pass
+
+
+BAD_FILES = [
+    (_random_bytes, "not a readable data-set file|not an excite data set"),
+    (_empty_file, "not an excite data set"),
+    (_other_sqlite, "not an excite data set"),
+    (_other_format_version, "format version 2"),
+    (_other_format, "not an excite data set"),
+    (_missing, "not found"),
+]
+
+
+@pytest.mark.parametrize(("make", "message"), BAD_FILES, ids=[m.__name__[1:] for m, _ in BAD_FILES])
+def test_corrupt_or_foreign_file_is_refused(model, reference, tmp_path, capsys, make, message):
+    bad = tmp_path / "bad.sqlite"
+    make(bad, reference[0])
+    with pytest.raises(StoreError, match=message):
+        DatasetStore.open(bad)
+    if bad.exists():  # generate() must not write into it either
+        with pytest.raises(StoreError, match=message):
+            generate(model, 2, bad, seed=0, solver=SOLVER, workers=1)
+    line = one_line_error(capsys, ["dataset", "info", str(bad)])
+    assert re.search(message, line) and str(bad) in line
+
+
+def test_cli_info_on_a_corrupt_file_subprocess(tmp_path):
+    bad = tmp_path / "garbage.sqlite"
+    _random_bytes(bad, bad)
+    proc = subprocess.run(
+        [sys.executable, "-m", "excite.cli", "dataset", "info", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stdout + proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert re.search("not a readable data-set file|not an excite data set", lines[0])
+
+
+def test_foreign_meta_table_is_refused(tmp_path):
+    # json.loads of the meta values was unguarded: JSONDecodeError and a CLI traceback
+    bad = tmp_path / "foreign.sqlite"
+    db = sqlite3.connect(bad)
+    db.execute("CREATE TABLE meta (key TEXT, value TEXT)")
+    db.execute("INSERT INTO meta VALUES ('format', 'plain text')")
+    db.commit()
+    db.close()
+    with pytest.raises(StoreError, match="not an excite data set"):
+        DatasetStore.open(bad)
+
+
+def test_opening_a_foreign_database_leaves_it_unchanged(tmp_path, capsys):
+    # PRAGMA journal_mode=WAL was once set before the file was known to be ours, so even
+    # 'dataset info' switched a foreign SQLite database to WAL mode for good (and made a
+    # 0-byte file a 4096-byte database)
+    other = tmp_path / "other.db"
+    _other_sqlite(other, other)
+    empty = tmp_path / "empty.bin"
+    _empty_file(empty, empty)
+    for path in (other, empty):
+        with pytest.raises(StoreError):
+            DatasetStore.open(path)
+        one_line_error(capsys, ["dataset", "info", str(path)])
+    db = sqlite3.connect(other)
+    try:
+        assert db.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    finally:
+        db.close()
+    assert empty.stat().st_size == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.bin", "other.db"]
+
+
+# ------------------------------------------------------------------------------ export, info
+
+
+def test_export_npz(reference, tmp_path):
+    path, arrays = reference
+    with DatasetStore.open(path) as store:
+        out = store.export(tmp_path / "data.npz")
+        meta = store.meta
+    with np.load(out, allow_pickle=False) as data:
+        for key in (
+            "q0",
+            "amplitudes",
+            "meta",
+            "idx",
+            "f",
+            "cond",
+            "sigma_min",
+            "status",
+            "worker",
+        ):
+            assert key in data.files, key
+        for key in RESULT_KEYS:
+            np.testing.assert_array_equal(data[key], arrays[key])
+        assert json.loads(str(data["meta"])) == meta
+
+
+def test_export_csv(reference, tmp_path):
+    path, arrays = reference
+    with DatasetStore.open(path) as store:
+        out = store.export(tmp_path / "data.csv")
+    with out.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    header = list(rows[0].keys())
+    assert header[:7] == ["idx", "q0_1", "q0_2", "q0_3", "q0_4", "q0_5", "q0_6"]
+    assert {"A_1", "B_3", "f", "cond", "sigma_min", "status", "worker"} <= set(header)
+    assert len(rows) == N_REF
+    np.testing.assert_array_equal([float(r["f"]) for r in rows], arrays["f"])  # repr round-trips
+    np.testing.assert_array_equal(
+        [[float(r[f"q0_{j}"]) for j in range(1, 7)] for r in rows], arrays["q0"]
+    )
+
+
+def test_export_parquet(reference, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow is not installed")
+    path, arrays = reference
+    with DatasetStore.open(path) as store:
+        out = store.export(tmp_path / "data.parquet")
+        meta = store.meta
+    table = pq.read_table(out)
+    assert table.num_rows == N_REF
+    assert table.column_names[:2] == ["idx", "q0_1"] and "f" in table.column_names
+    np.testing.assert_array_equal(table.column("f").to_numpy(), arrays["f"])
+    assert json.loads(table.schema.metadata[b"excite"]) == meta
+
+
+def test_export_via_cli_and_unknown_format(reference, tmp_path, capsys):
+    out = tmp_path / "cli.csv"
+    assert main(["dataset", "export", str(reference[0]), "--to", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert out.read_text().splitlines()[0].startswith("idx,q0_1,")
+    assert len(out.read_text().splitlines()) == 1 + N_REF
+    line = one_line_error(
+        capsys, ["dataset", "export", str(reference[0]), "--to", str(tmp_path / "x.xlsx")]
+    )
+    assert "unknown export format" in line
+
+
+def test_info_prints_counts_settings_and_f_statistics(reference, capsys):
+    path, arrays = reference
+    assert main(["dataset", "info", str(path)]) == 0
+    out = flat(capsys.readouterr().out)
+    assert f"{N_REF} of {N_REF} instances stored" in out
+    assert f"ok {N_REF}" in out
+    assert "robot ur5e" in out and "seed 0" in out and "sampler uniform" in out
+    assert "'starts': 2" in out and "'n_harmonics': 3" in out
+    f = arrays["f"]
+    assert f"f: min {f.min():.4g}, median {np.median(f):.4g}," in out
+    assert f"max {f.max():.4g};" in out
+
+
+# ------------------------------------------------------------------------------ failures
+
+
+def test_solve_task_records_an_error_instead_of_raising(model, tmp_path):
+    task = Task(
+        index=0,
+        q0=np.full(6, 10.0),
+        seed=0,
+        model=model,
+        spec=TrajectorySpec(),
+        limits=Limits(),
+        solver=SOLVER,
+    )
+    row = solve_task(task)
+    assert row["status"].startswith("error:")
+    assert row["idx"] == 0 and row["q0_1"] == 10.0 and row["time_s"] >= 0.0
+    assert "f" not in row
+    # and such a row can be stored: NaN results, kept in arrays(status=None)
+    meta = {"n_joints": 6, "amplitude_columns": ["A_1", "A_2", "A_3", "B_1", "B_2", "B_3"]}
+    with DatasetStore.create_or_resume(tmp_path / "err.sqlite", meta, ()) as store:
+        store.write(row)
+        assert store.count() == 1 and store.arrays()["idx"].size == 0
+        arrays = store.arrays(status=None)
+    assert np.isnan(arrays["f"][0]) and arrays["status"][0] == row["status"]
+
+
+def test_a_failing_instance_is_stored_and_counted(model, reference, tmp_path, monkeypatch):
+    import excite.design.solver as solver_module
+
+    real_design = solver_module.design
+    bad_q0 = sample_q0(4, np.full(6, -REGION), np.full(6, REGION), 0)[2]
+
+    def design(model_, q0, *args: Any, **kwargs: Any):
+        if np.array_equal(q0, bad_q0):
+            raise RuntimeError("boom")
+        return real_design(model_, q0, *args, **kwargs)
+
+    monkeypatch.setattr(solver_module, "design", design)
+    calls: list[Progress] = []
+    with generate(
+        model,
+        4,
+        tmp_path / "fail.sqlite",
+        seed=0,
+        solver=SOLVER,
+        workers=1,
+        progress=lambda p: calls.append(dataclasses.replace(p)),
+    ) as store:
+        counts = store.status_counts()
+        everything = store.arrays(status=None)
+        ok = store.arrays()
+    assert counts == {"ok": 3, "error: RuntimeError: boom": 1}
+    assert (calls[-1].done, calls[-1].failed) == (4, 1)
+    assert everything["idx"].tolist() == [0, 1, 2, 3]
+    assert np.isnan(everything["f"][2]) and np.all(np.isnan(everything["amplitudes"][2]))
+    np.testing.assert_array_equal(everything["q0"][2], bad_q0)
+    assert ok["idx"].tolist() == [0, 1, 3]
+    assert_same_results(ok, reference[1], [0, 1, 3])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n": 0}, "n must be at least 1"),
+        ({"workers": 0}, "workers must be at least 1"),
+        ({"sampler": "halton"}, "unknown sampler"),
+    ],
+)
+def test_invalid_arguments(model, tmp_path, kwargs, match):
+    args: dict[str, Any] = {"n": 2, "seed": 0, "solver": SOLVER, "workers": 1, **kwargs}
+    with pytest.raises(InvalidValueError, match=match):
+        generate(model, store=tmp_path / "x.sqlite", **args)
+    assert not (tmp_path / "x.sqlite").exists()
