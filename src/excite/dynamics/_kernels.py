@@ -9,6 +9,10 @@ compiles to SIMD code. Model inputs: placement rotations (n, 3, 3), translations
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 from numba import njit
 
@@ -464,4 +468,40 @@ def objective_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, b
     q, dq, ddq = fourier_states(x, gather, basis, q0)
     return payload_regressor_vjp_kernel(
         place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq, weight
+    )
+
+
+def warm() -> None:
+    """Compile (and cache) every kernel signature the package uses."""
+    from excite.design.objective import ExcitationObjective
+    from excite.dynamics.regressor import payload_regressor
+    from excite.robot.builtin import ur5e
+
+    model = ur5e()
+    objective = ExcitationObjective(model, np.zeros(model.n_joints))
+    x = np.array([0.3, -0.15, 0.0, 0.1, -0.05, -0.05])
+    objective.value(x)
+    objective.value_and_grad(x)
+    q = np.zeros((4, model.n_joints))
+    payload_regressor(model, q, q, q)
+
+
+def _cache_is_cold() -> bool:
+    try:
+        index = objective_kernel._cache._cache_file._index_path
+    except AttributeError:  # numba internals moved: no warm-up, nothing breaks
+        return False
+    return not os.path.exists(index)
+
+
+# With fastmath, code compiled in a process can differ in the last bits from the same kernels
+# loaded from numba's cache. So that every process (parent, pool and Dask workers) runs the same
+# machine code, the first compilation after installation happens in a child process, which
+# writes the cache that all processes then load.
+if os.environ.get("EXCITE_KERNEL_WARMUP") != "1" and _cache_is_cold():
+    subprocess.run(
+        [sys.executable, "-c", "import excite.dynamics._kernels as k; k.warm()"],
+        env={**os.environ, "EXCITE_KERNEL_WARMUP": "1"},
+        check=False,
+        capture_output=True,
     )
