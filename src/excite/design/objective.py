@@ -78,7 +78,7 @@ class ExcitationObjective:
             raise InvalidValueError(f"unknown criterion {criterion!r}; use one of {CRITERIA}")
         self.model = model
         self.spec = spec or TrajectorySpec()
-        self.q0 = np.asarray(q0, dtype=float)
+        self.q0 = np.array(q0, dtype=float, order="C")
         if self.q0.shape != (model.n_joints,):
             raise ShapeError(f"q0 must have shape ({model.n_joints},), got {self.q0.shape}")
         self.per_joint = per_joint
@@ -103,7 +103,7 @@ class ExcitationObjective:
         """The same objective for another start configuration q0 (n,), sharing the set-up."""
         other = object.__new__(ExcitationObjective)
         other.__dict__.update(self.__dict__)
-        other.q0 = np.asarray(q0, dtype=float)
+        other.q0 = np.array(q0, dtype=float, order="C")
         if other.q0.shape != (self.model.n_joints,):
             raise ShapeError(f"q0 must have shape ({self.model.n_joints},), got {other.q0.shape}")
         return other
@@ -115,7 +115,9 @@ class ExcitationObjective:
         )
 
     def _check(self, x: ArrayLike) -> Array:
-        xv = np.asarray(x, dtype=float)
+        # A fresh, writable, C-ordered copy: the kernels then see one array type (a read-only
+        # view from SLSQP would compile a second specialisation, with other rounding).
+        xv = np.array(x, dtype=float, order="C")
         if xv.shape != (self.n_variables,) or not np.isfinite(xv.sum()):
             raise ShapeError(f"x must be finite with shape ({self.n_variables},), got {xv.shape}")
         return xv

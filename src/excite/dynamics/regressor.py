@@ -60,12 +60,13 @@ def payload_regressor_samples(
 def kernel_arrays(model: RobotModel) -> tuple[Array, Array, Array, NDArray[np.bool_], Array]:
     """The model arrays the compiled kernels take: placement rotations (n, 3, 3) and
     translations (n, 3), axes (n, 3), prismatic flags (n,), a0_lin = -gravity (3,)."""
+    # Writable C-ordered copies: one array type for the kernels, whatever the model's flags.
     return (
-        np.ascontiguousarray(model.placements[:, :3, :3]),
-        np.ascontiguousarray(model.placements[:, :3, 3]),
-        np.ascontiguousarray(model.axes),
-        np.ascontiguousarray(model.prismatic),
-        np.ascontiguousarray(-model.gravity),
+        np.array(model.placements[:, :3, :3], order="C"),
+        np.array(model.placements[:, :3, 3], order="C"),
+        np.array(model.axes, order="C"),
+        np.array(model.prismatic, order="C"),
+        np.array(-model.gravity, order="C"),
     )
 
 
@@ -86,7 +87,7 @@ def payload_regressor(
 
         q, dq, ddq = _states(model, q, dq, ddq)
         batch, n = q.shape[:-1], model.n_joints
-        flat = [np.ascontiguousarray(x.reshape(-1, n).T) for x in (q, dq, ddq)]
+        flat = [np.array(x.reshape(-1, n).T, order="C") for x in (q, dq, ddq)]
         y = payload_regressor_kernel(*kernel_arrays(model), *flat).transpose(2, 1, 0)
         y = y.reshape(*batch, n, 10)
     if y.ndim < 3:
