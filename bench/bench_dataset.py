@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _machine import cpu_model
 
 import excite
 from excite.dataset import Progress, SolverSettings, generate
@@ -59,16 +60,6 @@ from excite.trajectory import Limits, TrajectorySpec
 COMPARE = ("q0", "amplitudes", "f", "cond", "sigma_min", "iterations", "status")
 PAPER_M = 2000
 TARGET_FULL_S = 300.0
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def loadavg() -> str | None:

@@ -67,6 +67,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy
+from _machine import cpu_model, loadavg
 from scipy.optimize import minimize
 
 import excite
@@ -250,16 +251,6 @@ def n_local_optima(start_f) -> int:
 # --------------------------------------------------------------------------------- helpers
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def git_state() -> dict[str, object]:
     import subprocess
 
@@ -300,13 +291,6 @@ def blas_info() -> list[dict[str, object]] | None:
         return None
     keys = ("internal_api", "version", "num_threads", "threading_layer")
     return [{k: i.get(k) for k in keys} for i in threadpool_info()]
-
-
-def loadavg() -> list[float] | None:
-    try:
-        return [float(v) for v in os.getloadavg()]
-    except OSError:
-        return None
 
 
 def per_call_time(fn, x, reps: int, blocks: int) -> float:

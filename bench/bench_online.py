@@ -62,6 +62,7 @@ from typing import Any
 
 import numpy as np
 import scipy
+from _machine import cpu_model
 from threadpoolctl import threadpool_info, threadpool_limits
 
 import excite
@@ -100,16 +101,6 @@ TARGET = {
 # ------------------------------------------------------------------------------ environment
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
-
-
 def loadavg() -> list[float] | None:
     try:
         return [float(v) for v in Path("/proc/loadavg").read_text().split()[:3]]
@@ -119,10 +110,16 @@ def loadavg() -> list[float] | None:
 
 def git_state() -> dict[str, object]:
     try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
-                             text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+        rev = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
         return {"commit": rev or None, "tracked_changes": bool(dirty)}
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "tracked_changes": None}
@@ -173,14 +170,18 @@ def feasible(model: Any, spec: Any, traj: Any, q0: np.ndarray) -> bool:
     if constraint_violation(traj.amplitudes, spec, bounds) > FEAS_TOL:
         return False
     peak = peak_motion(traj)
-    return bool(np.all(peak.q_offset <= bounds.q_range + FEAS_TOL)
-                and np.all(peak.dq <= bounds.dq_max + FEAS_TOL)
-                and np.all(peak.ddq <= bounds.ddq_max + FEAS_TOL)
-                and np.all(np.abs(traj.at(0.0)[0] - q0) <= 1e-12)
-                and np.all(np.abs(traj.at(0.0)[1]) <= 1e-12))
+    return bool(
+        np.all(peak.q_offset <= bounds.q_range + FEAS_TOL)
+        and np.all(peak.dq <= bounds.dq_max + FEAS_TOL)
+        and np.all(peak.ddq <= bounds.ddq_max + FEAS_TOL)
+        and np.all(np.abs(traj.at(0.0)[0] - q0) <= 1e-12)
+        and np.all(np.abs(traj.at(0.0)[1]) <= 1e-12)
+    )
 
 
-def latency_us(fn: Any, queries: np.ndarray, n: int, warmup: int = 200) -> tuple[np.ndarray, np.ndarray]:
+def latency_us(
+    fn: Any, queries: np.ndarray, n: int, warmup: int = 200
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-call wall time and thread CPU time (us) of fn(q) for n calls cycling over queries,
     after a warm-up. Wall is the figure; CPU time (same calls) shows how much of a slow call was
     the process being descheduled on a busy machine rather than work."""
@@ -201,8 +202,14 @@ def latency_us(fn: Any, queries: np.ndarray, n: int, warmup: int = 200) -> tuple
 
 
 def summary_us(wall: np.ndarray, cpu: np.ndarray) -> dict[str, float]:
-    return {"p50": pct(wall, 50), "p99": pct(wall, 99), "max": float(wall.max()), "n": int(wall.size),
-            "cpu_p50": pct(cpu, 50), "cpu_p99": pct(cpu, 99)}
+    return {
+        "p50": pct(wall, 50),
+        "p99": pct(wall, 99),
+        "max": float(wall.max()),
+        "n": int(wall.size),
+        "cpu_p50": pct(cpu, 50),
+        "cpu_p99": pct(cpu, 99),
+    }
 
 
 def outside_q0(n: int, seed: int) -> np.ndarray:
@@ -216,13 +223,22 @@ def outside_q0(n: int, seed: int) -> np.ndarray:
     return np.array(rows)
 
 
-def bench_method(name: str, store: Path, workdir: Path, n_train: int, test: dict[str, np.ndarray],
-                 outside: np.ndarray, args: argparse.Namespace) -> dict[str, Any]:
+def bench_method(
+    name: str,
+    store: Path,
+    workdir: Path,
+    n_train: int,
+    test: dict[str, np.ndarray],
+    outside: np.ndarray,
+    args: argparse.Namespace,
+) -> dict[str, Any]:
     kind, params, candidates = METHODS[name]
     model_path = workdir / f"{name}.excite"
     load0 = loadavg()
     t0 = time.perf_counter()
-    _, meta = train(store, kind, out=model_path, params=params, n_train=n_train, candidates=candidates)
+    _, meta = train(
+        store, kind, out=model_path, params=params, n_train=n_train, candidates=candidates
+    )
     train_s = time.perf_counter() - t0
     assert meta["n_train"] == n_train, meta["n_train"]
     t0 = time.perf_counter()
@@ -271,13 +287,23 @@ def bench_method(name: str, store: Path, workdir: Path, n_train: int, test: dict
 
     n_test, n_out = len(q0s), len(outside)
     return {
-        "kind": kind, "params": params, "candidates": candidates, "n_train": n_train,
-        "train_s": train_s, "load_s": load_s, "model_file_bytes": model_path.stat().st_size,
-        "loadavg_start": load0, "loadavg_end": loadavg(),
+        "kind": kind,
+        "params": params,
+        "candidates": candidates,
+        "n_train": n_train,
+        "train_s": train_s,
+        "load_s": load_s,
+        "model_file_bytes": model_path.stat().st_size,
+        "loadavg_start": load0,
+        "loadavg_end": loadavg(),
         "ratio": stats(ratios, (50, 90, 99)),
         "ratio_below_1": int(np.sum(ratios < 1)),
-        "feasible_test": feas_test, "n_test": n_test, "in_training_region_test": inside_flags,
-        "feasible_outside": feas_out, "n_outside": n_out, "flagged_outside": flagged_out,
+        "feasible_test": feas_test,
+        "n_test": n_test,
+        "in_training_region_test": inside_flags,
+        "feasible_outside": feas_out,
+        "n_outside": n_out,
+        "flagged_outside": flagged_out,
         "f_outside": stats(f_out),
         "predict_us": summary_us(*lat_predict),
         "plan_us": summary_us(*lat_plan),
@@ -285,18 +311,29 @@ def bench_method(name: str, store: Path, workdir: Path, n_train: int, test: dict
         "budget": {
             "budget_ms": budget,
             "ratio": stats(b_ratio, (50, 90, 99)),
-            "elapsed_ms": {"p50": pct(b_elapsed_ms, 50), "p99": pct(b_elapsed_ms, 99),
-                           "max": float(b_elapsed_ms.max())},
-            "cpu_ms": {"p50": pct(b_cpu_ms, 50), "p99": pct(b_cpu_ms, 99),
-                       "max": float(b_cpu_ms.max())},
+            "elapsed_ms": {
+                "p50": pct(b_elapsed_ms, 50),
+                "p99": pct(b_elapsed_ms, 99),
+                "max": float(b_elapsed_ms.max()),
+            },
+            "cpu_ms": {
+                "p50": pct(b_cpu_ms, 50),
+                "p99": pct(b_cpu_ms, 99),
+                "max": float(b_cpu_ms.max()),
+            },
             "n_cpu_over": int(np.sum(b_cpu_ms > budget * TARGET["budget_overrun"])),
-            "frac_over_ms": over, "frac_over": float(np.mean(b_elapsed_ms > over)),
+            "frac_over_ms": over,
+            "frac_over": float(np.mean(b_elapsed_ms > over)),
             "n_over": int(np.sum(b_elapsed_ms > over)),
-            "feasible": b_feas, "steps_median": float(np.median(b_steps)),
+            "feasible": b_feas,
+            "steps_median": float(np.median(b_steps)),
             "ratio_improved_vs_plain": float(np.mean(np.array(b_ratio) < ratios - 1e-12)),
         },
-        "per_query": {"ratio": ratios.tolist(), "budget_ratio": list(map(float, b_ratio)),
-                      "budget_elapsed_ms": b_elapsed_ms.tolist()},
+        "per_query": {
+            "ratio": ratios.tolist(),
+            "budget_ratio": list(map(float, b_ratio)),
+            "budget_elapsed_ms": b_elapsed_ms.tolist(),
+        },
     }
 
 
@@ -309,8 +346,13 @@ def bench_design(test: dict[str, np.ndarray], n: int) -> dict[str, Any]:
         res = excite.design(model, q0, starts=8, rng=int(idx))
         times.append(time.perf_counter() - t0)
         ratios.append(res.f / fo)
-    return {"n": len(times), "seconds": stats(times), "f_over_stored": stats(ratios),
-            "loadavg_end": loadavg(), "times_s": times}
+    return {
+        "n": len(times),
+        "seconds": stats(times),
+        "f_over_stored": stats(ratios),
+        "loadavg_end": loadavg(),
+        "times_s": times,
+    }
 
 
 # ------------------------------------------------------------------------------ report
@@ -318,8 +360,12 @@ def bench_design(test: dict[str, np.ndarray], n: int) -> dict[str, Any]:
 
 def figures(results: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    feas = all(r["feasible_test"] == r["n_test"] and r["feasible_outside"] == r["n_outside"]
-               and r["budget"]["feasible"] == r["n_test"] for r in results.values())
+    feas = all(
+        r["feasible_test"] == r["n_test"]
+        and r["feasible_outside"] == r["n_outside"]
+        and r["budget"]["feasible"] == r["n_test"]
+        for r in results.values()
+    )
     out["feasibility_100pct_everywhere"] = feas
     if "poly" in results:
         out["poly_median<=1.06"] = results["poly"]["ratio"]["median"] <= TARGET["poly_median"]
@@ -332,54 +378,73 @@ def figures(results: dict[str, Any]) -> dict[str, Any]:
         r = fast[best]
         out["best_online_method"] = best
         out["best_median<=1.005_max<=1.03_at_p99<=1ms"] = (
-            r["ratio"]["median"] <= TARGET["best_median"] and r["ratio"]["max"] <= TARGET["best_max"])
+            r["ratio"]["median"] <= TARGET["best_median"]
+            and r["ratio"]["max"] <= TARGET["best_max"]
+        )
     else:
         out["best_online_method"] = None
         out["best_median<=1.005_max<=1.03_at_p99<=1ms"] = False
     for k in ("poly", "gp", "gp-ard"):
         if k in results:
             p = results[k]["predict_us"]
-            out[f"{k}_predict_p50<=50us_p99<=200us"] = (p["p50"] <= TARGET["predict_p50_us"]
-                                                       and p["p99"] <= TARGET["predict_p99_us"])
+            out[f"{k}_predict_p50<=50us_p99<=200us"] = (
+                p["p50"] <= TARGET["predict_p50_us"] and p["p99"] <= TARGET["predict_p99_us"]
+            )
     for k, r in results.items():
         b = r["budget"]
         out[f"{k}_budget10_max<=1.01_never_over_12ms"] = (
-            b["ratio"]["max"] <= TARGET["budget_max_ratio"] and b["n_over"] == 0)
+            b["ratio"]["max"] <= TARGET["budget_max_ratio"] and b["n_over"] == 0
+        )
     return out
 
 
 def print_tables(results: dict[str, Any], design: dict[str, Any], figs: dict[str, Any]) -> None:
     d_med = design["seconds"]["median"]
     print("\n### Quality, feasibility, latency (plan without budget)\n")
-    print("| method | train s | f/f* median | p90 | max | feasible test | feasible outside Q "
-          "| predict p50 / p99 us | plan p50 / p99 us | plan+f p50 / p99 us | speed-up plan "
-          "| speed-up predict |")
+    print(
+        "| method | train s | f/f* median | p90 | max | feasible test | feasible outside Q "
+        "| predict p50 / p99 us | plan p50 / p99 us | plan+f p50 / p99 us | speed-up plan "
+        "| speed-up predict |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for k, r in results.items():
         q, p, pl, pf = r["ratio"], r["predict_us"], r["plan_us"], r["plan_with_f_us"]
-        print(f"| {k} | {r['train_s']:.1f} | {q['median']:.4f} | {q['p90']:.4f} | {q['max']:.4f} | "
-              f"{r['feasible_test']}/{r['n_test']} | {r['feasible_outside']}/{r['n_outside']} | "
-              f"{p['p50']:.0f} / {p['p99']:.0f} | {pl['p50']:.0f} / {pl['p99']:.0f} | "
-              f"{pf['p50']:.0f} / {pf['p99']:.0f} | "
-              f"{d_med / (pl['p50'] * 1e-6):,.0f}x | {d_med / (p['p50'] * 1e-6):,.0f}x |")
+        print(
+            f"| {k} | {r['train_s']:.1f} | {q['median']:.4f} | {q['p90']:.4f} | {q['max']:.4f} | "
+            f"{r['feasible_test']}/{r['n_test']} | {r['feasible_outside']}/{r['n_outside']} | "
+            f"{p['p50']:.0f} / {p['p99']:.0f} | {pl['p50']:.0f} / {pl['p99']:.0f} | "
+            f"{pf['p50']:.0f} / {pf['p99']:.0f} | "
+            f"{d_med / (pl['p50'] * 1e-6):,.0f}x | {d_med / (p['p50'] * 1e-6):,.0f}x |"
+        )
     print("\n### plan(q0, budget_ms=10)\n")
-    print("| method | f/f* median | p90 | max | elapsed p50 / p99 / max ms | over 12 ms | CPU ms "
-          "p99 / max (over 12) | feasible | steps median | speed-up |")
+    print(
+        "| method | f/f* median | p90 | max | elapsed p50 / p99 / max ms | over 12 ms | CPU ms "
+        "p99 / max (over 12) | feasible | steps median | speed-up |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for k, r in results.items():
         b = r["budget"]
         q, e = b["ratio"], b["elapsed_ms"]
-        print(f"| {k} | {q['median']:.4f} | {q['p90']:.4f} | {q['max']:.4f} | "
-              f"{e['p50']:.2f} / {e['p99']:.2f} / {e['max']:.2f} | {100 * b['frac_over']:.1f}% "
-              f"({b['n_over']}) | {b['cpu_ms']['p99']:.2f} / {b['cpu_ms']['max']:.2f} ({b['n_cpu_over']}) | "
-              f"{b['feasible']}/{r['n_test']} | {b['steps_median']:.0f} | "
-              f"{d_med / (e['p50'] * 1e-3):,.0f}x |")
+        print(
+            f"| {k} | {q['median']:.4f} | {q['p90']:.4f} | {q['max']:.4f} | "
+            f"{e['p50']:.2f} / {e['p99']:.2f} / {e['max']:.2f} | {100 * b['frac_over']:.1f}% "
+            f"({b['n_over']}) | {b['cpu_ms']['p99']:.2f} / {b['cpu_ms']['max']:.2f} ({b['n_cpu_over']}) | "
+            f"{b['feasible']}/{r['n_test']} | {b['steps_median']:.0f} | "
+            f"{d_med / (e['p50'] * 1e-3):,.0f}x |"
+        )
     s = design["seconds"]
-    print(f"\nDesign solver excite.design(starts=8) on {design['n']} test q0: median {s['median']:.3f} s, "
-          f"p90 {s['p90']:.3f} s (f / stored f: median {design['f_over_stored']['median']:.4f}).")
-    print("\nLatency CPU time (thread_time, same calls) p50 / p99 us: " + "; ".join(
-        f"{k} predict {r['predict_us']['cpu_p50']:.0f} / {r['predict_us']['cpu_p99']:.0f}, plan "
-        f"{r['plan_us']['cpu_p50']:.0f} / {r['plan_us']['cpu_p99']:.0f}" for k, r in results.items()))
+    print(
+        f"\nDesign solver excite.design(starts=8) on {design['n']} test q0: median {s['median']:.3f} s, "
+        f"p90 {s['p90']:.3f} s (f / stored f: median {design['f_over_stored']['median']:.4f})."
+    )
+    print(
+        "\nLatency CPU time (thread_time, same calls) p50 / p99 us: "
+        + "; ".join(
+            f"{k} predict {r['predict_us']['cpu_p50']:.0f} / {r['predict_us']['cpu_p99']:.0f}, plan "
+            f"{r['plan_us']['cpu_p50']:.0f} / {r['plan_us']['cpu_p99']:.0f}"
+            for k, r in results.items()
+        )
+    )
     print("\n### Targets\n")
     for k, v in figs.items():
         print(f"- {k}: {v}")
@@ -388,33 +453,52 @@ def print_tables(results: dict[str, Any], design: dict[str, Any], figs: dict[str
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     parser.add_argument("--data", default=str(ROOT / "data" / "ur5e-2000-seed0.sqlite"))
-    parser.add_argument("--json", default=None,
-                        help="output (default bench/results/bench_online.json, "
-                             "bench_online_quick.json with --quick)")
+    parser.add_argument(
+        "--json",
+        default=None,
+        help="output (default bench/results/bench_online.json, "
+        "bench_online_quick.json with --quick)",
+    )
     parser.add_argument("--quick", action="store_true", help="400 train / 100 test, no GP ARD")
     parser.add_argument("--n-train", type=int, default=None, help="train on idx < N (1600)")
-    parser.add_argument("--n-test", type=int, default=None, help="test on the first N with idx >= 1600")
+    parser.add_argument(
+        "--n-test", type=int, default=None, help="test on the first N with idx >= 1600"
+    )
     parser.add_argument("--split", type=int, default=1600, help="first test index (1600)")
     parser.add_argument("--n-outside", type=int, default=200)
-    parser.add_argument("--n-design", type=int, default=None, help="design solves timed (all test q0)")
+    parser.add_argument(
+        "--n-design", type=int, default=None, help="design solves timed (all test q0)"
+    )
     parser.add_argument("--queries", type=int, default=2000, help="latency calls per method")
     parser.add_argument("--budget-ms", type=float, default=10.0)
-    parser.add_argument("--methods", default=None, help="comma-separated subset of " + ",".join(METHODS))
+    parser.add_argument(
+        "--methods", default=None, help="comma-separated subset of " + ",".join(METHODS)
+    )
     parser.add_argument("--blas-threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=2027, help="seed of the outside-Q q0")
     args = parser.parse_args(argv)
 
     n_train = args.n_train or (400 if args.quick else args.split)
     n_test = args.n_test or (100 if args.quick else 400)
-    methods = (args.methods.split(",") if args.methods else
-               [m for m in METHODS if not (args.quick and m == "gp-ard")])
-    json_path = Path(args.json or ROOT / "bench" / "results" /
-                     ("bench_online_quick.json" if args.quick else "bench_online.json"))
+    methods = (
+        args.methods.split(",")
+        if args.methods
+        else [m for m in METHODS if not (args.quick and m == "gp-ard")]
+    )
+    json_path = Path(
+        args.json
+        or ROOT
+        / "bench"
+        / "results"
+        / ("bench_online_quick.json" if args.quick else "bench_online.json")
+    )
 
     load_start, src_start, t_start = loadavg(), source_hash(), time.perf_counter()
     git_start = git_state()
-    with tempfile.TemporaryDirectory(prefix="bench_online_") as tmp, \
-            threadpool_limits(limits=args.blas_threads):
+    with (
+        tempfile.TemporaryDirectory(prefix="bench_online_") as tmp,
+        threadpool_limits(limits=args.blas_threads),
+    ):
         workdir = Path(tmp)
         store = workdir / Path(args.data).name
         shutil.copyfile(args.data, store)  # the original is only read
@@ -424,35 +508,54 @@ def main(argv: list[str] | None = None) -> int:
         assert n_train <= args.split, "training rows must come before the test split"
         test_mask = data["idx"] >= args.split
         test = {k: v[test_mask][:n_test] for k, v in data.items()}
-        print(f"{store.name}: {len(data['idx'])} solved; train idx < {n_train} "
-              f"({int(np.sum(data['idx'] < n_train))}), test {len(test['idx'])} "
-              f"(idx {test['idx'][0]}..{test['idx'][-1]}); BLAS threads {args.blas_threads}; "
-              f"load {load_start}", flush=True)
+        print(
+            f"{store.name}: {len(data['idx'])} solved; train idx < {n_train} "
+            f"({int(np.sum(data['idx'] < n_train))}), test {len(test['idx'])} "
+            f"(idx {test['idx'][0]}..{test['idx'][-1]}); BLAS threads {args.blas_threads}; "
+            f"load {load_start}",
+            flush=True,
+        )
         outside = outside_q0(args.n_outside, args.seed)
-        blas = [{k: v for k, v in i.items() if k in ("internal_api", "version", "num_threads",
-                                                      "filepath")} for i in threadpool_info()]
+        blas = [
+            {
+                k: v
+                for k, v in i.items()
+                if k in ("internal_api", "version", "num_threads", "filepath")
+            }
+            for i in threadpool_info()
+        ]
 
         t0 = time.perf_counter()
         n_design = min(args.n_design or len(test["idx"]), len(test["idx"]))
         design = bench_design(test, n_design)
-        print(f"design: {design['n']} solves, median {design['seconds']['median']:.3f} s "
-              f"({time.perf_counter() - t0:.0f} s)", flush=True)
+        print(
+            f"design: {design['n']} solves, median {design['seconds']['median']:.3f} s "
+            f"({time.perf_counter() - t0:.0f} s)",
+            flush=True,
+        )
 
         results: dict[str, Any] = {}
         for name in methods:
             t0 = time.perf_counter()
             results[name] = r = bench_method(name, store, workdir, n_train, test, outside, args)
-            print(f"{name}: train {r['train_s']:.1f} s, median {r['ratio']['median']:.4f}, "
-                  f"max {r['ratio']['max']:.4f}, predict p50 {r['predict_us']['p50']:.0f} us, "
-                  f"plan p99 {r['plan_us']['p99']:.0f} us, budget max {r['budget']['ratio']['max']:.4f} "
-                  f"({time.perf_counter() - t0:.0f} s, load {loadavg()})", flush=True)
+            print(
+                f"{name}: train {r['train_s']:.1f} s, median {r['ratio']['median']:.4f}, "
+                f"max {r['ratio']['max']:.4f}, predict p50 {r['predict_us']['p50']:.0f} us, "
+                f"plan p99 {r['plan_us']['p99']:.0f} us, budget max {r['budget']['ratio']['max']:.4f} "
+                f"({time.perf_counter() - t0:.0f} s, load {loadavg()})",
+                flush=True,
+            )
 
     figs = figures(results)
     d_med = design["seconds"]["median"]
-    speedup = {k: {"plan": d_med / (r["plan_us"]["p50"] * 1e-6),
-                   "predict": d_med / (r["predict_us"]["p50"] * 1e-6),
-                   "plan_budget": d_med / (r["budget"]["elapsed_ms"]["p50"] * 1e-3)}
-               for k, r in results.items()}
+    speedup = {
+        k: {
+            "plan": d_med / (r["plan_us"]["p50"] * 1e-6),
+            "predict": d_med / (r["predict_us"]["p50"] * 1e-6),
+            "plan_budget": d_med / (r["budget"]["elapsed_ms"]["p50"] * 1e-3),
+        }
+        for k, r in results.items()
+    }
     print_tables(results, design, figs)
     import numba
     import sklearn
@@ -461,28 +564,47 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "bench_online",
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "wall_s": time.perf_counter() - t_start,
-        "machine": {"cpu": cpu_model(), "n_cpus": os.cpu_count(), "platform": platform.platform(),
-                    "loadavg_start": load_start, "loadavg_end": loadavg(),
-                    "blas_during_run": blas},
-        "versions": {"python": platform.python_version(), "numpy": np.__version__,
-                     "scipy": scipy.__version__, "numba": numba.__version__,
-                     "sklearn": sklearn.__version__, "excite": excite.__version__},
+        "machine": {
+            "cpu": cpu_model(),
+            "n_cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "loadavg_start": load_start,
+            "loadavg_end": loadavg(),
+            "blas_during_run": blas,
+        },
+        "versions": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "numba": numba.__version__,
+            "sklearn": sklearn.__version__,
+            "excite": excite.__version__,
+        },
         "git": {"start": git_start, "end": git_state()},
         "excite_path": str(Path(excite.__file__).resolve().parent),
         "source_hash": {"start": src_start, "end": source_hash()},
         "settings": {
-            "data": str(args.data), "dataset_meta": ds_meta, "quick": args.quick,
-            "n_train": n_train, "split_index": args.split, "n_test": len(test["idx"]),
-            "n_outside": args.n_outside, "outside_sampler": "joints U[-2.5,2.5], joint 3 U[-3,3], "
-            "at least one of joints 2..6 outside [-pi/4, pi/4]", "outside_seed": args.seed,
-            "queries": args.queries, "budget_ms": args.budget_ms, "blas_threads": args.blas_threads,
+            "data": str(args.data),
+            "dataset_meta": ds_meta,
+            "quick": args.quick,
+            "n_train": n_train,
+            "split_index": args.split,
+            "n_test": len(test["idx"]),
+            "n_outside": args.n_outside,
+            "outside_sampler": "joints U[-2.5,2.5], joint 3 U[-3,3], "
+            "at least one of joints 2..6 outside [-pi/4, pi/4]",
+            "outside_seed": args.seed,
+            "queries": args.queries,
+            "budget_ms": args.budget_ms,
+            "blas_threads": args.blas_threads,
             "feasibility": "constraint_violation <= 1e-9 vs joint_bounds(ur5e, q0, Limits()) and "
-                           "peak_motion (20x grid) within bounds + 1e-9, q(0)=q0 and dq(0)=0 to 1e-12",
+            "peak_motion (20x grid) within bounds + 1e-9, q(0)=q0 and dq(0)=0 to 1e-12",
             "latency": "time.perf_counter_ns per call, warm (200 warm-up calls), cycling over test q0",
             "plan_latency_note": "knn-8 plan() includes f of its 8 candidates; poly/gp/knn-1 "
-                                 "plan() does not evaluate f (lazy)",
+            "plan() does not evaluate f (lazy)",
             "design": f"excite.design(ur5e, q0, starts=8, rng=idx) on the first {design['n']} test q0",
-            "methods": {k: METHODS[k] for k in methods}, "targets": TARGET,
+            "methods": {k: METHODS[k] for k in methods},
+            "targets": TARGET,
         },
         "design": design,
         "results": results,

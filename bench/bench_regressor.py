@@ -91,11 +91,17 @@ def pinocchio_model_from_robot(model):  # local copy of tests/conftest.py's conv
         axis = np.asarray(model.axes[i], dtype=float)
         aligned = [k for k in range(3) if np.allclose(axis, basis[k], atol=1e-15)]
         if model.prismatic[i]:
-            joint = ([pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ][aligned[0]]()
-                     if aligned else pin.JointModelPrismaticUnaligned(axis))
+            joint = (
+                [pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ][aligned[0]]()
+                if aligned
+                else pin.JointModelPrismaticUnaligned(axis)
+            )
         else:
-            joint = ([pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
-                     if aligned else pin.JointModelRevoluteUnaligned(axis))
+            joint = (
+                [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
+                if aligned
+                else pin.JointModelRevoluteUnaligned(axis)
+            )
         rot, trans = model.placements[i, :3, :3], model.placements[i, :3, 3]
         placement = pin.SE3(np.array(rot), np.array(trans))
         jid = pm.addJoint(parent, joint, placement, model.joint_names[i])
@@ -174,8 +180,13 @@ def first_call_times() -> dict:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         for label in ("cold_cache", "warm_cache"):
             t0 = time.perf_counter()
-            res = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, capture_output=True,
-                                 text=True, check=False)
+            res = subprocess.run(
+                [sys.executable, "-c", FIRST_CALL],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=False,
+            )
             wall = time.perf_counter() - t0
             entry = {"process_wall_s": wall, "returncode": res.returncode}
             if res.returncode == 0:
@@ -196,9 +207,13 @@ def version_command_time() -> dict:
         t0 = time.perf_counter()
         last = subprocess.run([exe, "--version"], capture_output=True, text=True, check=False)
         walls.append(time.perf_counter() - t0)
-    entry = {"command": f"{exe} --version", "returncode": last.returncode,
-             "wall_s_runs": walls, "wall_s_median": float(np.median(walls)),
-             "stdout": last.stdout.strip()}
+    entry = {
+        "command": f"{exe} --version",
+        "returncode": last.returncode,
+        "wall_s_runs": walls,
+        "wall_s_median": float(np.median(walls)),
+        "stdout": last.stdout.strip(),
+    }
     if last.returncode != 0:
         entry["note"] = "the command failed; the time is that of the failure"
         entry["stderr_tail"] = last.stderr.strip()[-1000:]
@@ -210,8 +225,12 @@ def versions() -> dict:
 
     import excite
 
-    out = {"python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
-           "excite": excite.__version__}
+    out = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "excite": excite.__version__,
+    }
     try:
         import pinocchio
 
@@ -249,13 +268,19 @@ def main(argv: list[str] | None = None) -> int:
     y_ref = ys["ours (numba)"]
     check = {}
     for name, y in ys.items():
-        check[name] = {"max_abs_diff_vs_ours": float(np.max(np.abs(y - y_ref))),
-                       "objective": objective(y)}
-    print(f"UR5e, N={N_SAMPLES}, Y is {y_ref.shape[0]}x{y_ref.shape[1]}, "
-          f"max|Y| = {np.max(np.abs(y_ref)):.3g}")
+        check[name] = {
+            "max_abs_diff_vs_ours": float(np.max(np.abs(y - y_ref))),
+            "objective": objective(y),
+        }
+    print(
+        f"UR5e, N={N_SAMPLES}, Y is {y_ref.shape[0]}x{y_ref.shape[1]}, "
+        f"max|Y| = {np.max(np.abs(y_ref)):.3g}"
+    )
     for name, c in check.items():
-        print(f"  {name:<24} max|Y - Y_ours| = {c['max_abs_diff_vs_ours']:.3e}   "
-              f"f = {c['objective']:.12g}")
+        print(
+            f"  {name:<24} max|Y - Y_ours| = {c['max_abs_diff_vs_ours']:.3e}   "
+            f"f = {c['objective']:.12g}"
+        )
     if peer_error:
         print(f"  ({peer_error})")
 
@@ -263,13 +288,16 @@ def main(argv: list[str] | None = None) -> int:
     for name, fn in methods.items():
         results[name] = {
             "regressor": time_it(fn, args.repeat, args.min_time, args.max_time),
-            "regressor+objective": time_it(lambda fn=fn: objective(fn()), args.repeat,
-                                           args.min_time, args.max_time),
+            "regressor+objective": time_it(
+                lambda fn=fn: objective(fn()), args.repeat, args.min_time, args.max_time
+            ),
         }
 
     ours = results["ours (numba)"]
-    header = (f"{'method':<24} {'what':<20} {'median us':>10} {'p10 us':>9} {'p90 us':>9} "
-              f"{'reps':>7} {'x ours':>7}")
+    header = (
+        f"{'method':<24} {'what':<20} {'median us':>10} {'p10 us':>9} {'p90 us':>9} "
+        f"{'reps':>7} {'x ours':>7}"
+    )
     print()
     print(header)
     print("-" * len(header))
@@ -277,8 +305,10 @@ def main(argv: list[str] | None = None) -> int:
         for what, r in by_what.items():
             ratio = r["median_s"] / ours[what]["median_s"]
             r["ratio_vs_ours_median"] = ratio
-            print(f"{name:<24} {what:<20} {r['median_s'] * 1e6:10.1f} {r['p10_s'] * 1e6:9.1f} "
-                  f"{r['p90_s'] * 1e6:9.1f} {r['reps']:7d} {ratio:7.2f}")
+            print(
+                f"{name:<24} {what:<20} {r['median_s'] * 1e6:10.1f} {r['p10_s'] * 1e6:9.1f} "
+                f"{r['p90_s'] * 1e6:9.1f} {r['reps']:7d} {ratio:7.2f}"
+            )
     # (f) the path the design solver runs: amplitudes -> q, dq, ddq -> Y_L -> f, one compiled
     # call (Gram eigenvalues instead of an SVD), checked against the SVD objective above.
     design_objective = ExcitationObjective(model, Q0)
@@ -286,20 +316,31 @@ def main(argv: list[str] | None = None) -> int:
     f_design = design_objective.value(x)
     f_svd = objective(y_ref)
     results["ours (design objective)"] = {
-        "trajectory+regressor+objective": time_it(lambda: design_objective.value(x), args.repeat,
-                                                  args.min_time, args.max_time)}
+        "trajectory+regressor+objective": time_it(
+            lambda: design_objective.value(x), args.repeat, args.min_time, args.max_time
+        )
+    }
     r = results["ours (design objective)"]["trajectory+regressor+objective"]
-    print(f"{'ours (design objective)':<24} {'traj+regr+objective':<20} {r['median_s'] * 1e6:10.1f} "
-          f"{r['p10_s'] * 1e6:9.1f} {r['p90_s'] * 1e6:9.1f} {r['reps']:7d}   "
-          f"(f = {f_design:.12g}, rel. diff to SVD {abs(f_design / f_svd - 1):.1e})")
-    check["ours (design objective)"] = {"objective": f_design, "rel_diff_vs_svd": abs(f_design / f_svd - 1)}
+    print(
+        f"{'ours (design objective)':<24} {'traj+regr+objective':<20} {r['median_s'] * 1e6:10.1f} "
+        f"{r['p10_s'] * 1e6:9.1f} {r['p90_s'] * 1e6:9.1f} {r['reps']:7d}   "
+        f"(f = {f_design:.12g}, rel. diff to SVD {abs(f_design / f_svd - 1):.1e})"
+    )
+    check["ours (design objective)"] = {
+        "objective": f_design,
+        "rel_diff_vs_svd": abs(f_design / f_svd - 1),
+    }
     if "pinocchio loop" in results:
         peer = results["pinocchio loop"]["regressor+objective"]["median_s"]
         ratio = peer / ours["regressor+objective"]["median_s"]
-        print(f"\npeer/ours (median, regressor+objective via payload_regressor + SVD): {ratio:.2f}x")
+        print(
+            f"\npeer/ours (median, regressor+objective via payload_regressor + SVD): {ratio:.2f}x"
+        )
         ratio = peer / r["median_s"]
         r["speedup_vs_pinocchio_loop"] = ratio
-        print(f"peer/ours (median, the design objective, which also builds the trajectory): {ratio:.2f}x")
+        print(
+            f"peer/ours (median, the design objective, which also builds the trajectory): {ratio:.2f}x"
+        )
 
     extra: dict[str, object] = {}
     if not args.no_subprocess:
@@ -308,9 +349,11 @@ def main(argv: list[str] | None = None) -> int:
         print()
         for label, e in extra["first_call"].items():
             if e["returncode"] == 0:
-                print(f"first call, fresh process, {label:<11}: {e['in_process_s']:.3f} s "
-                      "in process "
-                      f"({e['process_wall_s']:.3f} s process wall)")
+                print(
+                    f"first call, fresh process, {label:<11}: {e['in_process_s']:.3f} s "
+                    "in process "
+                    f"({e['process_wall_s']:.3f} s process wall)"
+                )
             else:
                 print(f"first call, {label}: FAILED rc={e['returncode']}")
         v = extra["version_command"]
@@ -330,10 +373,18 @@ def main(argv: list[str] | None = None) -> int:
         "platform": platform.platform(),
         "versions": versions(),
         "settings": {
-            "robot": "ur5e (built-in)", "n_samples": N_SAMPLES, "duration_s": DURATION,
-            "omega": OMEGA, "A": A.tolist(), "B": B.tolist(), "q0": Q0.tolist(),
-            "objective": "s[0]/s[-1] + 1/s[-1] of svd(Y)", "repeat": args.repeat,
-            "min_time_s": args.min_time, "max_time_s": args.max_time, "warmup_calls": 20,
+            "robot": "ur5e (built-in)",
+            "n_samples": N_SAMPLES,
+            "duration_s": DURATION,
+            "omega": OMEGA,
+            "A": A.tolist(),
+            "B": B.tolist(),
+            "q0": Q0.tolist(),
+            "objective": "s[0]/s[-1] + 1/s[-1] of svd(Y)",
+            "repeat": args.repeat,
+            "min_time_s": args.min_time,
+            "max_time_s": args.max_time,
+            "warmup_calls": 20,
         },
         "check": check,
         "timings": results,
