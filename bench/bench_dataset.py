@@ -79,6 +79,13 @@ def versions() -> dict[str, str]:
     return out
 
 
+DASK_BATCH_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "30s",
+    "distributed.scheduler.work-stealing": False,
+}
+
+
 def timed_generate(
     model: Any, n: int, path: Path, seed: int, solver: SolverSettings, **where: Any
 ) -> dict[str, Any]:
@@ -204,13 +211,18 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 print(f"  running {dask_label} ...", flush=True)
                 t0 = time.perf_counter()
-                cluster = LocalCluster(
-                    n_workers=2,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                )
+                import dask
+
+                # Settings for CPU-bound batch work (README, "Running on a Dask cluster"): no
+                # statistical profiler, a slow system monitor, no work stealing.
+                with dask.config.set(DASK_BATCH_CONFIG):
+                    cluster = LocalCluster(
+                        n_workers=2,
+                        threads_per_worker=1,
+                        processes=True,
+                        host="127.0.0.1",
+                        dashboard_address=None,
+                    )
                 client = Client(cluster)
                 try:
                     client.wait_for_workers(2, timeout=120)

@@ -202,6 +202,16 @@ def _local_results(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+def _prepare_dask_worker(dask_worker: Any) -> None:
+    """One numeric thread, and no statistical profiler: it samples every thread's stack every
+    10 ms, which costs these short, Python-heavy solves about 15 % (measured)."""
+    _pin_threads()
+    for key in ("profile", "profile-cycle"):
+        callback = getattr(dask_worker, "periodic_callbacks", {}).get(key)
+        if callback is not None:
+            callback.stop()
+
+
 def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]:
     """Solve tasks on a Dask cluster (address string or Client), yielding rows as they finish."""
     from distributed import Client, as_completed
@@ -209,7 +219,7 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        client.run(_pin_threads)
+        client.run(_prepare_dask_worker)
         queue = iter(tasks)
         window = [client.submit(solve_task, t, pure=False) for t in islice(queue, 2 * n_workers)]
         results = as_completed(window)

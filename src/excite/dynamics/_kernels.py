@@ -16,7 +16,9 @@ import sys
 import numpy as np
 from numba import njit
 
-_JIT = {"cache": True, "fastmath": True, "error_model": "numpy"}
+# nogil: the kernels touch no Python objects; releasing the GIL spares the other threads of a
+# Dask worker (its event loop) from stalling the solve.
+_JIT = {"cache": True, "fastmath": True, "error_model": "numpy", "nogil": True}
 
 
 # Cody-Waite split of pi/2 (fdlibm) and minimax polynomials on [-pi/4, pi/4] (Cephes): a sin/cos
