@@ -369,6 +369,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         params=params,
         n_train=args.n_train,
         candidates=args.candidates,
+        smooth_targets=False if args.raw_targets else None,
     )
     print(
         f"trained {args.model} on {meta['n_train']} designs of {meta['robot']} (inputs: joints "
@@ -785,6 +786,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-train", type=int, default=None, help="train on instances with index < N")
     p.add_argument("--candidates", type=int, default=8, help="knn: neighbours evaluated online (8)")
     p.add_argument("--ard", action="store_true", help="gp: one length scale per input")
+    p.add_argument(
+        "--raw-targets",
+        action="store_true",
+        help="poly/gp: fit the raw designs, not the smoothed near-optimal ones",
+    )
 
     p = add("plan", cmd_plan, "generate an exciting trajectory online from a trained model")
     p.add_argument("--model", default=None, help="model file (default: the shipped ur5e model)")
