@@ -58,7 +58,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
-import os
 import platform
 import sys
 import time
@@ -67,7 +66,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy
-from _machine import cpu_model, loadavg
+from _machine import git_state, loadavg, machine, source_hash
 from scipy.optimize import minimize
 
 import excite
@@ -249,39 +248,6 @@ def n_local_optima(start_f) -> int:
 
 
 # --------------------------------------------------------------------------------- helpers
-
-
-def git_state() -> dict[str, object]:
-    import subprocess
-
-    root = Path(__file__).resolve().parent.parent
-    try:
-        rev = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
-        return {"commit": rev or None, "tracked_changes": bool(dirty)}
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "tracked_changes": None}
-
-
-def source_hash() -> str:
-    """SHA-256 (16 hex) of the excite package's .py files: the code under test, checked at the
-    start and end of the run (others may edit src/ while the benchmark runs)."""
-    import hashlib
-
-    h = hashlib.sha256()
-    pkg = Path(excite.__file__).resolve().parent
-    for f in sorted(pkg.rglob("*.py")):
-        h.update(str(f.relative_to(pkg)).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
 
 
 def blas_info() -> list[dict[str, object]] | None:
@@ -768,13 +734,7 @@ def main(argv: list[str] | None = None) -> int:
     out = {
         "benchmark": "bench_design",
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "machine": {
-            "cpu": cpu_model(),
-            "n_cpus": os.cpu_count(),
-            "platform": platform.platform(),
-            "loadavg_start": load_start,
-            "loadavg_end": loadavg(),
-        },
+        "machine": machine(load_start),
         "versions": {
             "python": platform.python_version(),
             "numpy": np.__version__,

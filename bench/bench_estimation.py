@@ -56,7 +56,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
-import os
 import platform
 import sys
 import tempfile
@@ -66,7 +65,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy
-from _machine import cpu_model, loadavg
+from _machine import loadavg, machine, source_hash
 
 import excite
 from excite.dataset import DatasetStore
@@ -109,17 +108,6 @@ def git_commit() -> str | None:
         )
     except (OSError, subprocess.SubprocessError):
         return None
-
-
-def source_hash() -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    pkg = Path(excite.__file__).resolve().parent
-    for f in sorted(pkg.rglob("*.py")):
-        h.update(str(f.relative_to(pkg)).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
 
 
 def version_of(name: str) -> str | None:
@@ -615,13 +603,7 @@ def main(argv: list[str] | None = None) -> int:
         out = {
             "benchmark": "bench_estimation",
             "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-            "machine": {
-                "cpu": cpu_model(),
-                "n_cpus": os.cpu_count(),
-                "platform": platform.platform(),
-                "loadavg_start": load_start,
-                "loadavg_end": loadavg(),
-            },
+            "machine": machine(load_start),
             "versions": {
                 "python": platform.python_version(),
                 "numpy": np.__version__,

@@ -48,12 +48,10 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import gc
-import hashlib
 import json
 import os
 import platform
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
@@ -62,7 +60,7 @@ from typing import Any
 
 import numpy as np
 import scipy
-from _machine import cpu_model
+from _machine import cpu_model, git_state, loadavg, source_hash
 from threadpoolctl import threadpool_info, threadpool_limits
 
 import excite
@@ -99,40 +97,6 @@ TARGET = {
 
 
 # ------------------------------------------------------------------------------ environment
-
-
-def loadavg() -> list[float] | None:
-    try:
-        return [float(v) for v in Path("/proc/loadavg").read_text().split()[:3]]
-    except OSError:
-        return None
-
-
-def git_state() -> dict[str, object]:
-    try:
-        rev = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=ROOT,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
-        return {"commit": rev or None, "tracked_changes": bool(dirty)}
-    except (OSError, subprocess.SubprocessError):
-        return {"commit": None, "tracked_changes": None}
-
-
-def source_hash() -> str:
-    """SHA-256 (16 hex) of the excite package's .py files, at the start and end of the run."""
-    h = hashlib.sha256()
-    pkg = Path(excite.__file__).resolve().parent
-    for f in sorted(pkg.rglob("*.py")):
-        h.update(str(f.relative_to(pkg)).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
 
 
 # ------------------------------------------------------------------------------ measurements
