@@ -78,16 +78,6 @@ def _sincos(x):  # type: ignore[no-untyped-def]
     return sign_s * (s + swap * (c - s)), sign_c * (c + swap * (s - c))
 
 
-@njit(**_JIT)
-def sincos(x):  # type: ignore[no-untyped-def]
-    """sin and cos of a 1-d array (exposed for testing the vectorisable version)."""
-    s = np.empty_like(x)
-    c = np.empty_like(x)
-    for j in range(x.shape[0]):
-        s[j], c[j] = _sincos(x[j])
-    return s, c
-
-
 @njit(inline="always", **_JIT)
 def _crm(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
     """crm(x) y = [w x y_w, v x y_w + w x y_v] for twists x = [w, v], y."""
