@@ -507,6 +507,35 @@ def test_dask_run_stores_every_instance(dask_run):
     assert dask_run[1]["idx"].tolist() == list(range(8))
 
 
+def _callback_state(dask_worker) -> dict[str, tuple[float, bool]]:
+    callbacks = dask_worker.periodic_callbacks
+    return {k: (callbacks[k].callback_time, callbacks[k].is_running()) for k in ("tick", "profile")}
+
+
+def test_dask_workers_are_quiet_during_a_run_and_restored_after(model, dask_client, tmp_path):
+    before = dask_client.run(_callback_state)
+    during = []
+
+    def progress(p):
+        if p.done == 2:
+            during.append(dask_client.run(_callback_state))
+
+    generate(
+        model,
+        3,
+        tmp_path / "q.sqlite",
+        seed=0,
+        solver=SOLVER,
+        scheduler=dask_client,
+        progress=progress,
+    ).close()
+    assert during and all(
+        state["tick"][0] == 1000.0 and not state["profile"][1] for state in during[0].values()
+    )
+    assert dask_client.run(_callback_state) == before
+    assert all(state["profile"][1] for state in before.values())
+
+
 def test_dask_scheduler_address(model, reference, dask_client, tmp_path):
     address = dask_client.scheduler.address
     with generate(

@@ -202,14 +202,46 @@ def _local_results(tasks: list[Task], workers: int) -> Iterator[dict[str, Any]]:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _prepare_dask_worker(dask_worker: Any) -> None:
-    """One numeric thread, and no statistical profiler: it samples every thread's stack every
-    10 ms, which costs these short, Python-heavy solves about 15 % (measured)."""
+# Worker event-loop callbacks that wake up often enough to slow the solves: each wake-up takes
+# the GIL from the solving thread. None: stop it (the statistical profiler, which samples every
+# thread's stack every 10 ms); a number: its new period in ms. Measured on a lone worker, the
+# 20 ms "tick" alone costs these short, Python-heavy solves about 30 %.
+_QUIET_CALLBACKS_MS: dict[str, float | None] = {
+    "profile": None,
+    "profile-cycle": None,
+    "tick": 1000.0,
+    "memory_monitor": 1000.0,
+}
+
+
+def _prepare_dask_worker(dask_worker: Any) -> dict[str, tuple[float, bool]]:
+    """One numeric thread, and quiet event-loop callbacks (``_QUIET_CALLBACKS_MS``) while this
+    run uses the worker. Returns what was changed (period in ms, running) for the restore."""
     _pin_threads()
-    for key in ("profile", "profile-cycle"):
-        callback = getattr(dask_worker, "periodic_callbacks", {}).get(key)
-        if callback is not None:
+    callbacks = getattr(dask_worker, "periodic_callbacks", {})
+    saved = {}
+    for key, period in _QUIET_CALLBACKS_MS.items():
+        callback = callbacks.get(key)
+        if callback is None:
+            continue
+        saved[key] = (float(callback.callback_time), bool(callback.is_running()))
+        if period is None:
             callback.stop()
+        else:
+            callback.callback_time = period
+    return saved
+
+
+def _restore_dask_worker(dask_worker: Any, saved: dict[str, tuple[float, bool]]) -> None:
+    """Undo :func:`_prepare_dask_worker`'s callback changes once the run is over."""
+    callbacks = getattr(dask_worker, "periodic_callbacks", {})
+    for key, (period, running) in saved.items():
+        callback = callbacks.get(key)
+        if callback is None:
+            continue
+        callback.callback_time = period
+        if running and not callback.is_running():
+            callback.start()
 
 
 def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]:
@@ -219,7 +251,7 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        client.run(_prepare_dask_worker)
+        saved = client.run(_prepare_dask_worker)
         queue = iter(tasks)
         window = [client.submit(solve_task, t, pure=False) for t in islice(queue, 2 * n_workers)]
         results = as_completed(window)
@@ -228,6 +260,8 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
             nxt = next(queue, None)
             if nxt is not None:
                 results.add(client.submit(solve_task, nxt, pure=False))
+        for address, changes in saved.items():
+            client.run(_restore_dask_worker, workers=[address], on_error="ignore", saved=changes)
     finally:
         if client is not scheduler:
             client.close()
