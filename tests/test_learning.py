@@ -116,7 +116,9 @@ def default_planner() -> Planner:
 # ------------------------------------------------------------------------------ helpers
 
 
-def smooth_data(n: int, d: int = 5, outputs: int = 2, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def smooth_data(
+    n: int, d: int = 5, outputs: int = 2, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
     x = rng.uniform(-1.0, 1.0, size=(n, d))
     y = np.column_stack([np.sin(x @ rng.normal(size=d)) + 0.1 * o for o in range(outputs)])
@@ -159,8 +161,13 @@ def q0_outside(n: int, seed: int) -> np.ndarray:
     return np.array(rows)
 
 
-def rewrite_npz(src: Path, dst: Path, meta_update: dict[str, Any] | None = None,
-                drop: tuple[str, ...] = (), add: dict[str, np.ndarray] | None = None) -> None:
+def rewrite_npz(
+    src: Path,
+    dst: Path,
+    meta_update: dict[str, Any] | None = None,
+    drop: tuple[str, ...] = (),
+    add: dict[str, np.ndarray] | None = None,
+) -> None:
     """Copy a model file (npz: '__meta__' JSON string + 'a_*' arrays), changing it."""
     with np.load(src, allow_pickle=False) as z:
         meta = json.loads(str(z["__meta__"]))
@@ -191,8 +198,10 @@ def _expected_failed(estimator: Any) -> dict[str, str]:
     return dict(EXPECTED_FAILED_CHECKS)
 
 
-@parametrize_with_checks([CubicPolynomial(), GaussianProcess(), NearestNeighbours()],
-                         expected_failed_checks=_expected_failed)
+@parametrize_with_checks(
+    [CubicPolynomial(), GaussianProcess(), NearestNeighbours()],
+    expected_failed_checks=_expected_failed,
+)
 def test_sklearn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -257,10 +266,16 @@ def test_poly_is_exact_on_a_cubic_polynomial():
     xt = rng.uniform(-1, 1, size=(50, 5))
 
     def target(z: np.ndarray) -> np.ndarray:
-        return np.column_stack([
-            1 + 2 * z[:, 0] - z[:, 1] * z[:, 2] + 0.5 * z[:, 3] ** 3 - z[:, 0] * z[:, 1] * z[:, 4],
-            z[:, 4] ** 2 * z[:, 2] - 3 * z[:, 1] + 0.25,
-        ])
+        return np.column_stack(
+            [
+                1
+                + 2 * z[:, 0]
+                - z[:, 1] * z[:, 2]
+                + 0.5 * z[:, 3] ** 3
+                - z[:, 0] * z[:, 1] * z[:, 4],
+                z[:, 4] ** 2 * z[:, 2] - 3 * z[:, 1] + 0.25,
+            ]
+        )
 
     est = CubicPolynomial().fit(x, target(x))
     assert est.powers_.shape == (56, 5)  # all monomials of degree <= 3 in 5 inputs
@@ -273,7 +288,9 @@ def test_gp_interpolates_a_smooth_function():
     xt = rng.uniform(-0.9, 0.9, size=(100, 2))
 
     def target(z: np.ndarray) -> np.ndarray:
-        return np.column_stack([np.sin(2 * z[:, 0]) * np.cos(z[:, 1]), np.cos(1.5 * z[:, 1]) + 0.3 * z[:, 0]])
+        return np.column_stack(
+            [np.sin(2 * z[:, 0]) * np.cos(z[:, 1]), np.cos(1.5 * z[:, 1]) + 0.3 * z[:, 0]]
+        )
 
     for ard in (False, True):
         est = GaussianProcess(ard=ard).fit(x, target(x))
@@ -315,8 +332,67 @@ def test_to_from_arrays_and_predict_one(estimator, tmp_path):
     loaded = type(est).from_arrays(load_model_file(path).arrays, est.get_params())
     np.testing.assert_array_equal(loaded.predict(xt), est.predict(xt))
     for z in np.vstack([xt, x[:3]]):  # also at training points (the GP's online form cancels there)
-        np.testing.assert_allclose(est.predict_one(z), est.predict(z[None])[0], rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(
+            est.predict_one(z), est.predict(z[None])[0], rtol=1e-10, atol=1e-12
+        )
         np.testing.assert_allclose(est.predict_one(z), est.predict(z), rtol=1e-10, atol=1e-12)
+
+
+def test_gp_online_prediction_matches_scikit_learn():
+    """predict_one (compiled loops around numpy's exp) against scikit-learn's own prediction
+    with the fitted hyperparameters."""
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+    x, y = smooth_data(60, outputs=3)
+    xt, _ = smooth_data(20, seed=7)
+    for ard in (False, True):
+        est = GaussianProcess(ard=ard).fit(x, y)
+        for o in range(3):
+            kernel = ConstantKernel(est.signal_[o]) * RBF(est.length_scales_[o]) + WhiteKernel(
+                est.noise_[o]
+            )
+            gp = GaussianProcessRegressor(kernel, optimizer=None).fit(
+                x, (y[:, o] - est.y_mean_[o]) / est.y_scale_[o]
+            )
+            expected = gp.predict(xt) * est.y_scale_[o] + est.y_mean_[o]
+            got = np.array([est.predict_one(z)[o] for z in xt])
+            np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("per_joint", [False, True])
+@pytest.mark.parametrize("zero_acc", [False, True])
+def test_compiled_remark2_matches_the_projection_module(ur5e, per_joint, zero_acc):
+    from excite.learning._kernels import remark2_batch
+    from excite.trajectory import TrajectorySpec
+    from excite.trajectory.constraints import constraint_weights, equality_matrix
+    from excite.trajectory.projection import project
+
+    spec, limits = TrajectorySpec(), Limits(zero_initial_acceleration=zero_acc)
+    n, k = ur5e.n_joints, spec.n_harmonics
+    groups = n if per_joint else 1
+    bounds = joint_bounds(ur5e, np.array(Q0), limits)
+    stacked = bounds.stacked()  # (3, n)
+    rhs = np.ascontiguousarray(stacked.T if per_joint else stacked.min(axis=1)[None, :])
+    eq = equality_matrix(spec, zero_acc)
+    projector = np.eye(2 * k) - eq.T @ np.linalg.solve(eq @ eq.T, eq)
+    weights = np.ascontiguousarray(constraint_weights(spec).T)
+    xs = np.random.default_rng(8).normal(size=(5, 2 * k * groups))
+    kk = np.arange(1.0, k + 1)
+    got = remark2_batch(xs, groups, projector, kk, weights, rhs, zero_acc)
+    for x, g in zip(xs, got, strict=True):
+        amp = Amplitudes.from_vector(x, k, n if per_joint else None)
+        want = project(amp, spec, bounds, zero_initial_acceleration=zero_acc)
+        np.testing.assert_allclose(g, want.vector, rtol=1e-12, atol=1e-14)
+        assert (
+            constraint_violation(
+                Amplitudes.from_vector(g, k, n if per_joint else None),
+                spec,
+                bounds,
+                zero_initial_acceleration=zero_acc,
+            )
+            <= 1e-12
+        )
 
 
 # ------------------------------------------------------------------------------ input joints
@@ -345,8 +421,18 @@ def test_train_save_load_round_trip(kind, data_path, data, model_files, planners
     est, meta = train(data_path, kind, n_train=N_TRAIN)
     planner = planners[kind]
     assert planner.robot.name == "ur5e"
-    for key in ("kind", "params", "robot", "robot_hash", "spec", "limits", "input_joints",
-                "n_train", "dataset_id", "region"):
+    for key in (
+        "kind",
+        "params",
+        "robot",
+        "robot_hash",
+        "spec",
+        "limits",
+        "input_joints",
+        "n_train",
+        "dataset_id",
+        "region",
+    ):
         assert planner.meta[key] == meta[key], key
     assert meta["n_train"] == N_TRAIN
     assert meta["input_joints"] == [1, 2, 3, 4, 5]
@@ -355,8 +441,9 @@ def test_train_save_load_round_trip(kind, data_path, data, model_files, planners
     features = data["q0"][:, 1:]
     np.testing.assert_array_equal(planner.estimator.predict(features), est.predict(features))
     if kind == "knn":  # the training targets themselves
-        np.testing.assert_array_equal(planner.estimator.predict(features[:N_TRAIN]),
-                                      data["amplitudes"][:N_TRAIN])
+        np.testing.assert_array_equal(
+            planner.estimator.predict(features[:N_TRAIN]), data["amplitudes"][:N_TRAIN]
+        )
 
 
 def test_model_file_for_another_robot_is_refused(model_files):
@@ -406,7 +493,9 @@ def _corrupt(src: bytes, how: str) -> bytes:
     raise AssertionError(how)
 
 
-@pytest.mark.parametrize("how", ["empty", "truncated-half", "truncated-tail", "random-bytes", "text"])
+@pytest.mark.parametrize(
+    "how", ["empty", "truncated-half", "truncated-tail", "random-bytes", "text"]
+)
 def test_damaged_file_is_refused(model_files, tmp_path, how):
     path = tmp_path / "bad.excite"
     path.write_bytes(_corrupt(model_files["knn"].read_bytes(), how))
@@ -429,8 +518,11 @@ def test_npz_without_meta_or_with_bad_json_is_refused(tmp_path):
 def _reference_file(tmp_path: Path) -> tuple[Path, bytes, zipfile.ZipInfo]:
     """A model file with fixed content (so its compressed bytes do not depend on training)."""
     x = np.linspace(0.0, 1.0, 600).reshape(120, 5)
-    path = save_model_file(tmp_path / "ref.excite", {"kind": "knn", "params": {"k": 1}},
-                           {"x_train": x, "y_train": np.cos(x @ np.ones((5, 6)))})
+    path = save_model_file(
+        tmp_path / "ref.excite",
+        {"kind": "knn", "params": {"k": 1}},
+        {"x_train": x, "y_train": np.cos(x @ np.ones((5, 6)))},
+    )
     with zipfile.ZipFile(path) as z:
         info = z.getinfo("a_x_train.npy")
     return path, path.read_bytes(), info
@@ -438,7 +530,7 @@ def _reference_file(tmp_path: Path) -> tuple[Path, bytes, zipfile.ZipInfo]:
 
 def _member_data_offset(raw: bytes, info: zipfile.ZipInfo) -> int:
     off = info.header_offset
-    name_len, extra_len = struct.unpack("<HH", raw[off + 26: off + 30])
+    name_len, extra_len = struct.unpack("<HH", raw[off + 26 : off + 30])
     return off + 30 + name_len + extra_len
 
 
@@ -479,7 +571,7 @@ def test_damaged_compression_method_is_refused(tmp_path):
     first = raw.find(b"PK\x01\x02")  # the first central-directory entry
     assert first > 0
     bad = bytearray(raw)
-    bad[first + 10: first + 12] = struct.pack("<H", 99)  # its compression method := 99 (unknown)
+    bad[first + 10 : first + 12] = struct.pack("<H", 99)  # its compression method := 99 (unknown)
     path.write_bytes(bytes(bad))
     with pytest.raises(ModelFileError, match="not a readable excite model file"):
         load_model_file(path)
@@ -505,7 +597,9 @@ def test_random_byte_flips_give_model_file_error_or_an_intact_load(model_files, 
 def test_loading_never_unpickles(model_files, tmp_path, monkeypatch):
     # a file holding an object array (which only pickle could load) is refused ...
     path = tmp_path / "obj.excite"
-    rewrite_npz(model_files["knn"], path, add={"a_x_train": np.array([{"evil": 1}, None], dtype=object)})
+    rewrite_npz(
+        model_files["knn"], path, add={"a_x_train": np.array([{"evil": 1}, None], dtype=object)}
+    )
     with pytest.raises(ModelFileError, match="not a readable excite model file"):
         Planner.load(path)
     # ... and every np.load call made while loading refuses pickles
@@ -586,7 +680,9 @@ def test_refine_outside_uses_a_budget(planners):
     traj = planners["poly"].plan(q0, refine_outside=True)
     assert not traj.in_training_region and "correction steps" in traj.method
     check_feasible(planners["poly"], traj, q0)
-    assert "correction" not in planners["poly"].plan(q0_inside(1, 15)[0], refine_outside=True).method
+    assert (
+        "correction" not in planners["poly"].plan(q0_inside(1, 15)[0], refine_outside=True).method
+    )
 
 
 # ------------------------------------------------------------------------------ shipped default model
@@ -602,20 +698,36 @@ def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
         assert np.isfinite(traj.f)
         assert traj.in_training_region == bool(np.all(np.abs(q0[1:]) <= Q_BOX))
         x = default_planner.predict(q0)
-        assert constraint_violation(Amplitudes.from_vector(x, 3), default_planner.spec,
-                                    joint_bounds(ur5e, q0, Limits())) <= TOL
+        assert (
+            constraint_violation(
+                Amplitudes.from_vector(x, 3), default_planner.spec, joint_bounds(ur5e, q0, Limits())
+            )
+            <= TOL
+        )
 
 
-@pytest.mark.parametrize("q0, error, match", [
-    (np.zeros(5), ShapeError, r"shape \(6,\).*got \(5,\)"),
-    (np.zeros((1, 6)), ShapeError, r"shape \(6,\).*got \(1, 6\)"),
-    ([0.0, 0.0, np.nan, 0.0, 0.0, 0.0], InvalidValueError, "NaN"),
-    ([0.0, 0.0, np.inf, 0.0, 0.0, 0.0], InvalidValueError, "NaN or inf"),
-    ("abc", InvalidValueError, "numeric"),
-    ([0.0, 0.0, 3.2, 0.0, 0.0, 0.0], InfeasibleLimitsError, r"q0\[2\] = 3.2 is outside joint 'joint3'"),
-    ([7.0, 0.0, 0.0, 0.0, 0.0, 0.0], InfeasibleLimitsError, r"q0\[0\] = 7 is outside joint 'joint1'"),
-    ([0.0, 0.0, np.pi, 0.0, 0.0, 0.0], InfeasibleLimitsError, "no room to move"),
-], ids=["short", "2d", "nan", "inf", "text", "joint3-limit", "joint1-limit", "at-limit"])
+@pytest.mark.parametrize(
+    "q0, error, match",
+    [
+        (np.zeros(5), ShapeError, r"shape \(6,\).*got \(5,\)"),
+        (np.zeros((1, 6)), ShapeError, r"shape \(6,\).*got \(1, 6\)"),
+        ([0.0, 0.0, np.nan, 0.0, 0.0, 0.0], InvalidValueError, "NaN"),
+        ([0.0, 0.0, np.inf, 0.0, 0.0, 0.0], InvalidValueError, "NaN or inf"),
+        ("abc", InvalidValueError, "numeric"),
+        (
+            [0.0, 0.0, 3.2, 0.0, 0.0, 0.0],
+            InfeasibleLimitsError,
+            r"q0\[2\] = 3.2 is outside joint 'joint3'",
+        ),
+        (
+            [7.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            InfeasibleLimitsError,
+            r"q0\[0\] = 7 is outside joint 'joint1'",
+        ),
+        ([0.0, 0.0, np.pi, 0.0, 0.0, 0.0], InfeasibleLimitsError, "no room to move"),
+    ],
+    ids=["short", "2d", "nan", "inf", "text", "joint3-limit", "joint1-limit", "at-limit"],
+)
 def test_bad_q0_raises_clear_errors(default_planner, q0, error, match):
     with pytest.raises(error, match=match):
         default_planner.plan(q0)
@@ -628,28 +740,59 @@ def test_bad_q0_raises_clear_errors(default_planner, q0, error, match):
 
 def test_cli_train_writes_a_model_file(capsys, data_path, tmp_path):
     out = tmp_path / "cli-gp.excite"
-    code, text, err = run_cli(capsys, ["train", str(data_path), "--model", "gp", "--ard",
-                                       "--n-train", str(N_TRAIN), "--out", str(out)])
+    code, text, err = run_cli(
+        capsys,
+        [
+            "train",
+            str(data_path),
+            "--model",
+            "gp",
+            "--ard",
+            "--n-train",
+            str(N_TRAIN),
+            "--out",
+            str(out),
+        ],
+    )
     assert code == 0, err
     assert f"trained gp on {N_TRAIN} designs of ur5e" in text and "joints [2, 3, 4, 5, 6]" in text
     planner = Planner.load(out)
     assert planner.meta["params"]["ard"] is True
     assert planner.estimator.length_scales_.shape == (6, 5)
     out_knn = tmp_path / "cli-knn.excite"
-    assert run_cli(capsys, ["train", str(data_path), "--candidates", "3", "--out", str(out_knn)])[0] == 0
+    assert (
+        run_cli(capsys, ["train", str(data_path), "--candidates", "3", "--out", str(out_knn)])[0]
+        == 0
+    )
     assert Planner.load(out_knn).n_candidates == 3
 
 
 def test_cli_plan_csv(capsys, model_files, tmp_path):
     csv_path = tmp_path / "traj.csv"
-    code, text, err = run_cli(capsys, ["plan", "--model", str(model_files["poly"]), "--q0", Q0_TEXT,
-                                       "--out", str(csv_path), "--rate", "100"])
+    code, text, err = run_cli(
+        capsys,
+        [
+            "plan",
+            "--model",
+            str(model_files["poly"]),
+            "--q0",
+            Q0_TEXT,
+            "--out",
+            str(csv_path),
+            "--rate",
+            "100",
+        ],
+    )
     assert code == 0, err
     assert "f = " in text and "wrote" in text
     lines = csv_path.read_text().splitlines()
     header = lines[0].split(",")
-    assert header == ["t", *(f"q{i}" for i in range(1, 7)), *(f"dq{i}" for i in range(1, 7)),
-                      *(f"ddq{i}" for i in range(1, 7))]
+    assert header == [
+        "t",
+        *(f"q{i}" for i in range(1, 7)),
+        *(f"dq{i}" for i in range(1, 7)),
+        *(f"ddq{i}" for i in range(1, 7)),
+    ]
     table = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     assert table.shape == (401, 19)  # t = 0, 0.01, ..., 4.0 s
     np.testing.assert_allclose(table[:, 0], np.arange(401) / 100, atol=1e-12)
@@ -661,8 +804,20 @@ def test_cli_plan_csv(capsys, model_files, tmp_path):
 
 def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
     json_path, png = tmp_path / "traj.json", tmp_path / "traj.png"
-    code, text, err = run_cli(capsys, ["plan", "--model", str(model_files["knn"]), f"--q0={Q0_TEXT}",
-                                       "--out", str(json_path), "--plot", str(png), "--json"])
+    code, text, err = run_cli(
+        capsys,
+        [
+            "plan",
+            "--model",
+            str(model_files["knn"]),
+            f"--q0={Q0_TEXT}",
+            "--out",
+            str(json_path),
+            "--plot",
+            str(png),
+            "--json",
+        ],
+    )
     assert code == 0, err
     info = json.loads(text)
     assert info["robot"] == "ur5e" and info["q0"] == Q0
@@ -678,7 +833,9 @@ def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
 
 
 def test_cli_plan_default_model_and_budget(capsys):
-    code, text, err = run_cli(capsys, ["plan", "--q0", "0.1,2.0,0.3,0,0.2,0", "--budget-ms", "5", "--json"])
+    code, text, err = run_cli(
+        capsys, ["plan", "--q0", "0.1,2.0,0.3,0,0.2,0", "--budget-ms", "5", "--json"]
+    )
     assert code == 0, err
     info = json.loads(text)
     assert info["in_training_region"] is False
@@ -686,8 +843,18 @@ def test_cli_plan_default_model_and_budget(capsys):
 
 
 def test_cli_evaluate(capsys, model_files, data_path):
-    code, text, err = run_cli(capsys, ["evaluate", "--model", str(model_files["gp"]), "--data",
-                                       str(data_path), "--from-index", str(N_TRAIN)])
+    code, text, err = run_cli(
+        capsys,
+        [
+            "evaluate",
+            "--model",
+            str(model_files["gp"]),
+            "--data",
+            str(data_path),
+            "--from-index",
+            str(N_TRAIN),
+        ],
+    )
     assert code == 0, err
     assert f"on {N_DATA - N_TRAIN} test designs" in text
     for word in ("median", "p90", "max", "latency", "p50", "p99"):
@@ -695,15 +862,21 @@ def test_cli_evaluate(capsys, model_files, data_path):
     assert f"feasible: {N_DATA - N_TRAIN}/{N_DATA - N_TRAIN} (100.0%)" in text
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["plan", "--model", "/nonexistent/m.excite", "--q0", Q0_TEXT], "model file not found"),
-    (["plan", "--q0", "0.1,0.2,0.3"], r"shape \(6,\)"),
-    (["plan", "--q0", "0,0,3.5,0,0,0"], "outside joint 'joint3'"),
-    (["plan", "--q0", Q0_TEXT, "--out", "traj.txt"], "must end in .csv or .json"),
-    (["plan"], "needs --q0"),
-    (["evaluate", "--model", "/nonexistent/m.excite", "--data", "x.sqlite"], "model file not found"),
-    (["train", "/nonexistent/d.sqlite", "--out", "m.excite"], "not found"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["plan", "--model", "/nonexistent/m.excite", "--q0", Q0_TEXT], "model file not found"),
+        (["plan", "--q0", "0.1,0.2,0.3"], r"shape \(6,\)"),
+        (["plan", "--q0", "0,0,3.5,0,0,0"], "outside joint 'joint3'"),
+        (["plan", "--q0", Q0_TEXT, "--out", "traj.txt"], "must end in .csv or .json"),
+        (["plan"], "needs --q0"),
+        (
+            ["evaluate", "--model", "/nonexistent/m.excite", "--data", "x.sqlite"],
+            "model file not found",
+        ),
+        (["train", "/nonexistent/d.sqlite", "--out", "m.excite"], "not found"),
+    ],
+)
 def test_cli_errors_exit_2(capsys, tmp_path, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)
     code, _, err = run_cli(capsys, argv)

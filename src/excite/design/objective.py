@@ -159,11 +159,25 @@ class ExcitationObjective:
         return np.inf if deficient else _criterion(self.criterion, sv)[0]
 
     def values(self, xs: ArrayLike) -> Array:
-        """f for a batch of solver variables xs (m, n_variables): (m,)."""
-        x = np.asarray(xs, dtype=float)
-        if x.ndim != 2 or x.shape[1] != self.n_variables:
-            raise ShapeError(f"xs must have shape (m, {self.n_variables}), got {x.shape}")
-        return np.array([self.value(row) for row in x])
+        """f for a batch of solver variables xs (m, n_variables): (m,), in one compiled call
+        (rows whose Y_L is too ill-conditioned for the Gram route go through :meth:`value`)."""
+        from excite.dynamics._kernels import objective_eigenvalues_kernel
+
+        x = np.array(xs, dtype=float, order="C", ndmin=2)
+        if x.ndim != 2 or x.shape[1] != self.n_variables or not np.isfinite(x.sum()):
+            raise ShapeError(
+                f"xs must be finite with shape (m, {self.n_variables}), got {np.shape(xs)}"
+            )
+        lam = objective_eigenvalues_kernel(
+            *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
+        )
+        out = np.empty(len(x))
+        for i, row in enumerate(lam):
+            if row[-1] > _GRAM_RATIO**2 * row[0]:
+                out[i] = _criterion(self.criterion, np.sqrt(row))[0]
+            else:
+                out[i] = self.value(x[i])
+        return out
 
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""

@@ -455,6 +455,21 @@ def objective_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis
 
 
 @njit(**_JIT)
+def objective_eigenvalues_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, xs, gather, basis, q0, scale
+):  # type: ignore[no-untyped-def]
+    """The eigenvalues (descending) of objective_kernel for each row of xs (c, n_variables):
+    (c, 10). One call for a batch of candidates."""
+    out = np.empty((xs.shape[0], 10))
+    for c in range(xs.shape[0]):
+        x = xs[c].copy()  # the 1-d C array type objective_kernel is compiled for
+        out[c] = objective_kernel(
+            place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale
+        )[1]
+    return out
+
+
+@njit(**_JIT)
 def objective_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, weight):  # type: ignore[no-untyped-def]
     """payload_regressor_vjp_kernel at the states of solver variables x."""
     q, dq, ddq = fourier_states(x, gather, basis, q0)
@@ -473,6 +488,7 @@ def warm() -> None:
     objective = ExcitationObjective(model, np.zeros(model.n_joints))
     x = np.array([0.3, -0.15, 0.0, 0.1, -0.05, -0.05])
     objective.value(x)
+    objective.values(np.stack([x, 2 * x]))
     objective.value_and_grad(x)
     q = np.zeros((4, model.n_joints))
     payload_regressor(model, q, q, q)

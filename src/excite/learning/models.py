@@ -179,25 +179,34 @@ class GaussianProcess(_MultiOutput, RegressorMixin, BaseEstimator):
         out = out * self.y_scale_ + self.y_mean_
         return out[0] if x.ndim == 1 else out
 
-    def _online_terms(self) -> tuple[Array, Array, Array]:
-        """Precomputed 1 / l^2 per input and output (d, O), the training inputs' scaled squared
-        norms (M, O) and the signal-weighted dual coefficients (M, O): a query is then one
-        (M, d) x (d, O) product and one exp of an (M, O) array."""
+    def _online_terms(self) -> tuple[Array, Array, Array, Array]:
+        """Precomputed for the online path, C-contiguous: the training inputs transposed (d, M),
+        1 / l^2 per input and output (d, O), the training inputs' scaled squared norms / 2
+        (O, M) and the dual coefficients times signal variance and output scale (O, M)."""
         cached = self.__dict__.get("_online")
         if cached is None:
-            inv_sq = np.ascontiguousarray((1.0 / self.length_scales_**2).T)
-            norms = (self.x_train_**2) @ inv_sq
-            cached = (inv_sq, norms, self.alpha_ * self.signal_)
+            inv_sq = (1.0 / self.length_scales_**2).T
+            cached = tuple(
+                np.ascontiguousarray(a, dtype=float)
+                for a in (
+                    self.x_train_.T,
+                    inv_sq,
+                    (0.5 * (self.x_train_**2) @ inv_sq).T,
+                    (self.alpha_ * self.signal_ * self.y_scale_).T,
+                )
+            )
             self.__dict__["_online"] = cached
         return cached
 
     def predict_one(self, x: Array) -> Array:
-        """Online path: one validated input (d,) -> outputs, plain numpy."""
-        inv_sq, norms, weights = self._online_terms()
-        w = x[:, None] * inv_sq  # (d, O)
-        sq = norms - 2.0 * (self.x_train_ @ w) + (x @ w)
-        k = np.exp(-0.5 * sq)
-        return np.einsum("mo,mo->o", weights, k) * self.y_scale_ + self.y_mean_
+        """Online path: one validated input (d,) -> outputs; two compiled loops around numpy's
+        vectorised exp, no scikit-learn."""
+        from excite.learning._kernels import se_exponents, weighted_sums
+
+        x_train_t, inv_sq, half_norms, weights = self._online_terms()
+        k = se_exponents(np.ascontiguousarray(x, dtype=float), x_train_t, inv_sq, half_norms)
+        np.exp(k, out=k)
+        return weighted_sums(weights, k, self.y_mean_)
 
     def to_arrays(self) -> dict[str, Array]:
         check_is_fitted(self)

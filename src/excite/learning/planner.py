@@ -88,7 +88,6 @@ class Planner:
         weights = constraint_weights(self.spec)  # (3, K)
         kk = np.arange(1, k + 1, dtype=float)
         self._kk = kk
-        self._inv_sum_k = 1.0 / kk.sum()
         self._weights_t = np.ascontiguousarray(weights.T)  # (K, 3)
         eq = equality_matrix(self.spec, self.limits.zero_initial_acceleration)
         self._eq_projector = np.eye(2 * k) - eq.T @ np.linalg.solve(eq @ eq.T, eq)
@@ -143,23 +142,24 @@ class Planner:
         return bounds.T if self.per_joint else bounds.min(axis=1)[None, :]
 
     def postprocess(self, x: Array, bounds: Array) -> Array:
-        """Remark 2 on solver-layout amplitudes x: paper mean subtraction, then uniform scaling to
-        the boundary of (14)-(16). bounds: (3, n) from the q0 at hand."""
-        g, k = self._groups, self._k
-        a = x[: g * k].reshape(g, k)
-        b = x[g * k :].reshape(g, k)
-        if self.limits.zero_initial_acceleration:
-            ab = np.concatenate([a, b], axis=1) @ self._eq_projector
-            a, b = ab[:, :k], ab[:, k:]
-        else:
-            a = a - (a @ self._kk)[:, None] * self._inv_sum_k
-            b = b - b.mean(axis=1, keepdims=True)
-        used = np.sqrt(a * a + b * b) @ self._weights_t  # (g, 3)
-        positive = used > 0
-        if not positive.any():
-            return np.concatenate([a.ravel(), b.ravel()])
-        scale = (self._rhs(bounds)[positive] / used[positive]).min()
-        return np.concatenate([a.ravel(), b.ravel()]) * scale
+        """Remark 2 on solver-layout amplitudes x: projection onto (17)-(18) (the paper's mean
+        subtraction, or the orthogonal projection when ddq(0) = 0 is required), then uniform
+        scaling to the boundary of (14)-(16). bounds: (3, n) from the q0 at hand."""
+        return self.postprocess_batch(x[None, :], bounds)[0]
+
+    def postprocess_batch(self, xs: Array, bounds: Array) -> Array:
+        """:meth:`postprocess` for a batch xs (c, n_variables), in one compiled call."""
+        from excite.learning._kernels import remark2_batch
+
+        return remark2_batch(  # type: ignore[no-any-return]
+            np.ascontiguousarray(xs, dtype=float),
+            self._groups,
+            self._eq_projector,
+            self._kk,
+            self._weights_t,
+            np.ascontiguousarray(self._rhs(bounds)),
+            self.limits.zero_initial_acceleration,
+        )
 
     def _check(self, q0: ArrayLike) -> Array:
         try:
@@ -209,21 +209,17 @@ class Planner:
         f_best: float | None = None
         if self.n_candidates > 1 and hasattr(self.estimator, "candidates"):
             # With time to spare, look at up to 4k neighbours (a better basin beats more steps),
-            # nearest first, for at most a third of the budget.
-            count = self.n_candidates * (4 if deadline is not None else 1)
+            # nearest first, k at a time, for at most a third of the budget.
+            chunk = self.n_candidates
+            count = chunk * (4 if deadline is not None else 1)
             scout_until = start + (budget_ms or 0.0) * 1e-3 / 3
-            candidates = self.estimator.candidates(features, count)
-            x_best = self.postprocess(candidates[0], bounds)
-            f_best, seen = objective.value(x_best), 1
-            for cand in candidates[1:]:
-                if seen >= self.n_candidates and time.perf_counter() > scout_until:
-                    break
-                x = self.postprocess(cand, bounds)
-                f = objective.value(x)
-                seen += 1
-                if f < f_best:
-                    f_best, x_best = f, x
-            method = f"best of {seen} neighbours"
+            xs = self.postprocess_batch(self.estimator.candidates(features, count), bounds)
+            fs = objective.values(xs[:chunk])
+            while len(fs) < len(xs) and time.perf_counter() <= scout_until:
+                fs = np.concatenate([fs, objective.values(xs[len(fs) : len(fs) + chunk])])
+            best = int(np.argmin(fs))
+            x_best, f_best = xs[best], float(fs[best])
+            method = f"best of {len(fs)} neighbours"
         else:
             x_best = self.postprocess(self.estimator.predict_one(features), bounds)
             method = f"{self.meta['kind']} prediction"
