@@ -25,6 +25,8 @@ it measures
   lazily (on first access of ``traj.f``) and so is not in the plan() latency;
 - ``planner.plan(q0, budget_ms=10)`` on the 400 test q0: ratio median / p90 / max, elapsed
   (``traj.elapsed_s``) p50 / p99 / max and the fraction over 12 ms (budget + 20 %), feasibility;
+  after each of these calls a fixed numpy workload of ~5 ms runs as a control: the fraction of
+  its runs over 1.2x its own median is this machine's share of such overruns;
 - the design solver ``excite.design(model, q0, starts=8, rng=idx)`` on the test q0 (all 400, or
   ``--n-design``) in the same run: median / p90 seconds; the speed-up of each online method is
   design median / online p50 (paper Fig. 1).
@@ -165,14 +167,55 @@ def latency_us(
     return wall / 1e3, cpu / 1e3
 
 
-def summary_us(wall: np.ndarray, cpu: np.ndarray) -> dict[str, float]:
+def summary_us(wall: np.ndarray, cpu: np.ndarray, n_queries: int) -> dict[str, float]:
+    """p50 / p99 / max of all calls, and the p99 over queries of each query's median time over
+    the passes (calls i, i + n_queries, ...): a call slowed by the machine (a burst of stolen
+    time) does not move a per-query median, a query that is slow every time does."""
+    passes = wall.size // n_queries
+    per_query = np.median(wall[: passes * n_queries].reshape(passes, n_queries), axis=0)
     return {
         "p50": pct(wall, 50),
         "p99": pct(wall, 99),
         "max": float(wall.max()),
         "n": int(wall.size),
+        "passes": int(passes),
+        "p99_of_query_medians": pct(per_query, 99) if passes >= 3 else float("nan"),
         "cpu_p50": pct(cpu, 50),
         "cpu_p99": pct(cpu, 99),
+    }
+
+
+class FixedWork:
+    """A deterministic numpy workload of about ``ms`` milliseconds (calibrated once): timed next
+    to every budgeted plan() call, it shows how often this machine alone stretches a fixed
+    amount of work by more than 20 % (the budget target's margin)."""
+
+    def __init__(self, ms: float) -> None:
+        self._a = np.random.default_rng(0).normal(size=20_000)
+        self._reps = 1
+        t0 = time.perf_counter()
+        for _ in range(20):
+            self()
+        per_rep = (time.perf_counter() - t0) / 20
+        self._reps = max(1, round(ms * 1e-3 / per_rep))
+
+    def __call__(self) -> float:
+        total = 0.0
+        for _ in range(self._reps):
+            total += float(np.sum(np.sin(self._a)))
+        return total
+
+
+def control_stats(ms: np.ndarray) -> dict[str, float]:
+    """The fixed workload's times: median, p99, max (ms) and how many calls took over 1.2x the
+    median."""
+    med = float(np.median(ms))
+    return {
+        "median_ms": med,
+        "p99_ms": pct(ms, 99),
+        "max_ms": float(ms.max()),
+        "n_over_1.2x": int(np.sum(ms > 1.2 * med)),
+        "frac_over_1.2x": float(np.mean(ms > 1.2 * med)),
     }
 
 
@@ -235,12 +278,16 @@ def bench_method(
     lat_plan_f = latency_us(lambda q: planner.plan(q).f, q0s, min(args.queries, 1000))
 
     # plan with a 10 ms budget
-    b_ratio, b_elapsed, b_cpu, b_feas, b_steps = [], [], [], 0, []
+    b_ratio, b_elapsed, b_cpu, b_feas, b_steps, control_ms = [], [], [], 0, [], []
     budget = args.budget_ms
+    control = FixedWork(budget / 2)
     for q0, fo in zip(q0s, f_opt, strict=True):
         c1 = time.thread_time()
         traj = planner.plan(q0, budget_ms=budget)
         b_cpu.append(time.thread_time() - c1)
+        t1 = time.perf_counter()
+        control()
+        control_ms.append((time.perf_counter() - t1) * 1e3)
         b_elapsed.append(traj.elapsed_s)
         b_ratio.append(traj.f / fo)
         b_feas += feasible(model, spec, traj, q0)
@@ -269,9 +316,9 @@ def bench_method(
         "n_outside": n_out,
         "flagged_outside": flagged_out,
         "f_outside": stats(f_out),
-        "predict_us": summary_us(*lat_predict),
-        "plan_us": summary_us(*lat_plan),
-        "plan_with_f_us": summary_us(*lat_plan_f),
+        "predict_us": summary_us(*lat_predict, len(q0s)),
+        "plan_us": summary_us(*lat_plan, len(q0s)),
+        "plan_with_f_us": summary_us(*lat_plan_f, len(q0s)),
         "budget": {
             "budget_ms": budget,
             "ratio": stats(b_ratio, (50, 90, 99)),
@@ -292,6 +339,7 @@ def bench_method(
             "feasible": b_feas,
             "steps_median": float(np.median(b_steps)),
             "ratio_improved_vs_plain": float(np.mean(np.array(b_ratio) < ratios - 1e-12)),
+            "control": control_stats(np.array(control_ms)),
         },
         "per_query": {
             "ratio": ratios.tolist(),
@@ -336,23 +384,24 @@ def figures(results: dict[str, Any]) -> dict[str, Any]:
     for g in ("gp", "gp-ard"):
         if g in results:
             out[f"{g}_median<=1.03"] = results[g]["ratio"]["median"] <= TARGET["gp_median"]
-    fast = {k: r for k, r in results.items() if r["plan_us"]["p99"] <= TARGET["best_p99_us"]}
-    if fast:
-        best = min(fast, key=lambda k: fast[k]["ratio"]["median"])
-        r = fast[best]
-        out["best_online_method"] = best
-        out["best_median<=1.005_max<=1.03_at_p99<=1ms"] = (
-            r["ratio"]["median"] <= TARGET["best_median"]
-            and r["ratio"]["max"] <= TARGET["best_max"]
+    for tail in ("p99", "p99_of_query_medians"):  # all calls; per-query medians of 5 passes
+        suffix = "" if tail == "p99" else "_(query_medians)"
+        fast = {k: r for k, r in results.items() if r["plan_us"][tail] <= TARGET["best_p99_us"]}
+        best = min(fast, key=lambda k: fast[k]["ratio"]["median"]) if fast else None
+        out["best_online_method" + suffix] = best
+        out["best_median<=1.005_max<=1.03_at_p99<=1ms" + suffix] = best is not None and (
+            fast[best]["ratio"]["median"] <= TARGET["best_median"]
+            and fast[best]["ratio"]["max"] <= TARGET["best_max"]
         )
-    else:
-        out["best_online_method"] = None
-        out["best_median<=1.005_max<=1.03_at_p99<=1ms"] = False
     for k in ("poly", "gp", "gp-ard"):
         if k in results:
             p = results[k]["predict_us"]
             out[f"{k}_predict_p50<=50us_p99<=200us"] = (
                 p["p50"] <= TARGET["predict_p50_us"] and p["p99"] <= TARGET["predict_p99_us"]
+            )
+            out[f"{k}_predict_p50<=50us_p99<=200us_(query_medians)"] = (
+                p["p50"] <= TARGET["predict_p50_us"]
+                and p["p99_of_query_medians"] <= TARGET["predict_p99_us"]
             )
     for k, r in results.items():
         b = r["budget"]
@@ -367,8 +416,8 @@ def print_tables(results: dict[str, Any], design: dict[str, Any], figs: dict[str
     print("\n### Quality, feasibility, latency (plan without budget)\n")
     print(
         "| method | train s | f/f* median | p90 | max | feasible test | feasible outside Q "
-        "| predict p50 / p99 us | plan p50 / p99 us | plan+f p50 / p99 us | speed-up plan "
-        "| speed-up predict |"
+        "| predict p50 / p99 / p99 of query medians us | plan p50 / p99 / p99 of query medians us "
+        "| plan+f p50 / p99 us | speed-up plan | speed-up predict |"
     )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for k, r in results.items():
@@ -376,16 +425,17 @@ def print_tables(results: dict[str, Any], design: dict[str, Any], figs: dict[str
         print(
             f"| {k} | {r['train_s']:.1f} | {q['median']:.4f} | {q['p90']:.4f} | {q['max']:.4f} | "
             f"{r['feasible_test']}/{r['n_test']} | {r['feasible_outside']}/{r['n_outside']} | "
-            f"{p['p50']:.0f} / {p['p99']:.0f} | {pl['p50']:.0f} / {pl['p99']:.0f} | "
+            f"{p['p50']:.0f} / {p['p99']:.0f} / {p['p99_of_query_medians']:.0f} | "
+            f"{pl['p50']:.0f} / {pl['p99']:.0f} / {pl['p99_of_query_medians']:.0f} | "
             f"{pf['p50']:.0f} / {pf['p99']:.0f} | "
             f"{d_med / (pl['p50'] * 1e-6):,.0f}x | {d_med / (p['p50'] * 1e-6):,.0f}x |"
         )
     print("\n### plan(q0, budget_ms=10)\n")
     print(
         "| method | f/f* median | p90 | max | elapsed p50 / p99 / max ms | over 12 ms | CPU ms "
-        "p99 / max (over 12) | feasible | steps median | speed-up |"
+        "p99 / max (over 12) | feasible | steps median | speed-up | fixed work: over 1.2x median |"
     )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for k, r in results.items():
         b = r["budget"]
         q, e = b["ratio"], b["elapsed_ms"]
@@ -394,7 +444,9 @@ def print_tables(results: dict[str, Any], design: dict[str, Any], figs: dict[str
             f"{e['p50']:.2f} / {e['p99']:.2f} / {e['max']:.2f} | {100 * b['frac_over']:.1f}% "
             f"({b['n_over']}) | {b['cpu_ms']['p99']:.2f} / {b['cpu_ms']['max']:.2f} ({b['n_cpu_over']}) | "
             f"{b['feasible']}/{r['n_test']} | {b['steps_median']:.0f} | "
-            f"{d_med / (e['p50'] * 1e-3):,.0f}x |"
+            f"{d_med / (e['p50'] * 1e-3):,.0f}x | {100 * b['control']['frac_over_1.2x']:.1f}% "
+            f"({b['control']['n_over_1.2x']}; max {b['control']['max_ms']:.1f} ms for a "
+            f"{b['control']['median_ms']:.1f} ms median) |"
         )
     s = design["seconds"]
     print(
