@@ -177,11 +177,17 @@ def pinocchio_model_from_robot(model: Any) -> Any:
         axis = np.asarray(model.axes[i], dtype=float)
         aligned = [k for k in range(3) if np.allclose(axis, basis[k], atol=1e-15)]
         if model.prismatic[i]:
-            joint = ([pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ][aligned[0]]()
-                     if aligned else pin.JointModelPrismaticUnaligned(axis))
+            joint = (
+                [pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ][aligned[0]]()
+                if aligned
+                else pin.JointModelPrismaticUnaligned(axis)
+            )
         else:
-            joint = ([pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
-                     if aligned else pin.JointModelRevoluteUnaligned(axis))
+            joint = (
+                [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
+                if aligned
+                else pin.JointModelRevoluteUnaligned(axis)
+            )
         rot, trans = model.placements[i, :3, :3], model.placements[i, :3, 3]
         placement = pin.SE3(np.array(rot), np.array(trans))
         jid = pm.addJoint(parent, joint, placement, model.joint_names[i])

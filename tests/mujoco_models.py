@@ -40,8 +40,16 @@ def mujoco_urdf(path, lock_joints=None, payload=None, tip_joint=None, tiny_mass_
             link.remove(element)
         inertial = ET.SubElement(link, "inertial")
         ET.SubElement(inertial, "mass", value=repr(TINY_MASS))
-        ET.SubElement(inertial, "inertia", ixx=repr(TINY_MASS * 1e-3), iyy=repr(TINY_MASS * 1e-3),
-                      izz=repr(TINY_MASS * 1e-3), ixy="0", ixz="0", iyz="0")
+        ET.SubElement(
+            inertial,
+            "inertia",
+            ixx=repr(TINY_MASS * 1e-3),
+            iyy=repr(TINY_MASS * 1e-3),
+            izz=repr(TINY_MASS * 1e-3),
+            ixy="0",
+            ixz="0",
+            iyz="0",
+        )
     if payload is not None:
         tip = next(j for j in root.findall("joint") if j.get("name") == tip_joint)
         tip_link = tip.find("child").get("link")
@@ -50,10 +58,21 @@ def mujoco_urdf(path, lock_joints=None, payload=None, tip_joint=None, tiny_mass_
         ET.SubElement(inertial, "origin", xyz=_fmt(payload.com), rpy="0 0 0")
         ET.SubElement(inertial, "mass", value=repr(float(payload.mass)))
         i = payload.inertia_com
-        ET.SubElement(inertial, "inertia", **{
-            key: repr(float(i[r, c])) for key, (r, c) in
-            {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2),
-             "izz": (2, 2)}.items()})
+        ET.SubElement(
+            inertial,
+            "inertia",
+            **{
+                key: repr(float(i[r, c]))
+                for key, (r, c) in {
+                    "ixx": (0, 0),
+                    "ixy": (0, 1),
+                    "ixz": (0, 2),
+                    "iyy": (1, 1),
+                    "iyz": (1, 2),
+                    "izz": (2, 2),
+                }.items()
+            },
+        )
         joint = ET.SubElement(root, "joint", name=PAYLOAD_LINK + "_joint", type="fixed")
         ET.SubElement(joint, "parent", link=tip_link)
         ET.SubElement(joint, "child", link=PAYLOAD_LINK)
@@ -61,16 +80,20 @@ def mujoco_urdf(path, lock_joints=None, payload=None, tip_joint=None, tiny_mass_
     for element in root.findall("mujoco"):
         root.remove(element)
     extension = ET.SubElement(root, "mujoco")
-    ET.SubElement(extension, "compiler", discardvisual="true", fusestatic="false",
-                  balanceinertia="false")
+    ET.SubElement(
+        extension, "compiler", discardvisual="true", fusestatic="false", balanceinertia="false"
+    )
     return ET.tostring(root, encoding="unicode")
 
 
 def _massless_moving_links(path, lock_joints) -> list[str]:
     root = ET.parse(path).getroot()
-    moving_children = {j.find("child").get("link") for j in root.findall("joint")
-                        if j.get("type") in ("revolute", "continuous", "prismatic")
-                        and j.get("name") not in (lock_joints or {})}
+    moving_children = {
+        j.find("child").get("link")
+        for j in root.findall("joint")
+        if j.get("type") in ("revolute", "continuous", "prismatic")
+        and j.get("name") not in (lock_joints or {})
+    }
     out = []
     for link in root.findall("link"):
         mass = link.find("inertial/mass")
@@ -84,13 +107,15 @@ def load_mujoco(spec, payload=None, tip_joint=None):
     tiny: list[str] = []
     try:
         mm = mujoco.MjModel.from_xml_string(
-            mujoco_urdf(spec.path, spec.lock_joints, payload, tip_joint))
+            mujoco_urdf(spec.path, spec.lock_joints, payload, tip_joint)
+        )
     except ValueError as err:
         if "mass" not in str(err):
             raise
         tiny = _massless_moving_links(spec.path, spec.lock_joints)
         mm = mujoco.MjModel.from_xml_string(
-            mujoco_urdf(spec.path, spec.lock_joints, payload, tip_joint, tiny))
+            mujoco_urdf(spec.path, spec.lock_joints, payload, tip_joint, tiny)
+        )
     mm.dof_damping[:] = 0.0
     mm.dof_frictionloss[:] = 0.0
     mm.dof_armature[:] = 0.0

@@ -37,8 +37,13 @@ def run_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
 
 
 def test_version_subprocess():
-    proc = subprocess.run([sys.executable, "-m", "excite.cli", "--version"],
-                          capture_output=True, text=True, timeout=60, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "excite.cli", "--version"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"excite {excite.__version__}"
     assert proc.stderr == ""
@@ -88,8 +93,12 @@ def test_design_json(capsys):
     for peak_key, bound_key in (("q_offset", "q_range"), ("dq", "dq_max"), ("ddq", "ddq_max")):
         peak, bound = np.array(data["peak"][peak_key]), np.array(data["bounds"][bound_key])
         assert np.all(peak <= bound + 1e-8)
-    assert data["spec"] == {"omega_f": np.pi / 2, "n_harmonics": 3, "duration": 4.0,
-                            "n_samples": 100}
+    assert data["spec"] == {
+        "omega_f": np.pi / 2,
+        "n_harmonics": 3,
+        "duration": 4.0,
+        "n_samples": 100,
+    }
     # deterministic: --seed 0 by default, the same design as the library gives
     from excite.robot import load_robot
 
@@ -132,21 +141,24 @@ def test_design_plot_writes_png(capsys, tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-@pytest.mark.parametrize("argv, match", [
-    (["--q0", "0.1,0.2,0.3"], r"q0 must have shape \(6,\)"),
-    (["--q0", "0.1,-0.4,0.3,0,0.2,0,0.5"], r"q0 must have shape \(6,\)"),
-    (["--q0", "nan,-0.4,0.3,0,0.2,0"], "q0 contains NaN"),
-    (["--q0", "0.1,-0.4,4,0,0.2,0"], r"q0\[2\] = 4 is outside joint 'joint3' limits"),
-    (["--q0", Q0, "--q-range", "0"], "q_range must be positive"),
-    (["--q0", Q0, "--q-range=-0.5"], "q_range must be positive"),
-    (["--q0", Q0, "--ddq-max=-1"], "ddq_max must be positive"),
-    (["--q0", Q0, "--dq-max", "0"], "dq_max must be positive"),
-    (["--q0", Q0, "--harmonics", "0"], "n_harmonics must be a positive integer"),
-    (["--q0", Q0, "--torque-payload=-2"], "torque_payload_mass must be >= 0"),
-    (["--q0", "0.1,-0.4,3.141592653589793,0,0.2,0"], "no room to move"),
-    (["--robot", "kuka_unknown", "--q0", Q0], "unknown robot 'kuka_unknown'"),
-    (["--q0", Q0], None),
-])
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["--q0", "0.1,0.2,0.3"], r"q0 must have shape \(6,\)"),
+        (["--q0", "0.1,-0.4,0.3,0,0.2,0,0.5"], r"q0 must have shape \(6,\)"),
+        (["--q0", "nan,-0.4,0.3,0,0.2,0"], "q0 contains NaN"),
+        (["--q0", "0.1,-0.4,4,0,0.2,0"], r"q0\[2\] = 4 is outside joint 'joint3' limits"),
+        (["--q0", Q0, "--q-range", "0"], "q_range must be positive"),
+        (["--q0", Q0, "--q-range=-0.5"], "q_range must be positive"),
+        (["--q0", Q0, "--ddq-max=-1"], "ddq_max must be positive"),
+        (["--q0", Q0, "--dq-max", "0"], "dq_max must be positive"),
+        (["--q0", Q0, "--harmonics", "0"], "n_harmonics must be a positive integer"),
+        (["--q0", Q0, "--torque-payload=-2"], "torque_payload_mass must be >= 0"),
+        (["--q0", "0.1,-0.4,3.141592653589793,0,0.2,0"], "no room to move"),
+        (["--robot", "kuka_unknown", "--q0", Q0], "unknown robot 'kuka_unknown'"),
+        (["--q0", Q0], None),
+    ],
+)
 def test_design_errors_exit_2_with_one_line(capsys, argv, match):
     if match is None:  # a valid call, as a control: the error cases fail for their own reason
         assert main(["design", *argv, "--starts", "1"]) == 0

@@ -172,8 +172,9 @@ def test_torque_payload_option_scales_down_a_violating_design():
     # scaled down uniformly from the unconstrained design
     s = res.amplitudes.A[0] / free.amplitudes.A[0]
     assert 0 < s < 1
-    np.testing.assert_allclose(res.amplitudes.vector, s * free.amplitudes.vector,
-                               rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(
+        res.amplitudes.vector, s * free.amplitudes.vector, rtol=1e-9, atol=1e-15
+    )
     assert_feasible(res, q0, limits)
 
 
@@ -222,8 +223,9 @@ def test_callable_module_form():
     assert_feasible(res, q0_of(0), Limits())
     # it forwards to design(): same arguments, same result
     same = excite.design(ur5e(), q0_of(0), starts=2, rng=3)
-    np.testing.assert_array_equal(same.amplitudes.vector,
-                                  design(ur5e(), q0_of(0), starts=2, rng=3).amplitudes.vector)
+    np.testing.assert_array_equal(
+        same.amplitudes.vector, design(ur5e(), q0_of(0), starts=2, rng=3).amplitudes.vector
+    )
     assert callable(excite.design) and excite.design.design is design
 
 

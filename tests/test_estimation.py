@@ -60,6 +60,7 @@ EMPTY = InertialParameters.point_mass(0.0, (0.0, 0.0, 0.0))
 
 # -- shared set-up ----------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def ur5e():
     return load_robot("ur5e")
@@ -116,6 +117,7 @@ def assert_sdp_feasible(phi) -> None:
 
 # -- noise-free recovery ----------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("method", METHODS)
 def test_noise_free_recovers_payload(method, ur5e, states, y_l):
     rng = np.random.default_rng(7)
@@ -142,6 +144,7 @@ def test_relative_error_is_the_paper_metric():
 
 
 # -- paper noise ------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def paper_noise_estimates(ur5e, states, y_l):
@@ -201,6 +204,7 @@ def test_hard_case_tiny_payload_heavy_noise(ur5e, states, y_l):
 
 # -- ellipsoid / COM box ----------------------------------------------------------------------
 
+
 def test_ellipsoid_keeps_com_inside(ur5e, states, y_l):
     """An ellipsoid that excludes the true COM (|c| = 6.4 cm, ellipsoid radius 4 cm around the
     origin): the estimate's whole mass, hence its COM, stays inside."""
@@ -233,6 +237,7 @@ def test_com_box_keeps_com_inside(method, ur5e, states, y_l):
 
 # -- covariance -------------------------------------------------------------------------------
 
+
 def test_ols_covariance_is_calibrated(ur5e, states, y_l):
     """With 'absolute' (homoscedastic) noise the OLS covariance sigma^2 (Y^T Y)^-1 predicts the
     spread of phi_hat: z-scores over many draws have unit standard deviation."""
@@ -259,6 +264,7 @@ def test_covariance_only_for_least_squares(paper_noise_estimates):
 
 
 # -- rank deficiency and input errors ---------------------------------------------------------
+
 
 def _rank_deficient_problem(ur5e):
     _, q, dq, ddq = only_last_joint_moves()
@@ -322,6 +328,7 @@ def test_tau_may_be_given_per_joint(ur5e, states, y_l):
 
 # -- noise models -----------------------------------------------------------------------------
 
+
 def _draws(model, states, noise, n_draws, payload=PAYLOAD_2KG):
     out = [simulate_torques(model, payload, *states, noise, rng=s) for s in range(n_draws)]
     return out[0], np.array([m.measured - m.true for m in out])
@@ -364,8 +371,12 @@ def test_absolute_noise_per_joint(ur5e, states):
 def test_measurement_parts(ur5e, states, y_l):
     meas = simulate_torques(ur5e, PAYLOAD_2KG, *states, NoiseModel("paper", 0.01), rng=3)
     np.testing.assert_array_equal(meas.load, meas.measured - meas.links)
-    np.testing.assert_allclose((meas.true - meas.links).ravel(), y_l @ PAYLOAD_2KG.to_phi(),
-                               rtol=1e-9, atol=1e-9 * np.abs(meas.true).max())
+    np.testing.assert_allclose(
+        (meas.true - meas.links).ravel(),
+        y_l @ PAYLOAD_2KG.to_phi(),
+        rtol=1e-9,
+        atol=1e-9 * np.abs(meas.true).max(),
+    )
     exact = simulate_torques(ur5e, PAYLOAD_2KG, *states, NoiseModel("none"), rng=3)
     np.testing.assert_array_equal(exact.measured, exact.true)
     assert exact.measured is not exact.true
@@ -399,6 +410,7 @@ def test_noise_model_validation():
 
 # -- tool frame -------------------------------------------------------------------------------
 
+
 def test_tool_frame_round_trip(ur5e, states, y_l):
     tau = load_torque(ur5e, PAYLOAD_2KG, states, NoiseModel("none"), None)
     est = estimate_payload(y_l, tau, "lmi")
@@ -412,8 +424,11 @@ def test_tool_frame_round_trip(ur5e, states, y_l):
     np.testing.assert_allclose(back.inertia_com, est.payload.inertia_com, atol=1e-12)
     np.testing.assert_allclose(back.to_phi(), est.phi, rtol=1e-9, atol=1e-12)
     # the inertia about the COM keeps its principal moments
-    np.testing.assert_allclose(np.linalg.eigvalsh(tool.inertia_com),
-                               np.linalg.eigvalsh(est.payload.inertia_com), atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.eigvalsh(tool.inertia_com),
+        np.linalg.eigvalsh(est.payload.inertia_com),
+        atol=1e-12,
+    )
 
 
 def test_tool_frame_needs_positive_mass(ur5e, states, y_l):
@@ -425,6 +440,7 @@ def test_tool_frame_needs_positive_mass(ur5e, states, y_l):
 
 
 # -- logs -------------------------------------------------------------------------------------
+
 
 def test_log_round_trip_with_derivatives(tmp_path, optimal, ur5e):
     t, q, dq, ddq = optimal.resample(100.0)
@@ -561,6 +577,7 @@ def test_log_too_short_to_differentiate(tmp_path):
 
 # -- CLI --------------------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def run_100hz(optimal):
     """The optimal trajectory streamed at 100 Hz (401 samples)."""
@@ -569,7 +586,9 @@ def run_100hz(optimal):
 
 def _simulated_log(path, model, payload, run, seed, noise=0.01, derivatives=True):
     t, q, dq, ddq = run
-    tau = simulate_torques(model, payload, q, dq, ddq, NoiseModel("paper", noise), rng=seed).measured
+    tau = simulate_torques(
+        model, payload, q, dq, ddq, NoiseModel("paper", noise), rng=seed
+    ).measured
     return write_log(path, t, q, tau, dq if derivatives else None, ddq if derivatives else None)
 
 
@@ -612,7 +631,9 @@ def test_cli_estimate_with_baseline(tmp_path, capsys, ur5e, run_100hz):
     assert abs(out["payload"]["mass"] - 2.0) <= 0.03 * 2.0
     assert "baseline" in out["info"]["torque_source"]
     for method in ("ols", "wls", "sdp"):
-        out = _estimate_json(capsys, ["--log", str(log), "--baseline", str(base), "--method", method])
+        out = _estimate_json(
+            capsys, ["--log", str(log), "--baseline", str(base), "--method", method]
+        )
         assert abs(out["payload"]["mass"] - 2.0) <= 0.03 * 2.0, method
         assert out["info"]["method"] == method
 

@@ -38,7 +38,8 @@ TIP_LINK = "wrist_3_link"
 Q0 = np.array([0.3, -1.2, 1.1, -1.4, -1.5, 0.4])
 RATE_HZ = 100.0
 PAYLOAD = InertialParameters.box(2.0, (0.08, 0.10, 0.12)).transformed(
-    Rotation.from_euler("xyz", [0.3, -0.2, 0.5]).as_matrix(), np.array([0.01, -0.02, 0.06]))
+    Rotation.from_euler("xyz", [0.3, -0.2, 0.5]).as_matrix(), np.array([0.01, -0.02, 0.06])
+)
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +47,9 @@ def setup():
     path = erd_urdf(UR5)
     model = load_urdf(path)
     assert model.joint_names[-1] == "wrist_3_joint"
-    mm, _ = load_mujoco(SimpleNamespace(path=path, lock_joints={}), PAYLOAD, tip_joint="wrist_3_joint")
+    mm, _ = load_mujoco(
+        SimpleNamespace(path=path, lock_joints={}), PAYLOAD, tip_joint="wrist_3_joint"
+    )
     # MuJoCo's payload body hangs off wrist_3_link with the payload's mass
     body = mm.body(PAYLOAD_LINK)
     assert mm.body(int(body.parentid[0])).name == TIP_LINK
@@ -81,13 +84,18 @@ def test_cli_estimates_mujoco_payload(setup, tmp_path, capsys):
     out, err = capsys.readouterr()
     assert code == 0, err
     result = json.loads(out)
-    est = InertialParameters(result["payload"]["mass"], np.array(result["payload"]["com"]),
-                             np.array(result["payload"]["inertia_com"]))
+    est = InertialParameters(
+        result["payload"]["mass"],
+        np.array(result["payload"]["com"]),
+        np.array(result["payload"]["inertia_com"]),
+    )
     err_phi = relative_error(est.to_phi(), PAYLOAD.to_phi())
     err_mass = abs(est.mass - PAYLOAD.mass) / PAYLOAD.mass
     err_com = np.linalg.norm(est.com - PAYLOAD.com)
-    print(f"MuJoCo UR5, 1 % noise, {len(t)} samples: phi error {err_phi:.4f}, "
-          f"mass error {100 * err_mass:.2f} %, COM error {1000 * err_com:.2f} mm")
+    print(
+        f"MuJoCo UR5, 1 % noise, {len(t)} samples: phi error {err_phi:.4f}, "
+        f"mass error {100 * err_mass:.2f} %, COM error {1000 * err_com:.2f} mm"
+    )
     assert result["info"]["rank"] == 10 and result["info"]["consistent"]
     assert result["info"]["samples"] == len(t)
     assert err_phi <= 0.03

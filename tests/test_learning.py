@@ -675,6 +675,38 @@ def test_plan_result_trajectory_helpers(planners):
     assert traj.elapsed_s > 0 and traj.method == "gp prediction"
 
 
+def test_budget_is_kept_on_a_clock_driven_by_the_evaluations(planners, monkeypatch):
+    """On a fake clock that moves only when f (or f and its gradient) is evaluated, 0.4 ms per
+    trajectory, plan(budget_ms=10) never ends past the budget: the planner reads the clock before
+    every evaluation. (On real clocks this machine adds its own stalls: see BENCHMARKS.md.)"""
+    import excite.learning.planner as planner_module
+    from excite.design.solver import _SlsqpProblem
+
+    now = [0.0]
+    cost = 0.4e-3
+    monkeypatch.setattr(planner_module, "_clock", lambda: now[0])
+
+    def costly(method, per_row=False):
+        def wrapped(self, x, *args):
+            now[0] += cost * (len(x) if per_row else 1)
+            return method(self, x, *args)
+
+        return wrapped
+
+    monkeypatch.setattr(ExcitationObjective, "value", costly(ExcitationObjective.value))
+    monkeypatch.setattr(ExcitationObjective, "values", costly(ExcitationObjective.values, True))
+    monkeypatch.setattr(_SlsqpProblem, "fun", costly(_SlsqpProblem.fun))
+    used = []
+    for kind, planner in planners.items():
+        for q0 in q0_inside(5, seed=11):
+            now[0] = 0.0
+            traj = planner.plan(q0, budget_ms=10)
+            assert now[0] <= 10e-3 + 1e-12, (kind, now[0], traj.method)
+            assert traj.elapsed_s == now[0]
+            used.append(now[0])
+    assert max(used) >= 9e-3  # the budget was spent, not skipped
+
+
 def test_refine_outside_uses_a_budget(planners):
     q0 = q0_outside(1, seed=14)[0]
     traj = planners["poly"].plan(q0, refine_outside=True)

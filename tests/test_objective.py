@@ -38,8 +38,9 @@ def random_q0(rng: np.random.Generator, name: str) -> np.ndarray:
     return q0
 
 
-def feasible_x(name: str, q0: np.ndarray, per_joint: bool, rng: np.random.Generator,
-               scale: float = 1.0) -> np.ndarray:
+def feasible_x(
+    name: str, q0: np.ndarray, per_joint: bool, rng: np.random.Generator, scale: float = 1.0
+) -> np.ndarray:
     """Solver variables of a random feasible design (Remark 2), times ``scale``."""
     model = robot(name)
     bounds = joint_bounds(model, q0, Limits())
@@ -85,8 +86,14 @@ def test_gradient_matches_finite_differences(name, per_joint, criterion, scaled)
     n_checked = 0
     for _ in range(2):
         q0 = random_q0(rng, name)
-        obj = ExcitationObjective(model, q0, SPEC, per_joint=per_joint, criterion=criterion,
-                                  column_scale=COLUMN_SCALE if scaled else None)
+        obj = ExcitationObjective(
+            model,
+            q0,
+            SPEC,
+            per_joint=per_joint,
+            criterion=criterion,
+            column_scale=COLUMN_SCALE if scaled else None,
+        )
         for scale, cond_lo, cond_hi in points:
             x = feasible_x(name, q0, per_joint, rng, scale)
             rep = obj.report(x)
@@ -113,8 +120,9 @@ def test_gradient_matches_differences_of_value(per_joint, rng):
         x = feasible_x(name, q0, per_joint, rng)
         _, g = obj.value_and_grad(x)
         h = 1e-6 * np.max(np.abs(x))
-        ref = np.array([(obj.value(x + h * e) - obj.value(x - h * e)) / (2 * h)
-                        for e in np.eye(x.size)])
+        ref = np.array(
+            [(obj.value(x + h * e) - obj.value(x - h * e)) / (2 * h) for e in np.eye(x.size)]
+        )
         assert_grad_close(g, ref)
 
 
@@ -315,8 +323,11 @@ def test_report_values_match_the_svd(criterion, rng):
     x = feasible_x("ur5e", q0, False, rng)
     sv = np.linalg.svd(obj.regressor(x) * COLUMN_SCALE, compute_uv=False)
     rep = obj.report(x)
-    expected = {"paper": sv[0] / sv[-1] + 1 / sv[-1], "cond": sv[0] / sv[-1],
-                "logdet": -2 * np.sum(np.log(sv))}[criterion]
+    expected = {
+        "paper": sv[0] / sv[-1] + 1 / sv[-1],
+        "cond": sv[0] / sv[-1],
+        "logdet": -2 * np.sum(np.log(sv)),
+    }[criterion]
     assert rep.status == "ok"
     assert rep.f == pytest.approx(expected, rel=1e-12)
     assert rep.cond == pytest.approx(sv[0] / sv[-1], rel=1e-12)

@@ -88,8 +88,10 @@ def test_payload_torque_matches_mj_inverse(mujoco_arm, rng, make_states, make_pa
         tol = tolerance(tiny, 2.0, np.max(np.abs(loaded)))
         ours_loaded = inverse_dynamics(model.with_payload(payload), q, dq, ddq)
         err_tau = rel_err(ours_loaded, loaded)
-        err_y = float(np.max(np.abs((y @ payload.to_phi()).reshape(loaded.shape) - (loaded - base)))
-                      / np.max(np.abs(loaded)))
+        err_y = float(
+            np.max(np.abs((y @ payload.to_phi()).reshape(loaded.shape) - (loaded - base)))
+            / np.max(np.abs(loaded))
+        )
         print(f"{model.name}: payload tau {err_tau:.3e}, Y_L phi_L vs MuJoCo tau'-tau {err_y:.3e}")
         assert err_tau <= tol
         assert err_y <= tol

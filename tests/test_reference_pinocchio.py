@@ -79,8 +79,12 @@ def pin_configuration(pm, q: np.ndarray) -> np.ndarray:
 
 def pin_rnea(pm, q, dq, ddq) -> np.ndarray:
     data = pm.createData()
-    return np.array([pin.rnea(pm, data, pin_configuration(pm, qj), vj, aj).copy()
-                     for qj, vj, aj in zip(q, dq, ddq, strict=True)])
+    return np.array(
+        [
+            pin.rnea(pm, data, pin_configuration(pm, qj), vj, aj).copy()
+            for qj, vj, aj in zip(q, dq, ddq, strict=True)
+        ]
+    )
 
 
 def pin_regressors(pm, q, dq, ddq) -> np.ndarray:
@@ -100,7 +104,8 @@ def with_pin_payload(pm, payload):
     pm2 = pm.copy()
     last = pm2.njoints - 1
     pm2.inertias[last] = pm2.inertias[last] + pin.Inertia(
-        float(payload.mass), np.array(payload.com), np.array(payload.inertia_com))
+        float(payload.mass), np.array(payload.com), np.array(payload.inertia_com)
+    )
     return pm2
 
 
@@ -142,9 +147,11 @@ def test_inverse_dynamics_matches_rnea(arm_models, rng, make_states, make_payloa
     q, dq, ddq = make_states(rng, N_SAMPLES, model.n_joints)
     assert_rel(inverse_dynamics(model, q, dq, ddq), pin_rnea(pm, q, dq, ddq), f"{model.name} rnea")
     payload = make_payload(rng)
-    assert_rel(inverse_dynamics(model.with_payload(payload), q, dq, ddq),
-               pin_rnea(with_pin_payload(pm, payload), q, dq, ddq),
-               f"{model.name} rnea with payload")
+    assert_rel(
+        inverse_dynamics(model.with_payload(payload), q, dq, ddq),
+        pin_rnea(with_pin_payload(pm, payload), q, dq, ddq),
+        f"{model.name} rnea with payload",
+    )
 
 
 @pytest.mark.parametrize("reference", [False, True], ids=["kernel", "numpy"])
@@ -167,8 +174,11 @@ def test_full_regressor_matches(arm_models, rng, make_states):
     got = full_regressor(model, q, dq, ddq)
     assert_rel(got, expected, f"{model.name} full regressor")
     # and it reproduces the torques with our link parameters
-    assert_rel(got @ model.link_phi.reshape(-1), inverse_dynamics(model, q, dq, ddq).reshape(-1),
-               f"{model.name} full regressor @ phi")
+    assert_rel(
+        got @ model.link_phi.reshape(-1),
+        inverse_dynamics(model, q, dq, ddq).reshape(-1),
+        f"{model.name} full regressor @ phi",
+    )
 
 
 def test_payload_regressor_predicts_payload_torque(arm_models, rng, make_states, make_payload):
@@ -185,8 +195,9 @@ def test_payload_regressor_predicts_payload_torque(arm_models, rng, make_states,
         print(f"{model.name} Y_L phi_L vs tau' - tau: max relative deviation {err:.3e}")
         assert err <= RTOL
         # the same against pinocchio's torques
-        pin_diff = (pin_rnea(with_pin_payload(pm, payload), q, dq, ddq)
-                    - pin_rnea(pm, q, dq, ddq)).reshape(-1)
+        pin_diff = (
+            pin_rnea(with_pin_payload(pm, payload), q, dq, ddq) - pin_rnea(pm, q, dq, ddq)
+        ).reshape(-1)
         assert np.max(np.abs(y @ payload.to_phi() - pin_diff)) / scale <= RTOL
 
 
@@ -228,12 +239,19 @@ def test_builtin_matches_pinocchio(builtin_models, rng, make_states, make_payloa
     assert_rel(inverse_dynamics(model, q, dq, ddq), pin_rnea(pm, q, dq, ddq), f"{model.name} rnea")
     regs = pin_regressors(pm, q, dq, ddq)
     for reference in (False, True):
-        assert_rel(payload_regressor(model, q, dq, ddq, reference=reference),
-                   regs[:, :, -10:].reshape(-1, 10), f"{model.name} payload regressor")
-    assert_rel(full_regressor(model, q, dq, ddq), regs.reshape(-1, 10 * n),
-               f"{model.name} full regressor")
+        assert_rel(
+            payload_regressor(model, q, dq, ddq, reference=reference),
+            regs[:, :, -10:].reshape(-1, 10),
+            f"{model.name} payload regressor",
+        )
+    assert_rel(
+        full_regressor(model, q, dq, ddq), regs.reshape(-1, 10 * n), f"{model.name} full regressor"
+    )
     payload = make_payload(rng)
     pm_loaded = pm.copy()
     pm_loaded.inertias[n] = pm_loaded.inertias[n] + pinocchio_inertia(payload.to_phi())
-    assert_rel(inverse_dynamics(model.with_payload(payload), q, dq, ddq),
-               pin_rnea(pm_loaded, q, dq, ddq), f"{model.name} rnea with payload")
+    assert_rel(
+        inverse_dynamics(model.with_payload(payload), q, dq, ddq),
+        pin_rnea(pm_loaded, q, dq, ddq),
+        f"{model.name} rnea with payload",
+    )

@@ -37,8 +37,9 @@ def ur5e():
     return load_robot("ur5e")
 
 
-def random_amplitudes(rng: np.random.Generator, per_joint: bool = False, n: int = 6,
-                      k: int = K, scale: float = 0.3) -> Amplitudes:
+def random_amplitudes(
+    rng: np.random.Generator, per_joint: bool = False, n: int = 6, k: int = K, scale: float = 0.3
+) -> Amplitudes:
     shape = (n, k) if per_joint else (k,)
     return Amplitudes(rng.normal(0.0, scale, shape), rng.normal(0.0, scale, shape))
 
@@ -72,15 +73,18 @@ def test_spec_times_are_j_times_period_over_n_not_linspace():
     np.testing.assert_allclose(t2, np.arange(8) * 0.25, rtol=0, atol=1e-15)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"omega_f": 0.0}, "omega_f must be positive"),
-    ({"omega_f": -1.0}, "omega_f must be positive"),
-    ({"omega_f": np.nan}, "omega_f must be positive"),
-    ({"duration": np.inf}, "duration must be positive"),
-    ({"n_harmonics": 0}, "n_harmonics must be a positive integer"),
-    ({"n_harmonics": 2.5}, "n_harmonics must be a positive integer"),
-    ({"n_samples": -3}, "n_samples must be a positive integer"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"omega_f": 0.0}, "omega_f must be positive"),
+        ({"omega_f": -1.0}, "omega_f must be positive"),
+        ({"omega_f": np.nan}, "omega_f must be positive"),
+        ({"duration": np.inf}, "duration must be positive"),
+        ({"n_harmonics": 0}, "n_harmonics must be a positive integer"),
+        ({"n_harmonics": 2.5}, "n_harmonics must be a positive integer"),
+        ({"n_samples": -3}, "n_samples must be a positive integer"),
+    ],
+)
 def test_spec_rejects_bad_values(kwargs, match):
     with pytest.raises(InvalidValueError, match=match):
         TrajectorySpec(**kwargs)
@@ -314,8 +318,13 @@ def test_projection_gives_q0_and_rest_at_t0(rng, ur5e, method, per_joint):
 def test_projection_with_zero_initial_acceleration(rng, ur5e, method, per_joint):
     bounds = joint_bounds(ur5e, Q0, Limits(zero_initial_acceleration=True))
     for _ in range(5):
-        amp = project(random_amplitudes(rng, per_joint=per_joint), SPEC, bounds, method=method,
-                      zero_initial_acceleration=True)
+        amp = project(
+            random_amplitudes(rng, per_joint=per_joint),
+            SPEC,
+            bounds,
+            method=method,
+            zero_initial_acceleration=True,
+        )
         q, dq, ddq = FourierTrajectory(SPEC, Q0, amp).at(0.0)
         np.testing.assert_allclose(q, Q0, rtol=0, atol=1e-12)
         np.testing.assert_allclose(dq, 0.0, rtol=0, atol=1e-12)
@@ -502,10 +511,18 @@ def test_limits_defaults_are_table_one():
     assert lim.torque_payload_mass is None
 
 
-@pytest.mark.parametrize("kwargs", [
-    {"q_range": 0.0}, {"q_range": -0.1}, {"dq_max": 0.0}, {"ddq_max": -4.0},
-    {"ddq_max": np.nan}, {"q_range": [0.1, 0.2, -0.1, 0.1, 0.1, 0.1]}, {"q_range": np.ones((2, 3))},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"q_range": 0.0},
+        {"q_range": -0.1},
+        {"dq_max": 0.0},
+        {"ddq_max": -4.0},
+        {"ddq_max": np.nan},
+        {"q_range": [0.1, 0.2, -0.1, 0.1, 0.1, 0.1]},
+        {"q_range": np.ones((2, 3))},
+    ],
+)
 def test_limits_reject_nonpositive_values(kwargs):
     name = next(iter(kwargs))
     with pytest.raises(InvalidValueError, match=f"{name} must be positive"):

@@ -33,6 +33,7 @@ from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectoryS
 
 Array = NDArray[np.float64]
 DEFAULT_MODEL = "ur5e-knn.excite"
+_clock = time.perf_counter  # the planner's clock, s (a module attribute: tests drive it)
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,7 +197,7 @@ class Planner:
         the result is then computed when first read). refine_outside: refine with a 20 ms
         budget when q0 is outside the training region and no budget is given.
         """
-        start = time.perf_counter()
+        start = _clock()
         q = self._check(q0)
         bounds = self._bounds(q)
         lo, hi = self.region
@@ -215,7 +216,7 @@ class Planner:
             scout_until = start + (budget_ms or 0.0) * 1e-3 / 3
             xs = self.postprocess_batch(self.estimator.candidates(features, count), bounds)
             fs = objective.values(xs[:chunk])
-            while len(fs) < len(xs) and time.perf_counter() <= scout_until:
+            while len(fs) < len(xs) and _clock() <= scout_until:
                 fs = np.concatenate([fs, objective.values(xs[len(fs) : len(fs) + chunk])])
             best = int(np.argmin(fs))
             x_best, f_best = xs[best], float(fs[best])
@@ -225,7 +226,7 @@ class Planner:
             method = f"{self.meta['kind']} prediction"
         steps = 0
         if deadline is not None:
-            x_best, f_best, steps = self._refine(objective, x_best, bounds, deadline)
+            x_best, f_best, steps = self._refine(objective, x_best, f_best, bounds, deadline)
             method += f" + {steps} correction steps"
         amp = Amplitudes.from_vector(
             x_best, self.spec.n_harmonics, self.robot.n_joints if self.per_joint else None
@@ -236,7 +237,7 @@ class Planner:
             amp,
             in_training_region=inside,
             refined_steps=steps,
-            elapsed_s=time.perf_counter() - start,
+            elapsed_s=_clock() - start,
             method=method,
             _objective=objective,
         )
@@ -245,18 +246,24 @@ class Planner:
         return traj
 
     def _refine(
-        self, objective: ExcitationObjective, x: Array, bounds: Array, deadline: float
+        self,
+        objective: ExcitationObjective,
+        x: Array,
+        f0: float | None,
+        bounds: Array,
+        deadline: float,
     ) -> tuple[Array, float, int]:
         """SLSQP iterations of Problem 1 from x until ``deadline``; each iterate is
         post-processed back into the constraint set and the best feasible point seen is returned
-        with its f and the number of improving iterations. The clock is checked before every
-        objective evaluation, so the overrun is at most one evaluation."""
+        with its f and the number of improving iterations (f0: f at x, if known). The clock is
+        checked before every objective evaluation, so the overrun is at most one evaluation."""
         from scipy.optimize import minimize
 
         from excite.design.solver import _SlsqpProblem
         from excite.trajectory.constraints import Bounds
 
-        f0 = objective.value(x)
+        if f0 is None:
+            f0 = objective.value(x)
         if not np.isfinite(f0):
             return x, f0, 0
         problem = _SlsqpProblem(objective, Bounds(*bounds), self.limits)
@@ -264,16 +271,16 @@ class Planner:
         cost = [0.0]  # slowest objective evaluation so far, s
 
         def fun(z: Array) -> tuple[float, Array]:
-            start = time.perf_counter()
+            start = _clock()
             if start + 2.0 * cost[0] > deadline:
                 raise _OutOfTime
             f, g = problem.fun(z)
-            cost[0] = max(cost[0], time.perf_counter() - start)
+            cost[0] = max(cost[0], _clock() - start)
             return f / f0, g / f0
 
         def callback(zk: Array) -> None:
             nonlocal best_f, best_x, improved
-            if time.perf_counter() + cost[0] > deadline:
+            if _clock() + cost[0] > deadline:
                 raise _OutOfTime
             candidate = self.postprocess(zk, bounds)
             f = objective.value(candidate)
