@@ -15,12 +15,15 @@ configuration, each into a fresh temporary SQLite store:
 
 For each: the wall time of the ``generate`` call (including pool start-up), the time to the first
 stored instance, and the rate both *including* start-up (stored / wall) and *excluding* it
-(timed from the first finished instance to the last: (stored - 1) / span, from the progress
-callback). Printed: speed-up of 2 local workers over 1 and the Dask / local-pool ratio (both on
-the rates excluding start-up), and a check that the three stores hold bitwise-identical rows
-(q0, amplitudes, f, cond, sigma_min, iterations, status by idx). Should a configuration store
-fewer rows than asked, the missing idx are listed, the rows in common are compared, and the
-same call is made once more on that store (a resume) to see whether that completes it.
+(timed from the first stored instance to the last: (stored - first) / span, from the progress
+callback, where "first" counts the instances stored within 20 ms of the first one: Dask
+delivers its results ``excite.dataset.generate.DASK_CHUNK`` at a time, and the rows of the
+first delivery were solved before the span begins). Printed: speed-up of 2 local workers over 1
+and the Dask / local-pool ratio (both on the rates excluding start-up), and a check that the
+three stores hold bitwise-identical rows (q0, amplitudes, f, cond, sigma_min, iterations,
+status by idx). Should a configuration store fewer rows than asked, the missing idx are
+listed, the rows in common are compared, and the same call is made once more on that store (a
+resume) to see whether that completes it.
 
 ``--full`` also generates the paper's data set, M = 2000 instances, with 2 local workers and
 reports its wall time end to end (pool start-up included; target: under 5 minutes).
@@ -120,6 +123,7 @@ def timed_generate(
         store.close()
     solved = len(stamps)
     span = stamps[-1] - stamps[0] if solved >= 2 else float("nan")
+    first = sum(1 for t in stamps if t <= stamps[0] + 0.02) if stamps else 0
     return {
         "loadavg_before": load,
         "asked": n,
@@ -131,7 +135,10 @@ def timed_generate(
         "first_result_s": stamps[0] - t0 if stamps else float("nan"),
         "span_first_to_last_s": span,
         "rate_incl_startup": solved / wall if wall > 0 else float("nan"),
-        "rate_excl_startup": (solved - 1) / span if solved >= 2 and span > 0 else float("nan"),
+        "first_delivery": first,
+        "rate_excl_startup": (solved - first) / span
+        if solved > first and span > 0
+        else float("nan"),
         "median_solve_s": float(np.median(arrays["time_s"]))
         if arrays["idx"].size
         else float("nan"),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import importlib
 import json
 import os
 import re
@@ -505,6 +506,21 @@ def test_dask_run_stores_every_instance(dask_run):
     # the first submit window once used zip(queue, range(2 * n_workers)), which swallowed
     # task 2 * n_workers (idx 4 here); fixed with islice in 211d6a0
     assert dask_run[1]["idx"].tolist() == list(range(8))
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 3])
+def test_dask_chunks_of_any_size_give_every_row_once(
+    model, reference, dask_client, tmp_path, monkeypatch, chunk
+):
+    # N_REF = 10 in chunks of 1 or 2 is more than the submit window (2 per worker) holds; 3
+    # leaves a short last chunk
+    # the module (excite.dataset.generate is the function)
+    monkeypatch.setattr(importlib.import_module("excite.dataset.generate"), "DASK_CHUNK", chunk)
+    path = tmp_path / f"chunk{chunk}.sqlite"
+    with generate(model, N_REF, path, seed=0, solver=SOLVER, scheduler=dask_client) as store:
+        arrays = store.arrays(status=None)
+    assert arrays["idx"].tolist() == list(range(N_REF))
+    assert_same_results(arrays, reference[1], slice(0, N_REF))
 
 
 def _callback_state(dask_worker) -> dict[str, tuple[float, bool]]:

@@ -33,6 +33,7 @@ from excite.trajectory.constraints import Limits
 from excite.trajectory.fourier import TrajectorySpec
 
 Array = NDArray[np.float64]
+DASK_CHUNK = 4  # instances per Dask task
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 FINGERPRINT = (
     "robot_hash",
@@ -244,22 +245,31 @@ def _restore_dask_worker(dask_worker: Any, saved: dict[str, tuple[float, bool]])
             callback.start()
 
 
+def solve_tasks(tasks: list[Task]) -> list[dict[str, Any]]:
+    """:func:`solve_task` for each of a few tasks: one Dask task, one round trip."""
+    return [solve_task(task) for task in tasks]
+
+
 def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]:
-    """Solve tasks on a Dask cluster (address string or Client), yielding rows as they finish."""
+    """Solve tasks on a Dask cluster (address string or Client), yielding rows as they finish.
+
+    Instances travel ``DASK_CHUNK`` to a Dask task: a solve (~0.1 s) is shorter than Dask's
+    per-task overhead likes, and on a small machine the scheduler's share of the cores is taken
+    from the workers."""
     from distributed import Client, as_completed
 
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         saved = client.run(_prepare_dask_worker)
-        queue = iter(tasks)
-        window = [client.submit(solve_task, t, pure=False) for t in islice(queue, 2 * n_workers)]
+        chunks = (tasks[i : i + DASK_CHUNK] for i in range(0, len(tasks), DASK_CHUNK))
+        window = [client.submit(solve_tasks, c, pure=False) for c in islice(chunks, 2 * n_workers)]
         results = as_completed(window)
         for future in results:
-            yield future.result()
-            nxt = next(queue, None)
+            yield from future.result()
+            nxt = next(chunks, None)
             if nxt is not None:
-                results.add(client.submit(solve_task, nxt, pure=False))
+                results.add(client.submit(solve_tasks, nxt, pure=False))
         for address, changes in saved.items():
             client.run(_restore_dask_worker, workers=[address], on_error="ignore", saved=changes)
     finally:
