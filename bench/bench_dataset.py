@@ -32,7 +32,7 @@ Run
 ---
     python bench/bench_dataset.py                       # n = 200 per configuration
     python bench/bench_dataset.py --n 50                # quicker
-    python bench/bench_dataset.py --full --json bench/results/bench_dataset.json
+    python bench/bench_dataset.py --n 300 --repeats 3 --full --json bench/results/bench_dataset.json
 
 It prints a markdown-like table and, with --json, writes date, CPU (model name, os.cpu_count()),
 versions, settings, the load average (/proc/loadavg) before each run, and the results. Timings
@@ -178,9 +178,45 @@ def fmt(v: float, spec: str = ".2f") -> str:
     return "n/a" if v is None or not np.isfinite(v) else format(v, spec)
 
 
+LOCAL_1, LOCAL_2, DASK_2 = "local, 1 worker", "local, 2 workers", "Dask LocalCluster, 2 workers"
+
+
+def start_dask() -> tuple[Any, Any, float]:
+    """A 2-worker LocalCluster with the README's batch settings, its client, start-up seconds."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    t0 = time.perf_counter()
+    # Settings for CPU-bound batch work (README, "Running on a Dask cluster"): no statistical
+    # profiler, a slow system monitor, no work stealing.
+    with dask.config.set(DASK_BATCH_CONFIG):
+        cluster = LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        )
+    client = Client(cluster)
+    client.wait_for_workers(2, timeout=120)
+    return cluster, client, time.perf_counter() - t0
+
+
+def ratio_stats(values: list[float]) -> dict[str, Any]:
+    return {
+        "median": float(np.median(values)),
+        "min": min(values),
+        "max": max(values),
+        "all": values,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=200, help="instances per configuration (200)")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="runs of each configuration, order alternating (3)"
+    )
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument("--starts", type=int, default=8, help="solver starts per instance (8)")
     parser.add_argument(
@@ -193,134 +229,130 @@ def main(argv: list[str] | None = None) -> int:
     model = load_robot("ur5e")
     solver = SolverSettings(starts=args.starts)
     load_start = loadavg()
-    results: dict[str, dict[str, Any]] = {}
-    extra: dict[str, Any] = {}
     print(
         f"excite {excite.__version__}: ur5e, Table I, {args.starts} starts, n = {args.n}, "
-        f"seed {args.seed}; "
+        f"{args.repeats} repeats, seed {args.seed}; "
         f"{cpu_model()}, {os.cpu_count()} CPUs; load {load_start}",
         flush=True,
     )
+    configs: list[tuple[str, dict[str, Any]]] = [
+        (LOCAL_1, {"workers": 1}),
+        (LOCAL_2, {"workers": 2}),
+    ]
+    cluster = client = None
+    cluster_start_s = None
+    if not args.no_dask:
+        try:
+            cluster, client, cluster_start_s = start_dask()
+        except ImportError:
+            print("  distributed not installed: no Dask run", flush=True)
+        else:
+            configs.append((DASK_2, {"scheduler": client}))
 
-    with tempfile.TemporaryDirectory(prefix="bench_dataset_") as tmp_dir:
-        tmp = Path(tmp_dir)
-        for label, workers in (("local, 1 worker", 1), ("local, 2 workers", 2)):
-            print(f"  running {label} ...", flush=True)
-            results[label] = timed_generate(
-                model, args.n, tmp / f"w{workers}.sqlite", args.seed, solver, workers=workers
-            )
-        dask_label = "Dask LocalCluster, 2 workers"
-        if not args.no_dask:
-            try:
-                from distributed import Client, LocalCluster
-            except ImportError:
-                print("  distributed not installed: no Dask run", flush=True)
-            else:
-                print(f"  running {dask_label} ...", flush=True)
-                t0 = time.perf_counter()
-                import dask
-
-                # Settings for CPU-bound batch work (README, "Running on a Dask cluster"): no
-                # statistical profiler, a slow system monitor, no work stealing.
-                with dask.config.set(DASK_BATCH_CONFIG):
-                    cluster = LocalCluster(
-                        n_workers=2,
-                        threads_per_worker=1,
-                        processes=True,
-                        host="127.0.0.1",
-                        dashboard_address=None,
-                    )
-                client = Client(cluster)
-                try:
-                    client.wait_for_workers(2, timeout=120)
-                    extra["dask_cluster_start_s"] = time.perf_counter() - t0
-                    path = tmp / "dask.sqlite"
-                    results[dask_label] = timed_generate(
-                        model, args.n, path, args.seed, solver, scheduler=client
-                    )
-                    if results[dask_label]["stored"] < args.n:  # see whether a resume completes it
-                        print(
-                            "  Dask run stored fewer rows than asked; resuming once ...", flush=True
+    results: dict[str, list[dict[str, Any]]] = {label: [] for label, _ in configs}
+    resumed: dict[str, dict[str, Any]] = {}
+    full = None
+    try:
+        with tempfile.TemporaryDirectory(prefix="bench_dataset_") as tmp_dir:
+            tmp = Path(tmp_dir)
+            for rep in range(args.repeats):  # l1, l2, dask, then dask, l2, l1, ...: drift cancels
+                for label, where in configs if rep % 2 == 0 else configs[::-1]:
+                    print(f"  repeat {rep + 1}: {label} ...", flush=True)
+                    path = tmp / f"config{[c for c, _ in configs].index(label)}-repeat{rep}.sqlite"
+                    r = timed_generate(model, args.n, path, args.seed, solver, **where)
+                    results[label].append(r)
+                    if r["stored"] < args.n:  # see whether a resume completes it
+                        print(f"  {label} stored fewer rows than asked; resuming once", flush=True)
+                        resumed[f"{label}, repeat {rep + 1}"] = timed_generate(
+                            model, args.n, path, args.seed, solver, **where
                         )
-                        results[dask_label + " (resumed)"] = timed_generate(
-                            model, args.n, path, args.seed, solver, scheduler=client
-                        )
-                finally:
-                    client.close()
-                    cluster.close()
+            if args.full:
+                print(f"  the paper's data set, M = {PAPER_M}, 2 local workers ...", flush=True)
+                full = timed_generate(
+                    model, PAPER_M, tmp / "full.sqlite", args.seed, solver, workers=2
+                )
+                f = full["_arrays"]["f"][full["_arrays"]["status"] == "ok"]
+                full["f_min_median_max"] = (
+                    [float(f.min()), float(np.median(f)), float(f.max())] if f.size else None
+                )
+                full["target_s"] = TARGET_FULL_S
+                full["under_target"] = bool(full["wall_s"] < TARGET_FULL_S)
+    finally:
+        if client is not None:
+            client.close()
+            cluster.close()
 
-        full = None
-        if args.full:
-            print(f"  running the paper's data set, M = {PAPER_M}, 2 local workers ...", flush=True)
-            full = timed_generate(model, PAPER_M, tmp / "full.sqlite", args.seed, solver, workers=2)
-            f = full["_arrays"]["f"][full["_arrays"]["status"] == "ok"]
-            full["f_min_median_max"] = (
-                [float(f.min()), float(np.median(f)), float(f.max())] if f.size else None
-            )
-            full["target_s"] = TARGET_FULL_S
-            full["under_target"] = bool(full["wall_s"] < TARGET_FULL_S)
-
-    # ---- comparisons
-    one, two = results["local, 1 worker"], results["local, 2 workers"]
-    comparisons = {"local 2 vs local 1": compare(one["_arrays"], two["_arrays"])}
-    if dask_label in results:
-        comparisons["Dask vs local 2"] = compare(two["_arrays"], results[dask_label]["_arrays"])
-        if dask_label + " (resumed)" in results:
-            comparisons["Dask (resumed) vs local 2"] = compare(
-                two["_arrays"], results[dask_label + " (resumed)"]["_arrays"]
-            )
-    speedup = {
-        "incl_startup": two["rate_incl_startup"] / one["rate_incl_startup"],
-        "excl_startup": two["rate_excl_startup"] / one["rate_excl_startup"],
+    # ---- comparisons: every run against the first 2-worker local run
+    base = results[LOCAL_2][0]["_arrays"]
+    comparisons = {
+        f"{label} #{i + 1} vs {LOCAL_2} #1": compare(base, r["_arrays"])
+        for label, runs in results.items()
+        for i, r in enumerate(runs)
+        if not (label == LOCAL_2 and i == 0)
     }
-    dask_ratio = None
-    if dask_label in results:
-        d = results[dask_label]
-        dask_ratio = {
-            "incl_startup": d["rate_incl_startup"] / two["rate_incl_startup"],
-            "excl_startup": d["rate_excl_startup"] / two["rate_excl_startup"],
+    comparisons.update(
+        {
+            f"{name} (resumed) vs {LOCAL_2} #1": compare(base, r["_arrays"])
+            for name, r in resumed.items()
         }
+    )
+    ratios: dict[str, dict[str, Any]] = {}
+    for key in ("excl_startup", "incl_startup"):
+        rate = f"rate_{key}"
+        pairs = {"speedup_2_vs_1": (LOCAL_2, LOCAL_1), "dask_vs_local_2": (DASK_2, LOCAL_2)}
+        for name, (num, den) in pairs.items():
+            if num in results:
+                per_rep = [
+                    a[rate] / b[rate] for a, b in zip(results[num], results[den], strict=True)
+                ]
+                ratios.setdefault(name, {})[key] = ratio_stats(per_rep)
 
     # ---- table
     print()
     print(
-        "| configuration | stored/asked | wall s | first result s | rate incl. start-up /s "
+        "| configuration | runs | stored/asked | wall s | first result s | rate incl. start-up /s "
         "| rate excl. start-up /s | median solve s |"
     )
-    print("|---|---|---|---|---|---|---|")
-    rows = dict(results)
+    print("|---|---|---|---|---|---|---|---|")
+    rows = {label: runs for label, runs in results.items()}
     if full is not None:
-        rows[f"full M = {PAPER_M}, local, 2 workers"] = full
-    for label, r in rows.items():
+        rows[f"full M = {PAPER_M}, local, 2 workers"] = [full]
+    for label, runs in rows.items():
+
+        def med(key: str, runs: list[dict[str, Any]] = runs) -> float:
+            return float(np.median([r[key] for r in runs]))
+
+        stored = "+".join(str(r["stored"]) for r in runs)
         print(
-            f"| {label} | {r['stored']}/{r['asked']} (new {r['solved_now']}) "
-            f"| {fmt(r['wall_s'], '.1f')} | {fmt(r['first_result_s'])} "
-            f"| {fmt(r['rate_incl_startup'])} | {fmt(r['rate_excl_startup'])} "
-            f"| {fmt(r['median_solve_s'], '.3f')} |"
+            f"| {label} | {len(runs)} | {stored}/{runs[0]['asked']} "
+            f"| {fmt(med('wall_s'), '.1f')} | {fmt(med('first_result_s'))} "
+            f"| {fmt(med('rate_incl_startup'))} | {fmt(med('rate_excl_startup'))} "
+            f"({', '.join(fmt(r['rate_excl_startup']) for r in runs)}) "
+            f"| {fmt(med('median_solve_s'), '.3f')} |"
         )
-    print()
-    print(
-        f"speed-up 2 local workers vs 1: {fmt(speedup['excl_startup'])}x excluding start-up, "
-        f"{fmt(speedup['incl_startup'])}x including"
-    )
-    if dask_ratio is not None:
-        print(
-            f"Dask / local-pool rate (2 workers each): {fmt(dask_ratio['excl_startup'])} excluding "
-            f"start-up, {fmt(dask_ratio['incl_startup'])} including "
-            f"(cluster start-up {fmt(extra.get('dask_cluster_start_s', float('nan')), '.1f')} s, "
-            "not included)"
-        )
+    print("(medians over the runs; rates excluding start-up of each run in brackets)\n")
+    for name, what in (
+        ("speedup_2_vs_1", "speed-up 2 local workers vs 1"),
+        ("dask_vs_local_2", "Dask / local-pool rate (2 workers each)"),
+    ):
+        if name in ratios:
+            r = ratios[name]["excl_startup"]
+            print(
+                f"{what}: median {fmt(r['median'])} excluding start-up "
+                f"(runs: {', '.join(fmt(v) for v in r['all'])}); including: "
+                f"{fmt(ratios[name]['incl_startup']['median'])}"
+            )
+    if cluster_start_s is not None:
+        print(f"Dask cluster start-up {cluster_start_s:.1f} s (not included)")
+    identical = all(c["identical"] for c in comparisons.values())
+    print(f"rows of all {len(comparisons) + 1} runs bitwise identical: {identical}")
     for name, c in comparisons.items():
-        status = (
-            "identical"
-            if c["identical"]
-            else (
-                f"NOT identical: {c['common_rows']} rows in common, bitwise equal there: "
-                f"{c['bitwise_equal_on_common']}; only in first {c['only_in_first']}, "
+        if not c["identical"]:
+            print(
+                f"  {name}: NOT identical: {c['common_rows']} rows in common, bitwise equal "
+                f"there: {c['bitwise_equal_on_common']}; only in first {c['only_in_first']}, "
                 f"only in second {c['only_in_second']}"
             )
-        )
-        print(f"rows, {name}: {status}")
     if full is not None:
         fm = full["f_min_median_max"]
         print(
@@ -351,17 +383,20 @@ def main(argv: list[str] | None = None) -> int:
                 "robot": "ur5e",
                 "robot_hash": model.content_hash,
                 "n": args.n,
+                "repeats": args.repeats,
                 "seed": args.seed,
                 "solver": solver.to_dict(),
                 "spec": TrajectorySpec().to_dict(),
                 "limits": Limits().to_dict(),
                 "sampler": "uniform",
+                "dask_config": DASK_BATCH_CONFIG,
                 "full_M": PAPER_M if args.full else None,
             },
-            "results": {k: clean(v) for k, v in results.items()},
-            "dask_cluster_start_s": extra.get("dask_cluster_start_s"),
-            "speedup_2_vs_1": speedup,
-            "dask_vs_local_2": dask_ratio,
+            "results": {k: [clean(r) for r in v] for k, v in results.items()},
+            "resumed": {k: clean(v) for k, v in resumed.items()},
+            "dask_cluster_start_s": cluster_start_s,
+            "ratios": ratios,
+            "rows_identical": identical,
             "row_comparisons": comparisons,
             "full": clean(full) if full is not None else None,
         }

@@ -7,6 +7,6 @@ cd "$(dirname "$0")/.."
 mkdir -p bench/results
 python bench/bench_regressor.py --json bench/results/bench_regressor.json
 python bench/bench_design.py --json bench/results/bench_design.json
-python bench/bench_dataset.py --n 500 --full --json bench/results/bench_dataset.json
+python bench/bench_dataset.py --n 300 --repeats 3 --full --json bench/results/bench_dataset.json
 python bench/bench_online.py --json bench/results/bench_online.json
 python bench/bench_estimation.py --json bench/results/bench_estimation.json
