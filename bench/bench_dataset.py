@@ -235,30 +235,35 @@ def main(argv: list[str] | None = None) -> int:
         f"{cpu_model()}, {os.cpu_count()} CPUs; load {load_start}",
         flush=True,
     )
-    configs: list[tuple[str, dict[str, Any]]] = [
-        (LOCAL_1, {"workers": 1}),
-        (LOCAL_2, {"workers": 2}),
-    ]
-    cluster = client = None
-    cluster_start_s = None
+    # The Dask cluster is started for each Dask run and closed after it: alive, its scheduler and
+    # nannies would share this process (and its GIL) with the in-process 1-worker run.
+    configs = [LOCAL_1, LOCAL_2]
     if not args.no_dask:
         try:
-            cluster, client, cluster_start_s = start_dask()
+            import distributed  # noqa: F401
         except ImportError:
             print("  distributed not installed: no Dask run", flush=True)
         else:
-            configs.append((DASK_2, {"scheduler": client}))
-
-    results: dict[str, list[dict[str, Any]]] = {label: [] for label, _ in configs}
+            configs.append(DASK_2)
+    results: dict[str, list[dict[str, Any]]] = {label: [] for label in configs}
     resumed: dict[str, dict[str, Any]] = {}
+    cluster_start_s: list[float] = []
     full = None
-    try:
-        with tempfile.TemporaryDirectory(prefix="bench_dataset_") as tmp_dir:
-            tmp = Path(tmp_dir)
-            for rep in range(args.repeats):  # l1, l2, dask, then dask, l2, l1, ...: drift cancels
-                for label, where in configs if rep % 2 == 0 else configs[::-1]:
-                    print(f"  repeat {rep + 1}: {label} ...", flush=True)
-                    path = tmp / f"config{[c for c, _ in configs].index(label)}-repeat{rep}.sqlite"
+    with tempfile.TemporaryDirectory(prefix="bench_dataset_") as tmp_dir:
+        tmp = Path(tmp_dir)
+        for rep in range(args.repeats):  # l1, l2, dask, then dask, l2, l1, ...: drift cancels
+            for label in configs if rep % 2 == 0 else configs[::-1]:
+                print(f"  repeat {rep + 1}: {label} ...", flush=True)
+                path = tmp / f"config{configs.index(label)}-repeat{rep}.sqlite"
+                cluster: Any = None
+                client: Any = None
+                try:
+                    if label == DASK_2:
+                        cluster, client, started = start_dask()
+                        cluster_start_s.append(started)
+                        where: dict[str, Any] = {"scheduler": client}
+                    else:
+                        where = {"workers": 1 if label == LOCAL_1 else 2}
                     r = timed_generate(model, args.n, path, args.seed, solver, **where)
                     results[label].append(r)
                     if r["stored"] < args.n:  # see whether a resume completes it
@@ -266,21 +271,19 @@ def main(argv: list[str] | None = None) -> int:
                         resumed[f"{label}, repeat {rep + 1}"] = timed_generate(
                             model, args.n, path, args.seed, solver, **where
                         )
-            if args.full:
-                print(f"  the paper's data set, M = {PAPER_M}, 2 local workers ...", flush=True)
-                full = timed_generate(
-                    model, PAPER_M, tmp / "full.sqlite", args.seed, solver, workers=2
-                )
-                f = full["_arrays"]["f"][full["_arrays"]["status"] == "ok"]
-                full["f_min_median_max"] = (
-                    [float(f.min()), float(np.median(f)), float(f.max())] if f.size else None
-                )
-                full["target_s"] = TARGET_FULL_S
-                full["under_target"] = bool(full["wall_s"] < TARGET_FULL_S)
-    finally:
-        if client is not None:
-            client.close()
-            cluster.close()
+                finally:
+                    if client is not None:
+                        client.close()
+                        cluster.close()
+        if args.full:
+            print(f"  the paper's data set, M = {PAPER_M}, 2 local workers ...", flush=True)
+            full = timed_generate(model, PAPER_M, tmp / "full.sqlite", args.seed, solver, workers=2)
+            f = full["_arrays"]["f"][full["_arrays"]["status"] == "ok"]
+            full["f_min_median_max"] = (
+                [float(f.min()), float(np.median(f)), float(f.max())] if f.size else None
+            )
+            full["target_s"] = TARGET_FULL_S
+            full["under_target"] = bool(full["wall_s"] < TARGET_FULL_S)
 
     # ---- comparisons: every run against the first 2-worker local run
     base = results[LOCAL_2][0]["_arrays"]
@@ -342,8 +345,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"(runs: {', '.join(fmt(v) for v in r['all'])}); including: "
                 f"{fmt(ratios[name]['incl_startup']['median'])}"
             )
-    if cluster_start_s is not None:
-        print(f"Dask cluster start-up {cluster_start_s:.1f} s (not included)")
+    if cluster_start_s:
+        print(f"Dask cluster start-up {np.median(cluster_start_s):.1f} s median (not included)")
     identical = all(c["identical"] for c in comparisons.values())
     print(f"rows of all {len(comparisons) + 1} runs bitwise identical: {identical}")
     for name, c in comparisons.items():

@@ -105,6 +105,7 @@ class Planner:
         )
         self._objective.value_and_grad(x)
         self._objective.values(x[None])
+        self.estimator.predict_one(np.zeros(len(self.inputs)))
 
     @classmethod
     def load(cls, path: str | Path | None = None, robot: RobotModel | None = None) -> Planner:
