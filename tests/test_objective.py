@@ -143,6 +143,29 @@ def test_very_ill_conditioned_point_is_in_range():
     assert 3e8 <= rep.cond <= 1.0 / RANK_TOL
 
 
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+@pytest.mark.parametrize("criterion", CRITERIA)
+def test_values_of_a_batch_equal_value_row_by_row(per_joint, criterion, rng):
+    """The batched kernel (one call for the planner's candidates) against value(), bitwise,
+    with a rank-deficient row (inf) mixed in."""
+    q0 = random_q0(rng, "ur5e")
+    obj = ExcitationObjective(robot("ur5e"), q0, SPEC, per_joint, criterion)
+    batch = np.array(
+        [feasible_x("ur5e", q0, per_joint, rng) for _ in range(4)] + [np.zeros(obj.n_variables)]
+    )
+    expected = np.array([obj.value(x) for x in batch])
+    np.testing.assert_array_equal(obj.values(batch), expected)
+    assert np.isinf(expected[-1]) and np.all(np.isfinite(expected[:-1]))
+
+
+def test_values_takes_the_svd_route_for_a_very_ill_conditioned_row():
+    obj, x_ill = _very_ill_conditioned_point()
+    x_ok = feasible_x("puma560", obj.q0, False, np.random.default_rng(1))
+    batch = np.array([x_ok, x_ill, x_ok])
+    np.testing.assert_array_equal(obj.values(batch), [obj.value(x) for x in batch])
+    np.testing.assert_allclose(obj.values(x_ill[None])[0], obj.report(x_ill).f, rtol=1e-9)
+
+
 def test_gradient_accurate_at_very_ill_conditioned_point():
     obj, x = _very_ill_conditioned_point()
     _, g = obj.value_and_grad(x)

@@ -171,12 +171,15 @@ class ExcitationObjective:
         lam = objective_eigenvalues_kernel(
             *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
         )
+        gram = lam[:, -1] > _GRAM_RATIO**2 * lam[:, 0]
+        sv = np.sqrt(lam[gram])
         out = np.empty(len(x))
-        for i, row in enumerate(lam):
-            if row[-1] > _GRAM_RATIO**2 * row[0]:
-                out[i] = _criterion(self.criterion, np.sqrt(row))[0]
-            else:
-                out[i] = self.value(x[i])
+        if self.criterion == "paper":  # the same operations as _criterion, row by row
+            out[gram] = sv[:, 0] / sv[:, -1] + 1.0 / sv[:, -1]
+        else:
+            out[gram] = [_criterion(self.criterion, row)[0] for row in sv]
+        for i in np.flatnonzero(~gram):
+            out[i] = self.value(x[i])
         return out
 
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:

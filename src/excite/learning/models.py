@@ -256,7 +256,8 @@ class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
         if z.shape != (self.n_features_in_,):
             raise ValueError(f"x must have shape ({self.n_features_in_},), got {z.shape}")
         k = min(k or self.k, len(self.x_train_))
-        dist = np.einsum("md,md->m", self.x_train_ - z, self.x_train_ - z)
+        diff = self.x_train_ - z
+        dist = np.einsum("md,md->m", diff, diff)
         nearest = np.argpartition(dist, k - 1)[:k] if k < len(dist) else np.arange(len(dist))
         return self.y_train_[nearest[np.argsort(dist[nearest])]]
 
