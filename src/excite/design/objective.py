@@ -41,19 +41,28 @@ class ObjectiveReport:
     status: str
 
 
+def _criterion_value(name: str, sv: Array) -> Array:
+    """Criterion ``name`` at singular values sv (..., r), descending along the last axis: (...)."""
+    s_max, s_min = sv[..., 0], sv[..., -1]
+    if name == "paper":
+        return s_max / s_min + 1.0 / s_min
+    if name == "cond":
+        return s_max / s_min
+    if name == "logdet":
+        return -2.0 * np.sum(np.log(sv), axis=-1)
+    raise InvalidValueError(f"unknown criterion {name!r}; use one of {CRITERIA}")
+
+
 def _criterion(name: str, sv: Array) -> tuple[float, Array]:
     """Value and derivative dF/dsigma of criterion ``name`` at singular values sv (descending)."""
+    value = float(_criterion_value(name, sv))
     s_max, s_min = sv[0], sv[-1]
-    d = np.zeros_like(sv)
-    if name == "paper":
-        d[0], d[-1] = 1.0 / s_min, -(s_max + 1.0) / s_min**2
-        return s_max / s_min + 1.0 / s_min, d
-    if name == "cond":
-        d[0], d[-1] = 1.0 / s_min, -s_max / s_min**2
-        return s_max / s_min, d
     if name == "logdet":
-        return float(-2.0 * np.sum(np.log(sv))), -2.0 / sv
-    raise InvalidValueError(f"unknown criterion {name!r}; use one of {CRITERIA}")
+        return value, -2.0 / sv
+    d = np.zeros_like(sv)
+    d[0] = 1.0 / s_min
+    d[-1] = -(s_max + 1.0) / s_min**2 if name == "paper" else -s_max / s_min**2
+    return value, d
 
 
 class ExcitationObjective:
@@ -150,13 +159,13 @@ class ExcitationObjective:
         sv = np.asarray(np.linalg.svd(y, compute_uv=False), dtype=float)
         if sv[0] == 0 or sv[-1] <= RANK_TOL * sv[0]:
             return ObjectiveReport(np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient")
-        f, _ = _criterion(self.criterion, sv)
+        f = _criterion_value(self.criterion, sv)
         return ObjectiveReport(float(f), float(sv[0] / sv[-1]), float(sv[-1]), float(sv[0]), "ok")
 
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
         _, sv, _, _, deficient = self._evaluate(self._check(x))
-        return np.inf if deficient else _criterion(self.criterion, sv)[0]
+        return np.inf if deficient else float(_criterion_value(self.criterion, sv))
 
     def values(self, xs: ArrayLike) -> Array:
         """f for a batch of solver variables xs (m, n_variables): (m,), in one compiled call
@@ -172,12 +181,8 @@ class ExcitationObjective:
             *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
         )
         gram = lam[:, -1] > _GRAM_RATIO**2 * lam[:, 0]
-        sv = np.sqrt(lam[gram])
         out = np.empty(len(x))
-        if self.criterion == "paper":  # the same operations as _criterion, row by row
-            out[gram] = sv[:, 0] / sv[:, -1] + 1.0 / sv[:, -1]
-        else:
-            out[gram] = [_criterion(self.criterion, row)[0] for row in sv]
+        out[gram] = _criterion_value(self.criterion, np.sqrt(lam[gram]))
         for i in np.flatnonzero(~gram):
             out[i] = self.value(x[i])
         return out

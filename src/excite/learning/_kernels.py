@@ -3,7 +3,8 @@
 ``se_exponents`` and ``weighted_sums`` are the two halves of a Gaussian-process prediction
 around one ``np.exp`` (numpy's SIMD exp; numba's would call libm per element), and
 ``remark2_batch`` is the planner's post-processing (Remark 2) for a batch of amplitude vectors.
-Plain IEEE arithmetic (no fastmath): the loops are laid out so that they need none to be fast.
+The loops are laid out so that they vectorise without fastmath; only the GP's weighted sums
+allow reassociation.
 """
 
 from __future__ import annotations
