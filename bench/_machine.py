@@ -1,4 +1,5 @@
-"""What every benchmark records about the machine and the code it ran on."""
+"""What every benchmark shares: what it records about the machine and the code it ran on
+(CPU, load, package versions, git state, source hash), percentiles, and strict JSON output."""
 
 from __future__ import annotations
 
@@ -6,7 +7,13 @@ import hashlib
 import os
 import platform
 import subprocess
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from excite._json import dumps
 
 
 def cpu_model() -> str:
@@ -69,3 +76,27 @@ def source_hash() -> str:
         h.update(str(f.relative_to(pkg)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
+
+
+def versions(*distributions: str) -> dict[str, str | None]:
+    """Python's, excite's and the named distributions' versions (None: not installed)."""
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for name in ("excite", *distributions):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def pct(values: Any, q: float) -> float:
+    """q-th percentile of the finite values (nan if there are none)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.percentile(v, q)) if v.size else float("nan")
+
+
+def write_json(path: Path, result: dict[str, Any], indent: int = 2) -> None:
+    """Write a benchmark's results as strict JSON (inf and nan as null)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(dumps(result, indent=indent) + "\n")

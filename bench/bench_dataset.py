@@ -35,7 +35,7 @@ Run
     python bench/bench_dataset.py --n 300 --repeats 3 --full --json bench/results/bench_dataset.json
 
 It prints a markdown-like table and, with --json, writes date, CPU (model name, os.cpu_count()),
-versions, settings, the load average (/proc/loadavg) before each run, and the results. Timings
+versions, settings, the load average before each run, and the results. Timings
 are wall-clock on whatever else runs on the machine.
 """
 
@@ -43,9 +43,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -53,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _machine import cpu_model
+from _machine import cpu_model, loadavg, machine, versions, write_json
 
 import excite
 from excite.dataset import Progress, SolverSettings, generate
@@ -63,23 +61,6 @@ from excite.trajectory import Limits, TrajectorySpec
 COMPARE = ("q0", "amplitudes", "f", "cond", "sigma_min", "iterations", "status")
 PAPER_M = 2000
 TARGET_FULL_S = 300.0
-
-
-def loadavg() -> str | None:
-    try:
-        return Path("/proc/loadavg").read_text().strip()
-    except OSError:
-        return None
-
-
-def versions() -> dict[str, str]:
-    out = {"python": platform.python_version(), "excite": excite.__version__}
-    for name in ("numpy", "scipy", "numba", "dask", "distributed"):
-        try:
-            out[name] = __import__(name).__version__
-        except ImportError:
-            out[name] = "not installed"
-    return out
 
 
 DASK_BATCH_CONFIG = {
@@ -161,19 +142,6 @@ def compare(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, Any
         "per_column": equal,
         "identical": all(equal.values()) and common.size == a["idx"].size == b["idx"].size,
     }
-
-
-def finite_json(value: Any) -> Any:
-    """Strict JSON: non-finite floats (e.g. the unbounded dq_max) become null."""
-    if isinstance(value, dict):
-        return {str(k): finite_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_json(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if np.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    return value
 
 
 def fmt(v: float, spec: str = ".2f") -> str:
@@ -377,13 +345,8 @@ def main(argv: list[str] | None = None) -> int:
         out = {
             "benchmark": "bench_dataset",
             "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-            "machine": {
-                "cpu_model": cpu_model(),
-                "cpu_count": os.cpu_count(),
-                "platform": platform.platform(),
-            },
-            "versions": versions(),
-            "loadavg": {"start": load_start, "end": load_end},
+            "machine": machine(load_start),
+            "versions": versions("numpy", "scipy", "numba", "dask", "distributed"),
             "settings": {
                 "robot": "ur5e",
                 "robot_hash": model.content_hash,
@@ -405,8 +368,7 @@ def main(argv: list[str] | None = None) -> int:
             "row_comparisons": comparisons,
             "full": clean(full) if full is not None else None,
         }
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(finite_json(out), indent=2, allow_nan=False) + "\n")
+        write_json(args.json, out)
         print(f"wrote {args.json}")
     return 0
 

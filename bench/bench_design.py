@@ -57,16 +57,13 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
-import platform
 import sys
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
-import scipy
-from _machine import git_state, loadavg, machine, source_hash
+from _machine import git_state, loadavg, machine, pct, source_hash, versions, write_json
 from scipy.optimize import minimize
 
 import excite
@@ -268,12 +265,6 @@ def per_call_time(fn, x, reps: int, blocks: int) -> float:
             fn(x)
         out.append((time.perf_counter() - t0) / reps)
     return float(np.median(out))
-
-
-def pct(values, q) -> float:
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    return float(np.percentile(v, q)) if v.size else float("nan")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -735,14 +726,7 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "bench_design",
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "machine": machine(load_start),
-        "versions": {
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "scipy": scipy.__version__,
-            "pinocchio": pin.__version__,
-            "numba": __import__("numba").__version__,
-            "excite": excite.__version__,
-        },
+        "versions": versions("numpy", "scipy", "pin", "numba"),
         "git": git_state(),
         "source_hash": {"start": src_start, "end": source_hash()},
         "seed": args.seed,
@@ -769,8 +753,7 @@ def main(argv: list[str] | None = None) -> int:
         "rows": rows,
     }
     path = Path(args.json)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(out, indent=1, default=float))
+    write_json(path, out, indent=1)
     print(f"wrote {path}")
     if out["source_hash"]["start"] != out["source_hash"]["end"]:
         print("WARNING: the excite sources changed during the run; timings and f may mix versions")

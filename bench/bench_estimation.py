@@ -55,8 +55,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import json
-import platform
 import sys
 import tempfile
 import time
@@ -64,10 +62,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import scipy
-from _machine import loadavg, machine, source_hash
+from _machine import git_state, loadavg, machine, pct, source_hash, versions, write_json
 
-import excite
 from excite.dataset import DatasetStore
 from excite.design import ExcitationObjective, random_start
 from excite.dynamics import InertialParameters, inverse_dynamics, payload_regressor, pseudo_inertia
@@ -94,50 +90,6 @@ EMPTY = InertialParameters.point_mass(0.0, (0.0, 0.0, 0.0))
 
 
 # --------------------------------------------------------------------------------- helpers
-
-
-def git_commit() -> str | None:
-    import subprocess
-
-    try:
-        return (
-            subprocess.run(
-                ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, timeout=10
-            ).stdout.strip()
-            or None
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def version_of(name: str) -> str | None:
-    try:
-        from importlib.metadata import version
-
-        return version(name)
-    except Exception:
-        return None
-
-
-def finite(value):
-    """Strict-JSON copy: non-finite floats (e.g. dq_max = inf, no limit) become null."""
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    if isinstance(value, float | np.floating):
-        return float(value) if np.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
-def pct(values, q: float) -> float:
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    return float(np.percentile(v, q)) if v.size else float("nan")
 
 
 def payloads() -> dict[str, InertialParameters]:
@@ -604,16 +556,8 @@ def main(argv: list[str] | None = None) -> int:
             "benchmark": "bench_estimation",
             "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
             "machine": machine(load_start),
-            "versions": {
-                "python": platform.python_version(),
-                "numpy": np.__version__,
-                "scipy": scipy.__version__,
-                "cvxpy": version_of("cvxpy"),
-                "clarabel": version_of("clarabel"),
-                "numba": version_of("numba"),
-                "excite": excite.__version__,
-            },
-            "git_commit": git_commit(),
+            "versions": versions("numpy", "scipy", "cvxpy", "clarabel", "numba"),
+            "git": git_state(),
             "source_hash": {"start": src_start, "end": src_end},
             "settings": {
                 "robot": "ur5e",
@@ -646,8 +590,7 @@ def main(argv: list[str] | None = None) -> int:
             "baseline_log": base_results,
             "targets": targets,
         }
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(finite(out), indent=2, allow_nan=False))
+        write_json(args.json, out)
         print(f"\nwrote {args.json}")
     return 0
 

@@ -50,9 +50,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import gc
-import json
-import os
-import platform
 import shutil
 import sys
 import tempfile
@@ -61,15 +58,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy
-from _machine import cpu_model, git_state, loadavg, source_hash
+from _machine import (
+    git_state,
+    loadavg,
+    machine,
+    pct,
+    source_hash,
+    versions,
+    write_json,
+)
 from threadpoolctl import threadpool_info, threadpool_limits
 
 import excite
 from excite.dataset import DatasetStore
 from excite.learning import Planner, train
 from excite.robot import load_robot
-from excite.trajectory import Limits, constraint_violation, joint_bounds, peak_motion
+from excite.trajectory import Limits, is_feasible, joint_bounds
 
 ROOT = Path(__file__).resolve().parent.parent
 FEAS_TOL = 1e-9
@@ -104,25 +108,6 @@ TARGET = {
 # ------------------------------------------------------------------------------ measurements
 
 
-def finite(value: Any) -> Any:
-    """JSON-safe copy: non-finite floats become null (strict JSON has no Infinity/NaN)."""
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value
-
-
-def pct(values: Any, q: float) -> float:
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    return float(np.percentile(v, q)) if v.size else float("nan")
-
-
 def stats(values: Any, qs: tuple[float, ...] = (50, 90)) -> dict[str, float]:
     v = np.asarray(values, dtype=float)
     out = {f"p{int(q)}" if q != 50 else "median": pct(v, q) for q in qs}
@@ -131,17 +116,14 @@ def stats(values: Any, qs: tuple[float, ...] = (50, 90)) -> dict[str, float]:
     return out
 
 
-def feasible(model: Any, spec: Any, traj: Any, q0: np.ndarray) -> bool:
-    bounds = joint_bounds(model, q0, Limits())
-    if constraint_violation(traj.amplitudes, spec, bounds) > FEAS_TOL:
-        return False
-    peak = peak_motion(traj)
+def feasible(model: Any, traj: Any, q0: np.ndarray) -> bool:
+    """(14)-(18) and the dense-grid peaks against joint_bounds(model, q0, Limits()), and a start
+    at rest at q0."""
+    q, dq, _ = traj.at(0.0)
     return bool(
-        np.all(peak.q_offset <= bounds.q_range + FEAS_TOL)
-        and np.all(peak.dq <= bounds.dq_max + FEAS_TOL)
-        and np.all(peak.ddq <= bounds.ddq_max + FEAS_TOL)
-        and np.all(np.abs(traj.at(0.0)[0] - q0) <= 1e-12)
-        and np.all(np.abs(traj.at(0.0)[1]) <= 1e-12)
+        is_feasible(traj, joint_bounds(model, q0, Limits()), tol=FEAS_TOL)
+        and np.all(np.abs(q - q0) <= 1e-12)
+        and np.all(np.abs(dq) <= 1e-12)
     )
 
 
@@ -251,7 +233,7 @@ def bench_method(
     t0 = time.perf_counter()
     planner = Planner.load(model_path)
     load_s = time.perf_counter() - t0
-    model, spec = planner.robot, planner.spec
+    model = planner.robot
     q0s, f_opt = test["q0"], test["f"]
 
     # quality and feasibility of plan(q0), test set
@@ -259,7 +241,7 @@ def bench_method(
     for q0, fo in zip(q0s, f_opt, strict=True):
         traj = planner.plan(q0)
         ratios.append(traj.f / fo)
-        feas_test += feasible(model, spec, traj, q0)
+        feas_test += feasible(model, traj, q0)
         inside_flags += traj.in_training_region
     ratios = np.array(ratios)
 
@@ -267,7 +249,7 @@ def bench_method(
     feas_out, f_out, flagged_out = 0, [], 0
     for q0 in outside:
         traj = planner.plan(q0)
-        feas_out += feasible(model, spec, traj, q0)
+        feas_out += feasible(model, traj, q0)
         f_out.append(traj.f)
         flagged_out += not traj.in_training_region
 
@@ -290,7 +272,7 @@ def bench_method(
         control_ms.append((time.perf_counter() - t1) * 1e3)
         b_elapsed.append(traj.elapsed_s)
         b_ratio.append(traj.f / fo)
-        b_feas += feasible(model, spec, traj, q0)
+        b_feas += feasible(model, traj, q0)
         b_steps.append(traj.refined_steps)
     b_elapsed_ms = np.array(b_elapsed) * 1e3
     b_cpu_ms = np.array(b_cpu) * 1e3
@@ -573,29 +555,13 @@ def main(argv: list[str] | None = None) -> int:
         for k, r in results.items()
     }
     print_tables(results, design, figs)
-    import numba
-    import sklearn
 
     out = {
         "benchmark": "bench_online",
         "date": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "wall_s": time.perf_counter() - t_start,
-        "machine": {
-            "cpu": cpu_model(),
-            "n_cpus": os.cpu_count(),
-            "platform": platform.platform(),
-            "loadavg_start": load_start,
-            "loadavg_end": loadavg(),
-            "blas_during_run": blas,
-        },
-        "versions": {
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "scipy": scipy.__version__,
-            "numba": numba.__version__,
-            "sklearn": sklearn.__version__,
-            "excite": excite.__version__,
-        },
+        "machine": {**machine(load_start), "blas_during_run": blas},
+        "versions": versions("numpy", "scipy", "numba", "scikit-learn"),
         "git": {"start": git_start, "end": git_state()},
         "excite_path": str(Path(excite.__file__).resolve().parent),
         "source_hash": {"start": src_start, "end": source_hash()},
@@ -627,8 +593,7 @@ def main(argv: list[str] | None = None) -> int:
         "speedup_vs_design_median": speedup,
         "figures": figs,
     }
-    json_path.parent.mkdir(parents=True, exist_ok=True)
-    json_path.write_text(json.dumps(finite(out), indent=1, allow_nan=False))
+    write_json(json_path, out, indent=1)
     print(f"\nwrote {json_path} ({out['wall_s']:.0f} s)")
     if out["source_hash"]["start"] != out["source_hash"]["end"]:
         print("WARNING: the excite sources changed during the run; results may mix versions")

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
-import json
 import os
 import platform
 import shutil
@@ -35,6 +34,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from _machine import cpu_model, versions, write_json
 
 from excite.design import ExcitationObjective
 from excite.dynamics import payload_regressor
@@ -162,16 +162,6 @@ def time_it(fn: Callable[[], object], repeat: int, min_time: float, max_time: fl
     }
 
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def first_call_times() -> dict:
     """(d): the first payload_regressor call in a fresh process, with an empty numba cache
     (compiles) and then with the cache the first run wrote."""
@@ -218,26 +208,6 @@ def version_command_time() -> dict:
         entry["note"] = "the command failed; the time is that of the failure"
         entry["stderr_tail"] = last.stderr.strip()[-1000:]
     return entry
-
-
-def versions() -> dict:
-    import numba
-
-    import excite
-
-    out = {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "excite": excite.__version__,
-    }
-    try:
-        import pinocchio
-
-        out["pinocchio"] = pinocchio.__version__
-    except ImportError:
-        out["pinocchio"] = None
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -371,7 +341,7 @@ def main(argv: list[str] | None = None) -> int:
         "cpu": cpu_model(),
         "cpu_count": os.cpu_count(),
         "platform": platform.platform(),
-        "versions": versions(),
+        "versions": versions("numpy", "numba", "pin"),
         "settings": {
             "robot": "ur5e (built-in)",
             "n_samples": N_SAMPLES,
@@ -393,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
     if peer_error:
         report["peer_error"] = peer_error
     if args.json:
-        args.json.write_text(json.dumps(report, indent=2))
+        write_json(args.json, report)
         print(f"\nwrote {args.json}")
     return 0
 

@@ -14,6 +14,8 @@ def finite(value: Any) -> Any:
         return {k: finite(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [finite(v) for v in value]
+    if isinstance(value, np.generic):  # numpy scalars: the plain Python value
+        value = value.item()
     if isinstance(value, float) and not np.isfinite(value):
         return None
     return value
