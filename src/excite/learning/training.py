@@ -55,19 +55,17 @@ def consistent_targets(
     ``tolerance`` of the best f at that q0 and closest to the mean of the neighbours' targets.
     """
     from excite.design.objective import ExcitationObjective
-    from excite.learning.models import NearestNeighbours
     from excite.trajectory.constraints import joint_bounds
     from excite.trajectory.fourier import Amplitudes
     from excite.trajectory.projection import project
 
     x = q0[:, inputs]
-    library = NearestNeighbours(k=neighbours).fit(x, amplitudes)
     layout = model.n_joints if per_joint else None
     objective = ExcitationObjective(model, q0[0], spec, per_joint, criterion)  # type: ignore[arg-type]
-    candidates = [library.candidates(row, neighbours) for row in x]
+    # each q0's neighbours (itself first), nearest first
     near = [np.argsort(np.einsum("md,md->m", x - row, x - row))[:neighbours] for row in x]
     feasible = []
-    for i, cands in enumerate(candidates):
+    for i, cands in enumerate(amplitudes[n] for n in near):
         bounds = joint_bounds(model, q0[i], limits)
         xs = np.array(
             [
