@@ -4,7 +4,6 @@ end with a one-line message and exit code 2."""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -439,20 +438,21 @@ def _write_trajectory(traj: Any, path: str, rate: float, names: tuple[str, ...])
     t, q, dq, ddq = traj.resample(rate)
     if path.endswith(".json"):
         with open(path, "w") as fh:
-            json.dump(
-                {
-                    "rate_hz": rate,
-                    "joint_names": list(names),
-                    "t": t.tolist(),
-                    "q": q.tolist(),
-                    "dq": dq.tolist(),
-                    "ddq": ddq.tolist(),
-                    "q0": traj.q0.tolist(),
-                    "A": traj.amplitudes.A.tolist(),
-                    "B": traj.amplitudes.B.tolist(),
-                    "omega_f": traj.spec.omega_f,
-                },
-                fh,
+            fh.write(
+                dumps(
+                    {
+                        "rate_hz": rate,
+                        "joint_names": list(names),
+                        "t": t.tolist(),
+                        "q": q.tolist(),
+                        "dq": dq.tolist(),
+                        "ddq": ddq.tolist(),
+                        "q0": traj.q0.tolist(),
+                        "A": traj.amplitudes.A.tolist(),
+                        "B": traj.amplitudes.B.tolist(),
+                        "omega_f": traj.spec.omega_f,
+                    },
+                )
             )
     elif path.endswith(".csv"):
         n = len(names)

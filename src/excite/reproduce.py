@@ -8,7 +8,6 @@ first 80 %, then on the rest compare design-solver and online times (Fig. 1), ob
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._json import dumps
 from excite.dataset.generate import SolverSettings, generate
 from excite.dataset.store import DatasetStore
 from excite.dynamics.inertia import InertialParameters
@@ -231,7 +231,7 @@ def reproduce(
         },
         "figures": [str(p.name) for p in figures],
     }
-    (out_dir / "results.json").write_text(json.dumps(results, indent=2))
+    (out_dir / "results.json").write_text(dumps(results, indent=2))
     (out_dir / "report.md").write_text(_report(results))
     log(f"wrote {out_dir / 'report.md'} and {len(figures)} figures")
     return results
