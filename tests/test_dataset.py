@@ -563,6 +563,26 @@ def test_dask_scheduler_address(model, reference, dask_client, tmp_path):
     assert set(arrays["worker"]) <= {f"{HOST}:{pid}" for pid in pids}
 
 
+def test_dask_workers_are_restored_after_an_interrupted_run(model, dask_client, tmp_path):
+    before = dask_client.run(_callback_state)
+
+    def progress(p):
+        if p.done == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        generate(
+            model,
+            12,
+            tmp_path / "i.sqlite",
+            seed=0,
+            solver=SOLVER,
+            scheduler=dask_client,
+            progress=progress,
+        )
+    assert dask_client.run(_callback_state) == before
+
+
 # ------------------------------------------------------------------------------ refusal
 
 

@@ -259,6 +259,7 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
     from distributed import Client, as_completed
 
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    saved: dict[str, Any] = {}
     try:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
         saved = client.run(_prepare_dask_worker)
@@ -270,9 +271,9 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
             nxt = next(chunks, None)
             if nxt is not None:
                 results.add(client.submit(solve_tasks, nxt, pure=False))
+    finally:  # also after Ctrl-C or an early close: leave the workers as they were
         for address, changes in saved.items():
             client.run(_restore_dask_worker, workers=[address], on_error="ignore", saved=changes)
-    finally:
         if client is not scheduler:
             client.close()
 
