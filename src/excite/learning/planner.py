@@ -85,11 +85,8 @@ class Planner:
         )
         n, k = robot.n_joints, self.spec.n_harmonics
         self._groups = n if self.per_joint else 1
-        self._k = k
-        weights = constraint_weights(self.spec)  # (3, K)
-        kk = np.arange(1, k + 1, dtype=float)
-        self._kk = kk
-        self._weights_t = np.ascontiguousarray(weights.T)  # (K, 3)
+        self._kk = np.arange(1, k + 1, dtype=float)
+        self._weights_t = np.ascontiguousarray(constraint_weights(self.spec).T)  # (K, 3)
         eq = equality_matrix(self.spec, self.limits.zero_initial_acceleration)
         self._eq_projector = np.eye(2 * k) - eq.T @ np.linalg.solve(eq @ eq.T, eq)
         self._static = [
