@@ -64,6 +64,7 @@ from pathlib import Path
 
 import numpy as np
 from _machine import git_state, loadavg, machine, pct, source_hash, versions, write_json
+from _pinocchio import pinocchio_model
 from scipy.optimize import minimize
 
 import excite
@@ -82,34 +83,6 @@ FEAS_TOL = 1e-6
 
 
 # --------------------------------------------------------------------------------- the peer
-
-
-def pinocchio_from_robot(model) -> pin.Model:
-    """A pinocchio model of our RobotModel: same placements, axes, link inertias, gravity."""
-    pm = pin.Model()
-    parent = 0
-    for i in range(model.n_joints):
-        if model.prismatic[i]:
-            raise NotImplementedError("the peer handles revolute joints only")
-        axis = np.asarray(model.axes[i], dtype=float)
-        if np.allclose(axis, [0.0, 0.0, 1.0]):
-            jm = pin.JointModelRZ()
-        else:
-            jm = pin.JointModelRevoluteUnaligned(axis)
-        placement = pin.SE3(
-            np.array(model.placements[i, :3, :3]), np.array(model.placements[i, :3, 3])
-        )
-        jid = pm.addJoint(parent, jm, placement, model.joint_names[i])
-        phi = model.link_phi[i]
-        m = float(phi[9])
-        c = phi[6:9] / m if m > 0 else np.zeros(3)
-        ixx, ixy, ixz, iyy, iyz, izz = phi[:6]
-        i_origin = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        i_com = i_origin - m * (float(c @ c) * np.eye(3) - np.outer(c, c))
-        pm.appendBodyToJoint(jid, pin.Inertia(m, c, i_com), pin.SE3.Identity())
-        parent = jid
-    pm.gravity = pin.Motion(np.asarray(model.gravity, dtype=float), np.zeros(3))
-    return pm
 
 
 class Peer:
@@ -302,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     src_start = source_hash()
     model = load_robot("ur5e")
     spec, limits = TrajectorySpec(), Limits()
-    pm = pinocchio_from_robot(model)
+    pm = pinocchio_model(model)
     q0_all = np.random.default_rng(args.seed).uniform(
         -np.pi / 4, np.pi / 4, (max(50, args.n_q0), model.n_joints)
     )

@@ -15,8 +15,8 @@ Methods, each computing Y (600 x 10) and then f from its singular values:
 Also (d) the first call in a fresh process (cold, then warm numba cache) and (e) the wall time
 of ``excite --version``.
 
-The converter below duplicates ``tests/conftest.py::pinocchio_model_from_robot`` on purpose, so
-the bench runs on its own.
+The RobotModel -> pinocchio converter is bench/_pinocchio.py (the benchmarks do not import the
+tests; tests/conftest.py has the tests' own).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 from _machine import cpu_model, versions, write_json
+from _pinocchio import pinocchio_model
 
 from excite.design import ExcitationObjective
 from excite.dynamics import payload_regressor
@@ -80,46 +81,10 @@ def objective(y: np.ndarray) -> float:
 # --------------------------------------------------------------------------- pinocchio peer
 
 
-def pinocchio_model_from_robot(model):  # local copy of tests/conftest.py's converter
-    import pinocchio as pin
-
-    pm = pin.Model()
-    pm.name = model.name
-    parent = 0
-    basis = np.eye(3)
-    for i in range(model.n_joints):
-        axis = np.asarray(model.axes[i], dtype=float)
-        aligned = [k for k in range(3) if np.allclose(axis, basis[k], atol=1e-15)]
-        if model.prismatic[i]:
-            joint = (
-                [pin.JointModelPX, pin.JointModelPY, pin.JointModelPZ][aligned[0]]()
-                if aligned
-                else pin.JointModelPrismaticUnaligned(axis)
-            )
-        else:
-            joint = (
-                [pin.JointModelRX, pin.JointModelRY, pin.JointModelRZ][aligned[0]]()
-                if aligned
-                else pin.JointModelRevoluteUnaligned(axis)
-            )
-        rot, trans = model.placements[i, :3, :3], model.placements[i, :3, 3]
-        placement = pin.SE3(np.array(rot), np.array(trans))
-        jid = pm.addJoint(parent, joint, placement, model.joint_names[i])
-        phi = np.asarray(model.link_phi[i], dtype=float)
-        mass = float(phi[9])
-        lever = phi[6:9] / mass if mass > 0 else np.zeros(3)
-        i_origin = phi[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3)
-        i_com = i_origin - mass * (lever @ lever * np.eye(3) - np.outer(lever, lever))
-        pm.appendBodyToJoint(jid, pin.Inertia(mass, lever, i_com), pin.SE3.Identity())
-        parent = jid
-    pm.gravity = pin.Motion(np.asarray(model.gravity, dtype=float), np.zeros(3))
-    return pm
-
-
 def make_pinocchio_regressor(model) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     import pinocchio as pin
 
-    pm = pinocchio_model_from_robot(model)
+    pm = pinocchio_model(model)
     assert tuple(pm.names[1:]) == model.joint_names
     data = pm.createData()
     n = model.n_joints
