@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,10 +20,7 @@ def plot_trajectory(
     joint_names: tuple[str, ...] | None = None,
 ) -> Path:
     """Write q, dq, ddq over one period (dense grid, samples marked) with the limits to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     spec = trajectory.spec
     t = np.linspace(0.0, spec.duration, 20 * spec.n_samples + 1)
@@ -59,11 +56,7 @@ def plot_trajectory(
     axes[0].legend(ncol=min(6, trajectory.n_joints), fontsize=8, loc="upper right")
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title or "Exciting trajectory (dotted: q0 ± range, dashed: limits)")
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return _save(fig, path, 120)
 
 
 def plot_estimate(
@@ -76,10 +69,7 @@ def plot_estimate(
     title: str = "",
 ) -> Path:
     """Write measured vs fitted load torques per joint and true vs estimated phi to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     n = tau_load.shape[1]
     fig = plt.figure(figsize=(11, 7), constrained_layout=True)
@@ -111,21 +101,14 @@ def plot_estimate(
         ax2.grid(alpha=0.3, axis="y")
         ax2.legend(fontsize=8)
     fig.suptitle(title or "payload estimate")
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, path, 110)
 
 
 def box_plot(
     groups: dict[str, np.ndarray], path: str | Path, title: str, ylabel: str, log: bool = False
 ) -> Path:
     """A box plot of each named group of values (the paper's Fig. 1-4 style)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     labels = list(groups)
@@ -135,8 +118,23 @@ def box_plot(
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3, axis="y")
+    return _save(fig, path, 110)
+
+
+def _pyplot() -> Any:
+    """matplotlib.pyplot on the file-only Agg backend (no display needed), imported on use."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: str | Path, dpi: int) -> Path:
+    """Write ``fig`` to ``path`` (creating its folder) and release it."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    fig.savefig(out, dpi=dpi)
+    _pyplot().close(fig)
     return out
