@@ -251,10 +251,14 @@ def test_ols_covariance_is_calibrated(ur5e, states, y_l):
     assert np.all(np.abs(np.mean(z, axis=0)) < 0.3)  # unbiased
 
 
-def test_covariance_only_for_least_squares(paper_noise_estimates):
-    assert paper_noise_estimates["wls"][0].covariance.shape == (10, 10)
-    assert paper_noise_estimates["sdp"][0].covariance is None
-    assert paper_noise_estimates["lmi"][0].covariance is None
+def test_every_method_reports_a_covariance_and_intervals(paper_noise_estimates):
+    for method in ("wls", "sdp", "lmi"):
+        est = paper_noise_estimates[method][0]
+        assert est.covariance.shape == (10, 10)
+        assert np.all(np.linalg.eigvalsh(est.covariance) > 0)
+        spread = est.uncertainty
+        assert spread.mass.low < est.payload.mass < spread.mass.high
+        assert spread.com.std.shape == (3,) and spread.inertia_com.std.shape == (3, 3)
 
 
 # -- rank deficiency and input errors ---------------------------------------------------------
@@ -452,20 +456,32 @@ def test_log_round_trip_with_derivatives(tmp_path, optimal, ur5e):
         np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-12)
 
 
-def test_log_round_trip_savitzky_golay(tmp_path, optimal):
-    """No dq/ddq columns: they are differentiated from q (500 Hz, smooth trajectory)."""
-    t, q, dq, ddq = optimal.resample(500.0)
+def test_log_differentiated_spectrally_over_whole_periods(tmp_path, optimal):
+    """No dq/ddq columns, one whole period at 500 Hz: exact in the frequency domain."""
+    t, q, dq, ddq = (x[:-1] for x in optimal.resample(500.0))  # t_N is t_0 again: drop it
     path = write_log(tmp_path / "run.csv", t, q, np.zeros_like(q))
     assert len(path.read_text().splitlines()[0].split(",")) == 1 + 2 * 6
     log = read_log(path)
-    assert log.differentiated and log.n_joints == 6
-    np.testing.assert_allclose(log.q, q, rtol=1e-10, atol=1e-12)
-    inner = slice(100, -100)  # the 0.2 s window's half at each end
-    err_dq = np.abs(log.dq[inner] - dq[inner]).max() / np.abs(dq).max()
-    err_ddq = np.abs(log.ddq[inner] - ddq[inner]).max() / np.abs(ddq).max()
-    print(f"Savitzky-Golay relative error: dq {err_dq:.2e}, ddq {err_ddq:.2e}")
-    assert err_dq < 1e-3
-    assert err_ddq < 1e-2
+    assert log.differentiated and log.n_joints == 6 and log.info["differentiated"] == "spectral"
+    np.testing.assert_allclose(log.q, q, atol=1e-9)
+    assert np.abs(log.dq - dq).max() < 1e-6 * np.abs(dq).max()
+    assert np.abs(log.ddq - ddq).max() < 1e-6 * np.abs(ddq).max()
+
+
+def test_log_differentiated_with_a_zero_phase_low_pass(tmp_path, optimal):
+    """A log that is not whole periods (0.3 of one), with 1e-5 rad of encoder noise: a
+    Butterworth filtfilt and central differences, accurate away from the ends."""
+    t, q, dq, ddq = optimal.resample(500.0)
+    part = slice(0, int(0.3 * len(t)))
+    noisy = q[part] + 1e-5 * np.random.default_rng(0).standard_normal(q[part].shape)
+    log = read_log(write_log(tmp_path / "part.csv", t[part], noisy, np.zeros_like(noisy)))
+    assert log.info["differentiated"] == "butterworth"
+    inner = slice(100, -100)
+    err_dq = np.abs(log.dq[inner] - dq[part][inner]).max() / np.abs(dq).max()
+    err_ddq = np.abs(log.ddq[inner] - ddq[part][inner]).max() / np.abs(ddq).max()
+    print(f"low-pass differentiation relative error: dq {err_dq:.2e}, ddq {err_ddq:.2e}")
+    assert err_dq < 2e-3
+    assert err_ddq < 3e-2
 
 
 def _write_csv(path: Path, header: list[str], rows) -> Path:
@@ -564,12 +580,11 @@ def test_read_log_errors(tmp_path, case):
         assert path.name in str(info.value)
 
 
-def test_log_too_short_to_differentiate(tmp_path):
-    header = _header(6)
-    path = _write_csv(tmp_path / "short.csv", header, _rows(header, n_rows=30, dt=0.001))
-    with pytest.raises(LogError, match="too short to differentiate"):
-        read_log(path)  # the 0.2 s window is 201 samples at 1 kHz
-    assert read_log(path, window_s=0.01).differentiated  # 11 samples fit
+def test_a_log_without_motion_has_zero_derivatives(tmp_path):
+    t = np.arange(50) * 0.01
+    q = np.tile([0.1, -0.2, 0.3, 0.0, 0.5, 0.0], (50, 1))
+    log = read_log(write_log(tmp_path / "still.csv", t, q, np.ones_like(q)))
+    assert np.all(log.dq == 0) and np.all(log.ddq == 0) and np.all(log.q == q)
 
 
 # -- CLI --------------------------------------------------------------------------------------
@@ -614,8 +629,12 @@ def _estimate_error(capsys, argv, code=2) -> str:
 def test_cli_estimate_with_link_model(tmp_path, capsys, ur5e, run_100hz):
     log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run_100hz, seed=1)
     out = _estimate_json(capsys, ["--log", str(log), "--robot", "ur5e"])
-    assert set(out) == {"payload", "info"}
+    assert set(out) == {"payload", "uncertainty", "info"}
     mass, com = out["payload"]["mass"], np.array(out["payload"]["com"])
+    spread = out["uncertainty"]
+    assert spread["mass"]["low"] < 2.0 < spread["mass"]["high"]
+    assert spread["mass"]["identified"] and spread["com"]["identified"]
+    assert out["info"]["noise"]["fitted"] and out["info"]["not_identified"] == []
     assert abs(mass - 2.0) <= 0.03 * 2.0
     assert np.linalg.norm(com - PAYLOAD_2KG.com) <= 0.005
     assert np.array(out["payload"]["inertia_com"]).shape == (3, 3)
@@ -651,7 +670,7 @@ def test_cli_estimate_tool_frame(tmp_path, capsys, ur5e, run_100hz):
     log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run_100hz, seed=5)
     frame = [0.0, 0.0, 0.05, 0.0, 0.0, np.pi / 2]
     out = _estimate_json(capsys, ["--log", str(log), "--tool-frame", ",".join(map(str, frame))])
-    assert set(out) == {"payload", "tool", "info"}
+    assert set(out) == {"payload", "tool", "uncertainty", "info"}
     rot = Rotation.from_euler("xyz", frame[3:]).as_matrix()
     payload_com = np.array(out["payload"]["com"])
     np.testing.assert_allclose(out["tool"]["com"], rot.T @ (payload_com - frame[:3]), atol=1e-9)
@@ -732,16 +751,33 @@ def test_estimate_from_a_log_with_the_link_model(tmp_path, ur5e, run_100hz):
     assert est.method == "lmi" and est.rank == 10 and est.consistent
     assert abs(est.payload.mass - 2.0) <= 0.03 * 2.0
     assert np.linalg.norm(est.payload.com - PAYLOAD_2KG.com) <= 0.005
-    # independently: tau_L = tau' - tau(links) from the log, then the estimator
+    # independently: tau_L = tau' - tau(links) from the log, then the estimator, unweighted
+    # and with the rows weighted by a given noise model (1 % of |tau'|)
     run = read_log(log, 6)
     y = payload_regressor(ur5e, run.q, run.dq, run.ddq)
     tau_load = run.tau - inverse_dynamics(ur5e, run.q, run.dq, run.ddq)
-    np.testing.assert_allclose(est.phi, estimate_payload(y, tau_load.ravel(), "lmi").phi, rtol=1e-6)
+    plain = estimate_from_logs(ur5e, log, noise="none").estimate
+    np.testing.assert_allclose(
+        plain.phi, estimate_payload(y, tau_load.ravel(), "lmi").phi, rtol=1e-6
+    )
+    given = estimate_from_logs(ur5e, log, noise="rel:0.01").estimate
+    sigma = 0.01 * np.abs(run.tau)
+    weights = np.maximum(sigma, 1e-3 * sigma.mean(axis=0)).ravel() ** -2  # the documented floor
+    expected = estimate_payload(y, tau_load.ravel(), "lmi", weights=weights)
+    np.testing.assert_allclose(given.phi, expected.phi, rtol=1e-5)
+    # the fitted noise model is close to the true one, and its estimate better than unweighted
+    assert np.allclose(result.noise.relative, 0.01, rtol=0.3)
+    truth = PAYLOAD_2KG.to_phi()
+    assert (
+        payload_error(est.phi, truth).inertia_com_pct
+        < payload_error(plain.phi, truth).inertia_com_pct
+    )
     assert list(result.frames) == ["payload"] and result.frames["payload"] is est.payload
     assert result.warnings == ()
     # to_dict: plain JSON, the estimate's own values
     data = json.loads(dumps(result.to_dict()))
-    assert set(data) == {"payload", "info"}
+    assert set(data) == {"payload", "uncertainty", "info"}
+    assert data["uncertainty"]["mass"]["std"] == est.uncertainty.mass.std.tolist()
     assert data["payload"]["mass"] == est.payload.mass
     assert data["payload"]["com"] == est.payload.com.tolist()
     assert data["payload"]["inertia_com"] == est.payload.inertia_com.tolist()
@@ -756,7 +792,7 @@ def test_estimate_from_a_log_with_the_link_model(tmp_path, ur5e, run_100hz):
 def test_estimate_from_a_log_and_a_baseline(tmp_path, ur5e, run_100hz, method):
     log = _simulated_log(tmp_path / "run.csv", ur5e, PAYLOAD_2KG, run_100hz, seed=2)
     base = _simulated_log(tmp_path / "empty.csv", ur5e, EMPTY, run_100hz, seed=3)
-    result = estimate_from_logs(ur5e, log, baseline=base, method=method)
+    result = estimate_from_logs(ur5e, log, baseline=base, method=method, noise="none")
     assert result.source == f"baseline log {base}" and result.estimate.method == method
     assert abs(result.estimate.payload.mass - 2.0) <= 0.03 * 2.0
     # the link model cancels: tau_L = tau'(log) - tau(baseline)
@@ -792,7 +828,7 @@ def test_estimate_from_logs_in_a_tool_frame(tmp_path, ur5e, run_100hz):
     np.testing.assert_allclose(tool.inertia_com, rot.T @ payload.inertia_com @ rot, atol=1e-12)
     assert tool.mass == payload.mass
     data = result.to_dict()
-    assert set(data) == {"payload", "tool", "info"}
+    assert set(data) == {"payload", "tool", "uncertainty", "info"}
     assert data["tool"]["com"] == tool.com.tolist()
     for bad in ([0.0, 0.0, 0.1], [0.0, 0.0, 0.0, 0.0, 0.0, np.nan]):
         with pytest.raises(InvalidValueError, match="tool frame takes x,y,z,roll,pitch,yaw"):

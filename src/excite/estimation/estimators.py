@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from collections.abc import Iterable
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any, Literal
 
@@ -21,14 +22,64 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite._validation import as_float_array
+from excite.estimation.uncertainty import PayloadUncertainty, gaussian_samples, spread_from_samples
 from excite.exceptions import EstimationError, InvalidValueError, ShapeError
-from excite.rigid_body.inertia import InertialParameters, consistency_violations
+from excite.rigid_body.inertia import InertialParameters, consistency_violations, pseudo_inertia
+from excite.rigid_body.spatial import inertia_from_vector
 
 Array = NDArray[np.float64]
 Method = Literal["ols", "wls", "sdp", "lmi"]
 METHODS: tuple[str, ...] = ("ols", "wls", "sdp", "lmi")
 MAX_MAGNITUDE = 1e9  # |Y_L| and |tau_L| beyond this are no arm's torques (N m, SI units)
+# Clarabel's default 1e-8 gaps leave ~1e-4 relative error in phi on an objective scaled to 1
+SOLVER_TOLERANCES = {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-10}
 PHI_NAMES = ("Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "m*px", "m*py", "m*pz", "m")
+
+
+@dataclass(frozen=True, eq=False)
+class LeastSquares:
+    """||W^(1/2) (Y phi - tau)||^2 over M rows, reduced to ||r phi - z||^2 + rss.
+
+    r: (p, p) upper triangular, z: (p,), rss: the least residual sum of squares; the reduction
+    (a QR factorisation taken block by block, TSQR) never holds more than one block of rows.
+    """
+
+    r: Array
+    z: Array
+    rss: float
+    rows: int
+
+    @classmethod
+    def from_blocks(cls, blocks: Iterable[tuple[Array, Array]]) -> LeastSquares:
+        """Reduce whitened row blocks (a (m_i, p), b (m_i,)) to the p x p problem."""
+        acc: Array | None = None
+        rows = 0
+        for a, b in blocks:
+            block = _r_factor(np.column_stack([a, b]))
+            acc = block if acc is None else np.linalg.qr(np.vstack([acc, block]), mode="r")
+            rows += len(b)
+        if acc is None:
+            raise ShapeError("no rows to estimate from")
+        p = acc.shape[1] - 1
+        full = np.zeros((p + 1, p + 1))
+        full[: len(acc)] = acc[: p + 1]
+        return cls(full[:p, :p], full[:p, p], float(full[p, p] ** 2), rows)
+
+    def objective(self, phi: Array) -> float:
+        """The weighted residual sum of squares at phi."""
+        return float(np.sum((self.r @ phi - self.z) ** 2) + self.rss)
+
+
+def _r_factor(m: Array) -> Array:
+    """R of m = Q R, (min(rows, cols), cols), by Cholesky QR run twice (CholeskyQR2: as
+    accurate as Householder QR up to cond ~1e7 and far faster on tall blocks); Householder QR
+    when m is too ill-conditioned for it."""
+    try:
+        r1 = np.linalg.cholesky(m.T @ m).T
+        q1 = m @ np.linalg.inv(r1)
+        return np.linalg.cholesky(q1.T @ q1).T @ r1
+    except np.linalg.LinAlgError:
+        return np.linalg.qr(m, mode="r")
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,10 +87,14 @@ class PayloadEstimate:
     """Estimated payload.
 
     phi: (10,) in the paper's order (eq. 2), payload (last joint) frame. payload: the
-    InertialParameters (None when the estimate has m <= 0). covariance: (10, 10) from least
-    squares (None for the constrained estimators). rank / cond: of the (weighted) regressor.
-    identifiable: (10, rank) basis of the identifiable combinations when rank < 10.
-    status: 'ok', or the solver's status. consistent: phi passes the physical checks.
+    InertialParameters (None when the estimate has m <= 0). covariance: (10, 10), from the
+    weighted information matrix scaled by ``chi2``, or from a bootstrap when a constraint is
+    active (None when rank < 10). uncertainty: standard deviations and 95 % intervals of mass,
+    COM and inertia about the COM. rank / cond: of the (weighted) regressor. identifiable:
+    (10, rank) basis of the identifiable combinations when rank < 10. status: 'ok', or the
+    solver's status. consistent: phi passes the physical checks. chi2: weighted residual sum of
+    squares per degree of freedom (about 1 when the weights are the true 1/sigma^2).
+    extra: further parameters estimated with phi (friction), (k,).
     """
 
     phi: Array
@@ -53,6 +108,9 @@ class PayloadEstimate:
     covariance: Array | None = field(default=None, repr=False)
     identifiable: Array | None = field(default=None, repr=False)
     consistent: bool = False
+    uncertainty: PayloadUncertainty | None = field(default=None, repr=False)
+    chi2: float = float("nan")
+    extra: Array = field(default_factory=lambda: np.zeros(0), repr=False)
 
     def in_tool_frame(self, rotation: ArrayLike, translation: ArrayLike) -> InertialParameters:
         """The payload in a tool frame whose pose in the payload frame is (rotation, translation)."""
@@ -71,6 +129,23 @@ def _weights_from_residuals(y: Array, tau: Array, n_joints: int) -> Array:
     return np.tile(1.0 / var, len(res))
 
 
+def check_rows(y: ArrayLike, tau: ArrayLike, columns: int = 10) -> tuple[Array, Array]:
+    """Y (M, columns) and tau (M,) as float arrays, checked for shape, NaN and absurd values."""
+    ymat = as_float_array(y, "Y_L")
+    if ymat.ndim != 2 or ymat.shape[1] != columns:
+        raise ShapeError(f"Y_L must have shape (M, {columns}), got {ymat.shape}")
+    rhs = as_float_array(tau, "tau_L").ravel()
+    if rhs.shape != (ymat.shape[0],):
+        raise ShapeError(f"tau_L must have {ymat.shape[0]} entries (rows of Y_L), got {rhs.size}")
+    for name, arr in (("Y_L", ymat), ("tau_L", rhs)):
+        if arr.size and np.abs(arr).max() > MAX_MAGNITUDE:
+            raise InvalidValueError(
+                f"{name} holds values up to {np.abs(arr).max():.3g}: not torques of an arm "
+                "(check the units and the log)"
+            )
+    return ymat, rhs
+
+
 def estimate_payload(
     y: ArrayLike,
     tau: ArrayLike,
@@ -86,19 +161,11 @@ def estimate_payload(
     weights: (M,) row weights (1/variance); for 'wls' without weights they come from the OLS
     residuals per joint (needs ``n_joints``). ellipsoid: (center (3,), semi-axes (3,)) m, the
     payload's mass must lie inside ('lmi' only). com_box: (low (3,), high (3,)) m for the COM.
+    For noise-aware estimation from a log (the noise model fitted from the residuals) see
+    :func:`excite.estimation.noise.estimate_noise_aware`.
     """
-    if method not in METHODS:
-        raise InvalidValueError(f"unknown method {method!r}; use one of {METHODS}")
-    if ellipsoid is not None and method != "lmi":
-        raise InvalidValueError("a bounding ellipsoid needs method='lmi'")
-    if com_box is not None and method not in ("sdp", "lmi"):
-        raise InvalidValueError("a COM box needs a constrained method ('sdp' or 'lmi')")
-    ymat = as_float_array(y, "Y_L")
-    if ymat.ndim != 2 or ymat.shape[1] != 10:
-        raise ShapeError(f"Y_L must have shape (M, 10), got {ymat.shape}")
-    rhs = as_float_array(tau, "tau_L").ravel()
-    if rhs.shape != (ymat.shape[0],):
-        raise ShapeError(f"tau_L must have {ymat.shape[0]} entries (rows of Y_L), got {rhs.size}")
+    check_method(method, ellipsoid, com_box)
+    ymat, rhs = check_rows(y, tau)
     if method == "wls" and weights is None:
         if n_joints is None:
             raise InvalidValueError(
@@ -108,43 +175,92 @@ def estimate_payload(
     w = np.ones(len(rhs)) if weights is None else as_float_array(weights, "weights", (len(rhs),))
     if np.any(w <= 0):
         raise InvalidValueError("weights must be positive")
-    for name, arr in (("Y_L", ymat), ("tau_L", rhs)):
-        if arr.size and np.abs(arr).max() > MAX_MAGNITUDE:
-            raise InvalidValueError(
-                f"{name} holds values up to {np.abs(arr).max():.3g}: not torques of an arm "
-                "(check the units and the log)"
-            )
     sw = np.sqrt(w)
-    a, b = ymat * sw[:, None], rhs * sw
-    sv = np.linalg.svd(a, compute_uv=False)
+    system = LeastSquares.from_blocks([(ymat * sw[:, None], rhs * sw)])
+    est = solve(system, method, ellipsoid, com_box, rank_tol)
+    res = rhs - ymat @ est.phi
+    return replace(est, residual_rms=float(np.sqrt(np.mean(res**2))))
+
+
+def check_method(
+    method: str, ellipsoid: object | None = None, com_box: object | None = None
+) -> None:
+    """InvalidValueError for an unknown method or an option it does not take."""
+    if method not in METHODS:
+        raise InvalidValueError(f"unknown method {method!r}; use one of {METHODS}")
+    if ellipsoid is not None and method != "lmi":
+        raise InvalidValueError("a bounding ellipsoid needs method='lmi'")
+    if com_box is not None and method not in ("sdp", "lmi"):
+        raise InvalidValueError("a COM box needs a constrained method ('sdp' or 'lmi')")
+
+
+def _rank(system: LeastSquares, rank_tol: float) -> tuple[int, float, Array | None]:
+    """Rank and condition number of the weighted regressor, and the identifiable basis."""
+    sv = np.linalg.svd(system.r, compute_uv=False)
     if sv.size == 0 or sv[0] == 0:
         raise EstimationError("Y_L is zero: the trajectory does not excite the payload at all")
     rank = int(np.sum(sv > rank_tol * sv[0]))
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
-    identifiable = None
-    if rank < 10:
-        _, _, vt = np.linalg.svd(a, full_matrices=False)
-        identifiable = vt[:rank].T
-        weak = [PHI_NAMES[i] for i in np.argsort(-np.abs(vt[rank:]).sum(axis=0))[: 10 - rank]]
-        warnings.warn(
-            f"Y_L has rank {rank} < 10: only {rank} combinations of phi are identifiable; "
-            f"least determined: {', '.join(weak)}. The trajectory does not excite enough.",
-            stacklevel=2,
-        )
+    if rank == len(sv):
+        return rank, cond, None
+    _, _, vt = np.linalg.svd(system.r[:, :10])
+    weak = [PHI_NAMES[i] for i in np.argsort(-np.abs(vt[rank:]).sum(axis=0))[: 10 - rank]]
+    warnings.warn(
+        f"Y_L has rank {rank} < {len(sv)}: only {rank} combinations of the parameters are "
+        f"identifiable; least determined: {', '.join(weak)}. The trajectory does not excite "
+        "enough.",
+        stacklevel=3,
+    )
+    return rank, cond, vt[:rank].T
+
+
+def solve(
+    system: LeastSquares,
+    method: Method = "lmi",
+    ellipsoid: tuple[ArrayLike, ArrayLike] | None = None,
+    com_box: tuple[ArrayLike, ArrayLike] | None = None,
+    rank_tol: float = 1e-8,
+    bootstrap: int = 0,
+    uncertainty: bool = True,
+) -> PayloadEstimate:
+    """The estimate of a reduced (whitened) problem whose first 10 unknowns are phi.
+
+    The covariance is chi2 (R^T R)^-1, that of the unconstrained least-squares estimate. When
+    the constraints of 'sdp'/'lmi' are active it still bounds the constrained estimate's
+    spread: that estimate is the projection of the unconstrained one onto a convex set that
+    holds the truth, in the metric R^T R, and a projection is non-expansive, so the intervals
+    are conservative there. ``bootstrap`` > 0 replaces it, in that case, by the covariance of
+    as many parametric resamples of the reduced problem, each solved with the constraints.
+    ``uncertainty=False`` skips the intervals (inner iterations of FGLS).
+    """
+    rank, cond, identifiable = _rank(system, rank_tol)
+    p = len(system.z)
     start = time.perf_counter()
-    covariance = None
-    if method in ("ols", "wls"):
-        phi = np.linalg.lstsq(a, b, rcond=None)[0].astype(float)
-        dof = max(len(b) - rank, 1)
-        sigma2 = float(np.sum((b - a @ phi) ** 2) / dof)
-        if rank == 10:
-            covariance = np.asarray(sigma2 * np.linalg.inv(a.T @ a), dtype=float)
-        status = "ok"
+    free = np.linalg.lstsq(system.r, system.z, rcond=None)[0]
+    dof = max(system.rows - rank, 1)
+    chi2 = system.objective(free) / dof
+    if method in ("ols", "wls") or _feasible(free[:10], method, ellipsoid, com_box):
+        x, status = free, "ok"  # the constrained optimum of a convex problem whose free one fits
     else:
-        phi, status = _solve_sdp(a, b, method, ellipsoid, com_box)
+        x, status = _solve_sdp(system.r, system.z, method, ellipsoid, com_box)
     elapsed = time.perf_counter() - start
+    covariance = samples = None
+    if rank == p:
+        covariance = chi2 * np.linalg.inv(system.r.T @ system.r)
+        active = system.objective(x) - system.objective(free) > 1e-3 * chi2
+        if method in ("sdp", "lmi") and active and bootstrap > 0:
+            samples = _bootstrap(system, x, chi2, method, ellipsoid, com_box, bootstrap)
+            covariance = np.cov(samples, rowvar=False)
+    phi = x[:10]
     payload = InertialParameters.from_phi(phi) if phi[9] > 0 else None
-    res = rhs - ymat @ phi
+    spread = None
+    if uncertainty and payload is not None and covariance is not None:
+        if samples is None:
+            spread = spread_from_samples(
+                phi, gaussian_samples(phi, covariance[:10, :10]), "covariance"
+            )
+        else:
+            spread = spread_from_samples(phi, samples[:, :10], "bootstrap")
     return PayloadEstimate(
         phi=phi,
         payload=payload,
@@ -153,11 +269,42 @@ def estimate_payload(
         cond=cond,
         status=status,
         solve_time=elapsed,
-        residual_rms=float(np.sqrt(np.mean(res**2))),
-        covariance=covariance,
+        residual_rms=float(np.sqrt(system.objective(x) / system.rows)),
+        covariance=None if covariance is None else covariance[:10, :10],
         identifiable=identifiable,
         consistent=not consistency_violations(phi, tol=1e-6),
+        uncertainty=spread,
+        chi2=chi2,
+        extra=x[10:],
     )
+
+
+def _feasible(phi: Array, method: str, ellipsoid: object | None, com_box: object | None) -> bool:
+    """phi strictly satisfies the method's constraints (only checked without options)."""
+    if ellipsoid is not None or com_box is not None:
+        return False
+    if method == "lmi":
+        return bool(np.linalg.eigvalsh(pseudo_inertia(phi))[0] > 0)
+    return bool(phi[9] > 0 and np.linalg.eigvalsh(inertia_from_vector(phi[:6]))[0] > 0)
+
+
+def _bootstrap(
+    system: LeastSquares,
+    x: Array,
+    chi2: float,
+    method: str,
+    ellipsoid: tuple[ArrayLike, ArrayLike] | None,
+    com_box: tuple[ArrayLike, ArrayLike] | None,
+    count: int,
+) -> Array:
+    """Constrained estimates (count, p) of resampled problems z* = R x + sqrt(chi2) e."""
+    rng = np.random.default_rng(0)
+    base = system.r @ x
+    out = np.empty((count, len(x)))
+    for k in range(count):
+        z = base + np.sqrt(chi2) * rng.standard_normal(len(x))
+        out[k] = _solve_sdp(system.r, z, method, ellipsoid, com_box)[0]
+    return out
 
 
 @lru_cache(maxsize=8)
@@ -165,20 +312,22 @@ def _sdp_problem(
     method: str,
     ellipsoid: tuple[tuple[float, ...], tuple[float, ...]] | None,
     com_box: tuple[tuple[float, ...], tuple[float, ...]] | None,
+    size: int = 10,
 ) -> tuple[Any, Any, Any, Any]:
-    """A parametrised cvxpy problem min ||R x - z||^2 s.t. the method's LMIs, with phi = x / scale.
+    """A parametrised cvxpy problem min ||R x - z||^2 s.t. the method's LMIs on phi = x[:10] /
+    scale[:10] (x[10:]: further unknowns without constraints).
 
-    Parameters R (10, 10), z (10,), inv_scale (10,); compiled once per method and options (DPP),
-    so each solve skips cvxpy's canonicalisation.
+    Parameters R (size, size), z (size,), inv_scale (size,); compiled once per method and
+    options (DPP), so each solve skips cvxpy's canonicalisation.
     """
     import cvxpy as cp
 
     r_par, z_par, inv_scale = (
-        cp.Parameter((10, 10)),
-        cp.Parameter(10),
-        cp.Parameter(10, nonneg=True),
+        cp.Parameter((size, size)),
+        cp.Parameter(size),
+        cp.Parameter(size, nonneg=True),
     )
-    x = cp.Variable(10)
+    x = cp.Variable(size)
     phi = cp.multiply(inv_scale, x)
     inertia = cp.bmat(
         [[phi[0], phi[1], phi[2]], [phi[1], phi[3], phi[4]], [phi[2], phi[4], phi[5]]]
@@ -217,24 +366,26 @@ def _sdp_problem(
 
 
 def _solve_sdp(
-    a: Array,
-    b: Array,
+    r: Array,
+    z: Array,
     method: str,
     ellipsoid: tuple[ArrayLike, ArrayLike] | None,
     com_box: tuple[ArrayLike, ArrayLike] | None,
 ) -> tuple[Array, str]:
-    # ||a phi - b||^2 = ||r phi - q^T b||^2 + const with a = q r: a 10 x 10 problem.
-    q, r = np.linalg.qr(a)
+    """min ||r x - z||^2 under the method's constraints on phi = x[:10]; r (p, p), z (p,)."""
+    size = float(np.linalg.norm(z))  # the objective scaled to about 1: Clarabel misreports
+    if size > 0:  # well-posed weighted problems as infeasible when it is ~1e6
+        r, z = r / size, z / size
     norms = np.linalg.norm(r, axis=0)  # column scaling for the solver, floored relative to the
     scale = np.maximum(norms, 1e-6 * norms.max())  # best column (unexcited ones stay bounded)
     key = lambda v: None if v is None else tuple(tuple(float(c) for c in np.ravel(p)) for p in v)  # noqa: E731
-    args = (method, key(ellipsoid), key(com_box))
+    args = (method, key(ellipsoid), key(com_box), len(z))
     # The cached, compiled problem first; a solver failure gets one retry on a fresh copy.
     for build in (_sdp_problem, _sdp_problem.__wrapped__):
         problem, x, (r_par, z_par, inv_scale), cp = build(*args)
-        r_par.value, z_par.value, inv_scale.value = r / scale, q.T @ b, 1.0 / scale
+        r_par.value, z_par.value, inv_scale.value = r / scale, z, 1.0 / scale
         try:
-            problem.solve(solver=cp.CLARABEL, warm_start=False)
+            problem.solve(solver=cp.CLARABEL, warm_start=False, **SOLVER_TOLERANCES)
             break
         except cp.error.SolverError as err:
             failure = err

@@ -4,35 +4,54 @@ link model or a second log of the same trajectory without the payload (the basel
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from excite.dynamics.inverse import inverse_dynamics
 from excite.dynamics.regressor import payload_regressor
-from excite.estimation.estimators import Method, PayloadEstimate, estimate_payload
+from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
+from excite.estimation.estimators import Method, PayloadEstimate
 from excite.estimation.logs import JointLog, read_log
+from excite.estimation.noise import BLOCK, TorqueNoise, estimate_noise_aware, residuals
 from excite.exceptions import EstimationError, InvalidValueError, LogError, RobotMismatchError
 from excite.rigid_body.inertia import InertialParameters
 from excite.robot.model import RobotModel
+
+Array = NDArray[np.float64]
+
+
+FRICTION_SMOOTHING = 0.01  # rad/s: Coulomb friction is modelled as tanh(dq / this)
+QUANTITY_NAMES = {
+    "mass": "the mass",
+    "com": "the centre of mass",
+    "inertia_com": "the inertia about the centre of mass",
+}
+Friction = Literal["none", "viscous+coulomb", "viscous+coulomb+offset"]
 
 
 @dataclass(frozen=True, eq=False)
 class LogEstimate:
     """A payload estimate from a log: the estimate, the log, where tau without the payload came
-    from (``source``), the payload in each requested frame and the warnings raised on the way."""
+    from (``source``), the payload in each requested frame, the noise model used (None:
+    unweighted), the friction estimated with it (per joint, N m s/rad, N m, N m) and the
+    warnings raised on the way."""
 
     estimate: PayloadEstimate
     log: JointLog
     source: str
     frames: dict[str, InertialParameters]
     warnings: tuple[str, ...] = field(default=())
+    noise: TorqueNoise | None = None
+    friction: dict[str, list[float]] = field(default_factory=dict)
+    structure: Array | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The payload per frame and how it was obtained, as plain JSON-able values."""
+        """The payload per frame, its uncertainty and how it was obtained, as JSON-able values."""
         est = self.estimate
         out: dict[str, Any] = {
             name: {
@@ -42,6 +61,10 @@ class LogEstimate:
             }
             for name, body in self.frames.items()
         }
+        if est.uncertainty is not None:
+            out["uncertainty"] = est.uncertainty.to_dict()
+        if self.friction:
+            out["friction"] = self.friction
         out["info"] = {
             "method": est.method,
             "rank": est.rank,
@@ -52,6 +75,12 @@ class LogEstimate:
             "torque_source": self.source,
             "differentiated": self.log.differentiated,
             "residual_rms": est.residual_rms,
+            "chi2": est.chi2,
+            "noise": None if self.noise is None else self.noise.to_dict(),
+            "residual_structure": None if self.structure is None else self.structure.tolist(),
+            "not_identified": []
+            if est.uncertainty is None
+            else list(est.uncertainty.not_identified),
             "warnings": list(self.warnings),
         }
         return out
@@ -64,14 +93,55 @@ def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return Rotation.from_euler("xyz", [roll, pitch, yaw]).as_matrix()
 
 
+@dataclass(frozen=True, eq=False)
+class LogRows:
+    """The regressor rows of a log (RegressorRows), made block by block: Y_L, then per joint
+    [dq, tanh(dq / FRICTION_SMOOTHING)] and an offset when friction is estimated."""
+
+    model: RobotModel
+    log: JointLog
+    tau: Array
+    scale: Array
+    friction: Friction = "none"
+
+    def regressor(self, samples: slice) -> Array:
+        q, dq, ddq = (
+            np.ascontiguousarray(x[samples]) for x in (self.log.q, self.log.dq, self.log.ddq)
+        )
+        y = payload_regressor(self.model, q, dq, ddq)
+        if self.friction == "none":
+            return y
+        n = self.model.n_joints
+        terms = [dq, np.tanh(dq / FRICTION_SMOOTHING)]
+        if self.friction.endswith("offset"):
+            terms.append(np.ones_like(dq))
+        extra = np.zeros((len(dq), n, len(terms) * n))
+        for k, term in enumerate(terms):
+            extra[:, np.arange(n), k * n + np.arange(n)] = term
+        return np.hstack([y, extra.reshape(-1, len(terms) * n)])
+
+
+def _in_blocks(func: Callable[[slice], Array], count: int, n: int) -> Array:
+    """func over samples in blocks of noise.BLOCK, stacked (count, n): bounded memory."""
+    out = np.empty((count, n))
+    for start in range(0, count, BLOCK):
+        samples = slice(start, min(start + BLOCK, count))
+        out[samples] = func(samples)
+    return out
+
+
 def _load_torques(
     model: RobotModel, log: JointLog, baseline: JointLog | None, q_tolerance: float
-) -> tuple[np.ndarray, str]:
-    """tau_L (T, n) = measured tau' minus tau without the payload, and where the latter is from."""
+) -> tuple[Array, Array, str]:
+    """tau_L (T, n) = measured tau' minus tau without the payload, the torque scale of the
+    noise model (T, n), and where tau without the payload is from."""
     if baseline is None:
-        return log.tau - inverse_dynamics(
-            model, log.q, log.dq, log.ddq
-        ), f"link model of {model.name}"
+        links = _in_blocks(
+            lambda s: inverse_dynamics(model, log.q[s], log.dq[s], log.ddq[s]),
+            len(log.t),
+            model.n_joints,
+        )
+        return log.tau - links, np.abs(log.tau), f"link model of {model.name}"
     if baseline.t.shape != log.t.shape or np.max(np.abs(baseline.t - log.t)) > 1e-6:
         raise InvalidValueError(
             "the baseline log must have the same time stamps as the payload log"
@@ -81,7 +151,19 @@ def _load_torques(
         raise InvalidValueError(
             f"the baseline log follows another trajectory (max |q - q_baseline| = {gap:.3g} rad)"
         )
-    return log.tau - baseline.tau, f"baseline log {baseline.path}"
+    scale = np.hypot(log.tau, baseline.tau)  # both logs' noise counts
+    return log.tau - baseline.tau, scale, f"baseline log {baseline.path}"
+
+
+def _noise_of(noise: str | TorqueNoise | None, n_joints: int) -> tuple[bool, TorqueNoise | None]:
+    """(weighted, given model) from 'fit', 'none', a TorqueNoise or its text form."""
+    if isinstance(noise, TorqueNoise):
+        return True, noise
+    if noise in (None, "fit"):
+        return True, None
+    if noise == "none":
+        return False, None
+    return True, TorqueNoise.parse(str(noise), n_joints)
 
 
 def estimate_from_logs(
@@ -91,34 +173,40 @@ def estimate_from_logs(
     method: Method = "lmi",
     tool_frame: ArrayLike | None = None,
     q_tolerance: float = 0.01,
+    noise: str | TorqueNoise | None = "fit",
+    friction: Friction = "none",
 ) -> LogEstimate:
     """Estimate the payload from a CSV log (see :mod:`~excite.estimation.logs`).
 
     baseline: a log of the same trajectory without the payload (then the link model is not
-    needed; it cancels); otherwise ``model``'s link parameters give tau without the payload.
+    needed; it cancels, and so does joint friction, which depends on the motion only);
+    otherwise ``model``'s link parameters give tau without the payload.
     tool_frame: x, y, z, roll, pitch, yaw (m, rad) of a tool frame in the payload frame; the
     payload is then also reported there. q_tolerance: max |q - q_baseline|, rad.
+    noise: 'fit' (a per-joint noise model a + b |tau'| fitted from the residuals: FGLS),
+    'none' (unweighted), or a given model ('rel:0.01', 'abs:0.5,...', a TorqueNoise).
+    friction: also estimate viscous and Coulomb friction (and an offset) per joint, link-model
+    mode only.
     """
+    if friction not in get_args(Friction):
+        raise InvalidValueError(f"friction must be one of {get_args(Friction)}, got {friction!r}")
+    if friction != "none" and baseline is not None:
+        raise InvalidValueError(
+            "friction cancels between a log and its baseline (same motion): drop --friction"
+        )
+    weighted, given = _noise_of(noise, model.n_joints)
     run = read_log(log, model.n_joints)
     base = None if baseline is None else read_log(baseline, model.n_joints)
     for recorded in (run, base):
-        if recorded is not None and recorded.info.get("robot_hash", model.content_hash) != (
-            model.content_hash
-        ):
-            raise RobotMismatchError(
-                f"{recorded.path} was recorded with robot {recorded.info.get('robot', '?')!r} "
-                f"(hash {recorded.info['robot_hash']}), not {model.name!r} "
-                f"(hash {model.content_hash}): give the robot that made the log"
-            )
-    for recorded in (run, base):
         if recorded is not None:
+            _check_robot(model, recorded)
             check_plausible(model, recorded)
-    tau_load, source = _load_torques(model, run, base, q_tolerance)
-    y = payload_regressor(model, run.q, run.dq, run.ddq)
+    tau_load, scale, source = _load_torques(model, run, base, q_tolerance)
+    rows = LogRows(model, run, tau_load, scale, friction)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            est = estimate_payload(y, tau_load.ravel(), method, n_joints=model.n_joints)
+            est, used = estimate_noise_aware(rows, method, given, weighted=weighted)
         except EstimationError as err:  # the rank warning explains a solver failure
             notes = "; ".join(str(w.message) for w in caught)
             raise EstimationError(f"{err}{' (' + notes + ')' if notes else ''}") from err
@@ -127,22 +215,71 @@ def estimate_from_logs(
             "the estimate has no positive mass; the log does not identify the payload "
             "(try method lmi)"
         )
-    warned = [str(w.message) for w in caught]
-    rated = model.rated_payload
-    if np.isfinite(rated) and est.payload.mass > 2.0 * rated:
-        warned.append(
-            f"the estimated mass {est.payload.mass:.3g} kg is over twice the robot's rated "
-            f"payload ({rated:g} kg): check the robot model, the units and the baseline"
-        )
-    if not est.consistent:
-        warned.append("the estimate is not physically consistent: try method lmi")
+    structure = _structure(rows, est, used)
+    warned = [str(w.message) for w in caught] + _warnings(model, est, used, structure)
     frames = {"payload": est.payload}
     if tool_frame is not None:
         pose = np.asarray(tool_frame, dtype=float)
         if pose.shape != (6,) or not np.all(np.isfinite(pose)):
             raise InvalidValueError("the tool frame takes x,y,z,roll,pitch,yaw (m, rad)")
         frames["tool"] = est.in_tool_frame(rotation_rpy(*pose[3:]), pose[:3])
-    return LogEstimate(est, run, source, frames, tuple(warned))
+    names = ("viscous", "coulomb", "offset")
+    extra = est.extra.reshape(-1, model.n_joints)
+    fric = {names[k]: extra[k].tolist() for k in range(len(extra))}
+    return LogEstimate(est, run, source, frames, tuple(warned), used, fric, structure)
+
+
+def _check_robot(model: RobotModel, recorded: JointLog) -> None:
+    if recorded.info.get("robot_hash", model.content_hash) != model.content_hash:
+        raise RobotMismatchError(
+            f"{recorded.path} was recorded with robot {recorded.info.get('robot', '?')!r} "
+            f"(hash {recorded.info['robot_hash']}), not {model.name!r} "
+            f"(hash {model.content_hash}): give the robot that made the log"
+        )
+
+
+def _structure(rows: LogRows, est: PayloadEstimate, noise: TorqueNoise | None) -> Array:
+    """Per joint, the RMS of the residual's structured part over its noise (residual_structure)."""
+    res = residuals(rows, np.concatenate([est.phi, est.extra]))
+    if noise is not None:
+        res = res / noise.sigma(rows.scale)
+    return residual_structure(res, rows.log.q, float(np.mean(np.diff(rows.log.t))))
+
+
+def _warnings(
+    model: RobotModel, est: PayloadEstimate, noise: TorqueNoise | None, structure: Array
+) -> list[str]:
+    """What the user must know before trusting the estimate: model checks and identifiability."""
+    out = []
+    rated = model.rated_payload
+    if np.isfinite(rated) and est.payload is not None and est.payload.mass > 2.0 * rated:
+        out.append(
+            f"the estimated mass {est.payload.mass:.3g} kg is over twice the robot's rated "
+            f"payload ({rated:g} kg): check the robot model, the units and the baseline"
+        )
+    if not est.consistent:
+        out.append("the estimate is not physically consistent: try method lmi")
+    bad = np.flatnonzero(structure > STRUCTURE_LIMIT)
+    if bad.size:
+        joints = ", ".join(f"{model.joint_names[j]} ({structure[j]:.2g}x)" for j in bad)
+        out.append(
+            "the torques do not fit the model: the residual follows the motion, beyond the "
+            f"noise, on {joints}. A wrong link model or robot, or unmodelled friction "
+            "(try --friction, or a baseline log): do not trust this estimate"
+        )
+    if noise is not None and not noise.fitted and est.chi2 > 1.5:
+        out.append(
+            f"the residuals are {np.sqrt(est.chi2):.2g} times the given noise model: the noise "
+            "is larger than stated or the model does not fit"
+        )
+    if est.uncertainty is not None:
+        for name in est.uncertainty.not_identified:
+            rel = getattr(est.uncertainty, name).relative_std
+            out.append(
+                f"{QUANTITY_NAMES[name]} is not identified at this noise level "
+                f"(relative std {rel:.0%}): a longer or more exciting run is needed"
+            )
+    return out
 
 
 def check_plausible(model: RobotModel, log: JointLog) -> None:

@@ -4,25 +4,30 @@ payload frame there, so that a log can be checked against the robot it is estima
 
 Times in s (strictly increasing, evenly spaced), positions in rad, velocities in rad/s,
 accelerations in rad/s^2, torques in N m; one row per controller sample. When dq and ddq are
-absent they are obtained by differentiating q with a Savitzky-Golay filter (a local cubic fit,
-scipy.signal.savgol_filter), which also smooths measurement noise.
+absent they are obtained by band-limited, zero-phase differentiation of q
+(:func:`excite.estimation.signals.differentiate`), which also removes measurement noise above
+the motion's band.
 """
 
 from __future__ import annotations
 
 import csv
+import itertools
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
 
 from excite._files import atomic_output
+from excite.estimation.signals import differentiate
 from excite.exceptions import LogError
 
 Array = NDArray[np.float64]
 MIN_SAMPLES = 20
+BLOCK_ROWS = 65536  # lines parsed at a time
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,37 +61,53 @@ def _columns(header: list[str], prefix: str) -> list[int]:
     )
 
 
-def read_log(path: str | Path, n_joints: int | None = None, window_s: float = 0.2) -> JointLog:
+def read_log(path: str | Path, n_joints: int | None = None) -> JointLog:
     """Read and check a joint log; ``n_joints`` (if given) must match its columns.
 
-    window_s: Savitzky-Golay window, s, used when the log has no dq/ddq columns.
+    The file is parsed in blocks of rows into one preallocated array, so memory stays near the
+    size of the numbers (8 bytes each), whatever the file's length.
     """
     p = Path(path)
     if not p.is_file():
         raise LogError(f"log file not found: {p}")
     try:
         with p.open(newline="", encoding="utf-8-sig") as fh:
-            lines = fh.read().splitlines()
+            info, header, header_line = _preamble(p, fh)
+            columns = _header_columns(p, header, n_joints)
+            data = _numbers(p, fh, len(header), header_line, _line_count(p))
     except UnicodeDecodeError as err:
         raise LogError(f"{p} is not a text CSV file (byte {err.start} is not UTF-8)") from err
-    info = {}
-    while lines and lines[0].startswith("#"):
-        key, _, value = lines.pop(0)[1:].partition(":")
-        if value:
-            info[key.strip()] = value.strip()
-    rows = list(csv.reader(lines))
-    if not rows:
-        raise LogError(f"{p} has no header row (t, q1..qn, [dq.., ddq..,] tau1..taun)")
-    header = [h.strip().lower() for h in rows[0]]
+    return _joint_log(p, data, header, columns, info)
+
+
+def _preamble(p: Path, fh: TextIO) -> tuple[dict[str, str], list[str], int]:
+    """The ``# key: value`` lines, the header's column names and the header's line number."""
+    info: dict[str, str] = {}
+    number = 0
+    for line in fh:
+        number += 1
+        if line.startswith("#"):
+            key, _, value = line[1:].partition(":")
+            if value.strip():
+                info[key.strip()] = value.strip()
+        elif line.strip():
+            return info, [h.strip().lower() for h in next(csv.reader([line]))], number
+    raise LogError(f"{p} has no header row (t, q1..qn, [dq.., ddq..,] tau1..taun)")
+
+
+def _header_columns(p: Path, header: list[str], n_joints: int | None) -> dict[str, list[int]]:
+    """Column indices of t, q, dq, ddq and tau, checked against each other and ``n_joints``."""
     if len(header) == 1 and any(sep in header[0] for sep in ";\t"):
-        raise LogError(f"{p}: the columns are not comma-separated ({rows[0][0][:40]!r}...)")
+        raise LogError(f"{p}: the columns are not comma-separated ({header[0][:40]!r}...)")
     if "t" not in header:
         raise LogError(
             f"{p}: missing time column 't' (header must be t, q1..qn, [dq.., ddq..,] tau1..taun)"
         )
-    qi, dqi, ddqi, taui = (_columns(header, pre) for pre in ("q", "dq", "ddq", "tau"))
+    cols = {pre: _columns(header, pre) for pre in ("q", "dq", "ddq", "tau")}
+    cols["t"] = [header.index("t")]
+    qi, dqi, ddqi, taui = cols["q"], cols["dq"], cols["ddq"], cols["tau"]
     if not qi or not taui:
-        raise LogError(f"{p}: needs columns q1..qn and tau1..taun, found {rows[0]}")
+        raise LogError(f"{p}: needs columns q1..qn and tau1..taun, found {','.join(header)}")
     if len(qi) != len(taui):
         raise LogError(f"{p}: {len(qi)} position columns but {len(taui)} torque columns")
     n = len(qi)
@@ -94,18 +115,68 @@ def read_log(path: str | Path, n_joints: int | None = None, window_s: float = 0.
         raise LogError(f"{p} has {n} joints, the robot has {n_joints}")
     if bool(dqi) != bool(ddqi) or (dqi and len(dqi) != n):
         raise LogError(f"{p}: give both dq1..dq{n} and ddq1..ddq{n}, or neither")
-    try:
-        data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
-    except ValueError as err:
-        raise LogError(f"{p}: non-numeric value ({err})") from err
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise LogError(f"{p}: rows must have {len(header)} values like the header")
-    if not np.all(np.isfinite(data)):
-        row = int(np.argmax(~np.all(np.isfinite(data), axis=1)))
+    return cols
+
+
+def _line_count(p: Path) -> int:
+    """Number of line breaks in the file (an upper bound on its data rows), read in 1 MB blocks."""
+    count = 0
+    with p.open("rb") as raw:
+        while block := raw.read(1 << 20):
+            count += block.count(b"\n")
+    return count + 1
+
+
+def _numbers(p: Path, fh: TextIO, width: int, header_line: int, max_rows: int) -> Array:
+    """The data rows after the header, (T, width), parsed ``BLOCK_ROWS`` lines at a time."""
+    data = np.empty((max_rows, width))
+    rows, line_number = 0, header_line
+    while block := list(itertools.islice(fh, BLOCK_ROWS)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # a block of blank lines has no data
+            try:
+                values = np.loadtxt(block, delimiter=",", ndmin=2, quotechar='"')
+            except ValueError:
+                raise LogError(_bad_row(p, block, width, line_number)) from None
+        if values.size and values.shape[1] != width:
+            raise LogError(_bad_row(p, block, width, line_number))
+        data[rows : rows + len(values)] = values
+        rows += len(values)
+        line_number += len(block)
+    return data[:rows]
+
+
+def _bad_row(p: Path, block: list[str], width: int, first_line: int) -> str:
+    """The message for the first line of ``block`` that is not ``width`` numbers."""
+    for k, line in enumerate(block, start=first_line + 1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        cells = next(csv.reader([line]))
+        if len(cells) != width:
+            return f"{p}: line {k} has {len(cells)} values, the header has {width}"
+        for cell in cells:
+            try:
+                float(cell)
+            except ValueError:
+                return f"{p}: line {k}: non-numeric value {cell.strip()[:40]!r}"
+    return f"{p}: unreadable rows after line {first_line}"
+
+
+def _joint_log(
+    p: Path,
+    data: Array,
+    header: list[str],
+    cols: dict[str, list[int]],
+    info: dict[str, str],
+) -> JointLog:
+    """Check the sampling and split ``data`` into a JointLog (differentiating q if needed)."""
+    bad = ~np.isfinite(data)
+    if bad.any():
+        row = int(np.argmax(bad.any(axis=1)))
         raise LogError(f"{p}: NaN or inf in data row {row + 1}")
     if len(data) < MIN_SAMPLES:
         raise LogError(f"{p}: {len(data)} samples are too few (need at least {MIN_SAMPLES})")
-    t = data[:, header.index("t")]
+    t = data[:, cols["t"][0]]
     dt = np.diff(t)
     if np.any(dt <= 0):
         raise LogError(f"{p}: time is not strictly increasing (row {int(np.argmax(dt <= 0)) + 2})")
@@ -113,16 +184,21 @@ def read_log(path: str | Path, n_joints: int | None = None, window_s: float = 0.
         raise LogError(
             f"{p}: uneven sampling (dt from {dt.min():.4g} to {dt.max():.4g} s); resample it"
         )
-    q, tau = data[:, qi], data[:, taui]
-    if dqi:
-        return JointLog(p, t, q, data[:, dqi], data[:, ddqi], tau, False, info)
-    step = float(dt.mean())
-    window = max(5, round(window_s / step) | 1)
-    if window >= len(t):
-        raise LogError(f"{p}: too short to differentiate q (window {window} samples)")
-    dq = savgol_filter(q, window, 3, deriv=1, delta=step, axis=0)
-    ddq = savgol_filter(q, window, 3, deriv=2, delta=step, axis=0)
+    q, tau = _block(data, cols["q"]), _block(data, cols["tau"])
+    if cols["dq"]:
+        return JointLog(
+            p, t, q, _block(data, cols["dq"]), _block(data, cols["ddq"]), tau, False, info
+        )
+    q, dq, ddq, how = differentiate(q, float(dt.mean()))
+    info = {**info, "differentiated": how}
     return JointLog(p, t, q, dq, ddq, tau, True, info)
+
+
+def _block(data: Array, index: list[int]) -> Array:
+    """data[:, index], a view (no copy) when the columns are consecutive, as they usually are."""
+    if index == list(range(index[0], index[0] + len(index))):
+        return data[:, index[0] : index[0] + len(index)]
+    return data[:, index]
 
 
 def write_log(

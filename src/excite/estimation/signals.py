@@ -1,0 +1,74 @@
+"""Signal processing of logged joint positions: the motion's frequency band and zero-phase,
+band-limited differentiation (dq, ddq from q when a log has no velocity columns).
+
+A log that spans whole periods of a periodic trajectory (as excite's are) is differentiated
+in the frequency domain, which is exact for a band-limited periodic motion; any other log with a
+zero-phase Butterworth low-pass (scipy.signal.sosfiltfilt, padded over its transient) and
+central differences. The cut-off follows the motion's band edge, read from q's spectrum.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import butter, sosfiltfilt
+
+Array = NDArray[np.float64]
+SIGNAL_OVER_FLOOR = 100.0  # power ratio (20 dB) over the noise floor that counts as motion
+DYNAMIC_RANGE = 1e-8  # power ratio to the strongest bin below which nothing counts
+SPECTRAL_FACTOR = 3.0  # spectral cut-off / band edge of a periodic log
+# A log that is not whole periods is low-passed at its band edge itself: found through a Hann
+# window, that edge lies well above the motion's last harmonic (the window's leakage), which
+# keeps the Butterworth flat over the motion.
+PERIODIC_TOL = 0.05  # |wrap-around jump| / largest step below which a log is periodic
+
+
+def band_edge(q: Array, step: float) -> float:
+    """Highest frequency, Hz, of the motion q (T, n) sampled every ``step`` s: the last bin of
+    q's spectrum that stands SIGNAL_OVER_FLOOR above the noise floor (the median of the upper
+    half) and above DYNAMIC_RANGE times the strongest bin. A log that is not whole periods has
+    its linear trend removed and a Hann window applied first, against spectral leakage."""
+    count = len(q)
+    centred = q - q.mean(axis=0)
+    if not is_periodic(q):
+        ramp = np.linspace(-1.0, 1.0, count)[:, None]
+        centred = np.hanning(count)[:, None] * (
+            centred - ramp * (ramp * centred).sum(0) / (ramp**2).sum()
+        )
+    power = (np.abs(np.fft.rfft(centred, axis=0)) ** 2).sum(axis=1)
+    if power.max() <= 0:
+        return 0.0
+    floor = np.median(power[len(power) // 2 :])
+    above = np.flatnonzero(power > max(SIGNAL_OVER_FLOOR * floor, DYNAMIC_RANGE * power.max()))
+    return float(np.fft.rfftfreq(count, step)[above[-1]])
+
+
+def is_periodic(q: Array) -> bool:
+    """True when q (T, n) continues smoothly from its last sample to its first: the log spans
+    whole periods."""
+    steps = np.abs(np.diff(q, axis=0)).max(axis=0)
+    jump = np.abs(q[0] - (2 * q[-1] - q[-2]))
+    return bool(np.all(jump <= PERIODIC_TOL * np.maximum(steps, 1e-12)))
+
+
+def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str]:
+    """Low-passed q, dq and ddq (T, n) from positions q (T, n) sampled every ``step`` s, and
+    how ('spectral' or 'butterworth')."""
+    nyquist = 0.5 / step
+    edge = band_edge(q, step)
+    if edge <= 0:
+        return q.copy(), np.zeros_like(q), np.zeros_like(q), "constant"
+    if is_periodic(q):
+        count = len(q)
+        spectrum = np.fft.rfft(q, axis=0)
+        omega = 2 * np.pi * np.fft.rfftfreq(count, step)
+        spectrum[omega > 2 * np.pi * min(SPECTRAL_FACTOR * edge, nyquist)] = 0.0
+        dq = np.fft.irfft(1j * omega[:, None] * spectrum, count, axis=0)
+        ddq = np.fft.irfft(-(omega**2)[:, None] * spectrum, count, axis=0)
+        return np.fft.irfft(spectrum, count, axis=0), dq, ddq, "spectral"
+    cutoff = min(edge, 0.8 * nyquist)
+    sos = butter(4, cutoff, fs=1.0 / step, output="sos")
+    pad = min(len(q) - 1, round(3.0 / (cutoff * step)))  # the filter's transient, 3 / cut-off
+    smooth = sosfiltfilt(sos, q, axis=0, padlen=pad)
+    dq = np.gradient(smooth, step, axis=0, edge_order=2)
+    return smooth, dq, np.gradient(dq, step, axis=0, edge_order=2), "butterworth"

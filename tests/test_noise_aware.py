@@ -1,0 +1,235 @@
+"""Noise-aware identification: the fitted heteroscedastic noise model (FGLS), the reduced least
+squares, uncertainty and its calibration, friction, the model checks and streaming logs."""
+
+from __future__ import annotations
+
+import dataclasses
+import tracemalloc
+
+import numpy as np
+import pytest
+
+import excite
+from excite.dynamics import payload_regressor
+from excite.estimation import (
+    Friction,
+    NoiseModel,
+    estimate_from_logs,
+    estimate_payload,
+    payload_error,
+    read_log,
+    simulate_log,
+    simulate_torques,
+    write_log,
+)
+from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
+from excite.estimation.estimators import LeastSquares, solve
+from excite.estimation.noise import ArrayRows, TorqueNoise, estimate_noise_aware, weighted_system
+from excite.exceptions import InvalidValueError
+from excite.rigid_body import InertialParameters, consistency_violations
+
+BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
+
+
+@pytest.fixture(scope="module")
+def trajectory(ur5e):
+    return excite.design(
+        ur5e, np.array([0.2, -0.3, 0.4, 0.1, -0.2, 0.3]), starts=2, rng=0
+    ).trajectory
+
+
+def _rows(ur5e, trajectory, rate, rng, payload=BOX):
+    t = np.arange(round(trajectory.spec.duration * rate)) / rate
+    q, dq, ddq = trajectory.at(t)
+    m = simulate_torques(ur5e, payload, q, dq, ddq, NoiseModel("paper", 0.01), rng)
+    return ArrayRows(payload_regressor(ur5e, q, dq, ddq), m.load, np.abs(m.measured))
+
+
+# -- the noise model ---------------------------------------------------------------------------
+
+
+def test_noise_model_text_forms():
+    rel = TorqueNoise.parse("rel:0.01", 6)
+    assert np.all(rel.relative == 0.01) and np.all(rel.absolute == 0) and not rel.fitted
+    both = TorqueNoise.parse("rel:0.02+abs:0.1,0.2,0.3,0.4,0.5,0.6", 6)
+    np.testing.assert_allclose(both.absolute, [0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    np.testing.assert_allclose(both.sigma(np.full((1, 6), 10.0)), [[0.3, 0.4, 0.5, 0.6, 0.7, 0.8]])
+    for bad in ("rel", "rel:x", "abs:1,2", "gauss:0.1", "rel:-0.1", "abs:0", "rel:nan"):
+        with pytest.raises(InvalidValueError, match="noise"):
+            TorqueNoise.parse(bad, 6)
+
+
+def test_noise_model_fit_recovers_a_heteroscedastic_model():
+    rng = np.random.default_rng(0)
+    scale = rng.uniform(0, 50, (20000, 3))
+    a, b = np.array([0.05, 0.2, 0.0]), np.array([0.01, 0.0, 0.02])
+    residual = (a + b * scale) * rng.standard_normal(scale.shape)
+    model = TorqueNoise.fit(residual, scale)
+    model = TorqueNoise.fit(residual, scale, model)  # re-weighted by the first fit
+    assert model.fitted
+    np.testing.assert_allclose(model.relative, b, atol=0.0015)
+    np.testing.assert_allclose(model.absolute[:2], a[:2], rtol=0.15)
+    assert model.absolute[2] < 0.02  # a floor only
+
+
+# -- the reduced problem -----------------------------------------------------------------------
+
+
+def test_blockwise_reduction_is_the_least_squares_problem():
+    rng = np.random.default_rng(1)
+    a = rng.standard_normal((3001, 10)) * np.logspace(0, -5, 10)
+    b = a @ rng.standard_normal(10) + rng.standard_normal(3001)
+    blocks = [(a[i : i + 700], b[i : i + 700]) for i in range(0, 3001, 700)]
+    system = LeastSquares.from_blocks(blocks)
+    x = np.linalg.lstsq(a, b, rcond=None)[0]
+    np.testing.assert_allclose(np.linalg.lstsq(system.r, system.z, rcond=None)[0], x, rtol=1e-9)
+    np.testing.assert_allclose(system.rss, np.sum((a @ x - b) ** 2), rtol=1e-10)
+    np.testing.assert_allclose(system.r.T @ system.r, a.T @ a, rtol=1e-9, atol=1e-9)
+    assert system.rows == 3001
+
+
+# -- FGLS accuracy ------------------------------------------------------------------------------
+
+
+def test_fitted_noise_model_beats_unweighted_and_nears_the_true_model(ur5e, trajectory):
+    """25 Hz, paper noise: median over draws of the inertia-about-COM error."""
+    rng = np.random.default_rng(2)
+    errors = {"plain": [], "fitted": [], "true": []}
+    true_noise = TorqueNoise.parse("rel:0.01", 6)
+    for _ in range(8):
+        rows = _rows(ur5e, trajectory, 25.0, rng)
+        plain = estimate_payload(rows.y, rows.tau.ravel(), "lmi")
+        fitted, model = estimate_noise_aware(rows, "lmi")
+        given, _ = estimate_noise_aware(rows, "lmi", true_noise)
+        for key, est in (("plain", plain), ("fitted", fitted), ("true", given)):
+            errors[key].append(payload_error(est.phi, BOX.to_phi()).inertia_com_pct)
+        assert model.fitted and np.all(np.abs(model.relative - 0.01) < 0.004)
+    med = {k: float(np.median(v)) for k, v in errors.items()}
+    print("inertia about the COM, median %:", med)
+    assert med["fitted"] < 0.5 * med["plain"]
+    assert med["fitted"] < 1.6 * med["true"]
+
+
+def test_intervals_cover_the_truth(ur5e, trajectory):
+    """95 % intervals of mass and COM (each component) cover the truth about 95 % of the time."""
+    rng = np.random.default_rng(3)
+    hits = []
+    for _ in range(60):
+        est, _ = estimate_noise_aware(_rows(ur5e, trajectory, 25.0, rng), "lmi")
+        u = est.uncertainty
+        inside = [u.mass.low <= BOX.mass <= u.mass.high]
+        inside += list((u.com.low <= BOX.com) & (BOX.com <= u.com.high))
+        hits.append(inside)
+    rate = np.mean(hits, axis=0)
+    print("coverage (mass, com x, y, z):", rate)
+    assert np.all(rate >= 0.85) and np.mean(rate) >= 0.9
+
+
+def test_a_bootstrap_replaces_the_covariance_when_the_constraint_binds(ur5e, trajectory):
+    """A point mass (pseudo-inertia on its boundary) under heavy noise: the unconstrained
+    optimum is infeasible, and bootstrap=N gives the covariance of N constrained resamples."""
+    point = InertialParameters.point_mass(1.0, [0.0, 0.0, 0.05])
+    rng = np.random.default_rng(4)
+    rows = _rows(ur5e, trajectory, 25.0, rng, payload=point)
+    system = weighted_system(rows, TorqueNoise.parse("rel:0.01", 6).sigma(rows.scale))
+    free = np.linalg.lstsq(system.r, system.z, rcond=None)[0]
+    assert consistency_violations(free)  # the free optimum is not physical: the LMI binds
+    analytic = solve(system, "lmi")
+    boot = solve(system, "lmi", bootstrap=40)
+    assert (analytic.uncertainty.method, boot.uncertainty.method) == ("covariance", "bootstrap")
+    np.testing.assert_allclose(boot.phi, analytic.phi)
+    assert boot.covariance.shape == (10, 10)
+    # a projection onto the constraints never spreads the estimate more than the unconstrained
+    # one, in the information metric R^T R (so the covariance intervals are conservative)
+    spread = lambda cov: np.trace(system.r @ cov @ system.r.T)  # noqa: E731
+    assert spread(boot.covariance) <= 1.1 * spread(analytic.covariance)
+
+
+# -- from logs: rates, differentiation, friction, model checks ---------------------------------
+
+
+def _log(tmp_path, ur5e, trajectory, name, rate, seed, **kwargs):
+    return simulate_log(ur5e, trajectory, BOX, tmp_path / name, rate, rng=seed, **kwargs)
+
+
+def test_a_500hz_log_identifies_the_inertia(tmp_path, ur5e, trajectory):
+    full = estimate_from_logs(ur5e, _log(tmp_path, ur5e, trajectory, "a.csv", 500.0, 5))
+    err = payload_error(full.estimate.phi, BOX.to_phi())
+    assert err.inertia_com_pct < 3.0 and err.com_mm < 0.1 and full.warnings == ()
+    run = read_log(tmp_path / "a.csv")
+    only_q = write_log(tmp_path / "q.csv", run.t, run.q, run.tau, info=run.info)
+    est = estimate_from_logs(ur5e, only_q)
+    assert est.log.info["differentiated"] == "spectral"
+    assert (
+        payload_error(est.estimate.phi, BOX.to_phi()).inertia_com_pct < 2 * err.inertia_com_pct + 1
+    )
+
+
+def test_friction_is_estimated_with_the_payload(tmp_path, ur5e, trajectory):
+    friction = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
+    clean = estimate_from_logs(ur5e, _log(tmp_path, ur5e, trajectory, "c.csv", 500.0, 6))
+    log = _log(tmp_path, ur5e, trajectory, "f.csv", 500.0, 6, friction=friction)
+    ignored = estimate_from_logs(ur5e, log)
+    assert any("do not fit the model" in w for w in ignored.warnings), ignored.warnings
+    modelled = estimate_from_logs(ur5e, log, friction="viscous+coulomb")
+    assert not any("do not fit" in w for w in modelled.warnings), modelled.warnings
+    np.testing.assert_allclose(modelled.friction["viscous"], friction.viscous, rtol=0.05)
+    np.testing.assert_allclose(modelled.friction["coulomb"], friction.coulomb, rtol=0.05)
+    base, with_f = (payload_error(e.estimate.phi, BOX.to_phi()) for e in (clean, modelled))
+    assert with_f.mass_pct <= 1.3 * base.mass_pct + 0.01
+    assert with_f.com_mm <= 1.3 * base.com_mm + 0.01
+    with pytest.raises(InvalidValueError, match="cancels"):
+        estimate_from_logs(ur5e, log, baseline=log, friction="viscous+coulomb")
+
+
+def test_a_wrong_link_model_is_reported(tmp_path, ur5e, trajectory):
+    """Link masses 5 % off the robot that made the log: flagged, not a confident number."""
+    run = read_log(_log(tmp_path, ur5e, trajectory, "r.csv", 125.0, 7))
+    log = write_log(tmp_path / "anon.csv", run.t, run.q, run.tau, run.dq, run.ddq)  # no robot
+    heavier = dataclasses.replace(ur5e, link_phi=ur5e.link_phi * 1.05)
+    result = estimate_from_logs(heavier, log)
+    assert any("do not fit the model" in w for w in result.warnings), result.warnings
+    assert np.nanmax(result.structure) > STRUCTURE_LIMIT
+    right = estimate_from_logs(ur5e, log)
+    assert np.nanmax(right.structure) < STRUCTURE_LIMIT and right.warnings == ()
+
+
+def test_white_noise_has_no_structure():
+    rng = np.random.default_rng(8)
+    t = np.arange(2000) * 0.002
+    q = np.sin(2 * np.pi * 0.25 * t)[:, None] * np.ones((1, 3))
+    assert np.all(residual_structure(rng.standard_normal((2000, 3)), q, 0.002) < 0.5)
+    smooth = np.sin(2 * np.pi * 0.5 * t)[:, None] + 0.3 * rng.standard_normal((2000, 3))
+    assert np.all(residual_structure(smooth, q, 0.002) > STRUCTURE_LIMIT)
+
+
+def test_a_weak_run_says_what_is_not_identified(tmp_path, ur5e, trajectory):
+    """A tenth of the motion under 20x the noise: the mass is still known, the inertia not."""
+    amps = trajectory.amplitudes
+    weak = dataclasses.replace(
+        trajectory, amplitudes=dataclasses.replace(amps, A=0.1 * amps.A, B=0.1 * amps.B)
+    )
+    log = simulate_log(
+        ur5e, weak, BOX, tmp_path / "w.csv", 25.0, noise=NoiseModel("paper", 0.2), rng=9
+    )
+    result = estimate_from_logs(ur5e, log)
+    assert "inertia_com" in result.estimate.uncertainty.not_identified
+    assert any("inertia about the centre of mass is not identified" in w for w in result.warnings)
+
+
+# -- streaming ---------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_a_long_log_is_read_and_estimated_in_bounded_memory(tmp_path, ur5e, trajectory):
+    """30 periods at 1 kHz (120k samples, ~40 MB of CSV): the peak of Python allocations while
+    reading and estimating stays under 3x the file's size."""
+    log = _log(tmp_path, ur5e, trajectory, "long.csv", 1000.0, 10, periods=30)
+    size = log.stat().st_size
+    tracemalloc.start()
+    result = estimate_from_logs(ur5e, log)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    print(f"log {size / 1e6:.1f} MB, peak {peak / 1e6:.1f} MB ({peak / size:.2f}x)")
+    assert peak < 3 * size
+    assert payload_error(result.estimate.phi, BOX.to_phi()).mass_pct < 0.05
