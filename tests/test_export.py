@@ -5,6 +5,7 @@ write underneath every output file (``excite._files.atomic_output``) and figures
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -128,6 +129,20 @@ def test_a_write_that_fails_halfway_leaves_the_old_file(trajectory, tmp_path, mo
 
 
 # ------------------------------------------------------------------------------ atomic_output
+
+
+def test_atomic_output_keeps_the_usual_permissions(tmp_path):
+    """A new file gets 0666 less the umask (not mkstemp's 0600); a replaced one keeps its mode."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    new = tmp_path / "new.txt"
+    with atomic_output(new) as tmp:
+        tmp.write_text("x")
+    assert new.stat().st_mode & 0o777 == 0o666 & ~umask
+    os.chmod(new, 0o640)
+    with atomic_output(new) as tmp:
+        tmp.write_text("y")
+    assert new.stat().st_mode & 0o777 == 0o640 and new.read_text() == "y"
 
 
 def test_atomic_output_replaces_the_file_in_one_rename(tmp_path):

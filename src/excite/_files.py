@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 from collections.abc import Iterator
@@ -25,6 +26,7 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        os.chmod(tmp_path, _mode_for(out))  # mkstemp makes 0600; keep what a plain open gives
         os.replace(tmp_path, out)
     except OSError as err:
         tmp_path.unlink(missing_ok=True)
@@ -32,6 +34,21 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+
+
+@functools.cache
+def _umask() -> int:
+    umask = os.umask(0o022)  # reading it means setting it: once, and restored at once
+    os.umask(umask)
+    return umask
+
+
+def _mode_for(out: Path) -> int:
+    """The permissions of the file being replaced, or 0666 less the umask for a new one."""
+    try:
+        return out.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        return 0o666 & ~_umask()
 
 
 def refuse_inputs(out: str | Path, *inputs: str | Path | None) -> None:
