@@ -29,7 +29,13 @@ import excite  # noqa: E402
 from conftest import erd_urdf  # noqa: E402
 from excite.cli import main  # noqa: E402
 from excite.dynamics import inverse_dynamics, payload_regressor  # noqa: E402
-from excite.estimation import estimate_payload, relative_error, write_log  # noqa: E402
+from excite.estimation import (  # noqa: E402
+    estimate_from_logs,
+    estimate_payload,
+    payload_error,
+    relative_error,
+    write_log,
+)
 from excite.rigid_body import InertialParameters  # noqa: E402
 from excite.robot import load_urdf  # noqa: E402
 from mujoco_models import PAYLOAD_LINK, dof_index, load_mujoco, mj_inverse  # noqa: E402
@@ -101,3 +107,25 @@ def test_cli_estimates_mujoco_payload(setup, tmp_path, capsys):
     assert result["info"]["samples"] == len(t)
     assert err_phi <= 0.03
     assert err_mass <= 0.02
+
+
+def test_friction_from_mujoco_damping_is_estimated_and_flagged_when_ignored(setup, tmp_path):
+    """MuJoCo's joint damping (viscous friction, N m s/rad) in the measured torques: estimated
+    with --friction, and reported by the model check when left out."""
+    path, model, (t, q, dq, ddq), _ = setup
+    mm, _ = load_mujoco(SimpleNamespace(path=path, lock_joints={}), PAYLOAD, "wrist_3_joint")
+    damping = np.array([3.0, 3.0, 2.0, 1.0, 1.0, 0.5])
+    idx = dof_index(model, mm)
+    mm.dof_damping[idx] = damping
+    tau = mj_inverse(mm, idx, q, dq, ddq)
+    rng = np.random.default_rng(7)
+    measured = tau + 0.01 * np.abs(tau) * rng.standard_normal(tau.shape)
+    log = write_log(tmp_path / "damped.csv", t, q, measured, dq, ddq)
+    ignored = estimate_from_logs(model, log)
+    assert any("do not fit the model" in w for w in ignored.warnings), ignored.warnings
+    modelled = estimate_from_logs(model, log, friction="viscous+coulomb")
+    np.testing.assert_allclose(modelled.friction["viscous"], damping, rtol=0.1, atol=0.05)
+    np.testing.assert_allclose(modelled.friction["coulomb"], 0.0, atol=0.05)
+    err = payload_error(modelled.estimate.phi, PAYLOAD.to_phi())
+    assert err.mass_pct < 1.0 and err.com_mm < 1.0, err
+    assert not any("do not fit" in w for w in modelled.warnings), modelled.warnings
