@@ -233,3 +233,48 @@ def test_a_long_log_is_read_and_estimated_in_bounded_memory(tmp_path, ur5e, traj
     print(f"log {size / 1e6:.1f} MB, peak {peak / 1e6:.1f} MB ({peak / size:.2f}x)")
     assert peak < 3 * size
     assert payload_error(result.estimate.phi, BOX.to_phi()).mass_pct < 0.05
+
+
+def test_validation_on_another_run(tmp_path, ur5e, trajectory):
+    log = _log(tmp_path, ur5e, trajectory, "v1.csv", 125.0, 11)
+    same = _log(tmp_path, ur5e, trajectory, "v2.csv", 125.0, 12)
+    other = simulate_log(
+        ur5e,
+        trajectory,
+        InertialParameters.point_mass(3.0, [0, 0, 0.1]),
+        tmp_path / "v3.csv",
+        125.0,
+        rng=13,
+    )
+    good = estimate_from_logs(ur5e, log, validate=same)
+    assert good.validation["chi2"] < 1.5 and good.validation["explained"] > 0.99
+    assert good.warnings == ()
+    bad = estimate_from_logs(ur5e, log, validate=other)
+    assert bad.validation["chi2"] > 10
+    assert any("does not predict v3.csv" in w for w in bad.warnings)
+    assert bad.to_dict()["validation"]["log"] == str(other)
+    with pytest.raises(InvalidValueError, match="drop --baseline"):
+        estimate_from_logs(ur5e, log, baseline=same, validate=same)
+
+
+def test_cli_noise_friction_and_validate(tmp_path, ur5e, trajectory, capsys):
+    import json
+
+    from excite.cli import main
+
+    log = _log(tmp_path, ur5e, trajectory, "c1.csv", 125.0, 14)
+    same = _log(tmp_path, ur5e, trajectory, "c2.csv", 125.0, 15)
+    argv = ["estimate", "--log", str(log), "--robot", "ur5e"]
+    assert main([*argv, "--noise", "rel:0.01", "--validate", str(same), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["info"]["noise"] == {"absolute": [0.0] * 6, "relative": [0.01] * 6, "fitted": False}
+    assert out["validation"]["chi2"] < 1.5
+    assert main([*argv, "--friction", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["friction"]) == {"viscous", "coulomb"} and len(out["friction"]["viscous"]) == 6
+    assert main([*argv]) == 0  # the table, with the uncertainty and the noise model
+    text = capsys.readouterr().out
+    assert "95 % interval" in text and "noise model (fitted)" in text
+    assert main([*argv, "--noise", "rel:-1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "noise 'rel:-1'" in err[0]

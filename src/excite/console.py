@@ -10,6 +10,7 @@ import numpy as np
 if TYPE_CHECKING:
     from excite.demo import DemoResult
     from excite.estimation.from_logs import LogEstimate
+    from excite.estimation.uncertainty import PayloadUncertainty
     from excite.excitation.problem import ExcitationProblem
     from excite.excitation.solver import DesignResult
     from excite.learning.planner import PlannedTrajectory
@@ -186,6 +187,45 @@ def print_estimate(console: Any, result: LogEstimate) -> None:
             f"{i[0, 0]:.3e} {i[1, 1]:.3e} {i[2, 2]:.3e} | {i[0, 1]:.2e} {i[0, 2]:.2e} {i[1, 2]:.2e}",
         )
     console.print(table)
+    if est.uncertainty is not None:
+        console.print(uncertainty_table(est.uncertainty))
+    noise = result.noise
+    if noise is not None:
+        kind = "fitted" if noise.fitted else "given"
+        console.print(
+            f"noise model ({kind}): sigma = a + b |tau|, a = {fmt(noise.absolute, 3)} N m, "
+            f"b = {fmt(noise.relative, 3)}; chi2/dof {est.chi2:.3g}"
+        )
+    check = result.validation
+    if check is not None:
+        console.print(
+            f"validation on {check['log']}: residual {check['residual_rms']:.3g} N m rms, "
+            f"{check['chi2']:.3g} x the noise variance, {100 * check['explained']:.2f} % of "
+            "tau_L explained"
+        )
+
+
+def uncertainty_table(spread: PayloadUncertainty) -> Any:
+    """Value, standard deviation and 95 % interval of mass, COM (mm) and inertia about the COM."""
+    table = _table(
+        f"uncertainty (payload frame; inertia about the COM; from the {spread.method})",
+        ("quantity", "value", "std", "95 % interval", "identified"),
+    )
+    rows = [("mass, kg", spread.mass, [()], 1.0)]
+    rows += [(f"COM {a}, mm", spread.com, [(k,)], 1e3) for k, a in enumerate("xyz")]
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+    rows += [(f"I{'xyz'[i]}{'xyz'[j]}, kg m²", spread.inertia_com, [(i, j)], 1.0) for i, j in pairs]
+    for label, part, (index,), unit in rows:
+        value, std = part.value[index] * unit, part.std[index] * unit
+        low, high = part.low[index] * unit, part.high[index] * unit
+        table.add_row(
+            label,
+            f"{value:.4g}",
+            f"{std:.2g}",
+            f"{low:.4g} .. {high:.4g}",
+            "yes" if part.identified else "[red]no[/red]",
+        )
+    return table
 
 
 def print_demo(console: Any, result: DemoResult) -> int:

@@ -324,7 +324,15 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
     model = robot_of(args)
     result = estimate_from_logs(
-        model, args.log, args.baseline, args.method, args.tool_frame, args.q_tolerance
+        model,
+        args.log,
+        args.baseline,
+        args.method,
+        args.tool_frame,
+        args.q_tolerance,
+        noise=args.noise,
+        friction=args.friction,
+        validate=args.validate,
     )
     for message in result.warnings:
         print(f"excite estimate: warning: {message}", file=sys.stderr)

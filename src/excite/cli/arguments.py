@@ -261,6 +261,28 @@ def estimate_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--q-tolerance", type=float, default=0.01, help="max |q - q_baseline|, rad")
     p.add_argument(
+        "--noise",
+        default="fit",
+        help="torque noise model weighting the rows: 'fit' (a + b |tau| per joint, fitted from "
+        "the residuals; default), 'none' (unweighted), 'rel:0.01', 'abs:0.5' or "
+        "'abs:0.5,0.5,...' (N m), or both joined by '+'",
+    )
+    p.add_argument(
+        "--validate",
+        metavar="CSV",
+        help="a log of another run with the same payload: check that the estimate predicts its "
+        "torques (link-model mode)",
+    )
+    p.add_argument(
+        "--friction",
+        nargs="?",
+        const="viscous+coulomb",
+        default="none",
+        choices=("none", "viscous+coulomb", "viscous+coulomb+offset"),
+        help="also estimate joint friction (viscous and Coulomb; '+offset' adds a torque offset) "
+        "with the payload; link-model mode only (it cancels against a baseline log)",
+    )
+    p.add_argument(
         "--format",
         default="table",
         choices=("table", "json", "ur", "franka", "kuka"),

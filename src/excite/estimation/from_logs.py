@@ -26,6 +26,7 @@ Array = NDArray[np.float64]
 
 
 FRICTION_SMOOTHING = 0.01  # rad/s: Coulomb friction is modelled as tanh(dq / this)
+VALIDATION_CHI2 = 2.0  # mean squared residual / sigma^2 of the other run above which it fails
 QUANTITY_NAMES = {
     "mass": "the mass",
     "com": "the centre of mass",
@@ -49,6 +50,7 @@ class LogEstimate:
     noise: TorqueNoise | None = None
     friction: dict[str, list[float]] = field(default_factory=dict)
     structure: Array | None = None
+    validation: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The payload per frame, its uncertainty and how it was obtained, as JSON-able values."""
@@ -65,6 +67,8 @@ class LogEstimate:
             out["uncertainty"] = est.uncertainty.to_dict()
         if self.friction:
             out["friction"] = self.friction
+        if self.validation is not None:
+            out["validation"] = self.validation
         out["info"] = {
             "method": est.method,
             "rank": est.rank,
@@ -175,6 +179,7 @@ def estimate_from_logs(
     q_tolerance: float = 0.01,
     noise: str | TorqueNoise | None = "fit",
     friction: Friction = "none",
+    validate: str | Path | None = None,
 ) -> LogEstimate:
     """Estimate the payload from a CSV log (see :mod:`~excite.estimation.logs`).
 
@@ -186,10 +191,13 @@ def estimate_from_logs(
     noise: 'fit' (a per-joint noise model a + b |tau'| fitted from the residuals: FGLS),
     'none' (unweighted), or a given model ('rel:0.01', 'abs:0.5,...', a TorqueNoise).
     friction: also estimate viscous and Coulomb friction (and an offset) per joint, link-model
-    mode only.
+    mode only. validate: a log of another run with the same payload (link-model mode): the
+    estimate must predict its torques to within the noise.
     """
     if friction not in get_args(Friction):
         raise InvalidValueError(f"friction must be one of {get_args(Friction)}, got {friction!r}")
+    if validate is not None and baseline is not None:
+        raise InvalidValueError("--validate predicts with the link model: drop --baseline")
     if friction != "none" and baseline is not None:
         raise InvalidValueError(
             "friction cancels between a log and its baseline (same motion): drop --friction"
@@ -217,6 +225,11 @@ def estimate_from_logs(
         )
     structure = _structure(rows, est, used)
     warned = [str(w.message) for w in caught] + _warnings(model, est, used, structure)
+    check = (
+        None if validate is None else _validation(model, est, used, validate, friction, q_tolerance)
+    )
+    if check is not None and check["warning"]:
+        warned.append(check["warning"])
     frames = {"payload": est.payload}
     if tool_frame is not None:
         pose = np.asarray(tool_frame, dtype=float)
@@ -226,7 +239,51 @@ def estimate_from_logs(
     names = ("viscous", "coulomb", "offset")
     extra = est.extra.reshape(-1, model.n_joints)
     fric = {names[k]: extra[k].tolist() for k in range(len(extra))}
-    return LogEstimate(est, run, source, frames, tuple(warned), used, fric, structure)
+    return LogEstimate(est, run, source, frames, tuple(warned), used, fric, structure, check)
+
+
+def _validation(
+    model: RobotModel,
+    est: PayloadEstimate,
+    noise: TorqueNoise | None,
+    path: str | Path,
+    friction: Friction,
+    q_tolerance: float,
+) -> dict[str, Any]:
+    """How well the estimate predicts the torques of another run: residual RMS (N m), its
+    chi2 against the noise model, the structure of the residual, and a warning if it fails."""
+    other = read_log(path, model.n_joints)
+    _check_robot(model, other)
+    check_plausible(model, other)
+    tau_load, scale, _ = _load_torques(model, other, None, q_tolerance)
+    rows = LogRows(model, other, tau_load, scale, friction)
+    res = residuals(rows, np.concatenate([est.phi, est.extra]))
+    sigma = None if noise is None else noise.sigma(scale)
+    white = res if sigma is None else res / sigma
+    chi2 = float("nan") if sigma is None else float(np.mean(white**2))
+    structure = residual_structure(white, other.q, float(np.mean(np.diff(other.t))))
+    explained = 1.0 - float(np.sum(res**2) / max(float(np.sum(tau_load**2)), 1e-300))
+    warning = ""
+    if chi2 > VALIDATION_CHI2 or np.nanmax(structure, initial=0.0) > STRUCTURE_LIMIT:
+        warning = (
+            f"the estimate does not predict {Path(path).name}: its residual is "
+            f"{np.sqrt(chi2):.2g} times the noise model"
+            + (
+                f", with structure up to {np.nanmax(structure):.2g}x"
+                if np.any(structure > STRUCTURE_LIMIT)
+                else ""
+            )
+            + " (another payload, robot or friction in that run, or a wrong model)"
+        )
+    return {
+        "log": str(path),
+        "samples": len(other.t),
+        "residual_rms": float(np.sqrt(np.mean(res**2))),
+        "chi2": chi2,
+        "explained": explained,
+        "residual_structure": structure.tolist(),
+        "warning": warning,
+    }
 
 
 def _check_robot(model: RobotModel, recorded: JointLog) -> None:
