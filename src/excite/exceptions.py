@@ -74,5 +74,29 @@ class UsageError(ExciteError):
     """A command line that parses but cannot run (a missing option, a wrong combination)."""
 
 
+class ArgumentError(UsageError):
+    """A command line that does not parse; ``prog`` is the (sub)command, e.g. 'excite plan'."""
+
+    def __init__(self, prog: str, message: str) -> None:
+        super().__init__(message)
+        self.prog = prog
+
+
 class BudgetExhausted(Exception):
     """Raised inside the planner's correction loop when its time budget is spent."""
+
+
+class CollisionError(InvalidValueError):
+    """A configuration (e.g. a start q0) brings two bodies closer than the clearance, or into
+    each other: ``bodies`` names them, ``distance`` is their signed distance (m, negative for
+    penetration) and ``clearance`` the margin they had to keep (m)."""
+
+    def __init__(
+        self,
+        message: str,
+        bodies: tuple[str, str] | None = None,
+        distance: float | None = None,
+        clearance: float | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.bodies, self.distance, self.clearance = bodies, distance, clearance

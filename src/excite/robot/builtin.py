@@ -10,17 +10,30 @@ model parameters reported for the PUMA 560 robot", ICRA 1994.
 A DH table becomes this package's frames (joint frame on the joint axis, see ``model``) by
 taking frame i = DH frame i-1 rotated by q_i about its z axis; the last frame is slid along
 the last axis onto DH frame n (the tool flange), so the payload frame is the flange frame.
+In frame i, link i runs from the origin (on joint i's axis) to (a_i, 0, d_i), where joint i+1's
+axis crosses it.
+
+Collision bodies (capsules, :mod:`excite.robot.geometry`) follow the same link lengths. UR5e:
+the lateral offsets of the upper arm (0.138 m along joint 2's axis) and of the forearm
+(0.007 m) and the measured housing radii (shoulder and elbow 0.060 m, upper arm 0.054, forearm
+0.040, wrists 0.045, base 0.06) of UR's ROS 2 description (``physical_parameters.yaml``), each
+radius made 5 mm larger, the base 0.075 m (its footprint is 149 mm across). PUMA 560: envelopes
+of the arm's outline around the same DH lengths, generous (the links are castings). A capsule
+symmetric about a joint axis is the same set in the two frames that axis joins; it is put on
+the one that keeps the allowed pairs few.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from excite.exceptions import RobotModelError
 from excite.rigid_body.inertia import InertialParameters
+from excite.robot.geometry import Capsule, CollisionGeometry, adjacent_pairs
 from excite.robot.model import RobotModel
 
 Array = NDArray[np.float64]
@@ -40,9 +53,11 @@ def robot_from_dh(
     dq_max: Array | float = np.inf,
     tau_max: Array | float = np.inf,
     rated_payload: float = float("nan"),
+    collision: CollisionGeometry | None = None,
 ) -> RobotModel:
     """Build a revolute arm from standard DH rows ``(d, a, alpha)`` (n, 3) and link inertial
-    parameters given in the DH link frames (link i in DH frame i)."""
+    parameters given in the DH link frames (link i in DH frame i); ``collision`` in this
+    package's frames (see the module docstring)."""
     n = len(dh)
     if dh[-1, 1] != 0 or dh[-1, 2] != 0:
         raise RobotModelError("the last DH row must have a = alpha = 0 to place the flange frame")
@@ -70,6 +85,7 @@ def robot_from_dh(
         rated_payload=rated_payload,
         payload_frame="tool flange (DH frame n)",
         source={"builtin": name},
+        collision=collision,
     )
 
 
@@ -128,6 +144,40 @@ def ur5e_inertia_dh() -> Array:
     return np.array(out)
 
 
+_Point = tuple[float, float, float]
+
+
+def _bodies(
+    rows: Sequence[tuple[str, int, _Point, _Point, float]], always_near: tuple[tuple[str, str], ...]
+) -> CollisionGeometry:
+    capsules = tuple(
+        Capsule(name, frame, np.array(a), np.array(b), r) for name, frame, a, b, r in rows
+    )
+    return CollisionGeometry(capsules, frozenset(adjacent_pairs(capsules)) | set(always_near))
+
+
+# In frame i (see the module docstring). Joint 2's axis is -y in frame 1, the lateral z of
+# frames 2-4 points to the side of the upper arm, and the wrist bodies lie along their own axes.
+UR5E_BODIES = [
+    ("base", 0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.09), 0.075),
+    ("shoulder", 1, (0.0, 0.0, 0.1625), (0.0, -0.138, 0.1625), 0.065),
+    ("upper_arm", 2, (0.0, 0.0, 0.138), (-0.425, 0.0, 0.138), 0.059),
+    ("elbow", 3, (0.0, 0.0, 0.007), (0.0, 0.0, 0.138), 0.065),
+    ("forearm", 3, (0.0, 0.0, 0.007), (-0.3922, 0.0, 0.007), 0.045),
+    ("wrist_1", 4, (0.0, 0.0, 0.007), (0.0, 0.0, 0.1333), 0.05),
+    ("wrist_2", 5, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0997), 0.05),
+    ("wrist_3", 6, (0.0, 0.0, -0.0996), (0.0, 0.0, -0.045), 0.05),
+]
+# wrist_1 (frame 4) lies in a plane through joint 5's axis and wrist_3 (frame 6) in the
+# parallel plane d5 = 0.0997 m away, closer than their radii and the clearance in every pose.
+UR5E_ALWAYS_NEAR = (("wrist_1", "wrist_3"),)
+
+
+def ur5e_collision() -> CollisionGeometry:
+    """The UR5e's collision bodies (without the payload) and its allowed pairs."""
+    return _bodies(UR5E_BODIES, UR5E_ALWAYS_NEAR)
+
+
 def ur5e() -> RobotModel:
     """Universal Robots UR5e, the default robot."""
     links = [
@@ -144,6 +194,7 @@ def ur5e() -> RobotModel:
         dq_max=np.pi,
         tau_max=np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0]),
         rated_payload=5.0,
+        collision=ur5e_collision(),
     )
 
 
@@ -183,14 +234,53 @@ PUMA560_Q_LIMITS_DEG = np.array(
 )
 
 
+# Frame 4 = the forearm's own axis (joint 4): +y in frame 3 through (a3, 0, d3); the wrist
+# centre is d4 along it, where frames 5 and 6 (the flange: d6 = 0 in this table) sit.
+PUMA560_BODIES = [
+    ("base", 0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.45), 0.1),
+    ("shoulder", 1, (0.0, 0.12, 0.672), (0.0, -0.12, 0.672), 0.12),
+    ("upper_arm", 2, (0.0, 0.0, 0.0), (0.4318, 0.0, 0.0), 0.1),
+    ("elbow", 3, (0.0, 0.0, 0.0), (0.0, 0.0, 0.15005), 0.09),
+    ("forearm", 3, (0.0203, -0.05, 0.15005), (0.0203, 0.36, 0.15005), 0.07),
+    ("wrist", 5, (0.0, 0.0, -0.04), (0.0, 0.0, 0.04), 0.05),
+    ("flange", 6, (0.0, 0.0, 0.0), (0.0, 0.0, 0.056), 0.04),
+]
+# The wrist housing sits in the forearm's fork, and the flange starts at the wrist centre.
+PUMA560_ALWAYS_NEAR = (("forearm", "wrist"), ("flange", "forearm"))
+
+
+def puma560_collision() -> CollisionGeometry:
+    """The PUMA 560's collision bodies (without the payload) and its allowed pairs."""
+    return _bodies(PUMA560_BODIES, PUMA560_ALWAYS_NEAR)
+
+
 def puma560() -> RobotModel:
     """Unimation PUMA 560, the classic benchmark arm (no published velocity/torque limits)."""
     links = [
         InertialParameters(m, c, np.diag(d))
         for m, c, d in zip(PUMA560_MASS, PUMA560_COM, PUMA560_INERTIA_DIAG, strict=True)
     ]
-    return robot_from_dh("puma560", PUMA560_DH, links, np.deg2rad(PUMA560_Q_LIMITS_DEG))
+    return robot_from_dh(
+        "puma560",
+        PUMA560_DH,
+        links,
+        np.deg2rad(PUMA560_Q_LIMITS_DEG),
+        collision=puma560_collision(),
+    )
 
 
 BUILTIN_ROBOTS: dict[str, Callable[[], RobotModel]] = {"ur5e": ur5e, "puma560": puma560}
 DEFAULT_ROBOT = "ur5e"
+
+
+def with_builtin_collision(model: RobotModel) -> RobotModel:
+    """``model`` with its built-in robot's collision bodies if it is a built-in robot stored
+    without them (a model file or data set written before they existed: same content hash),
+    else ``model`` itself."""
+    maker = BUILTIN_ROBOTS.get(str(model.source.get("builtin", "")))
+    if model.collision is not None or maker is None:
+        return model
+    builtin = maker()
+    if builtin.content_hash != model.content_hash:
+        return model
+    return replace(model, collision=builtin.collision)

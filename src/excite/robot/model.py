@@ -17,6 +17,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite.exceptions import RobotModelError, StartConfigurationError
+from excite.robot.geometry import (
+    DEFAULT_PAYLOAD_SIZE,
+    PAYLOAD_BODY,
+    CollisionGeometry,
+    default_allowed,
+    payload_body,
+)
 
 if TYPE_CHECKING:
     from excite.rigid_body.inertia import InertialParameters
@@ -52,6 +59,8 @@ class RobotModel:
         payload_frame: name of frame n, in which the payload is identified (the tip link).
         source: how the model was made (JSON-able; e.g. the URDF path and options), kept for
             the record: it does not change the content hash.
+        collision: the collision bodies (capsules on frames 0..n) and the pairs never checked,
+            or None if unknown; not part of the content hash (it does not change the dynamics).
     """
 
     name: str
@@ -69,6 +78,7 @@ class RobotModel:
     rated_payload: float = float("nan")
     payload_frame: str = "last joint frame"
     source: dict[str, Any] = field(default_factory=dict)
+    collision: CollisionGeometry | None = None
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
@@ -101,6 +111,12 @@ class RobotModel:
         for name in ("dq_max", "ddq_max", "tau_max"):
             if np.any(getattr(self, name) <= 0):
                 raise RobotModelError(f"{name} must be positive")
+        if self.collision is not None:
+            if not isinstance(self.collision, CollisionGeometry):
+                raise RobotModelError(
+                    f"collision must be a CollisionGeometry or None, got {self.collision!r}"
+                )
+            self.collision.check_frames(n)
 
     @property
     def n_joints(self) -> int:
@@ -152,6 +168,7 @@ class RobotModel:
             rated_payload=None if np.isnan(self.rated_payload) else float(self.rated_payload),
             payload_frame=self.payload_frame,
             source=dict(self.source),
+            collision=None if self.collision is None else self.collision.to_dict(),
             content_hash=self.content_hash,
         )
         return out
@@ -164,12 +181,14 @@ class RobotModel:
             arrays: dict[str, Any] = {k: _from_json_floats(data[k], k) for k in _FLOAT_FIELDS}
             arrays["prismatic"] = np.asarray([bool(p) for p in data["prismatic"]], dtype=bool)
             rated = data.get("rated_payload")
+            collision = data.get("collision")
             model = cls(
                 name=str(data["name"]),
                 joint_names=tuple(str(j) for j in data["joint_names"]),
                 rated_payload=float("nan") if rated is None else float(rated),
                 payload_frame=str(data.get("payload_frame", "last joint frame")),
                 source=dict(data.get("source", {})),
+                collision=None if collision is None else CollisionGeometry.from_dict(collision),
                 **arrays,
             )
         except (KeyError, TypeError, ValueError) as err:
@@ -309,3 +328,19 @@ def robot_mismatch(what: str, expected: RobotModel, given: RobotModel) -> str:
         f"{what} was made for robot {expected.name!r} (hash {expected.content_hash}), not "
         f"{given.name!r} (hash {given.content_hash}): {differs}"
     )
+
+
+def with_payload_body(model: RobotModel, payload_size: float = DEFAULT_PAYLOAD_SIZE) -> RobotModel:
+    """``model`` with the tool/payload collision body: a sphere of diameter ``payload_size``
+    (m) at the payload frame's origin, named 'payload' (replacing any before it), with its
+    default allowed pairs; ``payload_size`` 0 removes it. A model without collision geometry
+    gets just that body."""
+    geometry = model.collision or CollisionGeometry()
+    size = payload_size
+    if isinstance(size, int | float) and not isinstance(size, bool) and size == 0:
+        return replace(model, collision=geometry.without(PAYLOAD_BODY))
+    body = payload_body(model.n_joints, size)
+    bodies = (*geometry.without(PAYLOAD_BODY).capsules, body)
+    arrays = (model.placements, model.axes, model.prismatic, model.q_min, model.q_max)
+    allowed = default_allowed(bodies, *arrays, only=PAYLOAD_BODY)
+    return replace(model, collision=geometry.with_capsule(body, allowed))

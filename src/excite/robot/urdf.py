@@ -1,13 +1,23 @@
-"""Serial chains from URDF files, parsed with yourdfpy (meshes are never loaded).
+"""Serial chains from URDF files, parsed with yourdfpy, and their collision bodies.
 
 Fixed joints are merged into their parent body, continuous joints become revolute joints
 without position limits, and locked joints (e.g. a gripper) are frozen at a given position and
 merged like fixed ones. Each moving joint's frame is its child link's frame, so the payload
 frame of the result is the frame of the last moving joint's child link.
+
+Every ``<collision>`` element of a link becomes one capsule on the frame its link is merged
+into (:mod:`excite.robot.geometry`): a sphere or a ``<capsule radius length>`` as it is, a
+cylinder as the capsule of the same radius and axis, a box as the capsule bounding its corners,
+a mesh (``scale`` applied; ``package://`` and relative paths resolved as yourdfpy resolves the
+URDF's references) as the capsule bounding its vertices, fitted with trimesh. A mesh that is
+missing or unreadable leaves its link without that body, with one warning naming the links:
+the dynamics need no meshes, and a URDF is often shared without them. Links named ``name`` get
+bodies ``name`` (one element) or ``name[0]``, ``name[1]``, ... (several).
 """
 
 from __future__ import annotations
 
+import io
 import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -21,6 +31,13 @@ from numpy.typing import NDArray
 from excite.exceptions import URDFError
 from excite.rigid_body.inertia import InertialParameters
 from excite.rigid_body.spatial import inertia_from_vector, rotation_about_axis, vector_from_inertia
+from excite.robot.geometry import (
+    Capsule,
+    CollisionGeometry,
+    bounding_capsule,
+    default_allowed,
+    rotation_from_rpy,
+)
 from excite.robot.model import RobotModel
 
 Array = NDArray[np.float64]
@@ -28,24 +45,34 @@ _MOVING = {"revolute", "continuous", "prismatic"}
 MAX_LINK_MASS = 1e4  # kg
 
 
-def _parse(path: Path) -> Any:
+def _parse(path: Path) -> tuple[Any, dict[str, list[ElementTree.Element]]]:
+    """The robot as yourdfpy reads it, and each link's ``<collision>`` elements (read here:
+    yourdfpy knows no capsules, so it gets the file without them)."""
     import yourdfpy  # heavy (trimesh); imported only when a URDF is read
 
     if not path.is_file():
         raise URDFError(f"URDF file not found: {path}")
     try:  # yourdfpy silently recovers from broken XML: insist on well-formed input first
-        ElementTree.parse(path)
+        root = ElementTree.parse(path).getroot()
     except ElementTree.ParseError as err:
         raise URDFError(f"cannot parse URDF {path}: malformed XML ({err})") from err
+    collisions: dict[str, list[ElementTree.Element]] = {}
+    for link in root.iter("link"):
+        for element in link.findall("collision"):
+            collisions.setdefault(str(link.get("name")), []).append(element)
+            link.remove(element)
     try:
         urdf = yourdfpy.URDF.load(
-            str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+            io.BytesIO(ElementTree.tostring(root)),
+            build_scene_graph=False,
+            load_meshes=False,
+            load_collision_meshes=False,
         )
     except Exception as err:  # yourdfpy/lxml raise many types for malformed files
         raise URDFError(f"cannot parse URDF {path}: {err}") from err
     if urdf.robot is None or not urdf.robot.links:
         raise URDFError(f"URDF {path} defines no links")
-    return urdf.robot
+    return urdf.robot, collisions
 
 
 def _joint_motion(joint: Any, value: float) -> Array:
@@ -181,10 +208,13 @@ class _Tree:
         origin = joint.origin if joint.origin is not None else np.eye(4)
         return origin @ _joint_motion(joint, self.locked.get(joint.name, 0.0))
 
-    def bodies(self, base_link: str, chain: list[Any]) -> tuple[list[Array], Array, Array]:
+    def bodies(
+        self, base_link: str, chain: list[Any]
+    ) -> tuple[list[Array], Array, Array, dict[str, tuple[int, Array]]]:
         """Placements (one 4x4 per moving joint), link_phi (n, 10): every link rigidly
-        attached to moving joint k's child merged into body k, in that child's frame, and the
-        pose (4, 4) of the chain's last link in the last body's frame."""
+        attached to moving joint k's child merged into body k, in that child's frame, the
+        pose (4, 4) of the chain's last link in the last body's frame, and for every merged
+        link its body (0 = base, k = moving joint k) and pose (4, 4) in that body's frame."""
         body_of: dict[str, int] = {base_link: 0}
         pose: dict[str, Array] = {base_link: np.eye(4)}
         placements: list[Array] = []
@@ -212,7 +242,8 @@ class _Tree:
                     )
                 body_of[j.child], pose[j.child] = body_of[link], pose[link] @ self.offset(j)
                 order.append(j.child)
-        return placements, phi[1:], pose[chain[-1].child]
+        attached = {link: (body_of[link], pose[link]) for link in order}
+        return placements, phi[1:], pose[chain[-1].child], attached
 
 
 def _fold_tip(
@@ -290,6 +321,118 @@ def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
     }
 
 
+def _number(element: ElementTree.Element, attr: str, what: str) -> float:
+    try:
+        value = float(str(element.get(attr)))
+    except ValueError as err:
+        raise URDFError(f"{what}: {attr} must be a number, got {element.get(attr)!r}") from err
+    if not (np.isfinite(value) and value > 0):
+        raise URDFError(f"{what}: {attr} must be > 0, got {value:g}")
+    return value
+
+
+def _numbers(text: str | None, what: str, default: str) -> Array:
+    try:
+        values = np.array((text or default).replace(",", " ").split(), dtype=float)
+    except ValueError as err:
+        raise URDFError(f"{what} must be numbers, got {text!r}") from err
+    if values.size == 1:
+        values = np.repeat(values, 3)
+    if values.shape != (3,) or not np.all(np.isfinite(values)):
+        raise URDFError(f"{what} must be 3 finite numbers, got {text!r}")
+    return values
+
+
+def _element_pose(element: ElementTree.Element, what: str) -> Array:
+    """The 4x4 pose of a ``<collision>``'s ``<origin xyz rpy>`` (identity if none)."""
+    out = np.eye(4)
+    origin = element.find("origin")
+    if origin is not None:
+        out[:3, :3] = rotation_from_rpy(_numbers(origin.get("rpy"), f"{what} rpy", "0 0 0"))
+        out[:3, 3] = _numbers(origin.get("xyz"), f"{what} xyz", "0 0 0")
+    return out
+
+
+def _mesh_points(path: Path, shape: ElementTree.Element, what: str) -> Array | str:
+    """Vertices (N, 3) of a mesh element, scaled, or why they cannot be read."""
+    import trimesh  # with yourdfpy; imported only for meshes
+    from yourdfpy import filename_handler_magic
+
+    name = shape.get("filename")
+    if not name:
+        raise URDFError(f"{what}: a mesh needs a filename")
+    resolved = Path(filename_handler_magic(name, dir=str(path.parent)))
+    if not resolved.is_file():
+        return f"{name} not found"
+    try:
+        mesh = trimesh.load(str(resolved), force="mesh")
+        points = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
+    except Exception as err:  # trimesh raises many types for unreadable files
+        return f"cannot read {resolved.name} ({type(err).__name__}: {err})"
+    if points.ndim != 2 or points.shape[1:] != (3,) or len(points) == 0:
+        return f"{resolved.name} has no vertices"
+    return points * _numbers(shape.get("scale"), f"{what} scale", "1 1 1")
+
+
+def _element_capsule(
+    path: Path, element: ElementTree.Element, name: str, frame: int, pose: Array
+) -> Capsule | str:
+    """The capsule of one ``<collision>`` element on ``frame``, its link at ``pose`` there, or
+    why a mesh cannot be read."""
+    what = f"collision body {name!r}"
+    geometry = element.find("geometry")
+    shape = geometry[0] if geometry is not None and len(geometry) else None
+    if shape is None:
+        raise URDFError(f"{what} has no geometry")
+    at = pose @ _element_pose(element, what)
+    rot, trans = at[:3, :3], at[:3, 3]
+    if shape.tag == "sphere":
+        radius = _number(shape, "radius", what)
+        return Capsule(name, frame, trans, trans, radius)
+    if shape.tag in ("cylinder", "capsule"):
+        radius, half = _number(shape, "radius", what), 0.5 * _number(shape, "length", what)
+        axis = rot[:, 2] * half
+        return Capsule(name, frame, trans - axis, trans + axis, radius)
+    if shape.tag == "box":
+        size = _numbers(shape.get("size"), f"{what} size", "")
+        if not np.all(size > 0):
+            raise URDFError(f"{what}: box size must be > 0, got {size.tolist()}")
+        corners = np.array(list(np.ndindex(2, 2, 2)), dtype=float) - 0.5
+        return bounding_capsule(corners * size @ rot.T + trans, name, frame)
+    if shape.tag == "mesh":
+        points = _mesh_points(path, shape, what)
+        if isinstance(points, str):
+            return points
+        return bounding_capsule(points @ rot.T + trans, name, frame)
+    raise URDFError(f"{what} has unknown geometry <{shape.tag}>")
+
+
+def _capsules(
+    path: Path,
+    collisions: dict[str, list[ElementTree.Element]],
+    attached: dict[str, tuple[int, Array]],
+) -> list[Capsule]:
+    """A capsule for every ``<collision>`` of the merged links, on their bodies' frames (one
+    warning for the meshes that cannot be read)."""
+    capsules, unread = [], []
+    for link, (frame, pose) in attached.items():
+        elements = collisions.get(link, [])
+        for k, element in enumerate(elements):
+            name = link if len(elements) == 1 else f"{link}[{k}]"
+            capsule = _element_capsule(path, element, name, frame, pose)
+            if isinstance(capsule, str):
+                unread.append(f"{name}: {capsule}")
+            else:
+                capsules.append(capsule)
+    if unread:
+        warnings.warn(
+            f"URDF {path.name}: {len(unread)} collision mesh(es) could not be read, so these "
+            f"links have no collision body and are not checked: {'; '.join(unread)}",
+            stacklevel=3,
+        )
+    return capsules
+
+
 def load_urdf(
     path: str | Path,
     base_link: str | None = None,
@@ -301,11 +444,13 @@ def load_urdf(
 
     ``tip_link`` defaults to the end of the only chain of moving joints; ``lock_joints`` names
     joints to freeze (at 0, or at the value a mapping gives, rad or m) and merge into their
-    parent body. Raises :class:`URDFError` for a missing or malformed file, a tree that is not
-    a serial chain, an unknown link or joint, or impossible inertial data.
+    parent body. The model's ``collision`` holds a capsule for each ``<collision>`` element
+    of the merged links and the default allowed pairs (see the module docstring). Raises
+    :class:`URDFError` for a missing or malformed file, a tree that is not a serial chain, an
+    unknown link or joint, impossible inertial data or a malformed collision element.
     """
     path = Path(path)
-    robot = _parse(path)
+    robot, collisions = _parse(path)
     locked = (
         dict(lock_joints) if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints, 0.0)
     )
@@ -318,11 +463,21 @@ def load_urdf(
     moving = [j for j in chain if tree.moves(j)]
     if not moving:
         raise URDFError(f"no moving joints between {base_link!r} and {tip_link!r}")
-    placements, phi, tip_pose = tree.bodies(base_link, chain)
+    placements, phi, tip_pose, attached = tree.bodies(base_link, chain)
     arrays = _joint_arrays(moving)
     tip = chain[-1].child
+    capsules = _capsules(path, collisions, attached)
     if not np.allclose(tip_pose, np.eye(4), rtol=0, atol=1e-12):
         _fold_tip(placements, arrays["axes"], phi, tip_pose, tip, moving[-1])
+        rot_t = tip_pose[:3, :3].T  # last-frame bodies into the tip's frame
+        capsules = [
+            c.moved(rot_t, -rot_t @ tip_pose[:3, 3]) if c.frame == len(moving) else c
+            for c in capsules
+        ]
+    axes = arrays["axes"] / np.linalg.norm(arrays["axes"], axis=1, keepdims=True)
+    allowed = default_allowed(
+        capsules, np.array(placements), axes, arrays["prismatic"], arrays["q_min"], arrays["q_max"]
+    )
     return RobotModel(
         name=name or robot.name or path.stem,
         joint_names=tuple(j.name for j in moving),
@@ -335,5 +490,6 @@ def load_urdf(
             "tip_link": tip,
             "lock_joints": locked,
         },
+        collision=CollisionGeometry(tuple(capsules), frozenset(allowed)),
         **arrays,
     )

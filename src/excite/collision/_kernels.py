@@ -1,0 +1,346 @@
+"""Compiled (numba, cached on disk) signed distances of capsule pairs, capsule-floor and
+capsule-box pairs over a batch of configurations, with their exact gradients.
+
+A pair's signed distance is the distance between the two bodies, or minus the depth of their
+penetration (the shortest translation that separates them). For a capsule it is that of its
+segment less the radius; segment-segment: Ericson's closest points (Real-Time Collision
+Detection, 2005, Sec. 5.1.9); segment-box: the exact minimum of the convex, piecewise-quadratic
+squared distance along the segment when apart, and the separating-axis penetration depth
+(box face normals and segment x box edge directions: the facet normals of their Minkowski
+difference) when the segment enters the box. Each pair gives a unit normal n (from the second
+body to the first) and a point p of the first body's segment, with the witness points
+w1 = p - r1 n on the first body and w2 = w1 - d n on the second. The gradient is the envelope
+theorem's n . (dp1/dq - dp2/dq) at the witness points, with dp/dq_k = z_k x (p - o_k) for a
+revolute joint k (axis z_k through o_k) and z_k for a prismatic one.
+
+Inputs: placement rotations (n, 3, 3) and translations (n, 3), axes (n, 3), prismatic (n,),
+q (T, n); capsule frames (C,), endpoints a, b (C, 3) in their frames, radii (C,); pairs as
+kind (P,) (0: capsule-capsule, 1: capsule-floor, 2: capsule-box), first (P,) a capsule, second
+(P,) a capsule or a box; floor height; boxes' rotations (B, 3, 3), centres (B, 3), half sizes
+(B, 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from excite._jit import EXACT as _JIT
+
+SELF, FLOOR, BOX = 0, 1, 2
+_TINY = 1e-18  # squared length below which a segment is a point
+
+
+@njit(inline="always", **_JIT)
+def _clamp01(x):  # type: ignore[no-untyped-def]
+    return min(max(x, 0.0), 1.0)
+
+
+@njit(inline="always", **_JIT)
+def _closest_params(p1, d1, p2, d2):  # type: ignore[no-untyped-def]
+    """Parameters (s, t) in [0, 1] of the closest points p1 + s d1, p2 + t d2 (Ericson)."""
+    r0, r1, r2 = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
+    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
+    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
+    f = d2[0] * r0 + d2[1] * r1 + d2[2] * r2
+    if a <= _TINY and e <= _TINY:
+        return 0.0, 0.0
+    if a <= _TINY:
+        return 0.0, _clamp01(f / e)
+    c = d1[0] * r0 + d1[1] * r1 + d1[2] * r2
+    if e <= _TINY:
+        return _clamp01(-c / a), 0.0
+    b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
+    denom = a * e - b * b
+    s = _clamp01((b * f - c * e) / denom) if denom > 1e-12 * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        return _clamp01(-c / a), 0.0
+    if t > 1.0:
+        return _clamp01((b - c) / a), 1.0
+    return s, t
+
+
+@njit(inline="always", **_JIT)
+def _excess(x, h):  # type: ignore[no-untyped-def]
+    """How far x lies outside [-h, h] (signed; 0 inside), without branches."""
+    return max(x - h, 0.0) + min(x + h, 0.0)
+
+
+@njit(inline="always", **_JIT)
+def _slope(t, a, d, h):  # type: ignore[no-untyped-def]
+    """Half the derivative of the squared distance of a + t d to the box [-h, h] (continuous,
+    piecewise linear and nondecreasing in t)."""
+    out = 0.0
+    for k in range(3):
+        out += d[k] * _excess(a[k] + t * d[k], h[k])
+    return out
+
+
+@njit(**_JIT)
+def _segment_box_apart(a, d, h):  # type: ignore[no-untyped-def]
+    """t* in [0, 1] minimising the distance of a + t d to the box [-h, h]: the root of the
+    piecewise-linear slope, bracketed by its breakpoints (and 0, 1), interpolated exactly."""
+    lo, hi = 0.0, 1.0
+    s_lo, s_hi = _slope(0.0, a, d, h), _slope(1.0, a, d, h)
+    if s_lo >= 0.0:
+        return 0.0
+    if s_hi <= 0.0:
+        return 1.0
+    for k in range(3):
+        if d[k] == 0.0:
+            continue
+        inverse = 1.0 / d[k]
+        for sign in (-1.0, 1.0):
+            t = (sign * h[k] - a[k]) * inverse
+            inside = lo < t < hi
+            s = _slope(t, a, d, h)
+            left, right = inside and s <= 0.0, inside and s > 0.0
+            lo, s_lo = (t, s) if left else (lo, s_lo)
+            hi, s_hi = (t, s) if right else (hi, s_hi)
+    return lo + (hi - lo) * (-s_lo) / (s_hi - s_lo)
+
+
+@njit(**_JIT)
+def _segment_box(a, b, h):  # type: ignore[no-untyped-def]
+    """Signed distance of the segment [a, b] to the box [-h, h] (box coordinates), with the
+    segment's witness point p and the unit normal n from the box to it: (d, p0..2, n0..2)."""
+    d = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+    t = _segment_box_apart(a, d, h)
+    p = (a[0] + t * d[0], a[1] + t * d[1], a[2] + t * d[2])
+    g0, g1, g2 = _excess(p[0], h[0]), _excess(p[1], h[1]), _excess(p[2], h[2])
+    gap = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+    if gap > 0.0:
+        return gap, p[0], p[1], p[2], g0 / gap, g1 / gap, g2 / gap
+    # The segment enters the box: the least overlap over the separating axes.
+    best, best_axis, bp, bn = np.inf, 0, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    length = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    for axis in range(6):
+        if axis == 0:
+            u = (1.0, 0.0, 0.0)
+        elif axis == 1:
+            u = (0.0, 1.0, 0.0)
+        elif axis == 2:
+            u = (0.0, 0.0, 1.0)
+        else:  # e_k x d, k = axis - 3
+            if axis == 3:
+                u = (0.0, -d[2], d[1])
+            elif axis == 4:
+                u = (d[2], 0.0, -d[0])
+            else:
+                u = (-d[1], d[0], 0.0)
+            norm = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+            if norm <= 1e-9 * length or norm == 0.0:
+                continue
+            u = (u[0] / norm, u[1] / norm, u[2] / norm)
+        pa = u[0] * a[0] + u[1] * a[1] + u[2] * a[2]
+        pb = u[0] * b[0] + u[1] * b[1] + u[2] * b[2]
+        extent = abs(u[0]) * h[0] + abs(u[1]) * h[1] + abs(u[2]) * h[2]
+        if extent - min(pa, pb) <= max(pa, pb) + extent:  # push the segment along +u
+            depth, normal, point = extent - min(pa, pb), u, a if pa <= pb else b
+        else:
+            depth, normal, point = max(pa, pb) + extent, (-u[0], -u[1], -u[2]), b if pa <= pb else a
+        if depth < best:
+            best, best_axis, bn = depth, axis, normal
+            bp = (point[0], point[1], point[2])
+    if best_axis >= 3:  # edge against edge: the segment's point nearest the box's supporting edge
+        k = best_axis - 3
+        e0 = (np.copysign(h[0], bn[0]), np.copysign(h[1], bn[1]), np.copysign(h[2], bn[2]))
+        e_lo = (-h[0] if k == 0 else e0[0], -h[1] if k == 1 else e0[1], -h[2] if k == 2 else e0[2])
+        e_d = (
+            2.0 * h[0] if k == 0 else 0.0,
+            2.0 * h[1] if k == 1 else 0.0,
+            2.0 * h[2] if k == 2 else 0.0,
+        )
+        lam, _ = _closest_params(a, d, e_lo, e_d)
+        bp = (a[0] + lam * d[0], a[1] + lam * d[1], a[2] + lam * d[2])
+    return -max(best, 0.0), bp[0], bp[1], bp[2], bn[0], bn[1], bn[2]
+
+
+@njit(**_JIT)
+def _any_normal(d1, d2):  # type: ignore[no-untyped-def]
+    """A unit vector for two segments that touch: across both, else across the first."""
+    c = (
+        d1[1] * d2[2] - d1[2] * d2[1],
+        d1[2] * d2[0] - d1[0] * d2[2],
+        d1[0] * d2[1] - d1[1] * d2[0],
+    )
+    norm = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    if norm > 1e-12:
+        return c[0] / norm, c[1] / norm, c[2] / norm
+    base = (1.0, 0.0, 0.0) if abs(d1[0]) <= abs(d1[2]) else (0.0, 0.0, 1.0)
+    c = (
+        d1[1] * base[2] - d1[2] * base[1],
+        d1[2] * base[0] - d1[0] * base[2],
+        d1[0] * base[1] - d1[1] * base[0],
+    )
+    norm = np.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    if norm > 1e-12:
+        return c[0] / norm, c[1] / norm, c[2] / norm
+    return 0.0, 0.0, 1.0
+
+
+@njit(**_JIT)
+def _frames(place_r, place_p, axes, prismatic, q, rot, pos, zax):  # type: ignore[no-untyped-def]
+    """Poses of frames 0..n in the base frame, rot (n+1, 3, 3) and pos (n+1, 3), and the
+    joint axes zax (n, 3) in the base frame, for one configuration q (n,); in place."""
+    n = q.shape[0]
+    for r in range(3):
+        pos[0, r] = 0.0
+        for c in range(3):
+            rot[0, r, c] = 1.0 if r == c else 0.0
+    for i in range(n):
+        x, y, z = axes[i, 0], axes[i, 1], axes[i, 2]
+        if prismatic[i]:
+            m = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+        else:
+            s, co = np.sin(q[i]), np.cos(q[i])
+            v = 1.0 - co
+            m = (
+                (co + v * x * x, v * x * y - s * z, v * x * z + s * y),
+                (v * x * y + s * z, co + v * y * y, v * y * z - s * x),
+                (v * x * z - s * y, v * y * z + s * x, co + v * z * z),
+            )
+        for r in range(3):
+            pos[i + 1, r] = pos[i, r] + (
+                rot[i, r, 0] * place_p[i, 0]
+                + rot[i, r, 1] * place_p[i, 1]
+                + rot[i, r, 2] * place_p[i, 2]
+            )
+            t0 = (
+                rot[i, r, 0] * place_r[i, 0, 0]
+                + rot[i, r, 1] * place_r[i, 1, 0]
+                + rot[i, r, 2] * place_r[i, 2, 0]
+            )
+            t1 = (
+                rot[i, r, 0] * place_r[i, 0, 1]
+                + rot[i, r, 1] * place_r[i, 1, 1]
+                + rot[i, r, 2] * place_r[i, 2, 1]
+            )
+            t2 = (
+                rot[i, r, 0] * place_r[i, 0, 2]
+                + rot[i, r, 1] * place_r[i, 1, 2]
+                + rot[i, r, 2] * place_r[i, 2, 2]
+            )
+            for c in range(3):
+                rot[i + 1, r, c] = t0 * m[0][c] + t1 * m[1][c] + t2 * m[2][c]
+            zax[i, r] = rot[i + 1, r, 0] * x + rot[i + 1, r, 1] * y + rot[i + 1, r, 2] * z
+            if prismatic[i]:
+                pos[i + 1, r] += zax[i, r] * q[i]
+
+
+@njit(inline="always", **_JIT)
+def _pull(grad, t, p, lo, hi, sign, n0, n1, n2, point, prismatic, zax, mom):  # type: ignore[no-untyped-def]
+    """grad[t, p, k] = sign * n . dpoint/dq_k for joints lo <= k < hi: for a revolute joint
+    n . (z x (point - o)) = z . (point x n) + n . (o x z), the moment o x z taken from mom."""
+    c0 = point[1] * n2 - point[2] * n1
+    c1 = point[2] * n0 - point[0] * n2
+    c2 = point[0] * n1 - point[1] * n0
+    for k in range(lo, hi):
+        z0, z1, z2 = zax[k, 0], zax[k, 1], zax[k, 2]
+        if prismatic[k]:
+            grad[t, p, k] = sign * (n0 * z0 + n1 * z1 + n2 * z2)
+        else:
+            moment = n0 * mom[k, 0] + n1 * mom[k, 1] + n2 * mom[k, 2]
+            grad[t, p, k] = sign * (z0 * c0 + z1 * c1 + z2 * c2 + moment)
+
+
+@njit(**_JIT)
+def distance_kernel(  # type: ignore[no-untyped-def]
+    place_r, place_p, axes, prismatic, q,
+    frame, cap_a, cap_b, radius,
+    kind, first, second,
+    floor_z, box_r, box_p, box_h,
+    want_grad, want_points, dist, grad, points,
+):  # fmt: skip
+    """Signed distances dist (T, P), m; if want_grad their gradients grad (T, P, n) m/rad (or
+    m/m), zero for the joints that move neither body; if want_points the witness points
+    points (T, P, 2, 3), m, base frame. Outputs are filled in place."""
+    n_samples, n = q.shape
+    n_caps, n_pairs = frame.shape[0], kind.shape[0]
+    rot = np.empty((n + 1, 3, 3))
+    pos = np.empty((n + 1, 3))
+    zax = np.empty((n, 3))
+    mom = np.empty((n, 3))
+    ends = np.empty((n_caps, 2, 3))
+    local = np.empty((2, 3))
+    for t in range(n_samples):
+        _frames(place_r, place_p, axes, prismatic, q[t], rot, pos, zax)
+        for k in range(n):  # moments o_k x z_k of the joint axes
+            o0, o1, o2 = pos[k + 1, 0], pos[k + 1, 1], pos[k + 1, 2]
+            mom[k, 0] = o1 * zax[k, 2] - o2 * zax[k, 1]
+            mom[k, 1] = o2 * zax[k, 0] - o0 * zax[k, 2]
+            mom[k, 2] = o0 * zax[k, 1] - o1 * zax[k, 0]
+        for c in range(n_caps):
+            f = frame[c]
+            for r in range(3):
+                ends[c, 0, r] = (
+                    pos[f, r]
+                    + rot[f, r, 0] * cap_a[c, 0]
+                    + rot[f, r, 1] * cap_a[c, 1]
+                    + rot[f, r, 2] * cap_a[c, 2]
+                )
+                ends[c, 1, r] = (
+                    pos[f, r]
+                    + rot[f, r, 0] * cap_b[c, 0]
+                    + rot[f, r, 1] * cap_b[c, 1]
+                    + rot[f, r, 2] * cap_b[c, 2]
+                )
+        for p in range(n_pairs):
+            i = first[p]
+            a1, b1 = ends[i, 0], ends[i, 1]
+            d1 = (b1[0] - a1[0], b1[1] - a1[1], b1[2] - a1[2])
+            other_frame, other_r, j = 0, 0.0, 0
+            if kind[p] == SELF:
+                j = second[p]
+                a2, b2 = ends[j, 0], ends[j, 1]
+                d2 = (b2[0] - a2[0], b2[1] - a2[1], b2[2] - a2[2])
+                s, u = _closest_params(a1, d1, a2, d2)
+                w = (a1[0] + s * d1[0], a1[1] + s * d1[1], a1[2] + s * d1[2])
+                v = (a2[0] + u * d2[0], a2[1] + u * d2[1], a2[2] + u * d2[2])
+                g = (w[0] - v[0], w[1] - v[1], w[2] - v[2])
+                gap = np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+                if gap > 1e-12:
+                    n0, n1, n2 = g[0] / gap, g[1] / gap, g[2] / gap
+                else:
+                    n0, n1, n2 = _any_normal(d1, d2)
+                other_frame, other_r = frame[j], radius[j]
+            elif kind[p] == FLOOR:
+                w = (a1[0], a1[1], a1[2]) if a1[2] <= b1[2] else (b1[0], b1[1], b1[2])
+                v = w
+                gap = w[2] - floor_z
+                n0, n1, n2 = 0.0, 0.0, 1.0
+            else:
+                j = second[p]
+                for e in range(2):  # endpoints into box coordinates: R^T (x - c)
+                    for r in range(3):
+                        local[e, r] = (
+                            box_r[j, 0, r] * (ends[i, e, 0] - box_p[j, 0])
+                            + box_r[j, 1, r] * (ends[i, e, 1] - box_p[j, 1])
+                            + box_r[j, 2, r] * (ends[i, e, 2] - box_p[j, 2])
+                        )
+                gap, x0, x1, x2, m0, m1, m2 = _segment_box(local[0], local[1], box_h[j])
+                w = (
+                    box_p[j, 0] + box_r[j, 0, 0] * x0 + box_r[j, 0, 1] * x1 + box_r[j, 0, 2] * x2,
+                    box_p[j, 1] + box_r[j, 1, 0] * x0 + box_r[j, 1, 1] * x1 + box_r[j, 1, 2] * x2,
+                    box_p[j, 2] + box_r[j, 2, 0] * x0 + box_r[j, 2, 1] * x1 + box_r[j, 2, 2] * x2,
+                )
+                n0 = box_r[j, 0, 0] * m0 + box_r[j, 0, 1] * m1 + box_r[j, 0, 2] * m2
+                n1 = box_r[j, 1, 0] * m0 + box_r[j, 1, 1] * m1 + box_r[j, 1, 2] * m2
+                n2 = box_r[j, 2, 0] * m0 + box_r[j, 2, 1] * m1 + box_r[j, 2, 2] * m2
+                v = w
+            sd = gap - radius[i] - other_r
+            dist[t, p] = sd
+            if want_points:
+                nn = (n0, n1, n2)
+                for r in range(3):
+                    points[t, p, 0, r] = w[r] - radius[i] * nn[r]
+                    points[t, p, 1, r] = w[r] - (radius[i] + sd) * nn[r]
+            if want_grad:
+                fi = frame[i]
+                for k in range(n):
+                    grad[t, p, k] = 0.0
+                if kind[p] == SELF and other_frame > fi:
+                    _pull(grad, t, p, fi, other_frame, -1.0, n0, n1, n2, v, prismatic, zax, mom)
+                else:
+                    _pull(grad, t, p, other_frame, fi, 1.0, n0, n1, n2, w, prismatic, zax, mom)

@@ -1,0 +1,135 @@
+"""Environments (floor, boxes, clearance): files in JSON and YAML, their schema as documented,
+round trips, and one-line errors for every kind of bad input."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import excite.collision.environment as environment_module
+from excite.collision import Box, Environment, load_environment
+from excite.exceptions import InvalidValueError
+
+
+def documented_example() -> str:
+    """The YAML example of the module docstring (the schema as the user reads it)."""
+    doc = environment_module.__doc__ or ""
+    block = doc.split("::", 1)[1]
+    lines = [line[4:] for line in block.splitlines() if line.startswith("    ")]
+    return "\n".join(lines)
+
+
+def test_the_documented_example_loads(tmp_path: Path):
+    path = tmp_path / "cell.yaml"
+    path.write_text(documented_example())
+    env = load_environment(path)
+    assert env.floor_z == 0.0 and env.clearance == 0.02
+    (table,) = env.boxes
+    assert table.name == "table" and table.size == (1.2, 0.8, 0.05)
+    assert table.position == (0.6, 0.0, -0.1) and table.rpy == (0.0, 0.0, 0.3)
+    np.testing.assert_allclose(table.rotation @ [1.0, 0.0, 0.0], [np.cos(0.3), np.sin(0.3), 0.0])
+
+
+def test_json_and_yaml_round_trip(tmp_path: Path):
+    env = Environment(
+        floor_z=-0.05,
+        boxes=(Box((0.1, 0.2, 0.3), (1.0, 0.0, 0.5), (0.1, 0.2, 0.3)), Box((1, 1, 1), name="wall")),
+        clearance=0.03,
+    )
+    assert [b.name for b in env.boxes] == ["box1", "wall"]  # default names
+    assert Environment.from_dict(env.to_dict()) == env
+    (tmp_path / "e.json").write_text(json.dumps(env.to_dict()))
+    assert load_environment(tmp_path / "e.json") == env
+    import yaml
+
+    (tmp_path / "e.yml").write_text(yaml.safe_dump(env.to_dict()))
+    assert load_environment(tmp_path / "e.yml") == env
+
+
+def test_defaults_and_no_floor(tmp_path: Path):
+    assert Environment() == Environment(0.0, (), 0.02)
+    path = tmp_path / "none.yaml"
+    path.write_text("floor_z: null\n")
+    assert load_environment(path) == Environment(floor_z=None)
+    path.write_text("")  # an empty file: the defaults
+    assert load_environment(path) == Environment()
+    assert Box((1, 2, 3)).position == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[1, 2]", "must be a mapping with keys"),
+        ('{"floor": 0}', r"unknown keys \['floor'\]; expected \['floor_z', 'clearance', 'boxes'\]"),
+        ('{"clearance": -0.01}', "clearance must be >= 0 m"),
+        ('{"clearance": "big"}', "clearance must be a number"),
+        ('{"floor_z": true}', "floor_z must be a number"),
+        ('{"boxes": {"size": [1, 1, 1]}}', "boxes must be a list"),
+        ('{"boxes": [{"position": [0, 0, 0]}]}', r"boxes\[0\] needs a size"),
+        ('{"boxes": [{"size": [1, 0, 1]}]}', r"boxes\[0\] size \(m\) must be 3 positive numbers"),
+        ('{"boxes": [{"size": [1, 1]}]}', r"boxes\[0\] size \(m\) must be 3 positive numbers"),
+        ('{"boxes": [{"size": [1, 1, 1], "rpy": [0, 0]}]}', r"boxes\[0\] rpy \(rad\) must be 3"),
+        (
+            '{"boxes": [{"name": "t", "size": [1, 1, 1], "position": [0, "a", 0]}]}',
+            r"boxes\[0\] \('t'\) position \(m\) must be 3 finite numbers",
+        ),
+        (
+            '{"boxes": [{"size": [1, 1, 1], "colour": "red"}]}',
+            r"boxes\[0\] has unknown keys \['colour'\]",
+        ),
+        ('{"boxes": [{"size": [1, 1, 1], "name": 3}]}', "name must be text"),
+        ('{"boxes": [{"size": [1, 1, 1], "name": "floor"}]}', "unique and not 'floor'"),
+        (
+            '{"boxes": [{"size": [1, 1, 1], "name": "a"}, {"size": [1, 1, 1], "name": "a"}]}',
+            r"repeated: \['a'\]",
+        ),
+        ('{"boxes": [7]}', r"boxes\[0\] must be a mapping"),
+    ],
+)
+def test_bad_content_is_a_one_line_error(tmp_path: Path, text: str, message: str):
+    path = tmp_path / "env.json"
+    path.write_text(text)
+    with pytest.raises(InvalidValueError, match=message) as info:
+        load_environment(path)
+    assert "\n" not in str(info.value) and str(path) in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "message"),
+    [
+        (
+            "env.json",
+            "{not json",
+            "cannot parse environment file .*env.json: Expecting property name",
+        ),
+        (
+            "env.yaml",
+            "boxes: [\n  - size: [1, 1",
+            "cannot parse environment file .*env.yaml: while parsing",
+        ),
+        ("env.txt", "{}", "must end in .json, .yaml or .yml"),
+        ("env.json", None, "cannot read environment file .*env.json: No such file"),
+    ],
+)
+def test_bad_files_are_one_line_errors(tmp_path: Path, name: str, text: str | None, message: str):
+    path = tmp_path / name
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(InvalidValueError, match=message) as info:
+        load_environment(path)
+    assert "\n" not in str(info.value)
+
+
+def test_constructor_validation():
+    with pytest.raises(
+        InvalidValueError, match=re.escape("box size (m) must be 3 positive numbers")
+    ):
+        Box((1.0, -1.0, 1.0))
+    with pytest.raises(InvalidValueError, match="floor_z must be finite"):
+        Environment(floor_z=float("nan"))
+    with pytest.raises(InvalidValueError, match="boxes must be Box objects"):
+        Environment(boxes=({"size": [1, 1, 1]},))  # type: ignore[arg-type]
