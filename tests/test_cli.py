@@ -175,7 +175,9 @@ def test_design_plot_writes_png(capsys, tmp_path):
         (["--q0", Q0, "--ddq-max=-1"], "ddq_max must be positive"),
         (["--q0", Q0, "--dq-max", "0"], "dq_max must be positive"),
         (["--q0", Q0, "--harmonics", "0"], "n_harmonics must be a positive integer"),
-        (["--q0", Q0, "--torque-payload=-2"], "torque_payload_mass must be >= 0"),
+        (["--q0", Q0, "--max-payload=-2"], "max_payload must be a mass >= 0 kg"),
+        (["--q0", Q0, "--max-payload", "50"], "cannot hold the 50 kg payload at rest in q0"),
+        (["--q0", Q0, "--paper", "--max-payload", "3"], "--max-payload sets the torque limits"),
         (["--q0", "0.1,-0.4,3.141592653589793,0,0.2,0"], "no room to move"),
         (["--robot", "kuka_unknown", "--q0", Q0], "unknown robot 'kuka_unknown'"),
         (["--q0", Q0], None),
@@ -201,10 +203,10 @@ def test_design_without_q0(capsys):
     assert "needs --q0" in line
 
 
-def test_design_unparsable_q0_is_an_argparse_error(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["design", "--q0", "0.1,abc"])
-    assert info.value.code == 2
-    _, err = capsys.readouterr()
-    assert "expected comma-separated numbers" in err
-    assert "Traceback" not in err
+def test_design_unparsable_q0_is_a_one_line_error(capsys):
+    line = run_error(capsys, ["design", "--q0", "0.1,abc"])
+    assert "argument --q0: expected comma-separated numbers" in line
+    assert main(["plan", "--budget-ms", "soon"]) == 2  # a bad type, a missing value alike
+    assert capsys.readouterr().err.count("\n") == 1
+    assert main(["design", "--no-such-option"]) == 2
+    assert "unrecognized arguments: --no-such-option" in capsys.readouterr().err

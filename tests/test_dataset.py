@@ -40,7 +40,15 @@ from excite.dataset.generation import Task, solve_task
 from excite.exceptions import InvalidValueError, StoreError
 from excite.excitation import SolverSettings
 from excite.robot import load_robot
-from excite.trajectory import Amplitudes, Limits, TrajectorySpec, constraint_violation, joint_bounds
+from excite.trajectory import (
+    Amplitudes,
+    FourierTrajectory,
+    Limits,
+    TrajectorySpec,
+    constraint_violation,
+    joint_bounds,
+    peak_torque_ratio,
+)
 
 SOLVER = SolverSettings(starts=2)
 N_REF = 10  # reference data set: seed 0, n = 10, in-process (workers=1)
@@ -235,6 +243,7 @@ def test_every_instance_is_stored_with_all_columns(model, reference):
         "status",
         "iterations",
         "time_s",
+        "torque_ratio",
         "worker",
     ):
         assert col in columns, col
@@ -250,6 +259,19 @@ def test_every_instance_is_stored_with_all_columns(model, reference):
     assert np.max(np.abs(arrays["q0"])) > REGION  # wider than the paper's box
     # workers=1 solves in the calling process
     assert set(arrays["worker"]) == {f"{HOST}:{os.getpid()}"}
+
+
+def test_each_instance_stores_its_worst_torque_ratio(model, reference):
+    """The default limits: ddq(0) = 0 and the torques with the rated 5 kg within tau_max; the
+    stored ratio is the one numpy inverse dynamics finds on the 20x grid."""
+    _, arrays = reference
+    assert np.all(arrays["torque_ratio"] <= 1.0) and np.all(arrays["torque_ratio"] > 0.1)
+    for q0, x, ratio in zip(
+        arrays["q0"], arrays["amplitudes"], arrays["torque_ratio"], strict=True
+    ):
+        traj = FourierTrajectory(TrajectorySpec(), q0, Amplitudes.from_vector(x, 3))
+        assert ratio == pytest.approx(peak_torque_ratio(model, traj, Limits()), rel=1e-9)
+        np.testing.assert_allclose(traj.at(0.0)[2], 0.0, atol=1e-12)
 
 
 def test_stored_amplitudes_satisfy_the_constraints(model, reference):
@@ -283,7 +305,7 @@ def test_meta_records_the_settings(model, reference):
     with DatasetStore.open(reference[0]) as store:
         meta = store.meta
         assert store.count() == N_REF and store.status_counts() == {"ok": N_REF}
-    assert meta["format"] == "excite-dataset" and meta["format_version"] == 2
+    assert meta["format"] == "excite-dataset" and meta["format_version"] == 3
     settings = store.settings
     assert settings == DatasetSettings.from_meta(meta)
     assert settings.solver == SOLVER and settings.spec == TrajectorySpec() and settings.seed == 0
@@ -291,6 +313,15 @@ def test_meta_records_the_settings(model, reference):
     assert meta["seed"] == 0 and meta["sampler"] == "uniform" and meta["n_requested"] == N_REF
     assert meta["solver"] == SOLVER.to_dict()
     assert meta["spec"] == TrajectorySpec().to_dict()
+    assert Limits.from_dict(meta["limits"]) == Limits()  # the safety settings, and their meaning:
+    assert meta["safety"] == {
+        "setting": "default",
+        "smooth_start": True,
+        "torque_payload_kg": 5.0,
+        "payload_radius_m": 0.1,
+        "min_clearance_m": None,
+        "note": None,
+    }
     assert meta["amplitude_columns"] == ["A_1", "A_2", "A_3", "B_1", "B_2", "B_3"]
     np.testing.assert_allclose(meta["region"], joint_limit_region(model, Limits()))
     assert settings.robot.content_hash == model.content_hash  # the robot travels with the data
@@ -672,7 +703,7 @@ def _other_sqlite(path: Path, good: Path) -> None:
 def _other_format_version(path: Path, good: Path) -> None:
     shutil.copyfile(good, path)
     db = sqlite3.connect(path)
-    db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(3),))
+    db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(99),))
     db.commit()
     db.close()
 
@@ -697,7 +728,7 @@ BAD_FILES = [
     (_random_bytes, "not a readable data-set file|not an excite data set"),
     (_empty_file, "not an excite data set"),
     (_other_sqlite, "not an excite data set"),
-    (_other_format_version, "format version 3"),
+    (_other_format_version, "made by another version of excite .data-set format version 99"),
     (_other_format, "not an excite data set"),
     (_missing, "not found"),
 ]
@@ -899,3 +930,45 @@ def test_invalid_arguments(model, tmp_path, kwargs, match):
     with pytest.raises(InvalidValueError, match=match):
         generate(model, store=tmp_path / "x.sqlite", **args)
     assert not (tmp_path / "x.sqlite").exists()
+
+
+def _as_version_2(path: Path) -> None:
+    """Make a store look like one written before format 3: no torque_ratio column, the limits
+    recorded the old way, no safety entry."""
+    db = sqlite3.connect(path)
+    db.execute("ALTER TABLE instances DROP COLUMN torque_ratio")
+    old_limits = {
+        "q_range": np.pi / 4,
+        "dq_max": None,
+        "ddq_max": 4.0,
+        "use_robot_limits": True,
+        "zero_initial_acceleration": False,
+        "torque_payload_mass": None,
+        "torque_payload_radius": 0.1,
+    }
+    with db:
+        db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(2),))
+        db.execute("UPDATE meta SET value = ? WHERE key = 'limits'", (json.dumps(old_limits),))
+        db.execute("DELETE FROM meta WHERE key = 'safety'")
+    db.close()
+
+
+def test_a_version_2_store_is_read_and_resumed_in_its_own_layout(model, tmp_path):
+    path = tmp_path / "v2.sqlite"
+    paper = Limits.paper()
+    generate(model, 2, path, rng=0, limits=paper, solver=SOLVER, workers=1).close()
+    with DatasetStore.open(path) as store:
+        assert np.all(np.isnan(store.arrays()["torque_ratio"]))  # the paper: not checked
+        before = store.arrays()
+    _as_version_2(path)
+    with DatasetStore.open(path) as store:
+        assert store.meta["format_version"] == 2 and store.settings.limits == paper
+        old = store.arrays()
+        assert np.all(np.isnan(old["torque_ratio"]))
+        np.testing.assert_array_equal(old["amplitudes"], before["amplitudes"])
+    # the same (paper) settings resume it; its rows keep the old layout
+    generate(model, 3, path, rng=0, limits=paper, solver=SOLVER, workers=1).close()
+    with DatasetStore.open(path) as store:
+        assert store.count() == 3 and store.meta["format_version"] == 2
+    with pytest.raises(StoreError, match="other settings"):  # the defaults are other settings
+        generate(model, 3, path, rng=0, solver=SOLVER, workers=1)

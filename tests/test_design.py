@@ -13,7 +13,12 @@ import pytest
 import excite
 from conftest import assert_feasible
 from excite._json import dumps
-from excite.exceptions import InfeasibleLimitsError, InvalidValueError, ShapeError
+from excite.exceptions import (
+    InfeasibleLimitsError,
+    InvalidValueError,
+    ShapeError,
+    StartConfigurationError,
+)
 from excite.excitation import (
     DesignResult,
     ExcitationObjective,
@@ -146,54 +151,55 @@ def test_per_joint_design():
     assert res.f <= shared_result(0).f * (1 + 1e-6)
 
 
-def test_torque_payload_option_keeps_torques_within_limits():
+def test_torque_limits_hold_by_default_and_are_reported():
     q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
-    limits = Limits(torque_payload_mass=5.0)
-    res = design(ur5e(), q0, limits=limits, starts=2, rng=0)
-    assert res.torque_ratio is not None
-    assert res.torque_ratio <= 1 + 1e-9
-    ratio = peak_torque_ratio(ur5e(), res.trajectory, limits)
+    res = design(ur5e(), q0, starts=2, rng=0)
+    assert res.torque_ratio is not None and res.torque_note is None
+    assert res.torque_ratio <= 1.0
+    # the ratio is the exact one on the 20x grid (numpy inverse dynamics, 5 kg rated payload)
+    ratio = peak_torque_ratio(ur5e(), res.trajectory, Limits())
     assert res.torque_ratio == pytest.approx(ratio, rel=1e-12)
-    assert_feasible_design(res, q0, limits)
-    # without the option no torque ratio is reported
-    assert design(ur5e(), q0, starts=2, rng=0).torque_ratio is None
+    assert res.check is not None and res.check.ok and res.scaled == 1.0
+    assert_feasible_design(res, q0, Limits())
+    # the paper's setting checks no torques and reports no ratio
+    assert design(ur5e(), q0, limits=Limits.paper(), starts=2, rng=0).torque_ratio is None
 
 
-def test_torque_payload_option_scales_down_a_violating_design():
+def test_torque_limits_are_a_constraint_of_problem_1():
+    """A heavy declared payload: the paper's design exceeds the torque limits, the default one
+    puts them on its boundary (the soft minimum is conservative: within a few %), at a cost."""
     q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
-    limits = Limits(torque_payload_mass=10.0)
-    free = design(ur5e(), q0, starts=2, rng=0)
-    assert peak_torque_ratio(ur5e(), free.trajectory, limits) > 1.0  # the option has work to do
+    limits = Limits(max_payload=10.0)
+    free = design(ur5e(), q0, limits=Limits.paper(), starts=2, rng=0)
+    assert peak_torque_ratio(ur5e(), free.trajectory, limits) > 1.02  # the limit has work to do
     res = design(ur5e(), q0, limits=limits, starts=2, rng=0)
-    assert res.torque_ratio is not None
-    assert 0.99 <= res.torque_ratio <= 1 + 1e-9
-    # scaled down uniformly from the unconstrained design
-    s = res.amplitudes.A[0] / free.amplitudes.A[0]
-    assert 0 < s < 1
-    np.testing.assert_allclose(
-        res.amplitudes.vector, s * free.amplitudes.vector, rtol=1e-9, atol=1e-15
-    )
+    assert res.torque_ratio is not None and 0.95 <= res.torque_ratio <= 1.0
+    assert peak_torque_ratio(ur5e(), res.trajectory, limits) <= 1.0
+    assert "torque" in res.active and res.status == "ok"
+    assert res.f >= free.f * (1 - 1e-9)
     assert_feasible_design(res, q0, limits)
 
 
-def test_torque_payload_too_heavy_for_gravity_warns():
+def test_a_payload_too_heavy_to_hold_at_q0_is_refused():
     q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
-    with pytest.warns(UserWarning, match="exceeded by gravity alone"):
-        res = design(ur5e(), q0, limits=Limits(torque_payload_mass=50.0), starts=1, rng=0)
-    assert res.torque_ratio is not None and res.torque_ratio > 1.0
+    with pytest.raises(StartConfigurationError, match="cannot hold the 50 kg payload at rest"):
+        design(ur5e(), q0, limits=Limits(max_payload=50.0), starts=1, rng=0)
 
 
-def test_zero_initial_acceleration_option():
+def test_smooth_start_and_stop_by_default():
     q0 = q0_of(1)
-    limits = Limits(zero_initial_acceleration=True)
-    res = design(ur5e(), q0, limits=limits, starts=2, rng=0)
-    assert np.isfinite(res.f)
-    ddq = res.trajectory.at(0.0)[2]
-    np.testing.assert_allclose(ddq, 0.0, atol=1e-8)
-    assert_feasible_design(res, q0, limits)
-    # without the option ddq(0) is generally not zero
-    _, _, ddq_free = shared_result(1).trajectory.at(0.0)
-    assert np.max(np.abs(ddq_free)) > 1e-3
+    res = shared_result(1)
+    for t in (0.0, SPEC.duration):  # at rest with zero acceleration, at both ends
+        q, dq, ddq = res.trajectory.at(t)
+        np.testing.assert_allclose(q, q0, atol=1e-12)
+        np.testing.assert_allclose(dq, 0.0, atol=1e-12)
+        np.testing.assert_allclose(ddq, 0.0, atol=1e-12)
+    assert_feasible_design(res, q0, Limits())
+    # the paper's setting leaves ddq(0) free, and it is generally not zero
+    paper = design(ur5e(), q0, limits=Limits.paper(), starts=3, rng=1)
+    assert np.max(np.abs(paper.trajectory.at(0.0)[2])) > 1e-3
+    assert_feasible_design(paper, q0, Limits.paper())
+    assert res.f >= paper.f * (1 - 1e-6)  # one more equality never helps f
 
 
 def test_explicit_starts():
@@ -366,7 +372,13 @@ def test_design_result_to_dict_is_json_with_the_results_values(robot):
     assert data["iterations"] == res.iterations and data["starts"] == res.n_starts == 2
     assert data["local_optima"] == res.n_local_optima and 1 <= data["local_optima"] <= 2
     assert data["elapsed_s"] == res.elapsed > 0
-    assert data["torque_ratio"] is None
+    # the UR5e's torques are checked with its rated 5 kg; the PUMA 560 has no effort limits
+    assert data["torque_ratio"] == res.torque_ratio
+    assert (data["torque_ratio"] is None) == (robot == "puma560")
+    assert data["min_clearance"] is None and data["scaled"] == 1.0
+    assert data["safety"] == res.problem.feasible.limits.safety(model)
+    assert data["safety"]["setting"] == "default" and data["safety"]["smooth_start"]
+    assert data["safety"]["torque_payload_kg"] == (5.0 if robot == "ur5e" else None)
     for key in ("q_offset", "dq", "ddq"):
         assert data["peak"][key] == getattr(res.peak, key).tolist()
     bounds = res.problem.bounds

@@ -64,6 +64,7 @@ from excite.trajectory import (
     TrajectorySpec,
     constraint_violation,
     joint_bounds,
+    peak_torque_ratio,
 )
 
 N_DATA = 40
@@ -138,10 +139,17 @@ def smooth_data(
     return x, y
 
 
-def check_feasible(planner: Planner, traj: Any, q0: np.ndarray) -> None:
+def check_feasible(planner: Planner, traj: Any, q0: np.ndarray, torques: bool = True) -> None:
     """(14)-(18) to TOL against joint_bounds(.., Limits()), dense-grid peaks inside the bounds,
-    q(0) = q0 and dq(0) = 0 to 1e-12, positions inside the joint limits."""
+    q(0) = q0 and dq(0) = 0 to 1e-12, positions inside the joint limits; ddq(0) = 0 and (with
+    ``torques``) the torques on the 20x grid within the limits by numpy inverse dynamics, below
+    the bound the planner's check reported."""
     assert_feasible(planner.robot, traj, q0, Limits(), tol=TOL, rest_tol=1e-12)
+    np.testing.assert_allclose(traj.at(0.0)[2], 0.0, atol=1e-12)
+    assert traj.check is not None and traj.check.ok
+    if torques:
+        ratio = peak_torque_ratio(planner.robot, traj, planner.limits)
+        assert ratio <= traj.torque_ratio <= 1.0, (q0, ratio, traj.torque_ratio)
 
 
 def exact_f(planner: Planner, q0: np.ndarray, x: np.ndarray) -> float:
@@ -642,8 +650,11 @@ def test_planner_is_always_feasible(kind, planners):
         assert traj.in_training_region == (i < len(inside)), q0
         assert traj.refined_steps == 0
         assert np.isfinite(traj.f) and traj.f > 1
-        if kind != "knn":  # plan = predict + Remark 2 (knn: best of 8 instead of the nearest)
-            np.testing.assert_array_equal(planner.predict(q0), traj.amplitudes.vector)
+        if kind != "knn":  # plan = predict + Remark 2 (knn: best of 8 instead of the nearest),
+            # scaled down when that fails the dense check
+            expected = planner.predict(q0) * traj.scaled
+            np.testing.assert_array_equal(expected, traj.amplitudes.vector)
+            assert (traj.scaled < 1.0) == ("to pass the check" in traj.method)
         # the budget path: never worse than the plain prediction, feasible too
         f_plain = exact_f(planner, q0, traj.amplitudes.vector)
         assert traj.f == pytest.approx(f_plain, rel=1e-9)
@@ -665,15 +676,17 @@ def test_joint_one_is_not_an_input_for_the_training_region(planners):
         assert not planner.plan(q0 + np.array([0, 1.0, 0, 0, 0, 0])).in_training_region
 
 
-def test_knn_keeps_the_best_candidate(planners, data):
+def test_knn_keeps_the_best_safe_candidate(planners, data):
     planner = planners["knn"]
     for q0 in q0_inside(10, seed=13):
         traj = planner.plan(q0)
-        assert traj.method == "best of 8 neighbours"
+        assert traj.method.startswith("best of 8 neighbours")
         cands = planner.estimator.candidates(q0[1:], 8)
         problem = planner.problem(q0)
-        fs = [exact_f(planner, q0, problem.project(c)) for c in cands]
-        assert traj.f == pytest.approx(min(fs), rel=1e-9)
+        xs = [problem.project(c) for c in cands]
+        fs = [exact_f(planner, q0, x) for x, c in zip(xs, cands, strict=True)]
+        safe = [f for f, x in zip(fs, xs, strict=True) if problem.check(x, exact=True).ok]
+        assert traj.f == pytest.approx(min(safe), rel=1e-9)
 
 
 def test_plan_result_trajectory_helpers(planners):
@@ -791,6 +804,9 @@ def test_evaluate_on_dataset_is_plan_against_the_stored_designs(planners, data_p
     assert np.all(ratio > 0.5) and np.all(ratio < 2.0)  # near the solver's f, either side
     assert result.feasible.dtype == bool and result.feasible.tolist() == [True] * len(ratio)
     assert result.latency_s.shape == ratio.shape and np.all(result.latency_s > 0)
+    torque = [peak_torque_ratio(planner.robot, planner.plan(q0), planner.limits) for q0 in test_q0]
+    np.testing.assert_allclose(result.torque_ratio, torque, rtol=1e-12)  # exact, 20x grid
+    assert np.all(result.torque_ratio <= 1.0)
     summary = result.summary()
     latency_us = result.latency_s * 1e6
     assert summary == {
@@ -799,6 +815,7 @@ def test_evaluate_on_dataset_is_plan_against_the_stored_designs(planners, data_p
         "ratio_p90": float(np.percentile(ratio, 90)),
         "ratio_max": float(ratio.max()),
         "feasible": N_DATA - N_TRAIN,
+        "torque_ratio_max": float(result.torque_ratio.max()),
         "latency_p50_us": float(np.percentile(latency_us, 50)),
         "latency_p99_us": float(np.percentile(latency_us, 99)),
     }
@@ -944,6 +961,8 @@ def test_cli_evaluate(capsys, model_files, data_path):
     for word in ("median", "p90", "max", "latency", "p50", "p99"):
         assert word in text, word
     assert f"feasible: {N_DATA - N_TRAIN}/{N_DATA - N_TRAIN} (100.0%)" in text
+    worst = float(re.search(r"worst torque ratio: ([0-9.]+)% of tau_max", text).group(1))
+    assert 0 < worst <= 100.0
     # the ratios printed are those of evaluate_on_dataset (latencies differ run to run)
     summary = evaluate_on_dataset(Planner.load(model_files["gp"]), data_path, N_TRAIN).summary()
     for name in ("median", "p90", "max"):

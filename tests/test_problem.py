@@ -4,30 +4,47 @@ planner's time-budgeted correction (``excite.excitation.refine``).
 The instance's SLSQP rows must say what the constraints (14)-(18) say (``constraint_violation``
 and ``FeasibleSet.inequalities`` / ``equalities``), with jacobians that match finite differences;
 what it hands back (``finalise``, ``random_start``) must be feasible, and ``at(q0)`` must be the
-problem a fresh ``build_problem`` poses."""
+problem a fresh ``build_problem`` poses. The path constraints (``excite.excitation.path``): the
+torque row is the soft minimum of margins computed independently (numpy inverse dynamics), a
+position-only constraint plugs in as a ``StateConstraint``, both with exact gradients; the dense
+check and the scale-down fallback."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from excite.dynamics import forward_kinematics, inverse_dynamics, tip_jacobian
+from excite.exceptions import StartConfigurationError
 from excite.excitation import ExcitationProblem, build_problem, refine
-from excite.excitation.problem import RADIUS_EPS
-from excite.trajectory import Amplitudes, Limits, TrajectorySpec, constraint_violation
+from excite.excitation.path import RHO, PathSet, StateConstraint, soft_min
+from excite.excitation.problem import RADIUS_EPS, path_constraints
+from excite.trajectory import (
+    Amplitudes,
+    Limits,
+    TrajectorySpec,
+    constraint_violation,
+    peak_torque_ratio,
+    torque_payloads,
+)
 
 Q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
-# shared / per-joint amplitudes; with ddq(0) = 0 an extra equality per group; a velocity bound
+# shared / per-joint amplitudes; the paper's constraints, or the defaults: ddq(0) = 0 (an extra
+# equality per group) and the torque limits (a path row); a velocity bound
 LAYOUTS = [
+    pytest.param(False, Limits.paper(), id="shared-paper"),
+    pytest.param(True, replace(Limits.paper(), dq_max=1.5), id="per_joint-paper"),
     pytest.param(False, Limits(), id="shared"),
-    pytest.param(True, Limits(dq_max=1.5), id="per_joint"),
-    pytest.param(False, Limits(zero_initial_acceleration=True), id="shared-ddq0"),
-    pytest.param(True, Limits(zero_initial_acceleration=True, dq_max=2.0), id="per_joint-ddq0"),
+    pytest.param(True, Limits(dq_max=2.0), id="per_joint"),
 ]
 
 
 def rows_of(problem: ExcitationProblem) -> tuple[dict, dict]:
-    eq, ineq = problem.slsqp_constraints()
+    eq, ineq, *path = problem.slsqp_constraints()
     assert (eq["type"], ineq["type"]) == ("eq", "ineq")
+    assert len(path) == (1 if problem.feasible.limits.torque_limits else 0)
     return eq, ineq
 
 
@@ -97,8 +114,9 @@ def test_slsqp_rows_agree_with_constraint_violation(problems, per_joint, limits,
 def test_slsqp_jacobians_match_finite_differences(problems, per_joint, limits, request):
     problem = problems[request.node.callspec.id]
     eq, ineq = rows_of(problem)
+    path = problem.slsqp_constraints()[2:]
     for x in points(problem, 3):
-        for rows in (eq, ineq):
+        for rows in (eq, ineq, *path):
             np.testing.assert_allclose(
                 rows["jac"](x), central_jacobian(rows["fun"], x), rtol=1e-6, atol=1e-7
             )
@@ -256,3 +274,175 @@ def test_refine_of_a_rank_deficient_start_returns_it(start):
     x = np.zeros(problem.n_variables)
     best, f, steps = refine(problem, x, None, deadline=1000.0, clock=FakeClock(1e-6))
     assert best is x and not np.isfinite(f) and steps == 0
+
+
+# ------------------------------------------------------------------------------ path constraints
+
+
+def reference_margins(model, states, limits) -> np.ndarray:
+    """1 -+ tau / tau_max for the payloads of ``torque_payloads`` by numpy inverse dynamics."""
+    out = []
+    for phi in torque_payloads(limits.payload_mass(model), limits.payload_radius):
+        loaded = model.link_phi.copy()
+        loaded[-1] += phi
+        ratio = inverse_dynamics(model, *states, link_phi=loaded) / model.tau_max
+        out += [1.0 - ratio, 1.0 + ratio]
+    return np.concatenate(out, axis=1)
+
+
+@pytest.mark.parametrize("per_joint", [False, True])
+def test_torque_row_is_the_soft_minimum_of_independent_margins(ur5e, per_joint):
+    limits = Limits(max_payload=8.0)
+    problem = build_problem(ur5e, Q0, limits=limits, per_joint=per_joint)
+    row = problem.slsqp_constraints()[2]
+    for x in points(problem, 6):
+        states = problem.trajectory(problem.feasible.amplitudes(x)).samples()
+        g = reference_margins(ur5e, states, limits)
+        ks = row["fun"](x)
+        assert ks.shape == (1,)
+        assert ks[0] == pytest.approx(soft_min(g)[0], rel=1e-10, abs=1e-10)
+        # conservative: never above the smallest margin, at most log(count) / RHO below it
+        assert g.min() - np.log(g.size) / RHO <= ks[0] <= g.min()
+        np.testing.assert_allclose(
+            row["jac"](x), central_jacobian(row["fun"], x), rtol=1e-6, atol=1e-7
+        )
+
+
+def test_a_position_constraint_plugs_in_with_its_gradient(ur5e):
+    """A clearance-like constraint: the flange at most 0.1 m below where it starts (z = 0.27 m),
+    from distances (T, 1) and their gradients (T, 1, n) w.r.t. q."""
+
+    def height(q, gradient):
+        rot, pos = forward_kinematics(ur5e, q)
+        if not gradient:
+            return pos[:, -1, 2:3], None
+        jac, _ = tip_jacobian(ur5e, q)
+        world = rot[:, -1] @ jac[:, 3:]  # (T, 3, n): the flange's linear velocity in the base
+        return pos[:, -1, 2:3], world[:, 2:3, :]
+
+    floor = StateConstraint("floor", height, margin=0.17, scale=0.1)
+    feasible = build_problem(ur5e, Q0, limits=Limits.paper()).feasible
+    path = PathSet([floor], feasible.spec, ur5e.n_joints, False)
+    problem = build_problem(ur5e, Q0, limits=Limits.paper(), path=path)
+    assert path.names == ("floor",)
+    row = problem.slsqp_constraints()[2]
+    for x in points(problem, 7):
+        q = problem.trajectory(problem.feasible.amplitudes(x)).samples()[0]
+        expected = (forward_kinematics(ur5e, q)[1][:, -1, 2] - 0.17) / 0.1
+        assert row["fun"](x)[0] == pytest.approx(soft_min(expected)[0], rel=1e-12)
+        np.testing.assert_allclose(
+            row["jac"](x), central_jacobian(row["fun"], x), rtol=1e-6, atol=1e-7
+        )
+    x = problem.random_start(np.random.default_rng(0)).vector
+    check = problem.check(x)
+    dense_q = problem.trajectory(problem.feasible.amplitudes(x)).at(path.check_grid.t)[0]
+    low = (forward_kinematics(ur5e, dense_q)[1][:, -1, 2].min() - 0.17) / 0.1
+    assert check.minima == {"floor": pytest.approx(low, rel=1e-12)}
+    assert check.torque_ratio is None and check.ok == (low >= 0)
+
+
+@pytest.mark.parametrize("mass", [5.0, 9.0])
+def test_dense_check_of_the_torques_against_numpy_inverse_dynamics(ur5e, mass):
+    """The check's torque ratio: exact on the 20x grid with exact=True, and the fast bound
+    from the samples' spectrum never below it and within 0.5 % of it."""
+    limits = Limits(max_payload=mass)
+    problem = build_problem(ur5e, Q0, limits=limits)
+    rng = np.random.default_rng(11)
+    for _ in range(6):
+        x = problem.random_start(rng).vector * rng.uniform(0.5, 1.5)
+        reference = peak_torque_ratio(
+            ur5e, problem.trajectory(problem.feasible.amplitudes(x)), limits
+        )
+        exact, fast = problem.check(x, exact=True), problem.check(x)
+        assert exact.torque_ratio == pytest.approx(reference, rel=1e-12)
+        assert reference <= fast.torque_ratio <= reference + 5e-3
+        assert fast.ok == (fast.torque_ratio <= 1 and fast.motion.max() <= 1 + 1e-9)
+        assert exact.ddq0 <= 1e-12  # the default limits: ddq(0) = 0
+
+
+def test_make_safe_scales_a_failing_design_down_until_it_passes(ur5e):
+    limits = Limits(max_payload=9.0)
+    problem = build_problem(ur5e, Q0, limits=limits)
+    x = problem.random_start(np.random.default_rng(2)).vector * 3.0  # far beyond every limit
+    assert not problem.check(x).ok
+    safe, check, scale = problem.make_safe(x)
+    assert 0 < scale < 1 and check.ok
+    np.testing.assert_allclose(safe, scale * x)
+    assert problem.violation(problem.feasible.amplitudes(safe)) <= 1e-12  # equalities kept
+    ratio = peak_torque_ratio(ur5e, problem.trajectory(problem.feasible.amplitudes(safe)), limits)
+    assert 0.99 <= ratio <= 1.0 or check.motion.max() == pytest.approx(1.0, abs=1e-3)
+    same, again, one = problem.make_safe(safe)  # a passing design comes back as it is
+    assert one == 1.0 and again.ok and same is not None
+
+
+def test_a_start_where_the_arm_cannot_hold_the_payload_is_refused(ur5e, puma560):
+    q0 = np.array([0.0, -0.3, 0.3, 0.0, 0.0, 0.0])  # the arm stretched out sideways
+    with pytest.raises(StartConfigurationError, match="cannot hold the 30 kg payload") as err:
+        build_problem(ur5e, q0, limits=Limits(max_payload=30.0))
+    assert err.value.joint == "joint2" and err.value.index == 1
+    assert "N m, more than its limit of 150 N m" in str(err.value)
+    build_problem(ur5e, q0, limits=Limits(max_payload=30.0, torque_limits=False))  # not checked
+    # a robot without effort limits: no torque row at all
+    assert len(path_constraints(puma560, TrajectorySpec(), Limits(), False)) == 0
+
+
+def test_refine_keeps_the_torque_limits(ur5e):
+    limits = Limits(max_payload=9.0)
+    problem = build_problem(ur5e, Q0, limits=limits)
+    x = problem.random_start(np.random.default_rng(3)).vector
+    assert problem.path_satisfied(x, 0.0)
+    best, f, steps = refine(problem, x, None, deadline=1000.0, clock=FakeClock(1e-6))
+    assert steps >= 1 and f < problem.objective.value(x)
+    assert problem.path_satisfied(best, 0.0)
+
+
+def prismatic_arm(ur5e):
+    """The UR5e with joint 3 prismatic along a tilted axis: the kernels' prismatic paths."""
+    from excite.robot import RobotModel
+
+    kwargs = {f: getattr(ur5e, f) for f in ur5e.__dataclass_fields__}
+    prismatic = np.zeros(6, dtype=bool)
+    prismatic[2] = True
+    axes = np.array(ur5e.axes)
+    axes[2] = [0.3, 0.0, 1.0]
+    return RobotModel(**{**kwargs, "name": "ur5e-p", "prismatic": prismatic, "axes": axes})
+
+
+@pytest.mark.parametrize("arm", ["ur5e", "puma560", "prismatic"])
+def test_torque_kernels_against_pinocchio_and_finite_differences(arm, ur5e, puma560, to_pinocchio):
+    """The compiled RNEA for all payload variants equals pinocchio's rnea, and its reverse-mode
+    derivative (the torque row's gradient) equals central differences of it."""
+    pin = pytest.importorskip("pinocchio")
+    from excite.excitation import _kernels
+    from excite.excitation.torque import TorqueLimit
+    from excite.testing import pinocchio_inertia
+
+    model = {"ur5e": ur5e, "puma560": puma560}.get(arm) or prismatic_arm(ur5e)
+    limit = TorqueLimit(model, 4.0, 0.15)
+    rng = np.random.default_rng(21)
+    q, dq, ddq = (rng.normal(0.0, s, (9, 6)) for s in (1.5, 1.0, 2.0))
+    tau = limit.torques(q, dq, ddq)  # (C, T, n)
+    assert tau.shape == (3, 9, 6)
+    for c, phi in enumerate(limit.payloads):
+        pm = to_pinocchio(model)
+        pm.inertias[6] = pinocchio_inertia(model.link_phi[-1] + phi)
+        data = pm.createData()
+        expected = np.array([pin.rnea(pm, data, q[j], dq[j], ddq[j]) for j in range(9)])
+        np.testing.assert_allclose(tau[c], expected, rtol=1e-11, atol=1e-10)
+    weight = rng.normal(size=(3, 6, 9))
+    flat = [np.ascontiguousarray(s.T) for s in (q, dq, ddq)]
+    _, *bars = _kernels.arm_torques_vjp_kernel(*limit._args, limit.payloads, *flat, weight)
+
+    def loss(states):
+        return float(np.sum(weight * limit.torques(*states).transpose(0, 2, 1)))
+
+    h = 1e-6
+    for which, bar in enumerate(bars):  # q, dq, ddq
+        fd = np.zeros((6, 9))
+        for i in range(6):
+            for j in range(9):
+                plus, minus = [list(map(np.copy, (q, dq, ddq))) for _ in range(2)]
+                plus[which][j, i] += h
+                minus[which][j, i] -= h
+                fd[i, j] = (loss(plus) - loss(minus)) / (2 * h)
+        np.testing.assert_allclose(bar, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())

@@ -395,7 +395,8 @@ def test_unknown_projection_method_raises_value_error(rng):
 @pytest.mark.parametrize("factor", [0.01, 1.0, 50.0])
 @pytest.mark.parametrize("per_joint", [False, True])
 def test_projection_scaling_makes_tightest_constraint_active(rng, ur5e, factor, per_joint):
-    bounds = joint_bounds(ur5e, Q0, Limits(dq_max=2.0))
+    paper = Limits(dq_max=2.0, zero_initial_acceleration=False)  # (17)-(18) only: shape kept
+    bounds = joint_bounds(ur5e, Q0, paper)
     raw = project(random_amplitudes(rng, per_joint=per_joint, scale=factor), SPEC, None)
     before = conservative_bounds_used(raw, SPEC, 6) / bounds.stacked()
     scaled = project(raw, SPEC, bounds)
@@ -412,7 +413,7 @@ def test_projection_scaling_makes_tightest_constraint_active(rng, ur5e, factor, 
 
 
 def test_projection_scaling_allow_up_false_and_zero_amplitudes(rng, ur5e):
-    bounds = joint_bounds(ur5e, Q0, Limits())
+    bounds = joint_bounds(ur5e, Q0, Limits.paper())
     small = project(random_amplitudes(rng, scale=1e-3), SPEC, None)
     kept = project(small, SPEC, bounds, allow_up=False)
     np.testing.assert_allclose(kept.vector, small.vector, rtol=0, atol=1e-16)
@@ -478,7 +479,7 @@ def test_peak_motion_exact_for_single_harmonic():
 
 
 def test_constraint_violation_detects_each_constraint(ur5e):
-    bounds = joint_bounds(ur5e, Q0, Limits())
+    bounds = joint_bounds(ur5e, Q0, Limits.paper())
     ok = project(Amplitudes(np.array([0.2, -0.1, 0.0]), np.array([0.1, 0.05, -0.15])), SPEC, bounds)
     assert constraint_violation(ok, SPEC, bounds) <= 1e-12
     too_big = Amplitudes(ok.A * 1.1, ok.B * 1.1)
@@ -496,13 +497,45 @@ def test_constraint_violation_detects_each_constraint(ur5e):
 # --------------------------------------------------------------------------------------------
 
 
-def test_limits_defaults_are_table_one():
+def test_limits_defaults_are_table_one_with_a_smooth_start_and_torque_limits(ur5e, puma560):
     lim = Limits()
     assert lim.q_range == pytest.approx(np.pi / 4)
     assert lim.dq_max == np.inf
     assert lim.ddq_max == 4.0
-    assert lim.use_robot_limits and not lim.zero_initial_acceleration
-    assert lim.torque_payload_mass is None
+    assert lim.use_robot_limits and lim.zero_initial_acceleration and lim.torque_limits
+    assert lim.max_payload is None and lim.payload_radius == 0.1
+    assert lim.setting == "default"
+    assert lim.payload_mass(ur5e) == 5.0 and lim.torque_note(ur5e) is None  # rated payload
+    assert Limits(max_payload=2.5).payload_mass(ur5e) == 2.5
+    assert Limits(max_payload=2.5).setting == "custom"
+    # no effort limits (the PUMA 560's are not published): not checked, and the note says so
+    assert lim.payload_mass(puma560) is None
+    assert "no effort limits" in lim.torque_note(puma560)
+    paper = Limits.paper()
+    assert paper.setting == "paper" and not paper.zero_initial_acceleration
+    assert not paper.torque_limits and paper.payload_mass(ur5e) is None
+    assert paper.torque_note(ur5e) is None  # switched off on purpose: no note
+    assert Limits.from_dict(paper.to_dict()) == paper
+    assert Limits.from_dict(lim.to_dict()) == lim
+
+
+def test_limits_of_an_earlier_version_read_as_what_they_meant(ur5e):
+    """Data sets and model files made before torque limits were a constraint (the shipped
+    model among them) record 'torque_payload_mass'; they read as the paper setting, or as
+    torque limits with that mass."""
+    old = {
+        "q_range": np.pi / 4,
+        "dq_max": None,
+        "ddq_max": 4.0,
+        "use_robot_limits": True,
+        "zero_initial_acceleration": False,
+        "torque_payload_mass": None,
+        "torque_payload_radius": 0.1,
+    }
+    assert Limits.from_dict(old) == Limits.paper()
+    heavy = Limits.from_dict({**old, "torque_payload_mass": 3.0, "torque_payload_radius": 0.2})
+    assert heavy.torque_limits and heavy.max_payload == 3.0 and heavy.payload_radius == 0.2
+    assert heavy.payload_mass(ur5e) == 3.0 and not heavy.zero_initial_acceleration
 
 
 @pytest.mark.parametrize(
@@ -523,9 +556,19 @@ def test_limits_reject_nonpositive_values(kwargs):
         Limits(**kwargs)
 
 
-def test_limits_reject_negative_payload_mass():
-    with pytest.raises(InvalidValueError, match="torque_payload_mass must be >= 0"):
-        Limits(torque_payload_mass=-1.0)
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"max_payload": -1.0}, "max_payload must be a mass >= 0 kg"),
+        ({"max_payload": np.nan}, "max_payload must be a mass >= 0 kg"),
+        ({"max_payload": True}, "max_payload must be a mass >= 0 kg"),
+        ({"payload_radius": -0.1}, "payload_radius must be >= 0 m"),
+        ({"torque_limits": "yes"}, "torque_limits must be True or False"),
+    ],
+)
+def test_limits_reject_bad_safety_settings(kwargs, match):
+    with pytest.raises(InvalidValueError, match=match):
+        Limits(**kwargs)
 
 
 def test_joint_bounds_uses_limits_and_robot_limits(ur5e):

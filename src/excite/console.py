@@ -93,6 +93,9 @@ def print_design(console: Any, model: RobotModel, result: DesignResult) -> None:
     )
     console.print(f"A = {fmt(amp.A)}\nB = {fmt(amp.B)}")
     console.print("active constraints: " + (", ".join(result.active) or "none"))
+    console.print(safety_line(result.problem.feasible.limits.safety(model), result.torque_ratio))
+    if result.scaled < 1.0:
+        console.print(f"scaled down by {result.scaled:.4g} to pass the dense check")
     columns = ("joint", "|q-q0| max", "range", "|dq| max", "dq bound", "|ddq| max", "ddq bound")
     table = _table("peak motion on a 20x dense grid vs bounds", columns, "right")
     peak, bounds = result.peak, result.problem.bounds
@@ -108,6 +111,20 @@ def print_design(console: Any, model: RobotModel, result: DesignResult) -> None:
             f"{bounds.ddq_max[i]:.4g}",
         )
     console.print(table)
+
+
+def safety_line(safety: dict[str, Any], torque_ratio: float | None) -> str:
+    """One line: ddq(0), the worst torque ratio on the dense grid and the minimum clearance."""
+    start = "ddq(0) = 0" if safety["smooth_start"] else "ddq(0) free"
+    if torque_ratio is None:
+        torque = "torques not checked"
+    else:
+        torque = (
+            f"worst torque {torque_ratio:.1%} of tau_max with {safety['torque_payload_kg']:g} kg"
+        )
+    clearance = safety.get("min_clearance_m")
+    room = "" if clearance is None else f", min clearance {clearance * 1e3:.0f} mm"
+    return f"safety ({safety['setting']}): {start}, {torque}{room}"
 
 
 def progress_bar(console: Any) -> Any:
@@ -141,6 +158,8 @@ def print_dataset_info(console: Any, path: str, store: Any) -> None:
     )
     console.print("status: " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"))
     console.print(f"spec {meta['spec']}, limits {meta['limits']}")
+    if "safety" in meta:
+        console.print(f"safety {meta['safety']}")
     console.print(
         f"solver {meta['solver']}, seed {meta['seed']}, sampler {meta['sampler']}, "
         f"region {meta['region']}, excite {meta['excite_version']}"
@@ -153,8 +172,11 @@ def print_dataset_info(console: Any, path: str, store: Any) -> None:
         )
 
 
-def print_plan(console: Any, robot: str, traj: PlannedTrajectory) -> None:
-    """f, latency, method and amplitudes of a planned trajectory."""
+def print_plan(
+    console: Any, robot: str, traj: PlannedTrajectory, safety: dict[str, Any] | None = None
+) -> None:
+    """f, latency, method and amplitudes of a planned trajectory, and its safety (``safety``:
+    ``Limits.safety`` of the planner's limits)."""
     console.print(
         f"[bold]{robot}[/bold] q0 = {fmt(traj.q0, 4)}: "
         f"f = {traj.f:.6g} in {traj.elapsed_s * 1e3:.3f} ms ({traj.method})"
@@ -165,6 +187,8 @@ def print_plan(console: Any, robot: str, traj: PlannedTrajectory) -> None:
             "but may be far from optimal (use --budget-ms or --refine-outside)[/yellow]"
         )
     console.print(f"A = {fmt(traj.amplitudes.A)}\nB = {fmt(traj.amplitudes.B)}")
+    if safety is not None:
+        console.print(safety_line(safety, traj.torque_ratio))
 
 
 def print_estimate(console: Any, result: LogEstimate) -> None:
@@ -211,7 +235,9 @@ def uncertainty_table(spread: PayloadUncertainty) -> Any:
         f"uncertainty (payload frame; inertia about the COM; from the {spread.method})",
         ("quantity", "value", "std", "95 % interval", "identified"),
     )
-    rows = [("mass, kg", spread.mass, [()], 1.0)]
+    rows: list[tuple[str, Any, list[tuple[int, ...]], float]] = [
+        ("mass, kg", spread.mass, [()], 1.0)
+    ]
     rows += [(f"COM {a}, mm", spread.com, [(k,)], 1e3) for k, a in enumerate("xyz")]
     pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
     rows += [(f"I{'xyz'[i]}{'xyz'[j]}, kg m²", spread.inertia_com, [(i, j)], 1.0) for i, j in pairs]

@@ -70,6 +70,8 @@ def run_demo(
                 out / "trajectory.png",
                 f"{planner.robot.name}: planned in {latency * 1e6:.0f} us, f = {traj.f:.4g}",
                 planner.robot.joint_names,
+                robot=planner.robot,
+                payload=payload,
             ),
             plot_estimate(
                 traj.spec.times,

@@ -4,6 +4,8 @@ Sample M start configurations in Q, solve Problem 1 for each (reusing a matching
 train the paper's cubic polynomial and GP and our best-of-k nearest-neighbour library on the
 first 80 %, then on the rest compare design-solver and online times (Fig. 1), objective values
 (Fig. 2) and payload-estimation accuracy for the 2 kg payload and the doubled one (Fig. 3-4).
+Everything runs under the paper's exact constraints (``Limits.paper()``: ddq(0) free, no torque
+limits), not excite's safer defaults.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from excite.learning.training import train
 from excite.rigid_body.inertia import InertialParameters
 from excite.robot import load_robot
 from excite.robot.model import RobotModel
+from excite.trajectory.constraints import Limits
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory
 
 Array = NDArray[np.float64]
@@ -78,7 +81,7 @@ def _train_planners(
         k = int(params.get("k", 1))
         train(store_path, kind, path, params=params, n_train=n_train, candidates=k, robot=model)
         train_time[name] = time.perf_counter() - t1
-        planners[name] = Planner.load(path, robot=model)
+        planners[name] = Planner.load(path, robot=model, limits=Limits.paper())
     return planners, train_time
 
 
@@ -175,8 +178,8 @@ def reproduce(
     t0 = time.perf_counter()
     solver = SolverSettings(starts=settings.starts)
     generate(
-        model, settings.n, store_path, settings.seed, solver=solver, region=PAPER_REGION,
-        workers=settings.workers,
+        model, settings.n, store_path, settings.seed, limits=Limits.paper(), solver=solver,
+        region=PAPER_REGION, workers=settings.workers,
     ).close()  # fmt: skip
     with DatasetStore.open(store_path) as store:
         arrays = store.arrays()

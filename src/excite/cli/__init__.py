@@ -8,7 +8,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from excite import __version__
 from excite._files import refuse_inputs
@@ -26,11 +26,12 @@ from excite.cli.arguments import (
     plan_options,
     reproduce_options,
     robot_of,
+    safety_of,
     simulate_options,
     solver_settings,
     train_options,
 )
-from excite.exceptions import ExciteError, UsageError
+from excite.exceptions import ArgumentError, ExciteError, UsageError
 
 EXIT_USAGE = 2
 Command = Callable[[argparse.Namespace], int]
@@ -130,7 +131,10 @@ def cmd_design(args: argparse.Namespace) -> int:
     model = robot_of(args)
     q0 = need(args.q0, "design needs --q0 with one value per joint")
     spec = TrajectorySpec(n_harmonics=args.harmonics)
-    result = design(model, q0, spec, limits_of(args), solver_settings(args), args.seed)
+    limits = limits_of(args)
+    result = design(model, q0, spec, limits, solver_settings(args), args.seed)
+    if result.torque_note:
+        print(f"excite design: note: {result.torque_note}", file=sys.stderr)
     if args.json:
         print(dumps({"robot": model.name, **result.to_dict()}, indent=2))
     else:
@@ -140,9 +144,17 @@ def cmd_design(args: argparse.Namespace) -> int:
 
         title = f"{model.name}: f = {result.f:.4g}"
         plot_trajectory(
-            result.trajectory, result.problem.bounds, args.plot, title, model.joint_names
-        )
+            result.trajectory, result.problem.bounds, args.plot, title, model.joint_names,
+            robot=model,
+        )  # fmt: skip
         print(f"wrote {args.plot}", file=sys.stderr if args.json else sys.stdout)
+    if args.view:
+        from excite.view import view_trajectory
+
+        view_trajectory(
+            args.view, model, result.trajectory, title=f"{model.name}: f = {result.f:.4g}"
+        )
+        print(f"wrote {args.view}", file=sys.stderr if args.json else sys.stdout)
     if result.status == "failed":
         print("excite design: no start gave a full-rank Y_L (status failed)", file=sys.stderr)
         return 1
@@ -177,6 +189,10 @@ def _dataset_generate(args: argparse.Namespace) -> int:
 
     out = need(args.out, "dataset needs --out FILE.sqlite")
     model = robot_of(args)
+    limits = limits_of(args)
+    note = limits.torque_note(model)
+    if note:
+        print(f"excite dataset: note: {note}", file=sys.stderr)
     console = _console()
     bar = progress_bar(console)
     task = bar.add_task("solve", total=args.n, failed=0, rate=0.0)
@@ -190,7 +206,7 @@ def _dataset_generate(args: argparse.Namespace) -> int:
     try:
         with bar:
             store = generate(
-                model, args.n, out, args.seed, limits=limits_of(args), region=args.region,
+                model, args.n, out, args.seed, limits=limits, region=args.region,
                 solver=solver_settings(args), sampler=args.sampler, workers=args.workers,
                 scheduler=args.scheduler,
                 progress=lambda p: bar.update(task, completed=p.done, failed=p.failed, rate=p.rate),
@@ -239,10 +255,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from excite.learning import Planner
     from excite.trajectory.export import write_trajectory
 
-    for written in (args.out, args.plot):
+    for written in (args.out, args.plot, args.view):
         if written:
             refuse_inputs(written, args.model)
     planner = Planner.load(args.model, robot_of(args, "the model file"))
+    planner = planner.with_limits(safety_of(args, planner.limits))
+    if planner.torque_note:
+        print(f"excite plan: note: {planner.torque_note}", file=sys.stderr)
     q0 = need(args.q0, "plan needs --q0 with one value per joint")
     traj = planner.plan(q0, budget_ms=args.budget_ms, refine_outside=args.refine_outside)
     robot = planner.robot
@@ -255,13 +274,21 @@ def cmd_plan(args: argparse.Namespace) -> int:
         from excite.plots import plot_trajectory
 
         title = f"{robot.name}: f = {traj.f:.4g} ({traj.method})"
-        plot_trajectory(traj, planner.feasible.bounds(q0), args.plot, title, robot.joint_names)
+        plot_trajectory(
+            traj, planner.feasible.bounds(q0), args.plot, title, robot.joint_names, robot=robot
+        )
+    if args.view:
+        from excite.view import view_trajectory
+
+        view_trajectory(
+            args.view, robot, traj, title=f"{robot.name}: f = {traj.f:.4g} ({traj.method})"
+        )
     if args.json:
         print(dumps({"robot": robot.name, **traj.to_dict()}, indent=2))
         return 0
     console = _console()
-    print_plan(console, robot.name, traj)
-    for written in (args.out, args.plot):
+    print_plan(console, robot.name, traj, planner.limits.safety(robot))
+    for written in (args.out, args.plot, args.view):
         if written:
             console.print(f"wrote {written}")
     return 0
@@ -280,6 +307,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"max {s['ratio_max']:.4f}"
     )
     print(f"  feasible: {s['feasible']}/{s['n']} ({100 * s['feasible'] / s['n']:.1f}%)")
+    if s["torque_ratio_max"] is not None:
+        print(f"  worst torque ratio: {s['torque_ratio_max']:.1%} of tau_max")
     print(f"  latency: p50 {s['latency_p50_us']:.0f} us, p99 {s['latency_p99_us']:.0f} us")
     return 0
 
@@ -350,7 +379,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
 # -- the parser ---------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="excite",
         description="Exciting trajectories and payload identification for robot arms.",
     )
@@ -384,6 +413,14 @@ def _terminate(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt  # SIGTERM stops a command like Ctrl-C: cleanly, nothing lost
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad argument is one line (``excite CMD: error: ...``), like every other
+    error, instead of the usage text and an exit from deep inside argparse."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ArgumentError(self.prog, message)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import signal
     import threading
@@ -391,7 +428,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminate)
     parser = build_parser()
-    args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv)))
+    try:
+        args = parser.parse_args(
+            _join_negative_values(list(sys.argv[1:] if argv is None else argv))
+        )
+    except ArgumentError as err:
+        print(f"{err.prog}: error: {err} (see {err.prog} --help)", file=sys.stderr)
+        return EXIT_USAGE
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE

@@ -4,9 +4,21 @@ the limits, the solver), the per-command options, and their translation into lib
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from excite.exceptions import UsageError
+
+
+def finite_float(text: str) -> float:
+    """A float option: NaN and infinity are refused here, before anything runs."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return value
 
 
 def parse_floats(text: str) -> list[float]:
@@ -86,20 +98,42 @@ def add_limits(p: argparse.ArgumentParser) -> None:
         default=4.0,
         help="acceleration bound, rad/s^2: one value or one per joint (4)",
     )
-    p.add_argument("--zero-initial-acceleration", action="store_true", help="also ddq(0) = 0")
-    p.add_argument("--torque-payload", type=float, help="check torque limits with this payload, kg")
+    add_safety(p)
+
+
+def add_safety(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--max-payload",
+        type=finite_float,
+        metavar="KG",
+        help="the heaviest payload the torque limits must hold (default: the robot's rated one)",
+    )
+    p.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's exact constraints (Table I): ddq(0) free, no torque limits",
+    )
+
+
+def safety_of(args: argparse.Namespace, limits: Any) -> Any:
+    """``limits`` with the safety options: --paper (ddq(0) free, no torque limits) and
+    --max-payload."""
+    from dataclasses import replace
+
+    if args.paper:
+        if args.max_payload is not None:
+            raise UsageError("--max-payload sets the torque limits, which --paper switches off")
+        return replace(limits, zero_initial_acceleration=False, torque_limits=False)
+    if args.max_payload is not None:
+        return replace(limits, max_payload=args.max_payload)
+    return limits
 
 
 def limits_of(args: argparse.Namespace) -> Any:
     from excite.trajectory import Limits
 
-    return Limits(
-        q_range=args.q_range,
-        dq_max=args.dq_max,
-        ddq_max=args.ddq_max,
-        zero_initial_acceleration=args.zero_initial_acceleration,
-        torque_payload_mass=args.torque_payload,
-    )
+    limits = Limits(q_range=args.q_range, dq_max=args.dq_max, ddq_max=args.ddq_max)
+    return safety_of(args, limits)
 
 
 def add_q0(p: argparse.ArgumentParser, robot: bool = False) -> None:
@@ -150,7 +184,8 @@ def design_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--harmonics", type=int, default=3, help="K (default 3, Table I)")
     add_limits(p)
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
-    p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq with limits to this file")
+    p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq, torques with limits (PNG)")
+    p.add_argument("--view", metavar="HTML", help="write a 3-D view of the motion (offline HTML)")
 
 
 def dataset_options(p: argparse.ArgumentParser) -> None:
@@ -199,15 +234,19 @@ def train_options(p: argparse.ArgumentParser) -> None:
 def plan_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", help="model file (default: the shipped ur5e model)")
     add_q0(p)
-    p.add_argument("--budget-ms", type=float, help="refine with solver steps for this long")
+    p.add_argument("--budget-ms", type=finite_float, help="refine with solver steps for this long")
     p.add_argument("--refine-outside", action="store_true", help="refine when q0 is outside Q")
     p.add_argument(
         "--out",
         help="write the trajectory at --rate: .csv, .json, .yaml (ROS 2 "
         "JointTrajectory) or .script (URScript servoj, UR arms)",
     )
-    p.add_argument("--rate", type=float, default=500.0, help="controller rate for --out, Hz (500)")
-    p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq with limits")
+    p.add_argument(
+        "--rate", type=finite_float, default=500.0, help="controller rate for --out, Hz (500)"
+    )
+    add_safety(p)
+    p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq, torques with limits")
+    p.add_argument("--view", metavar="HTML", help="write a 3-D view of the motion (offline HTML)")
     p.add_argument("--json", action="store_true")
     add_robot(p, None, "if given: must be the model's robot (the model file stores it)")
 
@@ -216,7 +255,7 @@ def evaluate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", help="model file (default: the shipped ur5e model)")
     p.add_argument("--data", required=True, help="data set with the optimal designs")
     p.add_argument("--from-index", type=int, default=0, help="test on instances with index >= N")
-    p.add_argument("--budget-ms", type=float, default=None)
+    p.add_argument("--budget-ms", type=finite_float, default=None)
     add_robot(p, None, "if given: must be the model's robot (the model file stores it)")
 
 
@@ -242,7 +281,7 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
         metavar="VISCOUS[,COULOMB]",
         help="joint friction, N m s/rad and N m (default none)",
     )
-    p.add_argument("--rate", type=float, default=500.0, help="log rate, Hz (500)")
+    p.add_argument("--rate", type=finite_float, default=500.0, help="log rate, Hz (500)")
     p.add_argument("--periods", type=int, default=1, help="periods of the trajectory (1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="CSV log to write")
@@ -259,7 +298,9 @@ def estimate_options(p: argparse.ArgumentParser) -> None:
         type=parse_floats,
         help="x,y,z,roll,pitch,yaw of a tool frame in the payload frame (m, rad)",
     )
-    p.add_argument("--q-tolerance", type=float, default=0.01, help="max |q - q_baseline|, rad")
+    p.add_argument(
+        "--q-tolerance", type=finite_float, default=0.01, help="max |q - q_baseline|, rad"
+    )
     p.add_argument(
         "--noise",
         default="fit",

@@ -77,6 +77,7 @@ def solve_task(task: Task) -> dict[str, Any]:
         sigma_min=result.sigma_min,
         status=result.status,
         iterations=result.iterations,
+        torque_ratio=result.torque_ratio,
         time_s=time.perf_counter() - start,
     )
     return row

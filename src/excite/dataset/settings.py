@@ -129,7 +129,9 @@ class DatasetSettings:
         return amplitude_names(self.spec.n_harmonics, layout)
 
     def to_meta(self) -> dict[str, Any]:
-        """JSON-able entries of the store's (and a model file's) metadata."""
+        """JSON-able entries of the store's (and a model file's) metadata; ``safety`` records
+        what the limits' safety settings mean for this robot (``Limits.safety``), derived from
+        the rest and ignored when read back."""
         return {
             "robot": self.robot.name,
             "robot_hash": self.robot_hash,
@@ -139,6 +141,7 @@ class DatasetSettings:
             "robot_model": self.robot.to_dict(),
             "spec": self.spec.to_dict(),
             "limits": self.limits.to_dict(),
+            "safety": self.limits.safety(self.robot),
             "solver": self.solver.to_dict(),
             "seed": self.seed,
             "sampler": self.sampler,

@@ -4,6 +4,10 @@ SQLite (stdlib) in WAL mode commits each finished instance atomically, so killin
 any moment loses at most the instances still being solved. A ``meta`` table holds the
 :class:`~excite.dataset.settings.DatasetSettings` that produced the data; opening a store with
 other settings is refused, which is what makes resuming safe.
+
+Format version 3 adds a ``torque_ratio`` column (max |tau| / tau_max of each design on the dense
+grid with the worst-case payload; NULL where torques were not checked). Version 2 stores (made
+before it) are read, and resumed, in their own layout, their torque ratios as NaN.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import json
 import os
 import sqlite3
 from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -26,7 +31,8 @@ from excite.exceptions import StoreError
 
 Array = NDArray[np.float64]
 FORMAT = "excite-dataset"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
+READABLE_VERSIONS = (2, 3)  # 2: without the torque_ratio column
 
 
 @dataclass(frozen=True)
@@ -35,14 +41,21 @@ class Columns:
 
     n_joints: int
     amplitude_names: tuple[str, ...]
+    version: int = FORMAT_VERSION
 
     @property
     def q0(self) -> tuple[str, ...]:
         return tuple(f"q0_{i + 1}" for i in range(self.n_joints))
 
     @property
+    def results(self) -> tuple[str, ...]:
+        """The per-instance numbers after q0 and the amplitudes."""
+        extra = ("torque_ratio",) if self.version >= 3 else ()
+        return ("f", "cond", "sigma_min", "iterations", "time_s", *extra)
+
+    @property
     def numeric(self) -> tuple[str, ...]:
-        return (*self.q0, *self.amplitude_names, "f", "cond", "sigma_min", "iterations", "time_s")
+        return (*self.q0, *self.amplitude_names, *self.results)
 
     @property
     def all(self) -> tuple[str, ...]:
@@ -58,15 +71,26 @@ class DatasetStore:
         self.meta = meta
         self.settings = DatasetSettings.from_meta(meta)
         self._lock_handle: BinaryIO | None = None
-        self.columns = Columns(self.settings.n_joints, self.settings.amplitude_columns)
+        self.columns = Columns(
+            self.settings.n_joints, self.settings.amplitude_columns, int(meta["format_version"])
+        )
 
     @staticmethod
-    def _connect(path: Path, writable: bool = True) -> sqlite3.Connection:
+    def _reopenable_immutable(path: Path) -> bool:
+        """A read-only open failed (SQLite could not create its shared-memory file: a full or
+        read-only disk). Reading the file as immutable is exact when no write-ahead log holds
+        rows that are not in the file yet."""
+        wal = path.with_name(path.name + "-wal")
+        return not wal.exists() or wal.stat().st_size == 0
+
+    @staticmethod
+    def _connect(path: Path, writable: bool = True, immutable: bool = False) -> sqlite3.Connection:
         """A connection; read-only (and without touching the file) unless ``writable``."""
         try:
             if writable:
                 return sqlite3.connect(str(path), timeout=30.0)
             mutable = os.access(path, os.W_OK) and os.access(path.parent, os.W_OK)
+            mutable = mutable and not immutable
             uri = f"{path.resolve().as_uri()}?mode=ro" + ("" if mutable else "&immutable=1")
             return sqlite3.connect(uri, uri=True, timeout=30.0)
         except sqlite3.DatabaseError as err:
@@ -105,7 +129,10 @@ class DatasetStore:
             cls._check_integrity(db, p)
         except StoreError:
             db.close()
-            raise
+            if writable or not cls._reopenable_immutable(p):
+                raise
+            db = cls._connect(p, writable, immutable=True)  # a full disk: read it in place
+            cls._check_integrity(db, p)
         try:
             rows = db.execute("SELECT key, value FROM meta").fetchall()
         except sqlite3.DatabaseError as err:
@@ -119,11 +146,12 @@ class DatasetStore:
         if meta.get("format") != FORMAT:
             db.close()
             raise StoreError(f"{p} is not an excite data set")
-        if meta.get("format_version") != FORMAT_VERSION:
+        if meta.get("format_version") not in READABLE_VERSIONS:
             db.close()
             raise StoreError(
-                f"{p} has data-set format version {meta.get('format_version')}; "
-                f"this excite reads version {FORMAT_VERSION}"
+                f"{p} was made by another version of excite (data-set format version "
+                f"{meta.get('format_version')}); this excite reads versions "
+                f"{', '.join(map(str, READABLE_VERSIONS))}"
             )
         if writable:
             cls._enable_wal(db)
@@ -187,16 +215,16 @@ class DatasetStore:
         p = Path(path)
         if p.exists():
             store = cls.open(p, writable=True)
+            stored = {**store.meta, **store.settings.to_meta()}  # settings read as this version
             diffs = [
                 k
                 for k in fingerprint_keys
-                if finite(store.meta.get(k)) != json.loads(dumps(meta.get(k)))
+                if finite(json.loads(dumps(stored.get(k)))) != json.loads(dumps(meta.get(k)))
             ]
             if diffs:
                 store.close()
                 detail = "; ".join(
-                    f"{k}: file has {cls._short(store.meta.get(k))}, "
-                    f"run has {cls._short(meta.get(k))}"
+                    f"{k}: file has {cls._short(stored.get(k))}, run has {cls._short(meta.get(k))}"
                     for k in diffs
                 )
                 raise StoreError(f"{p} was made with other settings ({detail}); use another --out")
@@ -225,9 +253,10 @@ class DatasetStore:
                     f"CREATE TABLE instances (idx INTEGER PRIMARY KEY, {numeric}, "
                     "status TEXT NOT NULL, worker TEXT)"
                 )
-        except sqlite3.OperationalError as err:  # another process created it a moment ago
+        except sqlite3.OperationalError as err:  # another process created it, or a full disk
             db.close()
-            raise StoreError(f"cannot create {p}: {err}; is another excite writing it?") from err
+            hint = "is the disk full?" if "disk" in str(err) else "is another excite writing it?"
+            raise StoreError(f"cannot create {p}: {err}; {hint}") from err
         store = cls(p, db, json.loads(dumps(full)))
         store._lock()
         return store
@@ -237,9 +266,22 @@ class DatasetStore:
         text = json.dumps(value)
         return text if len(text) < 60 else text[:57] + "..."
 
+    @contextmanager
+    def _transaction(self) -> Iterator[None]:
+        """One committed transaction; a failed write (a full disk) is a StoreError, and what
+        was committed before stays."""
+        try:
+            with self._db:
+                yield
+        except sqlite3.DatabaseError as err:
+            raise StoreError(
+                f"cannot write {self.path}: {err} (is the disk full?); the instances stored so "
+                "far are kept, run the same command again to resume"
+            ) from err
+
     def set_meta(self, key: str, value: Any) -> None:
         """Update one metadata entry (only for entries outside the settings fingerprint)."""
-        with self._db:
+        with self._transaction():
             self._db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, dumps(value)))
         self.meta[key] = json.loads(dumps(value))
 
@@ -254,7 +296,7 @@ class DatasetStore:
         values = [row.get(c) for c in cols]
         placeholders = ", ".join("?" for _ in cols)
         names = ", ".join(f'"{c}"' for c in cols)
-        with self._db:
+        with self._transaction():
             self._db.execute(
                 f"INSERT OR REPLACE INTO instances ({names}) VALUES ({placeholders})", values
             )
@@ -283,21 +325,21 @@ class DatasetStore:
         """Columns as arrays, rows ordered by idx; ``status=None`` keeps every row.
 
         Keys: idx (M,), q0 (M, n), amplitudes (M, 2P) in solver-vector order, f, cond, sigma_min,
-        iterations, time_s (M,), status (M,) strings, worker (M,) strings.
+        iterations, time_s, torque_ratio (M,) (NaN where not checked or not stored), status (M,)
+        strings, worker (M,) strings.
         """
         cols = self.columns
         data = [r for r in self.rows() if status is None or r[-2] == status]
         n, p = cols.n_joints, len(cols.amplitude_names)
         table = np.array([[np.nan if v is None else v for v in r[1:-2]] for r in data], dtype=float)
         table = table.reshape(len(data), len(cols.numeric))
+        results = {name: table[:, n + p + i] for i, name in enumerate(cols.results)}
+        results.setdefault("torque_ratio", np.full(len(data), np.nan))
         return {
             "idx": np.array([r[0] for r in data], dtype=int),
             "q0": table[:, :n],
             "amplitudes": table[:, n : n + p],
-            **{
-                name: table[:, n + p + i]
-                for i, name in enumerate(("f", "cond", "sigma_min", "iterations", "time_s"))
-            },
+            **results,
             "status": np.array([r[-2] for r in data], dtype=str),
             "worker": np.array([r[-1] or "" for r in data], dtype=str),
         }

@@ -7,7 +7,12 @@ import numpy as np
 from numba import njit
 
 from excite._jit import FAST as _JIT
-from excite.dynamics._kernels import payload_regressor_kernel, payload_regressor_vjp_kernel
+from excite.dynamics._kernels import (
+    _crm,
+    _sincos,
+    payload_regressor_kernel,
+    payload_regressor_vjp_kernel,
+)
 from excite.trajectory._kernels import fourier_states
 
 
@@ -51,3 +56,336 @@ def objective_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, b
     return payload_regressor_vjp_kernel(
         place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq, weight
     )
+
+
+# -- joint torques of the arm with payload variants (Featherstone's RNEA) and their adjoint ------
+
+
+@njit(inline="always", **_JIT)
+def _row(x, i):  # type: ignore[no-untyped-def]
+    """x[i, :6] as a tuple."""
+    return x[i, 0], x[i, 1], x[i, 2], x[i, 3], x[i, 4], x[i, 5]
+
+
+@njit(inline="always", **_JIT)
+def _col(x, j):  # type: ignore[no-untyped-def]
+    """x[:6, j] of a (6, N) array as a tuple."""
+    return x[0, j], x[1, j], x[2, j], x[3, j], x[4, j], x[5, j]
+
+
+@njit(inline="always", **_JIT)
+def _at(x, i, j):  # type: ignore[no-untyped-def]
+    """x[i, :6, j] of an (n, 6, N) array as a tuple."""
+    return x[i, 0, j], x[i, 1, j], x[i, 2, j], x[i, 3, j], x[i, 4, j], x[i, 5, j]
+
+
+@njit(inline="always", **_JIT)
+def _inertia_times(phi, x0, x1, x2, x3, x4, x5):  # type: ignore[no-untyped-def]
+    """G(phi) x: the spatial inertia (eq. 12) of phi (10,) times the twist x."""
+    ixx, ixy, ixz, iyy, iyz, izz = phi[0], phi[1], phi[2], phi[3], phi[4], phi[5]
+    h0, h1, h2, m = phi[6], phi[7], phi[8], phi[9]
+    return (
+        ixx * x0 + ixy * x1 + ixz * x2 + h1 * x5 - h2 * x4,
+        ixy * x0 + iyy * x1 + iyz * x2 + h2 * x3 - h0 * x5,
+        ixz * x0 + iyz * x1 + izz * x2 + h0 * x4 - h1 * x3,
+        x1 * h2 - x2 * h1 + m * x3,
+        x2 * h0 - x0 * h2 + m * x4,
+        x0 * h1 - x1 * h0 + m * x5,
+    )
+
+
+@njit(inline="always", **_JIT)
+def _to_child(r, p, j, x0, x1, x2, x3, x4, x5):  # type: ignore[no-untyped-def]
+    """X x: a twist of frame i-1 in frame i, whose axes are the columns of r[:, :, j] and whose
+    origin is p[:, j] (both in frame i-1)."""
+    l0 = x3 + x1 * p[2, j] - x2 * p[1, j]
+    l1 = x4 + x2 * p[0, j] - x0 * p[2, j]
+    l2 = x5 + x0 * p[1, j] - x1 * p[0, j]
+    return (
+        r[0, 0, j] * x0 + r[1, 0, j] * x1 + r[2, 0, j] * x2,
+        r[0, 1, j] * x0 + r[1, 1, j] * x1 + r[2, 1, j] * x2,
+        r[0, 2, j] * x0 + r[1, 2, j] * x1 + r[2, 2, j] * x2,
+        r[0, 0, j] * l0 + r[1, 0, j] * l1 + r[2, 0, j] * l2,
+        r[0, 1, j] * l0 + r[1, 1, j] * l1 + r[2, 1, j] * l2,
+        r[0, 2, j] * l0 + r[1, 2, j] * l1 + r[2, 2, j] * l2,
+    )
+
+
+@njit(inline="always", **_JIT)
+def _to_parent(r, p, j, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
+    """X^T y: a wrench (or a twist's adjoint) of frame i in frame i-1 (see ``_to_child``)."""
+    f0 = r[0, 0, j] * y3 + r[0, 1, j] * y4 + r[0, 2, j] * y5
+    f1 = r[1, 0, j] * y3 + r[1, 1, j] * y4 + r[1, 2, j] * y5
+    f2 = r[2, 0, j] * y3 + r[2, 1, j] * y4 + r[2, 2, j] * y5
+    return (
+        r[0, 0, j] * y0 + r[0, 1, j] * y1 + r[0, 2, j] * y2 + p[1, j] * f2 - p[2, j] * f1,
+        r[1, 0, j] * y0 + r[1, 1, j] * y1 + r[1, 2, j] * y2 + p[2, j] * f0 - p[0, j] * f2,
+        r[2, 0, j] * y0 + r[2, 1, j] * y1 + r[2, 2, j] * y2 + p[0, j] * f1 - p[1, j] * f0,
+        f0,
+        f1,
+        f2,
+    )
+
+
+@njit(inline="always", **_JIT)
+def _crf(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
+    """crf(x) y = -crm(x)^T y = [w x y_n + v x y_f, w x y_f] for a twist x and a wrench y."""
+    return (
+        x1 * y2 - x2 * y1 + x4 * y5 - x5 * y4,
+        x2 * y0 - x0 * y2 + x5 * y3 - x3 * y5,
+        x0 * y1 - x1 * y0 + x3 * y4 - x4 * y3,
+        x1 * y5 - x2 * y4,
+        x2 * y3 - x0 * y5,
+        x0 * y4 - x1 * y3,
+    )
+
+
+@njit(**_JIT)
+def _link_frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyped-def]
+    """Per joint i and sample: rotation (n, 3, 3, N), columns frame i's axes in frame i-1, and
+    origin (n, 3, N) of frame i in frame i-1, for states q (n, N)."""
+    n, ns = q.shape
+    rot = np.empty((n, 3, 3, ns))
+    pos = np.empty((n, 3, ns))
+    for i in range(n):
+        ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
+        if prismatic[i]:
+            for r in range(3):
+                along = place_r[i, r, 0] * ax0 + place_r[i, r, 1] * ax1 + place_r[i, r, 2] * ax2
+                for j in range(ns):
+                    pos[i, r, j] = place_p[i, r] + along * q[i, j]
+                    for c in range(3):
+                        rot[i, r, c, j] = place_r[i, r, c]
+            continue
+        for r in range(3):
+            for j in range(ns):
+                pos[i, r, j] = place_p[i, r]
+        for j in range(ns):
+            s, cq = _sincos(q[i, j])
+            t = 1.0 - cq
+            m00, m11, m22 = cq + t * ax0 * ax0, cq + t * ax1 * ax1, cq + t * ax2 * ax2
+            m01, m10 = t * ax0 * ax1 - s * ax2, t * ax0 * ax1 + s * ax2
+            m02, m20 = t * ax0 * ax2 + s * ax1, t * ax0 * ax2 - s * ax1
+            m12, m21 = t * ax1 * ax2 - s * ax0, t * ax1 * ax2 + s * ax0
+            for r in range(3):
+                a_, b_, c_ = place_r[i, r, 0], place_r[i, r, 1], place_r[i, r, 2]
+                rot[i, r, 0, j] = a_ * m00 + b_ * m10 + c_ * m20
+                rot[i, r, 1, j] = a_ * m01 + b_ * m11 + c_ * m21
+                rot[i, r, 2, j] = a_ * m02 + b_ * m12 + c_ * m22
+    return rot, pos
+
+
+@njit(**_JIT)
+def _link_motion(rot, pos, subspace, a0_lin, dq, ddq):  # type: ignore[no-untyped-def]
+    """Twists v and spatial accelerations a (n, 6, N) of every link in its own frame, gravity
+    as a base acceleration [0, a0_lin] (RNEA forward pass); subspace: S_i (n, 6)."""
+    n, ns = dq.shape
+    v = np.empty((n, 6, ns))
+    a = np.empty((n, 6, ns))
+    vp = np.zeros((6, ns))
+    ap = np.zeros((6, ns))
+    for r in range(3):
+        ap[3 + r, :] = a0_lin[r]
+    for i in range(n):
+        s0, s1, s2, s3, s4, s5 = _row(subspace, i)
+        r, p = rot[i], pos[i]
+        for j in range(ns):
+            d, dd = dq[i, j], ddq[i, j]
+            x = _to_child(r, p, j, vp[0, j], vp[1, j], vp[2, j], vp[3, j], vp[4, j], vp[5, j])
+            y = _to_child(r, p, j, ap[0, j], ap[1, j], ap[2, j], ap[3, j], ap[4, j], ap[5, j])
+            v0, v1, v2 = x[0] + s0 * d, x[1] + s1 * d, x[2] + s2 * d
+            v3, v4, v5 = x[3] + s3 * d, x[4] + s4 * d, x[5] + s5 * d
+            c = _crm(v0, v1, v2, v3, v4, v5, s0 * d, s1 * d, s2 * d, s3 * d, s4 * d, s5 * d)
+            v[i, 0, j], v[i, 1, j], v[i, 2, j] = v0, v1, v2
+            v[i, 3, j], v[i, 4, j], v[i, 5, j] = v3, v4, v5
+            a[i, 0, j] = y[0] + s0 * dd + c[0]
+            a[i, 1, j] = y[1] + s1 * dd + c[1]
+            a[i, 2, j] = y[2] + s2 * dd + c[2]
+            a[i, 3, j] = y[3] + s3 * dd + c[3]
+            a[i, 4, j] = y[4] + s4 * dd + c[4]
+            a[i, 5, j] = y[5] + s5 * dd + c[5]
+        vp = v[i]
+        ap = a[i]
+    return v, a
+
+
+@njit(inline="always", **_JIT)
+def _body_wrench(phi, v, a, i, j):  # type: ignore[no-untyped-def]
+    """G a + crf(v) G v of link i at sample j (v, a: (n, 6, N))."""
+    v0, v1, v2, v3, v4, v5 = v[i, 0, j], v[i, 1, j], v[i, 2, j], v[i, 3, j], v[i, 4, j], v[i, 5, j]
+    ga = _inertia_times(phi, a[i, 0, j], a[i, 1, j], a[i, 2, j], a[i, 3, j], a[i, 4, j], a[i, 5, j])
+    h = _inertia_times(phi, v0, v1, v2, v3, v4, v5)
+    c = _crf(v0, v1, v2, v3, v4, v5, h[0], h[1], h[2], h[3], h[4], h[5])
+    return ga[0] + c[0], ga[1] + c[1], ga[2] + c[2], ga[3] + c[3], ga[4] + c[4], ga[5] + c[5]
+
+
+@njit(**_JIT)
+def _joint_wrenches(rot, pos, link_phi, payload_phi, v, a):  # type: ignore[no-untyped-def]
+    """Wrench F (C, n, 6, N) each joint transmits to its link, for C variants of the arm whose
+    last link carries payload_phi[c] (10,) on top of link_phi[n-1] (RNEA backward pass)."""
+    n, _, ns = v.shape
+    count = payload_phi.shape[0]
+    out = np.empty((count, n, 6, ns))
+    last = np.empty(10)
+    for c in range(count):
+        for k in range(10):
+            last[k] = link_phi[n - 1, k] + payload_phi[c, k]
+        for j in range(ns):
+            w = _body_wrench(last, v, a, n - 1, j)
+            for r in range(6):
+                out[c, n - 1, r, j] = w[r]
+        for i in range(n - 2, -1, -1):
+            phi, rc, pc, fc = link_phi[i], rot[i + 1], pos[i + 1], out[c, i + 1]
+            for j in range(ns):
+                w = _body_wrench(phi, v, a, i, j)
+                t = _to_parent(rc, pc, j, fc[0, j], fc[1, j], fc[2, j], fc[3, j], fc[4, j], fc[5, j])  # fmt: skip
+                for r in range(6):
+                    out[c, i, r, j] = w[r] + t[r]
+    return out
+
+
+@njit(**_JIT)
+def arm_torques_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
+):  # type: ignore[no-untyped-def]
+    """Joint torques tau (C, n, N) for states (n, N) of the arm carrying each of C payloads
+    payload_phi (C, 10) in its last frame (a zero row: the bare arm)."""
+    rot, pos = _link_frames(place_r, place_p, axes, prismatic, q)
+    v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)
+    wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)
+    count, n, _, ns = wrench.shape
+    tau = np.empty((count, n, ns))
+    for c in range(count):
+        for i in range(n):
+            for j in range(ns):
+                acc = 0.0
+                for r in range(6):
+                    acc += subspace[i, r] * wrench[c, i, r, j]
+                tau[c, i, j] = acc
+    return tau
+
+
+@njit(inline="always", **_JIT)
+def _body_wrench_adjoint(phi, v, i, j, g, a_bar, v_bar):  # type: ignore[no-untyped-def]
+    """Add the pull-back of the adjoint g[:, j] of link i's wrench G a + crf(v) G v to a_bar and
+    v_bar (6, N): G g, and -crf(g) G v - G crm(v) g."""
+    v0, v1, v2, v3, v4, v5 = v[i, 0, j], v[i, 1, j], v[i, 2, j], v[i, 3, j], v[i, 4, j], v[i, 5, j]
+    g0, g1, g2, g3, g4, g5 = g[0, j], g[1, j], g[2, j], g[3, j], g[4, j], g[5, j]
+    gg = _inertia_times(phi, g0, g1, g2, g3, g4, g5)
+    h = _inertia_times(phi, v0, v1, v2, v3, v4, v5)
+    c1 = _crf(g0, g1, g2, g3, g4, g5, h[0], h[1], h[2], h[3], h[4], h[5])
+    m = _crm(v0, v1, v2, v3, v4, v5, g0, g1, g2, g3, g4, g5)
+    c2 = _inertia_times(phi, m[0], m[1], m[2], m[3], m[4], m[5])
+    for r in range(6):
+        a_bar[r, j] += gg[r]
+        v_bar[r, j] -= c1[r] + c2[r]
+
+
+@njit(**_JIT)
+def _wrench_adjoints(rot, pos, subspace, wrench, weight):  # type: ignore[no-untyped-def]
+    """Reverse of the RNEA backward pass for the loss sum(weight * tau), weight (C, n, N): the
+    adjoints of the links' body wrenches, (n, 6, N) summed over the C variants with the last
+    link's kept per variant (C, 6, N), and the part of the q gradient from the transforms."""
+    count, n, _, ns = wrench.shape
+    q_bar = np.zeros((n, ns))
+    g = np.zeros((n, 6, ns))
+    g_last = np.empty((count, 6, ns))
+    for c in range(count):
+        fbar = np.empty((6, ns))
+        for r in range(6):
+            for j in range(ns):
+                fbar[r, j] = subspace[0, r] * weight[c, 0, j]
+        for i in range(n):
+            s0, s1, s2, s3, s4, s5 = _row(subspace, i)
+            if i > 0:  # F_{i-1} += X_i^T F_i: F-bar_i += X_i F-bar_{i-1}, q_i through X_i
+                rc, pc, fw = rot[i], pos[i], wrench[c, i]
+                for j in range(ns):
+                    f0, f1, f2, f3, f4, f5 = _col(fbar, j)
+                    y = _to_child(rc, pc, j, f0, f1, f2, f3, f4, f5)
+                    cs = _crm(s0, s1, s2, s3, s4, s5, y[0], y[1], y[2], y[3], y[4], y[5])
+                    q_bar[i, j] -= (
+                        cs[0] * fw[0, j] + cs[1] * fw[1, j] + cs[2] * fw[2, j]
+                        + cs[3] * fw[3, j] + cs[4] * fw[4, j] + cs[5] * fw[5, j]
+                    )  # fmt: skip
+                    w = weight[c, i, j]
+                    fbar[0, j], fbar[1, j], fbar[2, j] = y[0] + s0 * w, y[1] + s1 * w, y[2] + s2 * w
+                    fbar[3, j], fbar[4, j], fbar[5, j] = y[3] + s3 * w, y[4] + s4 * w, y[5] + s5 * w
+            if i == n - 1:
+                g_last[c] = fbar
+            else:
+                g[i] += fbar
+    return g, g_last, q_bar
+
+
+@njit(**_JIT)
+def arm_torques_vjp_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq, weight
+):  # type: ignore[no-untyped-def]
+    """arm_torques_kernel's tau (C, n, N) and the gradients of sum(weight * tau), weight like
+    tau, with respect to q, dq and ddq, each (n, N): reverse mode through both RNEA passes
+    (d(X_i y)/dq_i = -crm(S_i) X_i y for either joint type)."""
+    rot, pos = _link_frames(place_r, place_p, axes, prismatic, q)
+    v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)
+    wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)
+    count, n, _, ns = wrench.shape
+    tau = np.empty((count, n, ns))
+    for c in range(count):
+        for i in range(n):
+            for j in range(ns):
+                acc = 0.0
+                for r in range(6):
+                    acc += subspace[i, r] * wrench[c, i, r, j]
+                tau[c, i, j] = acc
+    g, g_last, q_bar = _wrench_adjoints(rot, pos, subspace, wrench, weight)
+    dq_bar = np.zeros((n, ns))
+    ddq_bar = np.empty((n, ns))
+    a_bar = np.zeros((6, ns))
+    v_bar = np.zeros((6, ns))
+    last = np.empty(10)
+    for i in range(n - 1, -1, -1):
+        if i == n - 1:
+            for c in range(count):
+                for k in range(10):
+                    last[k] = link_phi[n - 1, k] + payload_phi[c, k]
+                gc = g_last[c]
+                for j in range(ns):
+                    _body_wrench_adjoint(last, v, i, j, gc, a_bar, v_bar)
+        else:
+            phi, gi = link_phi[i], g[i]
+            for j in range(ns):
+                _body_wrench_adjoint(phi, v, i, j, gi, a_bar, v_bar)
+        s0, s1, s2, s3, s4, s5 = _row(subspace, i)
+        rc, pc = rot[i], pos[i]
+        for j in range(ns):
+            d, dd = dq[i, j], ddq[i, j]
+            v0, v1, v2, v3, v4, v5 = _at(v, i, j)
+            b0, b1, b2, b3, b4, b5 = _col(a_bar, j)
+            # a_i = X_i a_{i-1} + S dd + crm(v_i) S d
+            ddq_bar[i, j] = s0 * b0 + s1 * b1 + s2 * b2 + s3 * b3 + s4 * b4 + s5 * b5
+            cv = _crm(v0, v1, v2, v3, v4, v5, s0, s1, s2, s3, s4, s5)
+            dq_bar[i, j] += cv[0] * b0 + cv[1] * b1 + cv[2] * b2 + cv[3] * b3 + cv[4] * b4 + cv[5] * b5  # fmt: skip
+            cf = _crf(s0, s1, s2, s3, s4, s5, b0, b1, b2, b3, b4, b5)
+            for r in range(6):
+                v_bar[r, j] += d * cf[r]
+            ua = _crm(
+                s0, s1, s2, s3, s4, s5,
+                a[i, 0, j] - s0 * dd - d * cv[0], a[i, 1, j] - s1 * dd - d * cv[1],
+                a[i, 2, j] - s2 * dd - d * cv[2], a[i, 3, j] - s3 * dd - d * cv[3],
+                a[i, 4, j] - s4 * dd - d * cv[4], a[i, 5, j] - s5 * dd - d * cv[5],
+            )  # fmt: skip
+            q_bar[i, j] -= ua[0] * b0 + ua[1] * b1 + ua[2] * b2 + ua[3] * b3 + ua[4] * b4 + ua[5] * b5  # fmt: skip
+            t = _to_parent(rc, pc, j, b0, b1, b2, b3, b4, b5)
+            for r in range(6):
+                a_bar[r, j] = t[r]
+            # v_i = X_i v_{i-1} + S d
+            e0, e1, e2, e3, e4, e5 = _col(v_bar, j)
+            dq_bar[i, j] += s0 * e0 + s1 * e1 + s2 * e2 + s3 * e3 + s4 * e4 + s5 * e5
+            uv = _crm(
+                s0, s1, s2, s3, s4, s5,
+                v0 - s0 * d, v1 - s1 * d, v2 - s2 * d, v3 - s3 * d, v4 - s4 * d, v5 - s5 * d,
+            )  # fmt: skip
+            q_bar[i, j] -= uv[0] * e0 + uv[1] * e1 + uv[2] * e2 + uv[3] * e3 + uv[4] * e4 + uv[5] * e5  # fmt: skip
+            t = _to_parent(rc, pc, j, e0, e1, e2, e3, e4, e5)
+            for r in range(6):
+                v_bar[r, j] = t[r]
+    return tau, q_bar, dq_bar, ddq_bar

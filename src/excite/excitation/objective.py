@@ -216,6 +216,7 @@ def warm() -> None:
     """Load (or compile) every kernel signature the objective uses, and the trajectory and
     regressor kernels below it, in a fixed order (see ``excite._jit``)."""
     from excite.dynamics.regressor import warm as warm_regressor
+    from excite.excitation.torque import warm as warm_torque
     from excite.robot.builtin import ur5e
     from excite.trajectory._kernels import warm as warm_trajectory
 
@@ -227,3 +228,4 @@ def warm() -> None:
     objective.value(x)
     objective.values(np.stack([x, 2 * x]))
     objective.value_and_grad(x)
+    warm_torque()

@@ -1,22 +1,31 @@
-"""Problem 1 for one start configuration: variables, objective (eq. 8) and constraints (14)-(18).
+"""Problem 1 for one start configuration: variables, objective (eq. 8), constraints (14)-(18)
+and the path constraints (``excite.excitation.path``: by default the torque limits).
 
 :func:`build_problem` returns the instance that the multi-start solver and the planner's
 correction both solve, and that tests check directly. The inequalities use the smoothed radius
 rho_k = sqrt(A_k^2 + B_k^2 + eps^2) in ``sum_k w_k rho_k <= bound``: smooth everywhere, never below
 the true radius (so never looser than the paper's constraint), and with a gradient that does not
 vanish when a harmonic is switched off (an epigraph form r_k^2 >= A_k^2 + B_k^2 does, and stalls
-SLSQP there).
+SLSQP there). Each path constraint is one more inequality, its soft minimum over a time grid.
+:meth:`ExcitationProblem.check` is the check every returned trajectory passes: all of them on a
+grid 20 times denser than the samples, and ddq(0) = 0 where asked; :meth:`ExcitationProblem.
+make_safe` scales a design that fails it down towards q0 (which keeps the equalities) until it
+passes.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite.exceptions import StartConfigurationError
 from excite.excitation.objective import Criterion, ExcitationObjective
+from excite.excitation.path import PathConstraint, PathSet
+from excite.excitation.torque import TorqueLimit
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Bounds, Limits, constraint_violation
 from excite.trajectory.feasible_set import FeasibleSet
@@ -25,16 +34,58 @@ from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectoryS
 Array = NDArray[np.float64]
 RADIUS_EPS = 1e-9  # rad, smoothing of the radius in (14)-(16)
 BIG = 1e12  # objective reported to SLSQP for a rank-deficient regressor
+CHECK_TOL = 1e-9  # slack of the dense check's (14)-(16) (relative) and ddq(0) = 0 (rad/s^2)
+SCALE_STEPS = 16  # the scale-down fallback stops within 2^-16 of the largest passing scale,
+MARGIN_TARGET = 3e-3  # or at a passing one with a margin below this (0.3 % of tau_max)
+
+
+@dataclass(frozen=True)
+class SafetyCheck:
+    """What the dense check found for one trajectory (grid 20x the samples).
+
+    motion: the largest peak |q - q0|, |dq|, |ddq| over the joints relative to its bound of
+    (14)-(16), (3,). ddq0: max |ddq(0)|, rad/s^2 (0 required when the limits ask for it).
+    minima: the smallest margin of each path constraint (>= 0 required). torque_ratio: max
+    |tau| / tau_max with the worst-case payload (None: torques not checked). ok: all passed.
+    """
+
+    motion: Array
+    ddq0: float
+    minima: dict[str, float]
+    torque_ratio: float | None
+    ok: bool
+
+    @property
+    def margin(self) -> float:
+        """The smallest path-constraint margin (1 if none); -inf if another part failed."""
+        if not self.ok and all(v >= 0.0 for v in self.minima.values()):
+            return -np.inf
+        return min(self.minima.values(), default=1.0)
+
+
+def path_constraints(
+    model: RobotModel, spec: TrajectorySpec, limits: Limits, per_joint: bool
+) -> PathSet:
+    """The path constraints ``limits`` ask for on ``model``: the torque limit when a payload
+    mass is known (see :meth:`Limits.payload_mass`). Each is one more row of Problem 1 and one
+    more item of the dense check; any :class:`~excite.excitation.path.PathConstraint` (e.g. a
+    ``StateConstraint`` of distances) joins them here."""
+    constraints: list[PathConstraint] = []
+    mass = limits.payload_mass(model)
+    if mass is not None:
+        constraints.append(TorqueLimit(model, mass, limits.payload_radius))
+    return PathSet(constraints, spec, model.n_joints, per_joint)
 
 
 @dataclass(frozen=True, eq=False)
 class ExcitationProblem:
     """Problem 1 at one q0: minimise ``objective`` over x (n_variables,) subject to the
-    feasible set's constraints with ``bounds``."""
+    feasible set's constraints with ``bounds`` and the ``path`` constraints."""
 
     objective: ExcitationObjective
     feasible: FeasibleSet
     bounds: Bounds
+    path: PathSet
 
     @cached_property
     def _rows(self) -> tuple[Array, Array, list[str]]:
@@ -51,15 +102,40 @@ class ExcitationProblem:
 
     @classmethod
     def start_at(
-        cls, objective: ExcitationObjective, feasible: FeasibleSet, q0: ArrayLike
+        cls,
+        objective: ExcitationObjective,
+        feasible: FeasibleSet,
+        q0: ArrayLike,
+        path: PathSet | None = None,
+        check_start: bool = True,
     ) -> ExcitationProblem:
-        """The problem of ``objective`` and ``feasible`` (built once) from start q0 (n,), rad."""
+        """The problem of ``objective``, ``feasible`` and ``path`` (built once; default: what
+        the feasible set's limits ask for) from start q0 (n,), rad. Raises for an unusable q0,
+        and (``check_start``) for one where a path constraint fails at rest (e.g. the arm cannot
+        hold the payload there)."""
         bounds = feasible.bounds(q0)  # checks q0 first
-        return cls(objective.with_q0(q0), feasible, bounds)
+        if path is None:
+            path = path_constraints(
+                feasible.model, feasible.spec, feasible.limits, feasible.per_joint
+            )
+        problem = cls(objective.with_q0(q0), feasible, bounds, path)
+        if check_start:
+            problem._check_start()
+        return problem
 
     def at(self, q0: ArrayLike) -> ExcitationProblem:
         """The same problem from another start q0 (n,), sharing the set-up."""
-        return self.start_at(self.objective, self.feasible, q0)
+        return self.start_at(self.objective, self.feasible, q0, self.path)
+
+    def _check_start(self) -> None:
+        """StartConfigurationError naming the constraint (and joint) that fails at rest in q0."""
+        for constraint in self.path.constraints:
+            problem = constraint.at_rest(self.q0)
+            if problem is not None:
+                message, index = problem
+                joint = None if index is None else self.objective.model.joint_names[index]
+                value = None if index is None else float(self.q0[index])
+                raise StartConfigurationError(message, joint=joint, index=index, value=value)
 
     def fun(self, x: Array) -> tuple[float, Array]:
         """f and its gradient for SLSQP; a rank-deficient Y_L gives (BIG, 0)."""
@@ -69,7 +145,8 @@ class ExcitationProblem:
         return f, g
 
     def slsqp_constraints(self) -> list[dict[str, object]]:
-        """(17)-(18) as equalities, (14)-(16) with the smoothed radius as inequalities."""
+        """(17)-(18) as equalities, (14)-(16) with the smoothed radius as inequalities, and one
+        inequality per path constraint (its soft minimum over the solver's grid), if any."""
         rows, rhs, _ = self._rows
         eq = self.feasible.equalities()
         p, eps2 = self.feasible.pairs, RADIUS_EPS**2
@@ -81,10 +158,30 @@ class ExcitationProblem:
             rho = np.sqrt(x[:p] ** 2 + x[p:] ** 2 + eps2)
             return -np.hstack([rows * (x[:p] / rho), rows * (x[p:] / rho)])
 
-        return [
+        out: list[dict[str, object]] = [
             {"type": "eq", "fun": lambda x: eq @ x, "jac": lambda x: eq},
             {"type": "ineq", "fun": ineq, "jac": ineq_jac},
         ]
+        if len(self.path):
+            out.append({"type": "ineq", **self._path_rows()})
+        return out
+
+    def _path_rows(self) -> dict[str, object]:
+        """fun and jac of the path constraints' soft minima, sharing one evaluation per x."""
+        cache: dict[bytes, tuple[Array, Array]] = {}
+
+        def both(x: Array) -> tuple[Array, Array]:
+            key = np.asarray(x, dtype=float).tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = self.path.soft_values_and_jacobian(np.asarray(x, float), self.q0)
+            return cache[key]
+
+        return {"fun": lambda x: both(x)[0], "jac": lambda x: both(x)[1]}
+
+    def path_satisfied(self, x: Array, tol: float = 1e-7) -> bool:
+        """Whether every path constraint's soft minimum on the solver's grid is >= -tol."""
+        return not len(self.path) or bool(np.all(self.path.soft_values(x, self.q0) >= -tol))
 
     def project(self, x: ArrayLike, allow_up: bool = True) -> Array:
         """Remark 2 (the paper's equality step) for one x or a batch (c, n_variables)."""
@@ -97,18 +194,122 @@ class ExcitationProblem:
         return self.feasible.amplitudes(fixed).canonical()
 
     def random_start(self, rng: np.random.Generator) -> Amplitudes:
-        """A random feasible design: Gaussian amplitudes decaying with k, projected (Remark 2)."""
+        """A random feasible design: Gaussian amplitudes decaying with k, projected (Remark 2),
+        scaled down until the path constraints hold on the solver's grid."""
         k = np.arange(1, self.objective.spec.n_harmonics + 1)
         shape = (self.feasible.groups, k.size) if self.feasible.per_joint else (k.size,)
         raw = Amplitudes(rng.normal(size=shape) / k, rng.normal(size=shape) / k)
         x = self.feasible.project(raw.vector, self.bounds, "euclidean")
-        return self.feasible.amplitudes(x)
+        return self.feasible.amplitudes(self.within_path(x, 0.02))
+
+    def within_path(self, x: Array, target: float = 1e-3) -> Array:
+        """x scaled down (towards q0) until the path constraints' soft minima on the solver's
+        grid are >= 0, within ``target`` of it (regula falsi); x itself if they hold."""
+        if not len(self.path):
+            return x
+        scale = self._largest_scale(
+            lambda c: float(np.min(self.path.soft_values(c * x, self.q0))), 12, target
+        )
+        return x * scale
+
+    @staticmethod
+    def _largest_scale(
+        margin: Callable[[float], float],
+        steps: int,
+        target: float = 1e-3,
+        ends: tuple[float, float] | None = None,
+    ) -> float:
+        """A scale s in [0, 1] with margin(s) >= 0, near the largest one: 1 if margin(1) >= 0,
+        else a safeguarded search for margin(s) = 0 from s = 0 (the parabola through the last
+        three points where it has a root in the bracket, else the secant) until a passing s has
+        a margin below ``target`` or the bracket is 2^-steps wide (at most 2 steps evaluations);
+        0 if margin(0) < 0. ends: (margin(0), margin(1)) if known."""
+        low_m, high_m = ends if ends is not None else (np.nan, margin(1.0))
+        if high_m >= 0.0:
+            return 1.0
+        low_m = margin(0.0) if np.isnan(low_m) else low_m
+        if low_m < 0.0:
+            return 0.0
+        points = [(0.0, low_m), (1.0, high_m)]
+        low, high = 0.0, 1.0
+        for _ in range(2 * steps):
+            width = high - low
+            if width <= 2.0**-steps:
+                break
+            s = _next_scale(points[-3:], low, high, low_m, high_m)
+            s = min(max(s, low + 1e-3 * width), high - 1e-3 * width)
+            m = margin(s)
+            points.append((s, m))
+            if m >= 0.0:
+                low, low_m = s, m
+                if m <= target:
+                    break
+            else:
+                high, high_m = s, m
+        return low
+
+    def check(self, x: ArrayLike, exact: bool = False) -> SafetyCheck:
+        """The dense check of solver variables x: (14)-(16) on the 20x grid, ddq(0) = 0 where
+        the limits ask for it, and every path constraint there (see :class:`SafetyCheck`):
+        each evaluated at every grid point if ``exact``, else possibly bounded from below
+        (the torques: from their samples' spectrum, see ``excitation.torque``)."""
+        xv = np.asarray(x, dtype=float)
+        peaks, ddq_start = self.path.check_grid.peaks(xv)
+        motion = np.max(peaks / self.bounds.stacked(), axis=1)
+        ddq0 = float(np.max(np.abs(ddq_start)))
+        minima = self.path.minima(xv, self.q0, exact=exact)
+        smooth_start = ddq0 <= CHECK_TOL  # rad/s^2: the projections give ~1e-16
+        ok = bool(
+            np.all(motion <= 1.0 + CHECK_TOL)
+            and (smooth_start or not self.bounds.zero_initial_acceleration)
+            and all(v >= 0.0 for v in minima.values())
+        )
+        ratio = 1.0 - minima["torque"] if "torque" in minima else None
+        return SafetyCheck(motion, ddq0, minima, ratio, ok)
+
+    def make_safe(
+        self, x: ArrayLike, exact: bool = False, report: SafetyCheck | None = None
+    ) -> tuple[Array, SafetyCheck, float]:
+        """x if it passes :meth:`check` (``report``: its check, if known), else s x with the
+        largest s in [0, 1) that passes (regula falsi; scaling keeps the equalities, and shrinks
+        the motion and ddq(0): if only path constraints failed, only they are evaluated on the
+        way): (x, its check, s)."""
+        xv = np.asarray(x, dtype=float)
+        report = report or self.check(xv, exact)
+        if report.ok:
+            return xv, report, 1.0
+        if report.margin == -np.inf:  # not only path constraints: check each scale in full
+            scale = self._largest_scale(
+                lambda c: self.check(c * xv, exact).margin, SCALE_STEPS, MARGIN_TARGET
+            )
+            return xv * scale, self.check(xv * scale, exact), scale
+        seen: dict[float, dict[str, float]] = {0.0: self.path.rest_minima(self.q0)}
+
+        def margin(c: float) -> float:
+            seen[c] = self.path.minima(c * xv, self.q0, exact=exact)
+            return min(seen[c].values())
+
+        ends = (min(seen[0.0].values()), report.margin)
+        scale = self._largest_scale(margin, SCALE_STEPS, MARGIN_TARGET, ends)
+        minima = seen[scale]
+        ratio = 1.0 - minima["torque"] if "torque" in minima else None
+        ok = all(v >= 0.0 for v in minima.values())
+        return (
+            xv * scale,
+            SafetyCheck(report.motion * scale, report.ddq0 * scale, minima, ratio, ok),
+            scale,
+        )
 
     def active(self, x: Array, rtol: float = 1e-6) -> tuple[str, ...]:
-        """Names of the constraints (14)-(16) active at x."""
+        """Names of the constraints (14)-(16) active at x, and of the path constraints whose
+        soft minimum is within 1e-3 of zero."""
         rows, rhs, names = self._rows
         used = rows @ self.feasible.radii(x)
-        return tuple(n for n, u, r in zip(names, used, rhs, strict=True) if u >= r * (1 - rtol))
+        out = [n for n, u, r in zip(names, used, rhs, strict=True) if u >= r * (1 - rtol)]
+        if len(self.path):
+            soft = self.path.soft_values(np.asarray(x, float), self.q0)
+            out += [n for n, v in zip(self.path.names, soft, strict=True) if v <= 1e-3]
+        return tuple(out)
 
     def violation(self, amplitudes: Amplitudes) -> float:
         """Largest violation of (14)-(18); <= 0 means feasible."""
@@ -116,6 +317,22 @@ class ExcitationProblem:
 
     def trajectory(self, amplitudes: Amplitudes) -> FourierTrajectory:
         return FourierTrajectory(self.objective.spec, self.q0, amplitudes)
+
+
+def _next_scale(
+    points: list[tuple[float, float]], low: float, high: float, low_m: float, high_m: float
+) -> float:
+    """The next trial scale in (low, high): a root there of the parabola through ``points`` (3
+    of them), else of the secant through the bracket (its midpoint if high_m is -inf)."""
+    if not np.isfinite(high_m):
+        return 0.5 * (low + high)
+    if len(points) == 3 and all(np.isfinite(m) for _, m in points):
+        xs, ms = np.array(points).T
+        roots = np.roots(np.polyfit(xs, ms, 2))
+        inside = [r.real for r in roots if abs(r.imag) < 1e-12 and low < r.real < high]
+        if inside:
+            return float(min(inside))
+    return low - low_m * (high - low) / (high_m - low_m)
 
 
 def build_problem(
@@ -126,10 +343,12 @@ def build_problem(
     per_joint: bool = False,
     criterion: Criterion = "paper",
     column_scale: ArrayLike | None = None,
+    path: PathSet | None = None,
 ) -> ExcitationProblem:
     """Problem 1 for start q0 (n,), rad: objective (eq. 8, or ``criterion``) over shared or
-    per-joint amplitudes, constraints (14)-(18) from ``limits``. Raises for an unusable q0."""
+    per-joint amplitudes, constraints (14)-(18) from ``limits`` and the path constraints
+    (default: those ``limits`` ask for, :func:`path_constraints`). Raises for an unusable q0."""
     feasible = FeasibleSet(model, spec, limits, per_joint)
-    bounds = feasible.bounds(q0)
+    feasible.bounds(q0)  # the q0 errors first
     objective = ExcitationObjective(model, q0, feasible.spec, per_joint, criterion, column_scale)
-    return ExcitationProblem(objective, feasible, bounds)
+    return ExcitationProblem.start_at(objective, feasible, q0, path)

@@ -2,8 +2,10 @@
 
 SciPy's SLSQP (Kraft 1988) solves :func:`~excite.excitation.problem.build_problem`'s instance from
 each start with the exact gradient of the objective; the inequalities use a smoothed radius (see
-``problem``). The result is projected once more, so that it satisfies (14)-(18) to machine
-precision, and put on its canonical mirror branch (A -> -A leaves f unchanged, time reversal).
+``problem``), the path constraints (torque limits) their soft minima. The result is projected
+once more, so that it satisfies (14)-(18) to machine precision, put on its canonical mirror
+branch (A -> -A leaves f unchanged, time reversal), and checked on the dense grid (scaled down
+towards q0 in the rare case it fails there).
 """
 
 from __future__ import annotations
@@ -22,9 +24,9 @@ from excite._threads import on_one_blas_thread, one_blas_thread
 from excite._validation import as_rng
 from excite.exceptions import BudgetExhausted, InvalidValueError
 from excite.excitation.objective import CRITERIA, Criterion
-from excite.excitation.problem import ExcitationProblem, build_problem
+from excite.excitation.problem import ExcitationProblem, SafetyCheck, build_problem
 from excite.robot.model import RobotModel
-from excite.trajectory.constraints import Limits, PeakMotion, peak_motion, peak_torque_ratio
+from excite.trajectory.constraints import Limits, PeakMotion, peak_motion
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
 
 Array = NDArray[np.float64]
@@ -88,8 +90,12 @@ class DesignResult:
     'not_converged' (best start hit the iteration cap) or 'failed' (no start gave a full-rank
     Y_L). iterations: SLSQP iterations of the best start. n_starts: starts run. elapsed: s.
     start_f: best f of every start, for spotting local optima. active: names of the active
-    constraints (14)-(16), with joint index when per joint. peak: true peak motion on a dense grid.
-    problem: the instance solved (its bounds are the effective limits at q0).
+    constraints (14)-(16), with joint index when per joint, and path constraints. peak: true
+    peak motion on a dense grid. problem: the instance solved (its bounds are the effective
+    limits at q0). check: the dense check of the returned design. torque_ratio: its max |tau| /
+    tau_max with the worst-case payload on the dense grid (None: torques not checked, and
+    ``torque_note`` says why). scaled: the factor the best design was scaled down by to pass
+    the check (1: it passed as solved).
     """
 
     amplitudes: Amplitudes
@@ -106,6 +112,9 @@ class DesignResult:
     active: tuple[str, ...] = ()
     peak: PeakMotion | None = field(default=None, repr=False)
     torque_ratio: float | None = None
+    check: SafetyCheck | None = field(default=None, repr=False)
+    torque_note: str | None = None
+    scaled: float = 1.0
 
     @property
     def n_local_optima(self) -> int:
@@ -133,6 +142,9 @@ class DesignResult:
             "local_optima": self.n_local_optima,
             "elapsed_s": self.elapsed,
             "torque_ratio": self.torque_ratio,
+            "min_clearance": None,  # m, once a clearance constraint is posed
+            "scaled": self.scaled,
+            "safety": self.problem.feasible.limits.safety(self.problem.objective.model),
             "peak": {k: getattr(peak, k).tolist() for k in ("q_offset", "dq", "ddq")},
             "bounds": {k: getattr(bounds, k).tolist() for k in ("q_range", "dq_max", "ddq_max")},
             "spec": self.trajectory.spec.to_dict(),
@@ -161,34 +173,9 @@ def _solve_from(
         )
     candidate = problem.finalise(sol.x)
     f = problem.objective.value(candidate.vector)
-    if not np.isfinite(f) or f > f0:
+    if not np.isfinite(f) or f > f0 or not problem.path_satisfied(candidate.vector):
         candidate, f = start, f0
     return f, candidate, int(sol.nit), bool(sol.status == 9)
-
-
-def _torque_safe(
-    model: RobotModel, trajectory: FourierTrajectory, limits: Limits
-) -> FourierTrajectory:
-    """Scale the motion down (bisection) until the worst-case payload torques are within limits."""
-    if limits.torque_payload_mass is None or not np.all(np.isfinite(model.tau_max)):
-        return trajectory
-
-    def scaled(s: float) -> FourierTrajectory:
-        amp = trajectory.amplitudes
-        return FourierTrajectory(trajectory.spec, trajectory.q0, Amplitudes(amp.A * s, amp.B * s))
-
-    if peak_torque_ratio(model, trajectory, limits) <= 1.0:
-        return trajectory
-    if peak_torque_ratio(model, scaled(0.0), limits) > 1.0:
-        warnings.warn(
-            "torque limits are exceeded by gravity alone at q0; motion left unscaled", stacklevel=3
-        )
-        return trajectory
-    lo, hi = 0.0, 1.0
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if peak_torque_ratio(model, scaled(mid), limits) <= 1.0 else (lo, mid)
-    return scaled(lo)
 
 
 @on_one_blas_thread  # same bits in every process, whatever its BLAS threading
@@ -225,12 +212,13 @@ def design(
         raise InvalidValueError("initial must hold at least one start")
     runs = [_solve_from(problem, start, settings) for start in starts]
     start_f = np.array([r[0] for r in runs])
-    _, amplitudes, iterations, hit_cap = runs[int(np.argmin(start_f))]
-    trajectory = _torque_safe(model, problem.trajectory(amplitudes), limits)
-    amplitudes = trajectory.amplitudes
+    _, best, iterations, hit_cap = runs[int(np.argmin(start_f))]
+    x, check, scaled = problem.make_safe(best.vector, exact=True)
+    amplitudes = problem.feasible.amplitudes(x)
+    trajectory = problem.trajectory(amplitudes)
     report = problem.objective.report(amplitudes.vector)
     status = "failed" if report.status != "ok" else ("not_converged" if hit_cap else "ok")
-    assert problem.violation(amplitudes) <= 1e-8
+    assert problem.violation(amplitudes) <= 1e-8 and check.ok
     return DesignResult(
         amplitudes=amplitudes,
         f=report.f,
@@ -245,9 +233,10 @@ def design(
         problem=problem,
         active=problem.active(amplitudes.vector),
         peak=peak_motion(trajectory),
-        torque_ratio=None
-        if limits.torque_payload_mass is None
-        else peak_torque_ratio(model, trajectory, limits),
+        torque_ratio=check.torque_ratio,
+        check=check,
+        torque_note=limits.torque_note(model),
+        scaled=scaled,
     )
 
 
@@ -260,34 +249,47 @@ def refine(
 ) -> tuple[Array, float, int]:
     """SLSQP iterations of ``problem`` from x until ``deadline`` (``clock`` seconds).
 
-    Each iterate is brought back into the constraint set (Remark 2) and the best feasible point
-    seen is returned with its f and the number of improving iterations (f0: f at x, if known).
-    The clock is checked before every objective evaluation, so the overrun is at most one.
+    Each iterate is brought back into the constraint set (Remark 2, then scaled down into the
+    path constraints on the solver's grid if it lies outside them) and the best point seen is
+    returned with its f and the number of improving iterations (f0: f at x, if known). The clock is checked before every
+    evaluation of the objective or a constraint, so the overrun is at most one of them.
     """
     if f0 is None:
         f0 = problem.objective.value(x)
     if not np.isfinite(f0):
         return x, f0, 0
     best_f, best_x, improved = f0, x, 0
-    cost = [0.0]  # slowest objective evaluation so far, s
+    cost = [0.0]  # slowest evaluation so far, s
 
+    def timed(fn: Callable[[Array], Any]) -> Callable[[Array], Any]:
+        def run(z: Array) -> Any:
+            start = clock()
+            if start + 2.0 * cost[0] > deadline:
+                raise BudgetExhausted
+            out = fn(z)
+            cost[0] = max(cost[0], clock() - start)
+            return out
+
+        return run
+
+    @timed
     def fun(z: Array) -> tuple[float, Array]:
-        start = clock()
-        if start + 2.0 * cost[0] > deadline:
-            raise BudgetExhausted
         f, g = problem.fun(z)
-        cost[0] = max(cost[0], clock() - start)
         return f / f0, g / f0
 
     def callback(zk: Array) -> None:
         nonlocal best_f, best_x, improved
         if clock() + cost[0] > deadline:
             raise BudgetExhausted
-        candidate = problem.project(zk)
+        candidate = problem.within_path(problem.project(zk))  # SQP iterates may lie outside
         f = problem.objective.value(candidate)
         if f < best_f:
             best_f, best_x, improved = f, candidate, improved + 1
 
+    constraints = [
+        {**c, "fun": timed(c["fun"]), "jac": timed(c["jac"])}  # type: ignore[arg-type]
+        for c in problem.slsqp_constraints()
+    ]
     try:
         with warnings.catch_warnings(), one_blas_thread():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -296,7 +298,7 @@ def refine(
                 x,
                 jac=True,
                 method="SLSQP",
-                constraints=problem.slsqp_constraints(),
+                constraints=constraints,
                 callback=callback,
                 options={"maxiter": 100, "ftol": 1e-9},
             )

@@ -21,12 +21,15 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class PlannerEvaluation:
-    """Per test q0: f(planned) / f(optimal) ``ratio``, wall-clock ``latency_s`` of ``plan`` and
-    whether the trajectory is ``feasible`` (limits on a 20x dense grid), each (T,)."""
+    """Per test q0: f(planned) / f(optimal) ``ratio``, wall-clock ``latency_s`` of ``plan``,
+    whether the trajectory is ``feasible`` ((14)-(18) and the planner's dense check, torques
+    evaluated at every point of the 20x grid) and its ``torque_ratio`` there (NaN: not checked),
+    each (T,)."""
 
     ratio: Array
     latency_s: Array
     feasible: NDArray[np.bool_]
+    torque_ratio: Array
 
     def summary(self) -> dict[str, Any]:
         """Medians, tails and counts as plain numbers."""
@@ -37,6 +40,11 @@ class PlannerEvaluation:
             "ratio_p90": float(np.percentile(r, 90)),
             "ratio_max": float(r.max()),
             "feasible": int(self.feasible.sum()),
+            "torque_ratio_max": (
+                float(np.nanmax(self.torque_ratio))
+                if np.isfinite(self.torque_ratio).any()
+                else None
+            ),
             "latency_p50_us": float(np.percentile(lat, 50)),
             "latency_p99_us": float(np.percentile(lat, 99)),
         }
@@ -51,14 +59,18 @@ def evaluate_planner(
     """Plan from each q0 (T, n) and compare with the solver's f (T,)."""
     q0s = np.asarray(q0, dtype=float)
     f_opt = np.asarray(f_optimal, dtype=float)
-    ratios, latency, feasible = [], [], []
+    ratios, latency, feasible, torque = [], [], [], []
     for q, fo in zip(q0s, f_opt, strict=True):
         t0 = time.perf_counter()
         traj = planner.plan(q, budget_ms=budget_ms)
         latency.append(time.perf_counter() - t0)
-        feasible.append(is_feasible(traj, planner.feasible.bounds(q)))
+        check = planner.problem(q).check(traj.amplitudes.vector, exact=True)
+        feasible.append(is_feasible(traj, planner.feasible.bounds(q)) and check.ok)
+        torque.append(np.nan if check.torque_ratio is None else check.torque_ratio)
         ratios.append(traj.f / fo)
-    return PlannerEvaluation(np.array(ratios), np.array(latency), np.array(feasible, dtype=bool))
+    return PlannerEvaluation(
+        np.array(ratios), np.array(latency), np.array(feasible, dtype=bool), np.array(torque)
+    )
 
 
 def evaluate_on_dataset(

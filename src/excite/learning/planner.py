@@ -5,14 +5,21 @@ candidate amplitudes (a nearest-neighbour library yields k of them), the traject
 feasible set post-processes them for q0 (projection onto (17)-(18), uniform scaling to the
 boundary of (14)-(16), paper Sec. IV.C), the design layer's objective scores them in one batched
 call, and the best is kept. With a time budget the design layer's SLSQP correction then refines
-it, keeping the best feasible point found in time ("prediction and correction"). Every returned
-trajectory is feasible.
+it, keeping the best feasible point found in time ("prediction and correction").
+
+Every returned trajectory is safe under the planner's limits (by default the model's motion
+limits with the current safety settings: ddq(0) = 0 and the robot's torque limits with its
+rated or declared maximum payload, whatever the model was trained with): the candidates are
+checked on a grid 20 times denser than the samples (``ExcitationProblem.check``), best first,
+and failing ones are dropped; the correction keeps the path constraints and its result is
+checked too. If no candidate passes, the best one is scaled down towards q0 (which keeps the
+equalities) until it does; a q0 where the arm cannot even rest is refused.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -20,18 +27,20 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite.exceptions import InvalidValueError, RobotMismatchError
+from excite.exceptions import InfeasibleLimitsError, InvalidValueError, RobotMismatchError
 from excite.excitation.objective import ExcitationObjective
-from excite.excitation.problem import ExcitationProblem
+from excite.excitation.problem import ExcitationProblem, SafetyCheck, path_constraints
 from excite.excitation.solver import refine
 from excite.learning.training import TrainedModel
 from excite.robot.model import RobotModel, robot_mismatch
-from excite.trajectory.constraints import Bounds
+from excite.trajectory.constraints import Bounds, Limits
 from excite.trajectory.feasible_set import FeasibleSet
 from excite.trajectory.fourier import FourierTrajectory
 
 Array = NDArray[np.float64]
 DEFAULT_MODEL = "ur5e-knn.excite"
+CHECKED = 2  # candidates checked, best first, before the best is scaled down instead,
+NEAR_MISS = 0.02  # the next one only if the best missed by less than this margin (2 % tau_max)
 _clock = time.perf_counter  # the planner's clock, s (a module attribute: tests drive it)
 
 
@@ -40,14 +49,24 @@ class PlannedTrajectory(FourierTrajectory):
     """A feasible exciting trajectory from the planner.
 
     in_training_region: q0 lies in the box the model was trained on. refined_steps: accepted
-    correction steps. elapsed_s: planning time. method: how the amplitudes were obtained.
+    correction steps. elapsed_s: planning time, the check included. method: how the amplitudes
+    were obtained. check: the dense check it passed (its torque_ratio: an upper bound of max
+    |tau| / tau_max on the dense grid, None if torques are not checked). scaled: the factor the
+    best candidate was scaled down by when none passed (1: not needed).
     """
 
     in_training_region: bool = True
     refined_steps: int = 0
     elapsed_s: float = 0.0
     method: str = ""
+    check: SafetyCheck | None = field(default=None, repr=False)
+    scaled: float = 1.0
     _objective: ExcitationObjective | None = field(default=None, repr=False)
+
+    @property
+    def torque_ratio(self) -> float | None:
+        """Upper bound of max |tau| / tau_max on the dense grid (None: torques not checked)."""
+        return None if self.check is None else self.check.torque_ratio
 
     @cached_property
     def f(self) -> float:
@@ -64,6 +83,9 @@ class PlannedTrajectory(FourierTrajectory):
             "method": self.method,
             "in_training_region": self.in_training_region,
             "latency_ms": self.elapsed_s * 1e3,
+            "torque_ratio": self.torque_ratio,
+            "min_clearance": None,  # m, once a clearance constraint is posed
+            "scaled": self.scaled,
             "A": self.amplitudes.A.tolist(),
             "B": self.amplitudes.B.tolist(),
         }
@@ -82,24 +104,33 @@ def _budget(budget_ms: float | None) -> float | None:
 class Planner:
     """Generate exciting trajectories online from a trained model.
 
-    Build with :meth:`load`; ``plan(q0)`` returns a :class:`PlannedTrajectory`.
+    Build with :meth:`load`; ``plan(q0)`` returns a :class:`PlannedTrajectory`. limits: the
+    constraints every plan satisfies; default :func:`planner_limits` of the model's.
     """
 
-    def __init__(self, trained: TrainedModel, robot: RobotModel | None = None) -> None:
+    def __init__(
+        self, trained: TrainedModel, robot: RobotModel | None = None, limits: Limits | None = None
+    ) -> None:
         meta = trained.metadata
         settings = meta.dataset
         if robot is not None and robot.content_hash != settings.robot_hash:
             raise RobotMismatchError(robot_mismatch("the model", settings.robot, robot))
+        if limits is not None and not isinstance(limits, Limits):
+            raise InvalidValueError(f"limits must be a Limits, got {type(limits).__name__}")
         robot = settings.robot
+        self.trained = trained
         self.metadata = meta
         self.estimator = trained.estimator
         self.robot = robot
-        self.spec, self.limits = settings.spec, settings.limits
+        self.spec = settings.spec
+        self.limits = planner_limits(settings.limits) if limits is None else limits
+        self.torque_note = self.limits.torque_note(robot)
         self.inputs = np.asarray(meta.input_joints, dtype=int)
         self.region = settings.box  # (n, 2), rad
         self.n_candidates = meta.candidates
         solver = settings.solver
         self.feasible = FeasibleSet(robot, self.spec, self.limits, solver.per_joint)
+        self.path = path_constraints(robot, self.spec, self.limits, solver.per_joint)
         self._objective = ExcitationObjective(
             robot,
             np.zeros(robot.n_joints),
@@ -118,23 +149,37 @@ class Planner:
         x = self.feasible.project(np.linspace(1.0, 2.0, self.feasible.n_variables), bounds)
         self._objective.value_and_grad(x)
         self._objective.values(x[None])
+        self.path.minima(x, np.zeros(self.robot.n_joints))
         self.estimator.candidates(np.zeros(len(self.inputs)), self.n_candidates)
 
     @classmethod
-    def load(cls, path: str | Path | None = None, robot: RobotModel | None = None) -> Planner:
+    def load(
+        cls,
+        path: str | Path | None = None,
+        robot: RobotModel | None = None,
+        limits: Limits | None = None,
+    ) -> Planner:
         """Planner from a model file (no path: the shipped default model for ur5e). The file
-        holds its robot model; a ``robot`` given too must be the same (by content hash)."""
+        holds its robot model; a ``robot`` given too must be the same (by content hash).
+        limits: see :class:`Planner`."""
         if path is None:
             path = Path(str(resources.files("excite.learning") / "data" / DEFAULT_MODEL))
         if robot is not None and not isinstance(robot, RobotModel):
             raise InvalidValueError(
                 f"robot must be a RobotModel (e.g. load_robot({robot!r})), got {type(robot).__name__}"
             )
-        return cls(TrainedModel.load(path), robot)
+        return cls(TrainedModel.load(path), robot, limits)
 
-    def problem(self, q0: ArrayLike) -> ExcitationProblem:
-        """Problem 1 at q0 (n,), rad, as the planner poses it; raises for an unusable q0."""
-        return ExcitationProblem.start_at(self._objective, self.feasible, q0)
+    def with_limits(self, limits: Limits) -> Planner:
+        """This planner's model with other ``limits`` (itself if they are equal)."""
+        return self if limits == self.limits else Planner(self.trained, None, limits)
+
+    def problem(self, q0: ArrayLike, check_start: bool = True) -> ExcitationProblem:
+        """Problem 1 at q0 (n,), rad, as the planner poses it; raises for an unusable q0 (with
+        ``check_start``, also for one where the arm cannot rest)."""
+        return ExcitationProblem.start_at(
+            self._objective, self.feasible, q0, self.path, check_start
+        )
 
     def predict(self, q0: ArrayLike) -> Array:
         """Post-processed amplitudes (solver layout) of the model's first candidate for q0,
@@ -146,25 +191,34 @@ class Planner:
     def plan(
         self, q0: ArrayLike, budget_ms: float | None = None, refine_outside: bool = False
     ) -> PlannedTrajectory:
-        """A feasible exciting trajectory from q0 (n,), rad.
+        """An exciting trajectory from q0 (n,), rad, that passed the dense check of the
+        planner's limits (see the module docstring).
 
-        budget_ms: time for prediction plus correction steps (None: prediction only; the f of
-        a single prediction is then computed when first read). refine_outside: refine with a
-        20 ms budget when q0 is outside the training region and no budget is given.
+        budget_ms: time for prediction plus correction steps, the checks included (None:
+        prediction only; the f of a single prediction is then computed when first read).
+        refine_outside: refine with a 20 ms budget when q0 is outside the training region and
+        no budget is given. Raises StartConfigurationError for a q0 where the arm cannot rest
+        (e.g. hold its payload).
         """
         start = _clock()
         budget = _budget(budget_ms)
-        problem = self.problem(q0)
+        problem = self.problem(q0, check_start=False)  # the rest check: only if all fail
         q = problem.q0
         box = self.region[self.inputs]
         inside = bool(np.all((q[self.inputs] >= box[:, 0]) & (q[self.inputs] <= box[:, 1])))
         if budget is None and refine_outside and not inside:
             budget = 20.0
         deadline = None if budget is None else start + budget * 1e-3
-        x_best, f_best, method = self._choose(problem, start, budget)
+        x_best, f_best, method, check, scaled = self._choose(problem, start, budget)
         steps = 0
         if deadline is not None:
-            x_best, f_best, steps = refine(problem, x_best, f_best, deadline, _clock)
+            x_refined, f_refined, steps = refine(problem, x_best, f_best, deadline, _clock)
+            if steps:
+                refined_check = problem.check(x_refined)
+                if refined_check.ok:
+                    x_best, f_best, check = x_refined, f_refined, refined_check
+                else:
+                    steps = 0
             method += f" + {steps} correction steps"
         traj = PlannedTrajectory(
             self.spec,
@@ -174,6 +228,8 @@ class Planner:
             refined_steps=steps,
             elapsed_s=_clock() - start,
             method=method,
+            check=check,
+            scaled=scaled,
             _objective=problem.objective,
         )
         if f_best is not None and np.isfinite(f_best):
@@ -182,21 +238,61 @@ class Planner:
 
     def _choose(
         self, problem: ExcitationProblem, start: float, budget: float | None
-    ) -> tuple[Array, float | None, str]:
-        """Predict, post-process, score and keep the best candidate: (x, f or None, method).
+    ) -> tuple[Array, float | None, str, SafetyCheck, float]:
+        """Predict, post-process, score, check and keep the best candidate that passes the
+        dense check: (x, f or None, method, its check, scale-down factor).
 
         With a budget, up to 4k neighbours are looked at (a better basin beats more correction
         steps), nearest first, k at a time, for at most a third of the budget."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
-            x = problem.project(self.estimator.predict_one(features))
-            return x, None, f"{self.metadata.kind} prediction"
-        count = chunk * (4 if budget is not None else 1)
-        scout_until = start + (budget or 0.0) * 1e-3 / 3
-        xs = problem.project(self.estimator.candidates(features, count))
-        fs = problem.objective.values(xs[:chunk])
-        while len(fs) < len(xs) and _clock() <= scout_until:
-            fs = np.concatenate([fs, problem.objective.values(xs[len(fs) : len(fs) + chunk])])
-        best = int(np.argmin(fs))
-        return xs[best], float(fs[best]), f"best of {len(fs)} neighbours"
+            xs = problem.project(self.estimator.predict_one(features))[None, :]
+            fs, method = None, f"{self.metadata.kind} prediction"
+        else:
+            count = chunk * (4 if budget is not None else 1)
+            scout_until = start + (budget or 0.0) * 1e-3 / 3
+            xs = problem.project(self.estimator.candidates(features, count))
+            fs = problem.objective.values(xs[:chunk])
+            while len(fs) < len(xs) and _clock() <= scout_until:
+                more = problem.objective.values(xs[len(fs) : len(fs) + chunk])
+                fs = np.concatenate([fs, more])
+            method = f"best of {len(fs)} neighbours"
+        order = [0] if fs is None else list(np.argsort(fs))[:CHECKED]
+        first = None
+        for rank, i in enumerate(order):
+            check = problem.check(xs[i])
+            first = first or check
+            if check.ok:
+                dropped = f", {rank} unsafe dropped" if rank else ""
+                return xs[i], None if fs is None else float(fs[i]), method + dropped, check, 1.0
+            if check.margin < -NEAR_MISS:  # the next ones are much alike: scale this one
+                break
+        return self._fallback(problem, xs[order[0]], method, first)
+
+    def _fallback(
+        self, problem: ExcitationProblem, x: Array, method: str, check: SafetyCheck | None
+    ) -> tuple[Array, float | None, str, SafetyCheck, float]:
+        """No candidate passed the check (``check``: the best one's): the best one scaled down
+        towards q0 until it passes; a q0 where the arm cannot rest, or no motion at all
+        passing, is an error."""
+        problem = problem.at(problem.q0)  # with the rest check
+        safe, check, scale = problem.make_safe(x, report=check)
+        if scale == 0.0:
+            raise InfeasibleLimitsError(
+                f"no safe trajectory from q0 = {np.round(problem.q0, 4).tolist()}: even the "
+                "smallest fraction of the planned motion fails the dense check"
+            )
+        return safe, None, f"{method}, scaled by {scale:.3g} to pass the check", check, scale
+
+
+def planner_limits(trained: Limits) -> Limits:
+    """The limits a planner enforces by default for a model trained with ``trained``: its motion
+    limits (14)-(16) and payload settings, with the current safety defaults (ddq(0) = 0,
+    torque limits) switched on, whatever the model was trained with."""
+    defaults = Limits()
+    return replace(
+        trained,
+        zero_initial_acceleration=defaults.zero_initial_acceleration,
+        torque_limits=defaults.torque_limits,
+    )

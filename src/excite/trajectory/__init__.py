@@ -11,6 +11,7 @@ from excite.trajectory.constraints import (
     joint_bounds,
     peak_motion,
     peak_torque_ratio,
+    torque_payloads,
 )
 from excite.trajectory.feasible_set import FeasibleSet
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
@@ -31,4 +32,5 @@ __all__ = [
     "peak_motion",
     "peak_torque_ratio",
     "project",
+    "torque_payloads",
 ]

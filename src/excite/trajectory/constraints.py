@@ -1,9 +1,11 @@
 """Motion limits of Problem 1: (14) range, (15) velocity, (16) acceleration, (17)-(18) start.
 
 The inequalities bound |A_k sin + B_k cos| by r_k = sqrt(A_k^2 + B_k^2), so they are
-conservative; ``peak_motion`` reports the true peaks on a dense time grid. Beyond the paper:
-q0 +- range inside the robot's position limits, the robot's velocity and acceleration limits,
-an optional ddq(0) = 0, and a torque check for a worst-case payload.
+conservative; ``peak_motion`` reports the true peaks on a dense time grid. Beyond the paper, by
+default: q0 +- range inside the robot's position limits, the robot's velocity and acceleration
+limits, ddq(0) = 0 (a smooth start and stop), and the robot's torque limits for a worst-case
+payload (a path constraint of Problem 1, see ``excite.excitation``). ``Limits.paper()`` is
+Table I exactly.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite.exceptions import InvalidValueError, ShapeError
+from excite.rigid_body.inertia import InertialParameters
 from excite.robot.model import RobotModel, check_q0, start_error
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
 
@@ -29,19 +32,22 @@ class Limits:
     q_range: q-bar of (14), max |q(t) - q0|, rad. dq_max: q-dot-bar of (15), rad/s (inf: none).
     ddq_max: q-ddot-bar of (16), rad/s^2. Defaults are Table I (pi/4, none, 4 rad/s^2).
     use_robot_limits: also keep q0 +- motion inside the robot's position limits and respect its
-    velocity and acceleration limits. zero_initial_acceleration: add ddq(0) = 0.
-    torque_payload_mass: if set (kg), every design is checked (and scaled down if needed) so that
-    the torques with a point mass of this size at ``torque_payload_radius`` (m) along the last
-    frame's z axis stay within the robot's torque limits along the trajectory.
+    velocity and acceleration limits. zero_initial_acceleration: add ddq(0) = 0 (hence
+    ddq(t_N) = 0): a smooth start and stop (default). torque_limits: keep the joint torques
+    within the robot's effort limits tau_max along the trajectory (default) for every payload
+    of the worst-case model (:func:`torque_payloads`) of mass ``max_payload`` (kg; None: the
+    robot's rated payload; torques go unchecked when neither is known) at ``payload_radius``
+    (m) along the last frame's z axis. :meth:`paper` gives the paper's exact Table I constraints.
     """
 
     q_range: float | Array = np.pi / 4
     dq_max: float | Array = np.inf
     ddq_max: float | Array = 4.0
     use_robot_limits: bool = True
-    zero_initial_acceleration: bool = False
-    torque_payload_mass: float | None = None
-    torque_payload_radius: float = 0.1
+    zero_initial_acceleration: bool = True
+    torque_limits: bool = True
+    max_payload: float | None = None
+    payload_radius: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("q_range", "dq_max", "ddq_max"):
@@ -52,12 +58,71 @@ class Limits:
                 )
             value.setflags(write=False)
             object.__setattr__(self, name, value if value.ndim else float(value))
-        if self.torque_payload_mass is not None and not self.torque_payload_mass >= 0:
-            raise InvalidValueError("torque_payload_mass must be >= 0 kg")
+        for name in ("use_robot_limits", "zero_initial_acceleration", "torque_limits"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise InvalidValueError(
+                    f"{name} must be True or False, got {getattr(self, name)!r}"
+                )
+            object.__setattr__(self, name, bool(getattr(self, name)))
+        mass = self.max_payload
+        if mass is not None and (isinstance(mass, bool) or not _finite_at_least(mass, 0.0)):
+            raise InvalidValueError(f"max_payload must be a mass >= 0 kg, got {mass!r}")
+        if isinstance(self.payload_radius, bool) or not _finite_at_least(self.payload_radius, 0.0):
+            raise InvalidValueError(f"payload_radius must be >= 0 m, got {self.payload_radius!r}")
+        object.__setattr__(self, "payload_radius", float(self.payload_radius))
+        if mass is not None:
+            object.__setattr__(self, "max_payload", float(mass))
+
+    @classmethod
+    def paper(cls) -> Limits:
+        """The paper's exact constraints (Table I, (14)-(18)): no ddq(0) = 0, no torque limits."""
+        return cls(zero_initial_acceleration=False, torque_limits=False)
+
+    @property
+    def setting(self) -> str:
+        """'default' (smooth start, torque limits), 'paper' (:meth:`paper`) or 'custom'."""
+        if self == Limits():
+            return "default"
+        return "paper" if self == Limits.paper() else "custom"
+
+    def payload_mass(self, model: RobotModel) -> float | None:
+        """The payload mass (kg) torques are checked with for ``model``; None when they are not
+        checked (switched off, no finite effort limit, or no payload given or rated)."""
+        if not self.torque_limits or not np.any(np.isfinite(model.tau_max)):
+            return None
+        if self.max_payload is not None:
+            return self.max_payload
+        rated = float(model.rated_payload)
+        return rated if np.isfinite(rated) else None
+
+    def torque_note(self, model: RobotModel) -> str | None:
+        """One line saying why torques are not checked for ``model``, or None if they are."""
+        if self.payload_mass(model) is not None or not self.torque_limits:
+            return None
+        if not np.any(np.isfinite(model.tau_max)):
+            return f"torques are not checked: robot {model.name!r} has no effort limits"
+        return (
+            f"torques are not checked: robot {model.name!r} has no rated payload; "
+            "give its maximum payload (--max-payload KG)"
+        )
+
+    def safety(self, model: RobotModel) -> dict[str, Any]:
+        """The safety settings as they apply to ``model``, JSON-able: the named setting, whether
+        ddq(0) = 0, the payload mass torques are checked with (None: not checked, ``note``
+        says why), its radius, and the minimum clearance (None: none is posed)."""
+        return {
+            "setting": self.setting,
+            "smooth_start": self.zero_initial_acceleration,
+            "torque_payload_kg": self.payload_mass(model),
+            "payload_radius_m": self.payload_radius,
+            "min_clearance_m": None,
+            "note": self.torque_note(model),
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Limits:
-        """Inverse of :meth:`to_dict`; null bounds (JSON has no inf) mean no bound."""
+        """Inverse of :meth:`to_dict`; null bounds (JSON has no inf) mean no bound. Records of
+        earlier versions (``torque_payload_mass``) read as what they meant."""
 
         def dec(v: Any) -> Any:
             if v is None:
@@ -68,6 +133,12 @@ class Limits:
 
         bounds = {k: dec(data[k]) for k in ("q_range", "dq_max", "ddq_max") if k in data}
         rest = {k: v for k, v in data.items() if k not in bounds}
+        if "torque_payload_mass" in rest:  # before torque limits were a constraint
+            mass = rest.pop("torque_payload_mass")
+            rest.setdefault("torque_limits", mass is not None)
+            rest.setdefault("max_payload", mass)
+            rest.setdefault("payload_radius", rest.pop("torque_payload_radius", 0.1))
+            rest.setdefault("zero_initial_acceleration", False)
         return cls(**bounds, **rest)
 
     def __eq__(self, other: object) -> bool:
@@ -85,9 +156,28 @@ class Limits:
             "ddq_max": enc(self.ddq_max),
             "use_robot_limits": self.use_robot_limits,
             "zero_initial_acceleration": self.zero_initial_acceleration,
-            "torque_payload_mass": self.torque_payload_mass,
-            "torque_payload_radius": self.torque_payload_radius,
+            "torque_limits": self.torque_limits,
+            "max_payload": self.max_payload,
+            "payload_radius": self.payload_radius,
         }
+
+
+def _finite_at_least(value: Any, low: float) -> bool:
+    return isinstance(value, int | float | np.floating | np.integer) and bool(
+        np.isfinite(value) and value >= low
+    )
+
+
+def torque_payloads(mass: float, radius: float) -> Array:
+    """The worst-case payload model of the torque limit, (3, 10) phi rows (eq. 2): the bare arm,
+    and a point mass of ``mass`` (kg) at the last frame's origin and at ``radius`` (m) along its
+    z axis. Torques are affine in the payload's mass and first moment, so the worst of these
+    bounds every point mass up to ``mass`` on that segment of the tool axis (up to its small
+    m r^2 moment of inertia)."""
+    rows = [np.zeros(10)]
+    for offset in (0.0, radius):
+        rows.append(InertialParameters.point_mass(mass, [0.0, 0.0, offset]).to_phi())
+    return np.array(rows)
 
 
 @dataclass(frozen=True)
@@ -204,20 +294,24 @@ def peak_motion(trajectory: FourierTrajectory, oversample: int = 20) -> PeakMoti
 
 
 def peak_torque_ratio(
-    model: RobotModel, trajectory: FourierTrajectory, limits: Limits, oversample: int = 4
+    model: RobotModel, trajectory: FourierTrajectory, limits: Limits, oversample: int = 20
 ) -> float:
-    """max_t,i |tau_i(t)| / tau_max_i with the worst-case payload of ``limits`` (0 kg if unset)."""
+    """max over t, i and the payloads of ``torque_payloads`` of |tau_i(t)| / tau_max_i on a grid
+    ``oversample`` times denser than the samples, by Algorithm 1 in numpy (a reference: the
+    solver and the planner use compiled kernels); payload 0 kg when ``limits`` checks none."""
     from excite.dynamics.inverse import inverse_dynamics
-    from excite.rigid_body.inertia import InertialParameters
 
-    mass = limits.torque_payload_mass or 0.0
-    loaded = model.with_payload(
-        InertialParameters.point_mass(mass, [0.0, 0.0, limits.torque_payload_radius])
-    )
+    mass = limits.payload_mass(model) or 0.0
     spec = trajectory.spec
     t = np.arange(spec.n_samples * oversample) * (spec.duration / (spec.n_samples * oversample))
-    tau = inverse_dynamics(loaded, *trajectory.at(t))
-    return float(np.max(np.abs(tau) / model.tau_max))
+    states = trajectory.at(t)
+    worst = 0.0
+    for phi in torque_payloads(mass, limits.payload_radius):
+        loaded = model.link_phi.copy()
+        loaded[-1] += phi
+        tau = inverse_dynamics(model, *states, link_phi=loaded)
+        worst = max(worst, float(np.max(np.abs(tau) / model.tau_max)))
+    return worst
 
 
 def is_feasible(trajectory: FourierTrajectory, bounds: Bounds, tol: float = 1e-9) -> bool:

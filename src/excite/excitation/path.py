@@ -1,0 +1,207 @@
+"""Path constraints of Problem 1: g(q(t), dq(t), ddq(t)) >= 0 along the whole trajectory.
+
+A :class:`PathConstraint` gives its margins g (T, P) at the states of a time grid, dimensionless
+(0 on the limit, about 1 far from it), and the vector-Jacobian product of g with respect to the
+states. The solver sees each constraint as one smooth row: the Kreisselmeier-Steinhauser soft
+minimum KS(g) = min g - log(sum exp(-rho (g - min g))) / rho over the grid, which is never above
+min g (so KS >= 0 is conservative), with its exact gradient pulled back through the Fourier map
+(eq. 9-11). Before a trajectory is returned, :meth:`PathSet.check` evaluates every constraint on
+a grid 20 times denser than the samples. The torque limit (``excitation.torque``) is one such
+constraint; a clearance constraint is a :class:`StateConstraint` of distances and their
+gradients with respect to q (``StateConstraint("clearance", collision_model.distances,
+margin=clearance, scale=0.1)``, added in ``excitation.problem.path_constraints``).
+
+Kreisselmeier and Steinhauser, "Systematic control design by optimizing a vector performance
+index", IFAC 1979.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from excite.trajectory.fourier import TrajectorySpec
+
+Array = NDArray[np.float64]
+StateAdjoint = tuple[Array | None, Array | None, Array | None]
+VJP = Callable[[Array], StateAdjoint]
+RHO = 100.0  # soft-min sharpness on dimensionless margins: at most log(count) / RHO below min g
+CHECK_OVERSAMPLE = 20  # the dense check's grid: 20 points per sample interval
+
+
+class TimeGrid:
+    """A time grid over one trajectory, ``oversample`` points per sample interval (T = N *
+    oversample), with the Fourier basis there and the map between solver variables x and the
+    states (eq. 9-11), for shared or per-joint amplitudes of n joints."""
+
+    def __init__(self, spec: TrajectorySpec, n_joints: int, per_joint: bool, oversample: int):
+        self.spec, self.n_joints, self.per_joint = spec, n_joints, per_joint
+        self.oversample = int(oversample)
+        size = spec.n_samples * self.oversample
+        self.t = np.arange(size) * (spec.duration / size)
+        self.basis = spec.basis(self.t)  # (3, T, 2K)
+        self._stacked_t = np.ascontiguousarray(self.basis.reshape(3 * size, -1).T)  # (2K, 3T)
+        self._basis_t = np.ascontiguousarray(self.basis.transpose(0, 2, 1))  # (3, 2K, T)
+
+    @cached_property
+    def samples(self) -> TimeGrid:
+        """The grid of the N samples themselves (oversample 1), same spec and layout."""
+        if self.oversample == 1:
+            return self
+        return TimeGrid(self.spec, self.n_joints, self.per_joint, 1)
+
+    def coefficients(self, x: Array) -> Array:
+        """[A; B] per joint, (2K, n), of solver variables x."""
+        n, k = self.n_joints, self.spec.n_harmonics
+        if not self.per_joint:
+            return np.repeat(np.asarray(x, dtype=float)[:, None], n, axis=1)
+        return np.concatenate([x[: n * k].reshape(n, k), x[n * k :].reshape(n, k)], axis=1).T
+
+    def states(self, x: Array, q0: Array) -> tuple[Array, Array, Array]:
+        """q (rad), dq (rad/s), ddq (rad/s^2) on the grid, each (T, n)."""
+        c = self.coefficients(x)
+        return q0 + self.basis[0] @ c, self.basis[1] @ c, self.basis[2] @ c
+
+    def joint_states(self, x: Array, q0: Array) -> tuple[Array, Array, Array]:
+        """q, dq, ddq on the grid in the kernels' layout, each (n, T), C-ordered."""
+        c = self.coefficients(x).T
+        return q0[:, None] + c @ self._basis_t[0], c @ self._basis_t[1], c @ self._basis_t[2]
+
+    def peaks(self, x: Array) -> tuple[Array, Array]:
+        """max over the grid of |q - q0|, |dq|, |ddq| per joint, (3, n), and ddq(0) (n,)."""
+        motion = (self.coefficients(x).T @ self._stacked_t).reshape(self.n_joints, 3, -1)
+        return np.maximum(motion.max(axis=2), -motion.min(axis=2)).T, motion[:, 2, 0]
+
+    def pullback(self, adjoint: StateAdjoint) -> Array:
+        """The gradient with respect to x (n_variables,) of a function of the grid states whose
+        gradients with respect to q, dq, ddq (each (T, n), or None for zero) are ``adjoint``."""
+        grad = sum(
+            basis.T @ bar for basis, bar in zip(self.basis, adjoint, strict=True) if bar is not None
+        )
+        k = self.spec.n_harmonics
+        if isinstance(grad, int):  # no adjoint at all
+            grad = np.zeros((2 * k, self.n_joints))
+        if self.per_joint:
+            return np.concatenate([grad[:k].T.ravel(), grad[k:].T.ravel()])
+        return np.asarray(grad.sum(axis=1))
+
+
+class PathConstraint(ABC):
+    """g(q(t), dq(t), ddq(t)) >= 0 at every time t: margins (T, P), dimensionless (0 on the
+    limit, of order 1 far from it), for states (T, n) each."""
+
+    name: str = "path"
+
+    @abstractmethod
+    def values(self, q: Array, dq: Array, ddq: Array) -> Array:
+        """The margins g (T, P) at states q, dq, ddq (T, n) each."""
+
+    @abstractmethod
+    def values_and_vjp(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, VJP]:
+        """The margins g (T, P) and the function w (T, P) -> gradients of sum(w * g) with
+        respect to q, dq, ddq (each (T, n), None where g does not depend on it)."""
+
+    def minimum(self, grid: TimeGrid, x: Array, q0: Array, exact: bool = False) -> float:
+        """The smallest margin on ``grid`` for solver variables x and start q0 (the check);
+        a constraint may return a lower bound of it, cheaper to get, unless ``exact``."""
+        return float(np.min(self.values(*grid.states(x, q0))))
+
+    def at_rest(self, q0: Array) -> tuple[str, int | None] | None:
+        """Why the constraint fails at rest in q0 (n,) (a message, and the joint index it names
+        or None), or None if it holds there: no trajectory from q0 could satisfy it."""
+        zero = np.zeros((1, q0.size))
+        low = float(np.min(self.values(q0[None, :], zero, zero)))
+        return None if low >= 0 else (f"the {self.name} constraint fails at rest in q0", None)
+
+
+class StateConstraint(PathConstraint):
+    """A path constraint of the positions only, e.g. the clearance: ``function(q, gradient)``
+    maps q (T, n) to values d (T, P) and, if ``gradient``, dd/dq (T, P, n) (else None), like
+    ``excite.collision.CollisionModel.distances``; the constraint is d >= margin, as margins
+    g = (d - margin) / scale (scale > 0: the size of d that counts as far from the limit)."""
+
+    def __init__(
+        self,
+        name: str,
+        function: Callable[[Array, bool], tuple[Array, Array | None]],
+        margin: float = 0.0,
+        scale: float = 1.0,
+    ) -> None:
+        self.name, self.function = name, function
+        self.margin, self.scale = float(margin), float(scale)
+
+    def values(self, q: Array, dq: Array, ddq: Array) -> Array:
+        return (self.function(q, False)[0] - self.margin) / self.scale
+
+    def values_and_vjp(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, VJP]:
+        d, grad = self.function(q, True)
+        jacobian = np.asarray(grad, dtype=float)  # (T, P, n)
+
+        def vjp(w: Array) -> StateAdjoint:
+            return np.einsum("tp,tpn->tn", w, jacobian) / self.scale, None, None
+
+        return (d - self.margin) / self.scale, vjp
+
+
+def soft_min(g: Array, rho: float = RHO) -> tuple[float, Array]:
+    """KS(g) <= min g and its gradient dKS/dg (weights >= 0 summing to 1), g of any shape."""
+    low = float(np.min(g))
+    e = np.exp(-rho * (g - low))
+    total = float(np.sum(e))
+    return low - np.log(total) / rho, e / total
+
+
+class PathSet:
+    """The path constraints of one Problem 1 set-up (robot, spec, limits, amplitude layout),
+    built once and shared by every start q0: each is one soft-min row for the solver (on a grid
+    ``solver_oversample`` times the samples) and is checked on the dense grid."""
+
+    def __init__(
+        self,
+        constraints: Sequence[PathConstraint],
+        spec: TrajectorySpec,
+        n_joints: int,
+        per_joint: bool,
+        solver_oversample: int = 1,
+    ) -> None:
+        self.constraints = tuple(constraints)
+        self.names = tuple(c.name for c in self.constraints)
+        self.solver_grid = TimeGrid(spec, n_joints, per_joint, solver_oversample)
+        self.check_grid = TimeGrid(spec, n_joints, per_joint, CHECK_OVERSAMPLE)
+
+    def __len__(self) -> int:
+        return len(self.constraints)
+
+    def soft_values(self, x: Array, q0: Array) -> Array:
+        """KS of each constraint on the solver grid, (G,): >= 0 means satisfied there."""
+        states = self.solver_grid.states(x, q0)
+        return np.array([soft_min(c.values(*states))[0] for c in self.constraints])
+
+    def soft_values_and_jacobian(self, x: Array, q0: Array) -> tuple[Array, Array]:
+        """KS of each constraint (G,) and its exact gradient with respect to x, (G, n_variables)."""
+        grid = self.solver_grid
+        states = grid.states(x, q0)
+        values, rows = [], []
+        for constraint in self.constraints:
+            g, vjp = constraint.values_and_vjp(*states)
+            ks, weight = soft_min(g)
+            values.append(ks)
+            rows.append(grid.pullback(vjp(weight)))
+        return np.array(values), np.array(rows).reshape(len(rows), x.size)
+
+    def rest_minima(self, q0: Array) -> dict[str, float]:
+        """The margin of each constraint at rest in q0 (n,): what no motion at all gives."""
+        zero = np.zeros((1, q0.size))
+        return {c.name: float(np.min(c.values(q0[None, :], zero, zero))) for c in self.constraints}
+
+    def minima(
+        self, x: Array, q0: Array, dense: bool = True, exact: bool = False
+    ) -> dict[str, float]:
+        """The smallest margin of each constraint on the dense grid (or the solver's): exact,
+        or a lower bound where a constraint has a cheaper one (see PathConstraint.minimum)."""
+        grid = self.check_grid if dense else self.solver_grid
+        return {c.name: c.minimum(grid, x, q0, exact) for c in self.constraints}

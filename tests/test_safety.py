@@ -1,0 +1,343 @@
+"""Safe to run on a real arm (issue #14, items 4-6): smooth start and stop and torque limits by
+default, the paper's constraints as one named setting, and a planner that checks every plan.
+
+Every returned trajectory (design and plan) is checked here independently: ddq(0) = ddq(t_N) = 0,
+the limits (14)-(16) on a 20x dense grid (``conftest.assert_feasible``), and the joint torques of
+the arm with each worst-case payload on the 20x grid by pinocchio's RNEA, which shares no code
+with excite's kernels, within tau_max. Robots: the UR5e (rated 5 kg), the PUMA 560 (no published
+effort limits: torques unchecked, and said so) and example-robot-data's UR10 URDF (no rated
+payload: ``max_payload`` declared, 10 kg as Universal Robots rates it).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from conftest import assert_feasible, erd_urdf
+from excite._json import dumps
+from excite.cli import main
+from excite.dataset import DatasetStore, generate
+from excite.exceptions import StartConfigurationError
+from excite.excitation import SolverSettings, design
+from excite.learning import Planner, train
+from excite.robot import load_robot
+from excite.trajectory import FourierTrajectory, Limits, torque_payloads
+
+Q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
+Q0_TEXT = "0.1,-0.4,0.3,0,0.2,0"
+UR10_PAYLOAD = 10.0  # kg, the UR10's rated payload (not in the URDF)
+# The paper's setting reproduces what excite computed before the safety defaults (values of
+# commit 222dd11, the last one before them): the same design and the same plans, to the bit.
+BEFORE = {
+    "design": [8.646670937410349, 0.4560068269843317, -0.22187290270026508,
+               -0.0040870071946005285, 0.16302951618992725, -0.16215563048573362,
+               -0.0008738857041936354],
+    "plan": [8.479423225773436, 0.3692187622751932, -0.18460938195061438,
+             5.420118653024193e-10, -0.23176304893046046, 0.23176304851447738,
+             4.15983056845418e-10],
+    "plan_outside": [8.16927209472961, 0.4888864400276821, -0.24444319986151758,
+                     -1.343488231849992e-08, -0.1336205861242584, 0.1336205891567579,
+                     -3.032499507844767e-09],
+}  # fmt: skip
+
+
+def pinocchio_torque_ratio(model: Any, trajectory: FourierTrajectory, limits: Limits) -> float:
+    """max |tau_i| / tau_max_i on the 20x grid over the payloads of ``torque_payloads``, by
+    pinocchio's RNEA (0 kg when ``limits`` checks no torques on ``model``)."""
+    pin = pytest.importorskip("pinocchio")
+    from excite.testing import pinocchio_inertia, to_pinocchio
+
+    spec = trajectory.spec
+    t = np.arange(20 * spec.n_samples) * (spec.duration / (20 * spec.n_samples))
+    q, dq, ddq = trajectory.at(t)
+    mass = limits.payload_mass(model) or 0.0
+    worst = 0.0
+    for phi in torque_payloads(mass, limits.payload_radius):
+        pm = to_pinocchio(model)
+        pm.inertias[model.n_joints] = pinocchio_inertia(model.link_phi[-1] + phi)
+        data = pm.createData()
+        tau = np.array([pin.rnea(pm, data, q[j], dq[j], ddq[j]) for j in range(len(t))])
+        worst = max(worst, float(np.max(np.abs(tau) / model.tau_max)))
+    return worst
+
+
+def assert_safe(model: Any, trajectory: FourierTrajectory, limits: Limits, reported: Any) -> float:
+    """The independent checks of every returned trajectory; returns pinocchio's torque ratio."""
+    assert_feasible(model, trajectory, trajectory.q0, limits, tol=1e-8, rest_tol=1e-12)
+    for t in (0.0, trajectory.spec.duration):  # a smooth start and stop
+        np.testing.assert_allclose(trajectory.at(t)[2], 0.0, atol=1e-12)
+    ratio = pinocchio_torque_ratio(model, trajectory, limits)
+    if limits.payload_mass(model) is None:
+        assert reported is None
+    else:
+        assert ratio <= 1.0 and ratio <= reported + 1e-9, (trajectory.q0, ratio, reported)
+    return ratio
+
+
+def random_q0(model: Any, n: int, seed: int, limits: Limits | None = None) -> np.ndarray:
+    """n start configurations across the usable joint range (the data sets' default region:
+    the joint limits less the q-range, within +-pi) where the arm can hold its payload."""
+    from excite.dataset import joint_limit_region
+    from excite.excitation import build_problem
+
+    limits = limits or Limits()
+    box = joint_limit_region(model, limits)
+    rng, out = np.random.default_rng(seed), []
+    while len(out) < n:
+        q0 = rng.uniform(box[:, 0], box[:, 1])
+        try:
+            build_problem(model, q0, limits=limits)
+        except StartConfigurationError:  # cannot hold the payload at rest here
+            continue
+        out.append(q0)
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def ur10() -> Any:
+    return load_robot(erd_urdf("ur_description/urdf/ur10_robot.urdf"))
+
+
+def robots(ur5e: Any, puma560: Any, ur10: Any) -> list[tuple[Any, Limits]]:
+    return [(ur5e, Limits()), (puma560, Limits()), (ur10, Limits(max_payload=UR10_PAYLOAD))]
+
+
+# ------------------------------------------------------------------------------ design
+
+
+def _designs_are_safe(ur5e, puma560, ur10, count: int) -> None:
+    for seed, (model, limits) in enumerate(robots(ur5e, puma560, ur10)):
+        ratios = []
+        for i, q0 in enumerate(random_q0(model, count, seed=seed, limits=limits)):
+            res = design(model, q0, limits=limits, starts=2, rng=i)
+            assert res.status in ("ok", "not_converged") and res.check.ok
+            ratios.append(assert_safe(model, res.trajectory, limits, res.torque_ratio))
+            if res.torque_ratio is not None:  # the exact dense-grid ratio, not a bound
+                assert res.torque_ratio == pytest.approx(ratios[-1], rel=1e-9)
+        if model.name == "puma560":
+            assert res.torque_ratio is None and "no effort limits" in res.torque_note
+
+
+def test_designs_are_safe_by_default(ur5e, puma560, ur10):
+    _designs_are_safe(ur5e, puma560, ur10, 3)
+
+
+@pytest.mark.slow
+def test_designs_are_safe_by_default_over_many_q0(ur5e, puma560, ur10):
+    _designs_are_safe(ur5e, puma560, ur10, 25)
+
+
+def test_a_heavy_payload_makes_the_torque_limit_active(ur10):
+    """The UR10 with 2.5 times its rated payload: torques bind, and stay within the limits."""
+    limits = Limits(max_payload=25.0)
+    q0 = random_q0(ur10, 1, seed=4, limits=limits)[0]
+    res = design(ur10, q0, limits=limits, starts=2, rng=0)
+    ratio = assert_safe(ur10, res.trajectory, limits, res.torque_ratio)
+    assert ratio >= 0.95 and "torque" in res.active
+
+
+def test_a_urdf_arm_without_a_payload_says_torques_are_not_checked(ur10):
+    res = design(ur10, random_q0(ur10, 1, seed=5)[0], starts=1, rng=0)
+    assert res.torque_ratio is None
+    assert res.torque_note == (
+        "torques are not checked: robot 'ur10' has no rated payload; give its maximum payload "
+        "(--max-payload KG)"
+    )
+    np.testing.assert_allclose(res.trajectory.at(0.0)[2], 0.0, atol=1e-12)  # still smooth
+
+
+# ------------------------------------------------------------------------------ the paper setting
+
+
+def test_the_paper_setting_reproduces_the_behaviour_before_the_safety_defaults(ur5e):
+    res = design(ur5e, Q0, limits=Limits.paper(), starts=2, rng=0)
+    assert [res.f, *res.amplitudes.vector] == BEFORE["design"]
+    assert res.torque_ratio is None and res.check.minima == {}
+    planner = Planner.load(limits=Limits.paper())
+    for key, q0 in (("plan", Q0), ("plan_outside", [0.3, -1.2, 1.4, -1.8, -1.6, 0.2])):
+        traj = planner.plan(q0)
+        assert [traj.f, *traj.amplitudes.vector] == BEFORE[key]
+    # the defaults give another design: ddq(0) = 0 costs a little f
+    safe = design(ur5e, Q0, starts=2, rng=0)
+    assert safe.f > res.f and np.max(np.abs(res.trajectory.at(0.0)[2])) > 1.0
+
+
+def test_reproduce_runs_under_the_paper_setting(tmp_path, monkeypatch):
+    """excite reproduce: its data set and its planners use Limits.paper()."""
+    import excite.reproduce as reproduce
+
+    seen = []
+    real_generate, real_load = reproduce.generate, reproduce.Planner.load
+    monkeypatch.setattr(
+        reproduce, "generate", lambda *a, **k: seen.append(k["limits"]) or real_generate(*a, **k)
+    )
+    monkeypatch.setattr(
+        reproduce.Planner,
+        "load",
+        lambda *a, **k: seen.append(k["limits"]) or real_load(*a, **k),
+    )
+    settings = replace(reproduce.Settings.quick(), n=16, reps=1, starts=1)
+    reproduce.reproduce(settings, tmp_path)
+    assert len(seen) == 4 and all(limits == Limits.paper() for limits in seen)
+
+
+# ------------------------------------------------------------------------------ the planner
+
+
+def _plans_are_safe(planner: Planner, q0s: np.ndarray, budget_ms: float | None = None) -> None:
+    model = planner.robot
+    for q0 in q0s:
+        traj = planner.plan(q0, budget_ms=budget_ms)
+        assert traj.check is not None and traj.check.ok
+        assert_safe(model, traj, planner.limits, traj.torque_ratio)
+
+
+def test_the_shipped_model_plans_under_the_current_safety_settings(ur5e):
+    """Trained with the paper's constraints; the planner enforces ddq(0) = 0 and the torque
+    limits with the rated 5 kg anyway."""
+    planner = Planner.load()
+    assert not planner.metadata.dataset.limits.zero_initial_acceleration
+    assert planner.limits == Limits()
+    _plans_are_safe(planner, random_q0(ur5e, 15, seed=31))
+
+
+@pytest.mark.slow
+def test_the_shipped_model_plans_safely_over_many_q0(ur5e):
+    planner = Planner.load()
+    _plans_are_safe(planner, random_q0(ur5e, 200, seed=32))
+    _plans_are_safe(planner, random_q0(ur5e, 20, seed=33), budget_ms=10)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, puma560, ur10) -> dict[str, Planner]:
+    """A small knn model per robot (12 designs with the default limits)."""
+    out = {}
+    for model, limits in ((puma560, Limits()), (ur10, Limits(max_payload=UR10_PAYLOAD))):
+        path = tmp_path_factory.mktemp("safety") / f"{model.name}.sqlite"
+        generate(
+            model, 12, path, rng=0, limits=limits, solver=SolverSettings(starts=1), workers=1
+        ).close()
+        out[model.name] = Planner(train(path, "knn", params={"k": 4}, candidates=4))
+    return out
+
+
+def test_plans_of_other_arms_are_safe(trained, puma560, ur10):
+    for name, model in (("puma560", puma560), ("ur10", ur10)):
+        planner = trained[name]
+        assert planner.limits.payload_mass(model) == (UR10_PAYLOAD if name == "ur10" else None)
+        _plans_are_safe(planner, random_q0(model, 10, seed=41, limits=planner.limits))
+
+
+def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
+    """With 10 kg declared, many of the shipped model's candidates exceed the torque limits:
+    the best is dropped for the next one if that passes, else scaled down onto the limit."""
+    planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=10.0))
+    dropped_q0 = [-0.658, 0.084, 0.736, -0.046, -0.298, 0.56]  # found among 300 random q0
+    traj = planner.plan(dropped_q0)
+    assert traj.method == "best of 8 neighbours, 1 unsafe dropped" and traj.scaled == 1.0
+    problem = planner.problem(dropped_q0)
+    xs = problem.project(planner.estimator.candidates(problem.q0[planner.inputs], 8))
+    best = xs[np.argmin(problem.objective.values(xs))]
+    assert not problem.check(best, exact=True).ok  # it really was unsafe
+    assert_safe(ur5e, traj, planner.limits, traj.torque_ratio)
+    scaled = 0
+    for q0 in random_q0(ur5e, 40, seed=51, limits=planner.limits):
+        traj = planner.plan(q0)
+        if traj.scaled < 1.0:
+            scaled += 1
+            assert "to pass the check" in traj.method and traj.scaled > 0
+            assert traj.check.torque_ratio >= 0.99  # scaled onto the limit, not far below it
+        assert_safe(ur5e, traj, planner.limits, traj.torque_ratio)
+    assert scaled >= 5
+
+
+def test_the_budgeted_correction_keeps_the_torque_limits(ur5e):
+    planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=10.0))
+    for q0 in random_q0(ur5e, 6, seed=52, limits=planner.limits):
+        plain, refined = planner.plan(q0), planner.plan(q0, budget_ms=30)
+        assert_safe(ur5e, refined, planner.limits, refined.torque_ratio)
+        assert refined.f <= plain.f * (1 + 1e-9)
+
+
+def test_a_start_where_the_arm_cannot_rest_is_refused(ur5e):
+    planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=30.0))
+    with pytest.raises(StartConfigurationError, match="cannot hold the 30 kg payload at rest"):
+        planner.plan([0.0, -0.3, 0.3, 0.0, 0.0, 0.0])
+
+
+# ------------------------------------------------------------------------------ CLI
+
+
+def run(capsys, *argv: Any) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_design_defaults_paper_and_max_payload(capsys):
+    code, out, err = run(capsys, "design", "--q0", Q0_TEXT, "--starts", "1")
+    assert code == 0 and err == ""
+    assert "safety (default): ddq(0) = 0, worst torque " in out and "of tau_max with 5 kg" in out
+    code, out, _ = run(capsys, "design", "--q0", Q0_TEXT, "--starts", "1", "--json")
+    data = json.loads(out)
+    assert data["safety"]["setting"] == "default" and 0 < data["torque_ratio"] <= 1
+    code, out, _ = run(capsys, "design", "--q0", Q0_TEXT, "--starts", "1", "--json", "--paper")
+    paper = json.loads(out)
+    assert paper["safety"]["setting"] == "paper" and paper["torque_ratio"] is None
+    code, out, _ = run(
+        capsys, "design", "--q0", Q0_TEXT, "--starts", "1", "--json", "--max-payload", "8"
+    )
+    heavy = json.loads(out)
+    assert heavy["safety"]["torque_payload_kg"] == 8.0 and heavy["torque_ratio"] <= 1.0
+
+
+def test_cli_design_of_a_urdf_arm_notes_unchecked_torques(capsys, ur10):
+    path = erd_urdf("ur_description/urdf/ur10_robot.urdf")
+    q0 = ",".join(f"{v:.4f}" for v in random_q0(ur10, 1, seed=5)[0])
+    code, out, err = run(capsys, "design", "--robot", path, f"--q0={q0}", "--starts", "1")
+    assert code == 0 and "torques not checked" in out
+    assert err.strip() == (
+        "excite design: note: torques are not checked: robot 'ur10' has no rated payload; give "
+        "its maximum payload (--max-payload KG)"
+    )
+    code, out, err = run(
+        capsys, "design", "--robot", path, f"--q0={q0}", "--starts", "1", "--max-payload", "10"
+    )
+    assert code == 0 and err == "" and "with 10 kg" in out
+
+
+def test_cli_plan_reports_the_torque_ratio_and_takes_the_safety_options(capsys):
+    code, out, err = run(capsys, "plan", "--q0", Q0_TEXT)
+    assert code == 0 and err == "" and "safety (default): ddq(0) = 0, worst torque" in out
+    code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json")
+    data = json.loads(out)
+    assert 0 < data["torque_ratio"] <= 1 and data["min_clearance"] is None
+    code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json", "--paper")
+    paper = json.loads(out)
+    assert paper["torque_ratio"] is None
+    assert [paper["f"], *paper["A"], *paper["B"]] == BEFORE["plan"]
+    code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json", "--max-payload", "9")
+    assert json.loads(out)["torque_ratio"] <= 1.0
+
+
+def test_cli_dataset_records_the_safety_settings(capsys, tmp_path):
+    out_path = tmp_path / "d.sqlite"
+    argv = ["dataset", "-n", "2", "--starts", "1", "--workers", "1", "--out", out_path]
+    code, _, err = run(capsys, *argv, "--paper")
+    assert code == 0 and err == ""
+    with DatasetStore.open(out_path) as store:
+        assert store.settings.limits == Limits.paper()
+        assert store.meta["safety"]["setting"] == "paper"
+        assert np.all(np.isnan(store.arrays()["torque_ratio"]))
+    code, out, _ = run(capsys, "dataset", "info", out_path)
+    assert code == 0 and "'setting': 'paper'" in out
+    code, _, err = run(capsys, "dataset", "-n", "2", "--robot", "puma560", "--starts", "1",
+                       "--workers", "1", "--out", tmp_path / "p.sqlite")  # fmt: skip
+    assert code == 0
+    assert "note: torques are not checked: robot 'puma560' has no effort limits" in err
+    assert dumps(Limits().safety(load_robot("puma560")))  # JSON-able
