@@ -56,7 +56,7 @@ class LeastSquares:
         rows = 0
         for a, b in blocks:
             block = _r_factor(np.column_stack([a, b]))
-            acc = block if acc is None else np.linalg.qr(np.vstack([acc, block]), mode="r")
+            acc = block if acc is None else _householder_r(np.vstack([acc, block]))
             rows += len(b)
         if acc is None:
             raise ShapeError("no rows to estimate from")
@@ -79,7 +79,11 @@ def _r_factor(m: Array) -> Array:
         q1 = m @ np.linalg.inv(r1)
         return np.linalg.cholesky(q1.T @ q1).T @ r1
     except np.linalg.LinAlgError:
-        return np.linalg.qr(m, mode="r")
+        return _householder_r(m)
+
+
+def _householder_r(m: Array) -> Array:
+    return np.asarray(np.linalg.qr(m, mode="r"), dtype=float)
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,7 +240,7 @@ def solve(
     rank, cond, identifiable = _rank(system, rank_tol)
     p = len(system.z)
     start = time.perf_counter()
-    free = np.linalg.lstsq(system.r, system.z, rcond=None)[0]
+    free: Array = np.asarray(np.linalg.lstsq(system.r, system.z, rcond=None)[0], dtype=float)
     dof = max(system.rows - rank, 1)
     chi2 = system.objective(free) / dof
     if method in ("ols", "wls") or _feasible(free[:10], method, ellipsoid, com_box):
@@ -244,13 +248,14 @@ def solve(
     else:
         x, status = _solve_sdp(system.r, system.z, method, ellipsoid, com_box)
     elapsed = time.perf_counter() - start
-    covariance = samples = None
+    covariance: Array | None = None
+    samples: Array | None = None
     if rank == p:
-        covariance = chi2 * np.linalg.inv(system.r.T @ system.r)
+        covariance = np.asarray(chi2 * np.linalg.inv(system.r.T @ system.r), dtype=float)
         active = system.objective(x) - system.objective(free) > 1e-3 * chi2
         if method in ("sdp", "lmi") and active and bootstrap > 0:
             samples = _bootstrap(system, x, chi2, method, ellipsoid, com_box, bootstrap)
-            covariance = np.cov(samples, rowvar=False)
+            covariance = np.asarray(np.cov(samples, rowvar=False), dtype=float)
     phi = x[:10]
     payload = InertialParameters.from_phi(phi) if phi[9] > 0 else None
     spread = None

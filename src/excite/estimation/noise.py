@@ -120,8 +120,13 @@ def _nonnegative_line(w: Array, s: Array, r: Array) -> tuple[float, float]:
 class RegressorRows(Protocol):
     """Rows of a payload problem, sample-major (row t*n + j is joint j at sample t)."""
 
-    tau: Array  # (T, n) load torques tau_L, N m
-    scale: Array  # (T, n) torque scale s of the noise model, N m
+    @property
+    def tau(self) -> Array:
+        """(T, n) load torques tau_L, N m."""
+
+    @property
+    def scale(self) -> Array:
+        """(T, n) torque scale s of the noise model, N m."""
 
     def regressor(self, samples: slice) -> Array:
         """The regressor rows (len * n, p) of these samples; the first 10 columns are Y_L."""
@@ -190,7 +195,7 @@ def estimate_noise_aware(
     else:
         model = None
         for _ in range(iterations):
-            sigma = None if model is None else model.sigma(rows.scale)
+            sigma: Array | None = None if model is None else model.sigma(rows.scale)
             est = solve(weighted_system(rows, sigma), method, ellipsoid, com_box, uncertainty=False)
             x = np.concatenate([est.phi, est.extra])
             model = TorqueNoise.fit(residuals(rows, x), rows.scale, model)

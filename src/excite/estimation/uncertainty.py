@@ -97,15 +97,13 @@ def spread_from_samples(phi: Array, samples: Array, method: str) -> PayloadUncer
     mass, com, inertia = (x[0] for x in _derived(phi[None, :]))
     good = samples[:, 9] > 0
     if good.mean() < 0.95:  # a mass this uncertain identifies nothing
-        inf = lambda v: np.full(np.shape(v), np.inf)  # noqa: E731
-        return PayloadUncertainty(
-            *(
-                Spread(np.asarray(v), inf(v), -inf(v), inf(v), float("inf"))
-                for v in (mass, com, inertia)
-            ),
-            method=method,
-            samples=len(samples),
-        )
+        unbounded = [
+            Spread(np.asarray(v), np.full(np.shape(v), np.inf), np.full(np.shape(v), -np.inf),
+                   np.full(np.shape(v), np.inf), float("inf"))
+            for v in (mass, com, inertia)
+        ]  # fmt: skip
+        mass_s, com_s, inertia_s = unbounded
+        return PayloadUncertainty(mass_s, com_s, inertia_s, method, len(samples))
     s_mass, s_com, s_inertia = _derived(samples[good])
     gyration = float(np.sqrt(max(np.trace(inertia), 0.0) / (2.0 * mass)))
     return PayloadUncertainty(
