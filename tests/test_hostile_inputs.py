@@ -204,7 +204,7 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
         (["design", "--q0", "0,0,9,0,0,0"], "outside joint 'joint3' limits"),
         (["design", "--q0", "nan,0,0,0,0,0"], "NaN"),
         (["plan", "--q0", Q0, "--budget-ms", "-5"], "budget_ms must be positive"),
-        (["plan", "--q0", Q0, "--budget-ms", "nan"], "budget_ms must be positive"),
+        (["plan", "--q0", Q0, "--budget-ms", "nan"], "--budget-ms: must be a finite number"),
         (["plan", "--q0", Q0, "--out", "t.csv", "--rate", "1e9"], "rate"),
         (["plan", "--q0", Q0, "--out", "t.xlsx"], "must end in"),
         (["plan", "--q0", Q0, "--plot", "plot.txt"], "cannot draw"),

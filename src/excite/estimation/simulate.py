@@ -42,8 +42,11 @@ class NoiseModel:
             raise InvalidValueError(
                 f"unknown noise model {self.kind!r}; use paper, load, absolute or none"
             )
-        if np.any(np.asarray(self.level) < 0):
-            raise InvalidValueError("noise level must be >= 0")
+        level = np.asarray(self.level, dtype=float)
+        if level.ndim > 1 or not np.all(np.isfinite(level)) or np.any(level < 0):
+            raise InvalidValueError(
+                f"noise level must be finite and >= 0 (one value, or one per joint), got {self.level}"
+            )
 
 
 @dataclass(frozen=True)
@@ -74,14 +77,19 @@ def simulate_torques(
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     links = inverse_dynamics(model, q, dq, ddq)
     true = inverse_dynamics(model.with_payload(payload), q, dq, ddq)
+    level = np.asarray(noise.level, dtype=float)
+    if level.size not in (1, model.n_joints):
+        raise InvalidValueError(
+            f"the noise takes one level or {model.n_joints} (one per joint), got {level.size}"
+        )
     if noise.kind == "none":
         return TorqueMeasurement(true.copy(), true, links)
     if noise.kind == "paper":
-        std = noise.level * np.abs(true)
+        std = level * np.abs(true)
     elif noise.kind == "load":
-        std = noise.level * np.abs(true - links)
+        std = level * np.abs(true - links)
     else:
-        std = np.broadcast_to(np.asarray(noise.level, dtype=float), true.shape)
+        std = np.broadcast_to(level, true.shape)
     return TorqueMeasurement(true + std * gen.standard_normal(true.shape), true, links)
 
 
