@@ -18,7 +18,7 @@ import pytest
 from conftest import assert_feasible
 from excite.cli import main
 from excite.dynamics import payload_regressor
-from excite.estimation import relative_error
+from excite.estimation import payload_error, relative_error
 from excite.estimation.simulate import DEMO_PAYLOAD
 from excite.trajectory import Limits
 
@@ -111,7 +111,7 @@ def test_demo_prints_table_and_writes_figures(tmp_path, capsys):
 
     assert main(["demo", "--seed", "1", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "true vs estimated" in out and "relative error" in out
+    assert "true vs estimated" in out and "95 % interval" in out and "the paper's metric" in out
     for name in ("trajectory.png", "estimate.png"):
         data = (tmp_path / name).read_bytes()
         assert len(data) > 10_000 and data[:8] == b"\x89PNG\r\n\x1a\n"
@@ -126,8 +126,20 @@ def test_demo_prints_table_and_writes_figures(tmp_path, capsys):
     assert f == pytest.approx(result.trajectory.f, abs=5e-3)
     true_mass, mass = printed(r"\bmass\b[^\d\n]*{n}\W+{n}", out)
     assert true_mass == 2.0 and mass == pytest.approx(result.estimate.payload.mass, abs=5e-5)
-    (percent,) = printed(r"\|\|phi\|\| = {n} %", out)
+    flat = " ".join(out.split())
+    (percent,) = printed(r"\|\|phi\|\| = {n} %", flat)
     assert percent == pytest.approx(100 * result.relative_error, abs=5e-3)
+    mass_pct, com_mm, inertia_pct = printed(
+        r"errors: mass {n} %, COM {n} mm, inertia about the COM {n} %", flat
+    )
+    err = payload_error(result.estimate.phi, result.payload.to_phi())
+    assert (mass_pct, com_mm) == (
+        pytest.approx(err.mass_pct, abs=5e-3),
+        pytest.approx(err.com_mm, abs=5e-3),
+    )
+    assert inertia_pct == pytest.approx(err.inertia_com_pct, abs=0.05)
+    low, high = printed(r"mass \(kg\)[^\d\n]*[\d.]+\W+[\d.]+\W+{n} \.\. {n}", out)
+    assert low < result.estimate.payload.mass < high
     assert result.relative_error < 0.05
 
 

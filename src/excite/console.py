@@ -277,28 +277,44 @@ def print_demo(console: Any, result: DemoResult) -> int:
     if hat is None:
         console.print("[red]the estimate has no positive mass[/red]")
         return 1
+    spread = est.uncertainty
     table = _table(
-        f"payload: true vs estimated (in {robot.payload_frame})",
-        ("quantity", "true", "estimated", "error"),
+        f"payload: true vs estimated (in {robot.payload_frame}; inertia about the COM)",
+        ("quantity", "true", "estimated", "95 % interval", "error"),
         "right",
     )
+    interval = lambda part, index, unit, f=".4g": (  # noqa: E731
+        f"{part.low[index] * unit:{f}} .. {part.high[index] * unit:{f}}"
+    )  # fmt: skip
     error = 100 * (hat.mass - true.mass) / true.mass
-    table.add_row("mass (kg)", f"{true.mass:.4f}", f"{hat.mass:.4f}", f"{error:+.2f} %")
+    mass_range = interval(spread.mass, (), 1.0) if spread else "-"
+    table.add_row("mass (kg)", f"{true.mass:.4f}", f"{hat.mass:.4f}", mass_range, f"{error:+.2f} %")
     for i, axis in enumerate("xyz"):
         t, h = 1e3 * true.com[i], 1e3 * hat.com[i]
-        table.add_row(f"COM {axis} (mm)", f"{t:.2f}", f"{h:.2f}", f"{h - t:+.2f} mm")
+        com_range = interval(spread.com, (i,), 1e3) if spread else "-"
+        table.add_row(f"COM {axis} (mm)", f"{t:.2f}", f"{h:.2f}", com_range, f"{h - t:+.2f} mm")
     for (i, j), name in zip(
         ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)),
         ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"),
         strict=True,
     ):
         t, h = true.inertia_com[i, j], hat.inertia_com[i, j]
-        table.add_row(f"{name} about COM (kg m²)", f"{t:.2e}", f"{h:.2e}", f"{h - t:+.1e}")
+        i_range = interval(spread.inertia_com, (i, j), 1.0, ".2e") if spread else "-"
+        table.add_row(f"{name} (kg m²)", f"{t:.2e}", f"{h:.2e}", i_range, f"{h - t:+.1e}")
     console.print(table)
+    from excite.estimation.accuracy import payload_error
+
+    err = payload_error(est.phi, true.to_phi())
     console.print(
-        f"relative error ||phi_hat - phi|| / ||phi|| = [bold]{100 * result.relative_error:.2f} %"
-        "[/bold] (paper metric)"
+        f"errors: mass [bold]{err.mass_pct:.2f} %[/bold], COM [bold]{err.com_mm:.2f} mm[/bold], "
+        f"inertia about the COM [bold]{err.inertia_com_pct:.1f} %[/bold]; "
+        f"||phi_hat - phi|| / ||phi|| = {100 * result.relative_error:.2f} % (the paper's metric, "
+        "dominated by the mass)"
     )
+    if spread is not None and spread.not_identified:
+        console.print(
+            f"[yellow]not identified at this noise level: {', '.join(spread.not_identified)}"
+        )
     for path in result.figures:
         console.print(f"wrote {path}")
     return 0

@@ -10,7 +10,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from excite.dynamics.regressor import payload_regressor
 from excite.estimation.accuracy import relative_error
-from excite.estimation.estimators import PayloadEstimate, estimate_payload
+from excite.estimation.estimators import PayloadEstimate
+from excite.estimation.noise import ArrayRows, estimate_noise_aware
 from excite.estimation.simulate import DEMO_PAYLOAD, NoiseModel, simulate_torques
 from excite.learning.planner import PlannedTrajectory, Planner
 from excite.rigid_body.inertia import InertialParameters
@@ -56,7 +57,8 @@ def run_demo(
         planner.robot, payload, q, dq, ddq, noise or NoiseModel("paper", 0.01), rng
     )
     y = payload_regressor(planner.robot, q, dq, ddq)
-    est = estimate_payload(y, measured.load.ravel(), method, n_joints=planner.robot.n_joints)  # type: ignore[arg-type]
+    rows = ArrayRows(y, measured.load, np.abs(measured.measured))  # noise model fitted (FGLS)
+    est, _ = estimate_noise_aware(rows, method)  # type: ignore[arg-type]
     figures: tuple[Path, ...] = ()
     if out_dir is not None:
         from excite.plots import plot_estimate, plot_trajectory
