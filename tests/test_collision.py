@@ -448,3 +448,17 @@ def test_rotation_from_rpy_is_the_urdf_convention():
     ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
     rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
     np.testing.assert_allclose(rotation_from_rpy([r, p, y]), rz @ ry @ rx, atol=1e-15)
+
+
+def test_the_shipped_model_plans_with_the_built_in_collision_bodies():
+    """Its file predates collision bodies; the stored UR5e (same content hash) gets them back."""
+    from excite.learning import Planner
+    from excite.robot import load_robot
+
+    robot = Planner.load().robot
+    builtin = load_robot("ur5e")
+    assert robot.content_hash == builtin.content_hash
+    assert robot.collision is not None
+    assert [c.name for c in robot.collision.capsules] == [
+        c.name for c in builtin.collision.capsules
+    ]

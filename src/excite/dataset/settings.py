@@ -18,6 +18,7 @@ from excite._validation import as_count
 from excite.dataset.sampling import SAMPLERS, Sampler
 from excite.exceptions import ExciteError, InvalidValueError, StoreError
 from excite.excitation.solver import SolverSettings
+from excite.robot.builtin import with_builtin_collision
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits
 from excite.trajectory.fourier import TrajectorySpec
@@ -153,7 +154,8 @@ class DatasetSettings:
     def from_meta(cls, meta: dict[str, Any]) -> DatasetSettings:
         """Inverse of :meth:`to_meta`; a missing or malformed entry raises StoreError."""
         try:
-            robot = RobotModel.from_dict(meta["robot_model"])
+            # a built-in robot stored before it had collision bodies gets them back (same hash)
+            robot = with_builtin_collision(RobotModel.from_dict(meta["robot_model"]))
             settings = cls(
                 robot=robot,
                 spec=TrajectorySpec(**meta["spec"]),
