@@ -3,6 +3,8 @@ the built-in arms' collision bodies, start checks, and the robot model's collisi
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -384,9 +386,9 @@ def test_existing_hashes_are_unchanged(ur5e, puma560):
     planner = Planner.load()
     assert planner.robot.content_hash == ur5e.content_hash
     assert "same content" in robot_mismatch("the shipped model", planner.robot, ur5e)
-    # written before the collision field: the built-in bodies can be put back
-    stored = planner.robot
-    assert stored.collision is None
+    # written before the collision field: the built-in bodies are put back on reading
+    assert planner.robot.collision is not None
+    stored = dataclasses.replace(planner.robot, collision=None)
     restored = with_builtin_collision(stored)
     assert restored.collision is not None and ur5e.collision is not None
     assert restored.collision.to_dict() == ur5e.collision.to_dict()
