@@ -244,15 +244,9 @@ def _joint_wrenches(rot, pos, link_phi, payload_phi, v, a):  # type: ignore[no-u
     return out
 
 
-@njit(**_JIT)
-def arm_torques_kernel(
-    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
-):  # type: ignore[no-untyped-def]
-    """Joint torques tau (C, n, N) for states (n, N) of the arm carrying each of C payloads
-    payload_phi (C, 10) in its last frame (a zero row: the bare arm)."""
-    rot, pos = _link_frames(place_r, place_p, axes, prismatic, q)
-    v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)
-    wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)
+@njit(inline="always", **_JIT)
+def _joint_torques(subspace, wrench):  # type: ignore[no-untyped-def]
+    """tau (C, n, N) = S_i^T f_i: each joint's motion subspace (n, 6) on its wrenches (C, n, 6, N)."""
     count, n, _, ns = wrench.shape
     tau = np.empty((count, n, ns))
     for c in range(count):
@@ -262,6 +256,19 @@ def arm_torques_kernel(
                 for r in range(6):
                     acc += subspace[i, r] * wrench[c, i, r, j]
                 tau[c, i, j] = acc
+    return tau
+
+
+@njit(**_JIT)
+def arm_torques_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
+):  # type: ignore[no-untyped-def]
+    """Joint torques tau (C, n, N) for states (n, N) of the arm carrying each of C payloads
+    payload_phi (C, 10) in its last frame (a zero row: the bare arm)."""
+    rot, pos = _link_frames(place_r, place_p, axes, prismatic, q)
+    v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)
+    wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)
+    tau = _joint_torques(subspace, wrench)
     return tau
 
 
@@ -328,14 +335,7 @@ def arm_torques_vjp_kernel(
     v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)
     wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)
     count, n, _, ns = wrench.shape
-    tau = np.empty((count, n, ns))
-    for c in range(count):
-        for i in range(n):
-            for j in range(ns):
-                acc = 0.0
-                for r in range(6):
-                    acc += subspace[i, r] * wrench[c, i, r, j]
-                tau[c, i, j] = acc
+    tau = _joint_torques(subspace, wrench)
     g, g_last, q_bar = _wrench_adjoints(rot, pos, subspace, wrench, weight)
     dq_bar = np.zeros((n, ns))
     ddq_bar = np.empty((n, ns))
