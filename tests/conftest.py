@@ -210,3 +210,16 @@ def to_pinocchio():
     from excite.testing import to_pinocchio
 
     return to_pinocchio
+
+
+# Limits as data sets and model files recorded them before torque limits were a constraint
+# (format 2; the shipped model among them).
+LIMITS_BEFORE_TORQUE_CONSTRAINTS = {
+    "q_range": np.pi / 4,
+    "dq_max": None,
+    "ddq_max": 4.0,
+    "use_robot_limits": True,
+    "zero_initial_acceleration": False,
+    "torque_payload_mass": None,
+    "torque_payload_radius": 0.1,
+}

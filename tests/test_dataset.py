@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from conftest import LIMITS_BEFORE_TORQUE_CONSTRAINTS
 from excite.cli import main
 from excite.dataset import (
     DatasetSettings,
@@ -937,15 +938,7 @@ def _as_version_2(path: Path) -> None:
     recorded the old way, no safety entry."""
     db = sqlite3.connect(path)
     db.execute("ALTER TABLE instances DROP COLUMN torque_ratio")
-    old_limits = {
-        "q_range": np.pi / 4,
-        "dq_max": None,
-        "ddq_max": 4.0,
-        "use_robot_limits": True,
-        "zero_initial_acceleration": False,
-        "torque_payload_mass": None,
-        "torque_payload_radius": 0.1,
-    }
+    old_limits = LIMITS_BEFORE_TORQUE_CONSTRAINTS
     with db:
         db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(2),))
         db.execute("UPDATE meta SET value = ? WHERE key = 'limits'", (json.dumps(old_limits),))

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from conftest import LIMITS_BEFORE_TORQUE_CONSTRAINTS
 from excite.exceptions import (
     ExciteError,
     InfeasibleLimitsError,
@@ -523,15 +524,7 @@ def test_limits_of_an_earlier_version_read_as_what_they_meant(ur5e):
     """Data sets and model files made before torque limits were a constraint (the shipped
     model among them) record 'torque_payload_mass'; they read as the paper setting, or as
     torque limits with that mass."""
-    old = {
-        "q_range": np.pi / 4,
-        "dq_max": None,
-        "ddq_max": 4.0,
-        "use_robot_limits": True,
-        "zero_initial_acceleration": False,
-        "torque_payload_mass": None,
-        "torque_payload_radius": 0.1,
-    }
+    old = LIMITS_BEFORE_TORQUE_CONSTRAINTS
     assert Limits.from_dict(old) == Limits.paper()
     heavy = Limits.from_dict({**old, "torque_payload_mass": 3.0, "torque_payload_radius": 0.2})
     assert heavy.torque_limits and heavy.max_payload == 3.0 and heavy.payload_radius == 0.2
