@@ -17,12 +17,22 @@ import subprocess
 import sys
 from typing import Any
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 # nogil: the kernels touch no Python objects; releasing the GIL spares the other threads of a
 # Dask worker (its event loop) from stalling the solve.
 FAST = {"cache": True, "fastmath": True, "error_model": "numpy", "nogil": True}
 EXACT = {"cache": True, "error_model": "numpy", "nogil": True}
 _CHILD = "EXCITE_KERNEL_WARMUP"
 _warmed: set[str] = set()  # kernel modules this process has warmed (or is warming)
+
+
+def kernel_array(value: ArrayLike, dtype: Any = None) -> NDArray[Any]:
+    """A fresh, writable, C-ordered copy for a kernel argument: one array type whatever the
+    input's flags (a frozen model array is read-only here, writable once unpickled in a worker;
+    a transposed slice may or may not be contiguous), so no second specialisation compiles."""
+    return np.array(value, dtype=dtype, order="C")
 
 
 def _cache_is_cold(kernel: Any) -> bool:

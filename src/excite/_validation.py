@@ -35,6 +35,15 @@ def as_float_array(
     return arr
 
 
+def frozen_float_array(
+    value: ArrayLike, name: str, shape: tuple[int | None, ...] | None = None
+) -> NDArray[np.float64]:
+    """:func:`as_float_array` as a read-only copy: freezing never touches the caller's array."""
+    arr = np.array(as_float_array(value, name, shape))
+    arr.setflags(write=False)
+    return arr
+
+
 def as_batch(value: ArrayLike, name: str, n: int) -> NDArray[np.float64]:
     """Return ``value`` as a finite float array of shape (..., n)."""
     arr = as_float_array(value, name)

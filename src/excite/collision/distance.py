@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._jit import kernel_array
 from excite._validation import as_batch
 from excite.collision.environment import FLOOR, Environment
 from excite.exceptions import CollisionError
@@ -65,7 +66,7 @@ class CollisionModel:
         n, n_pairs = self.robot.n_joints, len(self.pairs)
         arr = as_batch(q, "q", n)
         batch = arr.shape[:-1]
-        flat = np.ascontiguousarray(arr.reshape(-1, n))
+        flat = kernel_array(arr.reshape(-1, n))
         count = len(flat)
         dist = np.empty((count, n_pairs))
         g = np.empty((count, n_pairs, n) if grad else (1, 1, n))
@@ -160,9 +161,9 @@ def collision_model(robot: RobotModel, environment: Environment | None = None) -
         np.array([c.a for c in caps], dtype=float).reshape(-1, 3),
         np.array([c.b for c in caps], dtype=float).reshape(-1, 3),
         np.array([c.radius for c in caps], dtype=float),
-        np.ascontiguousarray(index[:, 0]),
-        np.ascontiguousarray(index[:, 1]),
-        np.ascontiguousarray(index[:, 2]),
+        kernel_array(index[:, 0]),
+        kernel_array(index[:, 1]),
+        kernel_array(index[:, 2]),
         0.0 if env.floor_z is None else float(env.floor_z),
         np.array([b.rotation for b in boxes], dtype=float).reshape(-1, 3, 3),
         np.array([b.position for b in boxes], dtype=float).reshape(-1, 3),

@@ -12,6 +12,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._jit import kernel_array
 from excite.dynamics.inverse import inverse_dynamics
 from excite.dynamics.regressor import payload_regressor
 from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
@@ -109,9 +110,7 @@ class LogRows:
     friction: Friction = "none"
 
     def regressor(self, samples: slice) -> Array:
-        q, dq, ddq = (
-            np.ascontiguousarray(x[samples]) for x in (self.log.q, self.log.dq, self.log.ddq)
-        )
+        q, dq, ddq = (kernel_array(x[samples]) for x in (self.log.q, self.log.dq, self.log.ddq))
         y = payload_regressor(self.model, q, dq, ddq)
         if self.friction == "none":
             return y

@@ -16,7 +16,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._jit import ensure_warm
+from excite._jit import ensure_warm, kernel_array
 from excite.dynamics.regressor import kernel_arrays
 from excite.exceptions import InvalidValueError, ShapeError
 from excite.excitation import _kernels
@@ -100,7 +100,7 @@ class ExcitationObjective:
         ensure_warm("excite.excitation.objective", _kernels.objective_kernel)
         self._kernel_args = kernel_arrays(model)
         self._scale = np.ones(10) if self.column_scale is None else self.column_scale
-        self._basis_t = np.ascontiguousarray(self.spec.basis().transpose(0, 2, 1))  # (3, 2K, N)
+        self._basis_t = kernel_array(self.spec.basis().transpose(0, 2, 1))  # (3, 2K, N)
         n, k = model.n_joints, self.spec.n_harmonics
         self.n_variables = 2 * k * (n if per_joint else 1)
         # x -> per-joint coefficients (n, 2K) [A_1..A_K, B_1..B_K] by one gather.

@@ -24,6 +24,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._jit import kernel_array
 from excite.trajectory.fourier import TrajectorySpec
 
 Array = NDArray[np.float64]
@@ -44,8 +45,8 @@ class TimeGrid:
         size = spec.n_samples * self.oversample
         self.t = np.arange(size) * (spec.duration / size)
         self.basis = spec.basis(self.t)  # (3, T, 2K)
-        self._stacked_t = np.ascontiguousarray(self.basis.reshape(3 * size, -1).T)  # (2K, 3T)
-        self._basis_t = np.ascontiguousarray(self.basis.transpose(0, 2, 1))  # (3, 2K, T)
+        self._stacked_t = kernel_array(self.basis.reshape(3 * size, -1).T)  # (2K, 3T)
+        self._basis_t = kernel_array(self.basis.transpose(0, 2, 1))  # (3, 2K, T)
 
     @cached_property
     def samples(self) -> TimeGrid:

@@ -19,7 +19,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from excite._jit import ensure_warm
+from excite._jit import ensure_warm, kernel_array
 from excite.dynamics.inverse import motion_subspaces
 from excite.dynamics.regressor import kernel_arrays
 from excite.excitation import _kernels
@@ -41,18 +41,18 @@ class TorqueLimit(PathConstraint):
     def __init__(self, model: RobotModel, mass: float, radius: float) -> None:
         ensure_warm("excite.excitation.torque", _kernels.arm_torques_kernel)
         self.model = model
-        self.payloads = np.ascontiguousarray(torque_payloads(mass, radius))
+        self.payloads = kernel_array(torque_payloads(mass, radius))
         self._args = (
             *kernel_arrays(model),
-            np.ascontiguousarray(motion_subspaces(model)),
-            np.ascontiguousarray(model.link_phi, dtype=float),
+            kernel_array(motion_subspaces(model)),
+            kernel_array(model.link_phi, dtype=float),
         )
         self.limited = np.flatnonzero(np.isfinite(model.tau_max))
         self._inverse = 1.0 / np.asarray(model.tau_max)[self.limited]
 
     def torques(self, q: Array, dq: Array, ddq: Array) -> Array:
         """Joint torques (C, T, n), N m, at states (T, n) for each payload variant."""
-        flat = [np.ascontiguousarray(s.T) for s in (q, dq, ddq)]
+        flat = [kernel_array(s.T) for s in (q, dq, ddq)]
         tau = _kernels.arm_torques_kernel(*self._args, self.payloads, *flat)
         return np.asarray(tau).transpose(0, 2, 1)
 
@@ -63,11 +63,11 @@ class TorqueLimit(PathConstraint):
         return g.reshape(-1, g.shape[-1]).T
 
     def values(self, q: Array, dq: Array, ddq: Array) -> Array:
-        flat = [np.ascontiguousarray(s.T) for s in (q, dq, ddq)]
+        flat = [kernel_array(s.T) for s in (q, dq, ddq)]
         return self._margins(_kernels.arm_torques_kernel(*self._args, self.payloads, *flat))
 
     def values_and_vjp(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, VJP]:
-        flat = [np.ascontiguousarray(s.T) for s in (q, dq, ddq)]
+        flat = [kernel_array(s.T) for s in (q, dq, ddq)]
         g = self._margins(_kernels.arm_torques_kernel(*self._args, self.payloads, *flat))
         count, n, limited = self.payloads.shape[0], self.model.n_joints, self.limited.size
 
@@ -123,7 +123,7 @@ def _real_dft(n: int) -> Array:
     """[cos | sin] (n, 2 (n // 2 + 1)): samples (S, n) times it give the real and imaginary
     parts (up to sign) of their rfft."""
     angle = 2.0 * np.pi * np.outer(np.arange(n), np.arange(n // 2 + 1)) / n
-    return np.ascontiguousarray(np.hstack([np.cos(angle), np.sin(angle)]))
+    return kernel_array(np.hstack([np.cos(angle), np.sin(angle)]))
 
 
 def _dense_peaks(series: Array, oversample: int, omega: float, duration: float) -> float | None:
@@ -164,8 +164,8 @@ def warm() -> None:
     model = ur5e()
     args = (
         *kernel_arrays(model),
-        np.ascontiguousarray(motion_subspaces(model)),
-        np.ascontiguousarray(model.link_phi, dtype=float),
+        kernel_array(motion_subspaces(model)),
+        kernel_array(model.link_phi, dtype=float),
     )
     q = np.zeros((model.n_joints, 4))
     payloads = np.zeros((3, 10))

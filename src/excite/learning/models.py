@@ -22,6 +22,8 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from excite._jit import kernel_array
+
 Array = NDArray[np.float64]
 
 
@@ -239,7 +241,7 @@ class GaussianProcess(_MultiOutput, RegressorMixin, BaseEstimator):
         coefficients times signal variance and output scale (O, M)."""
         inv_sq = (1.0 / self.length_scales_**2).T
         self.online_terms_ = tuple(
-            np.ascontiguousarray(a, dtype=float)
+            kernel_array(a, dtype=float)
             for a in (
                 self.x_train_.T,
                 inv_sq,
@@ -254,7 +256,7 @@ class GaussianProcess(_MultiOutput, RegressorMixin, BaseEstimator):
         from excite.learning._kernels import se_exponents, weighted_sums
 
         x_train_t, inv_sq, half_norms, weights = self.online_terms_
-        k = se_exponents(np.ascontiguousarray(x, dtype=float), x_train_t, inv_sq, half_norms)
+        k = se_exponents(kernel_array(x, dtype=float), x_train_t, inv_sq, half_norms)
         np.exp(k, out=k)
         return weighted_sums(weights, k, self.y_mean_)
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_float_array
+from excite._validation import as_float_array, frozen_float_array
 from excite.exceptions import PhysicalConsistencyError
 from excite.rigid_body.spatial import inertia_from_vector, vector_from_inertia
 
@@ -41,13 +41,11 @@ class InertialParameters:
         mass = float(as_float_array(self.mass, "mass", ()))
         if mass < 0:
             raise PhysicalConsistencyError(f"mass must be >= 0 kg, got {mass:g}")
-        com = as_float_array(self.com, "com", (3,))
-        inertia = as_float_array(self.inertia_com, "inertia_com", (3, 3))
+        com = frozen_float_array(self.com, "com", (3,))
+        inertia = frozen_float_array(self.inertia_com, "inertia_com", (3, 3))
         if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12):
             raise PhysicalConsistencyError("inertia_com must be symmetric")
         for field, value in (("mass", mass), ("com", com), ("inertia_com", inertia)):
-            if isinstance(value, np.ndarray):
-                value.setflags(write=False)
             object.__setattr__(self, field, value)
 
     @classmethod

@@ -51,7 +51,7 @@ class Limits:
 
     def __post_init__(self) -> None:
         for name in ("q_range", "dq_max", "ddq_max"):
-            value = np.asarray(getattr(self, name), dtype=float)
+            value = np.array(getattr(self, name), dtype=float)  # a copy: frozen below
             if value.ndim > 1 or np.any(np.isnan(value)) or np.any(value <= 0):
                 raise InvalidValueError(
                     f"{name} must be positive (scalar or one per joint), got {value}"

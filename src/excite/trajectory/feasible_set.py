@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._jit import kernel_array
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import (
     Bounds,
@@ -51,7 +52,7 @@ class FeasibleSet:
         self.pairs = self.groups * self.spec.n_harmonics
         self.n_variables = 2 * self.pairs
         self._static = static_bounds(model, self.limits)
-        self._weights = np.ascontiguousarray(constraint_weights(self.spec).T)  # (K, 3)
+        self._weights = kernel_array(constraint_weights(self.spec).T)  # (K, 3)
         zero_acc = self.limits.zero_initial_acceleration
         self._projectors = {
             m: equality_projector(self.spec, m, zero_acc) for m in ("paper", "euclidean")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_float_array
+from excite._validation import as_float_array, frozen_float_array
 from excite.exceptions import InvalidValueError, ShapeError
 
 Array = NDArray[np.float64]
@@ -90,14 +90,12 @@ class Amplitudes:
     B: Array
 
     def __post_init__(self) -> None:
-        a = as_float_array(self.A, "A")
-        b = as_float_array(self.B, "B")
+        a = frozen_float_array(self.A, "A")
+        b = frozen_float_array(self.B, "B")
         if a.shape != b.shape or a.ndim not in (1, 2) or a.shape[-1] == 0:
             raise ShapeError(
                 f"A and B must both have shape (K,) or (n, K), got {a.shape} and {b.shape}"
             )
-        a.setflags(write=False)
-        b.setflags(write=False)
         object.__setattr__(self, "A", a)
         object.__setattr__(self, "B", b)
 
@@ -159,7 +157,7 @@ class FourierTrajectory:
     amplitudes: Amplitudes
 
     def __post_init__(self) -> None:
-        q0 = as_float_array(self.q0, "q0")
+        q0 = frozen_float_array(self.q0, "q0")
         if q0.ndim != 1:
             raise ShapeError(f"q0 must have shape (n,), got {q0.shape}")
         if self.amplitudes.n_harmonics != self.spec.n_harmonics:
@@ -167,7 +165,6 @@ class FourierTrajectory:
                 f"amplitudes have K={self.amplitudes.n_harmonics}, spec has K={self.spec.n_harmonics}"
             )
         self.amplitudes.coefficients(q0.size)  # validates the per-joint row count
-        q0.setflags(write=False)
         object.__setattr__(self, "q0", q0)
 
     @property

@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._jit import kernel_array
 from excite.exceptions import InvalidValueError
 from excite.trajectory.constraints import Bounds, constraint_weights, equality_matrix
 from excite.trajectory.fourier import Amplitudes, TrajectorySpec
@@ -36,7 +37,7 @@ def equality_projector(
     k = spec.n_harmonics
     if zero_initial_acceleration or method == "euclidean":
         e = equality_matrix(spec, zero_initial_acceleration)
-        return np.ascontiguousarray(np.eye(2 * k) - e.T @ np.linalg.solve(e @ e.T, e))
+        return kernel_array(np.eye(2 * k) - e.T @ np.linalg.solve(e @ e.T, e))
     kk = np.arange(1, k + 1, dtype=float)
     out = np.zeros((2 * k, 2 * k))
     out[:k, :k] = np.eye(k) - np.outer(kk, np.ones(k)) / kk.sum()
@@ -50,7 +51,7 @@ def group_rhs(bounds: Bounds | None, per_joint: bool) -> Array:
     if bounds is None:
         return np.full((1, 3), np.inf)
     if per_joint:
-        return np.ascontiguousarray(bounds.stacked().T)
+        return kernel_array(bounds.stacked().T)
     return np.array([[bounds.q_range.min(), bounds.dq_max.min(), bounds.ddq_max.min()]])
 
 
@@ -70,11 +71,11 @@ def project_vectors(
 
     rows = rhs if rhs.shape[0] == groups else np.broadcast_to(rhs, (groups, 3))
     return remark2_batch(  # type: ignore[no-any-return]
-        np.ascontiguousarray(xs, dtype=float),
+        kernel_array(xs, dtype=float),
         groups,
         projector,
         weights,
-        np.ascontiguousarray(rows, dtype=float),
+        kernel_array(rows, dtype=float),
         allow_up,
     )
 
@@ -102,7 +103,7 @@ def project(
         )
     out = project_vectors(
         amplitudes.vector[None, :],
-        np.ascontiguousarray(constraint_weights(spec).T),
+        kernel_array(constraint_weights(spec).T),
         groups,
         equality_projector(spec, method, zero_acc),
         group_rhs(bounds, amplitudes.per_joint),
