@@ -12,8 +12,9 @@ where every d stays >= the environment's clearance.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from functools import lru_cache
+import warnings
+from dataclasses import dataclass, field, replace
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -23,10 +24,12 @@ from excite._jit import kernel_array
 from excite._validation import as_batch
 from excite.collision.environment import FLOOR, Environment
 from excite.exceptions import CollisionError
+from excite.robot.geometry import ALWAYS_NEAR, always_near_pairs
 from excite.robot.model import RobotModel, check_q0
 
 Array = NDArray[np.float64]
 _SELF, _FLOOR, _BOX = 0, 1, 2  # pair kinds, as in _kernels
+NEVER_CLEAR_SAMPLES = 2000  # random configurations that look for a floor or box pair's room
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,12 +49,14 @@ class Clearance:
 class CollisionModel:
     """The pairs checked for ``robot`` in ``environment`` (build it with
     :func:`collision_model`). ``pairs``: (P,) pairs of body names, the robot's body first, then
-    a robot body, 'floor' or a box name."""
+    a robot body, 'floor' or a box name. never_clear: the floor and box pairs left unchecked
+    because no configuration brings them the clearance apart (a warning names them)."""
 
     robot: RobotModel
     environment: Environment
     pairs: tuple[tuple[str, str], ...]
     _arrays: tuple[Any, ...] = field(repr=False)
+    never_clear: tuple[tuple[str, str], ...] = ()
 
     @property
     def clearance(self) -> float:
@@ -73,6 +78,44 @@ class CollisionModel:
         w = np.empty((count, n_pairs, 2, 3) if points else (1, 1, 2, 3))
         distance_kernel(*self._arrays[:4], flat, *self._arrays[4:], grad, points, dist, g, w)
         return dist, g, w, batch
+
+    def subset(self, pairs: ArrayLike) -> CollisionModel:
+        """The same checks for the pairs with indices ``pairs`` only, in that order."""
+        index = np.asarray(pairs, dtype=np.int64).reshape(-1)
+        a = self._arrays
+        chosen = tuple(kernel_array(a[k][index]) for k in (8, 9, 10))  # kind, first, second
+        names = tuple(self.pairs[int(i)] for i in index)
+        return CollisionModel(
+            self.robot, self.environment, names, (*a[:8], *chosen, *a[11:]), self.never_clear
+        )
+
+    @cached_property
+    def rate_bounds(self) -> Array:
+        """(P, n): |d/dt d_p| <= rate_bounds @ |dq| for every pair p at every configuration, in
+        m per rad (m per m for a prismatic joint). A joint changes a pair's distance only by
+        moving one body relative to the other: for a self pair, the joints between their frames
+        (moving the farther body), for the floor or a box, every joint before the body's frame.
+        A revolute joint i moves a point at most |dq_i| times its distance from the joint, which
+        is at most the joint offsets after it plus the body's farthest point and radius."""
+        a = self._arrays
+        n = self.robot.n_joints
+        frame, cap_a, cap_b, radius, kind, first, second = a[4:11]
+        offsets = np.linalg.norm(a[1], axis=1)  # (n,): joint i + 1's origin from joint i's
+        extent = np.maximum(np.linalg.norm(cap_a, axis=1), np.linalg.norm(cap_b, axis=1))
+        extent = extent + radius
+        out = np.zeros((len(kind), n))
+        for p in range(len(kind)):
+            body, base = int(first[p]), 0
+            if kind[p] == _SELF:
+                body, near = int(first[p]), int(second[p])
+                if frame[near] > frame[body]:
+                    body, near = near, body
+                base = int(frame[near])
+            f = int(frame[body])
+            for i in range(base, f):  # joint i lies between frames i and i + 1
+                reach = float(np.sum(offsets[i + 1 : f])) + float(extent[body])
+                out[p, i] = 1.0 if self.robot.prismatic[i] else reach
+        return out
 
     def distances(self, q: ArrayLike, gradient: bool = True) -> tuple[Array, Array | None]:
         """Signed distances d (..., P), m, of every pair for configurations q (..., n), rad or
@@ -113,16 +156,24 @@ def _floor_invariant(robot: RobotModel) -> bool:
 
 
 def _pair_list(robot: RobotModel, environment: Environment) -> list[tuple[int, int, int, str, str]]:
-    """(kind, first, second, name, name) of every checked pair, in order: self, floor, boxes."""
+    """(kind, first, second, name, name) of every checked pair, in order: self, floor, boxes.
+    A clearance above the geometry's ALWAYS_NEAR also allows the pairs no motion brings that
+    far apart (they could never keep it)."""
     geometry = robot.collision
     if geometry is None:
         return []
     caps = geometry.capsules
+    never_apart: set[tuple[str, str]] = set()
+    if environment.clearance > ALWAYS_NEAR:
+        arrays = (robot.placements, robot.axes, robot.prismatic, robot.q_min, robot.q_max)
+        never_apart = always_near_pairs(caps, *arrays, threshold=environment.clearance)
     out = [
         (_SELF, i, j, a.name, b.name)
         for i, a in enumerate(caps)
         for j, b in enumerate(caps)
-        if i < j and not geometry.allows(a.name, b.name)
+        if i < j
+        and not geometry.allows(a.name, b.name)
+        and tuple(sorted((a.name, b.name))) not in never_apart
     ]
     if environment.floor_z is not None:
         skip_first = _floor_invariant(robot)
@@ -169,7 +220,35 @@ def collision_model(robot: RobotModel, environment: Environment | None = None) -
         np.array([b.position for b in boxes], dtype=float).reshape(-1, 3),
         0.5 * np.array([b.size for b in boxes], dtype=float).reshape(-1, 3),
     )
-    return CollisionModel(robot, env, tuple((p[3], p[4]) for p in pairs), arrays)
+    full = CollisionModel(robot, env, tuple((p[3], p[4]) for p in pairs), arrays)
+    never = _never_clear(full)
+    if not never.any():
+        return full
+    unkept = tuple(pair for pair, skip in zip(full.pairs, never, strict=True) if skip)
+    names = ", ".join(f"{a} and {'the floor' if b == FLOOR else repr(b)}" for a, b in unkept)
+    warnings.warn(
+        f"robot {robot.name!r}: not checked, as no motion in the joint ranges brings them "
+        f"{1e3 * env.clearance:.0f} mm apart (their collision bodies): {names}",
+        stacklevel=2,
+    )
+    return replace(full.subset(np.flatnonzero(~never)), never_clear=unkept)
+
+
+def _never_clear(model: CollisionModel, samples: int = NEVER_CLEAR_SAMPLES) -> NDArray[np.bool_]:
+    """(P,): the floor and box pairs whose distance stays below the clearance at every one of
+    ``samples`` random configurations in the joint ranges (+-pi where a joint has none)."""
+    robot = model.robot
+    env_pair = np.array(
+        [b == FLOOR or b in {x.name for x in model.environment.boxes} for _, b in model.pairs],
+        dtype=bool,
+    )
+    if not env_pair.any():
+        return np.zeros(len(model.pairs), dtype=bool)
+    low = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
+    high = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
+    q = np.random.default_rng(0).uniform(low, high, (samples, robot.n_joints))
+    d, _ = model.distances(q, False)
+    return env_pair & (np.max(d, axis=0, initial=-np.inf) < model.clearance)
 
 
 def min_clearance(robot: RobotModel, environment: Environment | None, q: ArrayLike) -> Clearance:

@@ -169,8 +169,9 @@ UR5E_BODIES = [
     ("wrist_3", 6, (0.0, 0.0, -0.0996), (0.0, 0.0, -0.045), 0.05),
 ]
 # wrist_1 (frame 4) lies in a plane through joint 5's axis and wrist_3 (frame 6) in the
-# parallel plane d5 = 0.0997 m away, closer than their radii and the clearance in every pose.
-UR5E_ALWAYS_NEAR = (("wrist_1", "wrist_3"),)
+# parallel plane d5 = 0.0997 m away, closer than their radii and the clearance in every pose;
+# the upper arm swings past the base 0.138 m off its axis, 4-22 mm from its capsule.
+UR5E_ALWAYS_NEAR = (("wrist_1", "wrist_3"), ("base", "upper_arm"))
 
 
 def ur5e_collision() -> CollisionGeometry:
@@ -245,8 +246,9 @@ PUMA560_BODIES = [
     ("wrist", 5, (0.0, 0.0, -0.04), (0.0, 0.0, 0.04), 0.05),
     ("flange", 6, (0.0, 0.0, 0.0), (0.0, 0.0, 0.056), 0.04),
 ]
-# The wrist housing sits in the forearm's fork, and the flange starts at the wrist centre.
-PUMA560_ALWAYS_NEAR = (("forearm", "wrist"), ("flange", "forearm"))
+# The wrist housing sits in the forearm's fork, the flange starts at the wrist centre, and the
+# upper arm turns just above the pedestal.
+PUMA560_ALWAYS_NEAR = (("forearm", "wrist"), ("flange", "forearm"), ("base", "upper_arm"))
 
 
 def puma560_collision() -> CollisionGeometry:

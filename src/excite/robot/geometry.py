@@ -30,7 +30,9 @@ Array = NDArray[np.float64]
 Pair = tuple[str, str]
 
 DEFAULT_CLEARANCE = 0.02  # m: the default safety margin between bodies (also the environment's)
-ALWAYS_NEAR = DEFAULT_CLEARANCE  # m: a pair never farther apart than this is allowed by default
+# m: a pair never farther apart than this (1.5 x the default clearance) is allowed by default:
+# no motion could give it the clearance, so the bodies are structural neighbours
+ALWAYS_NEAR = 1.5 * DEFAULT_CLEARANCE
 DEFAULT_PAYLOAD_SIZE = 0.1  # m: diameter of the default payload sphere
 PAYLOAD_BODY = "payload"
 _GRID = {2: 36, 3: 16}  # grid points per joint for pairs 2 or 3 frames apart (farther: never)
