@@ -223,3 +223,37 @@ LIMITS_BEFORE_TORQUE_CONSTRAINTS = {
     "torque_payload_mass": None,
     "torque_payload_radius": 0.1,
 }
+
+
+def rest_check(model: Any, limits: Any = None) -> Any:
+    """q0 -> whether the arm can rest in q0 under ``limits`` (default: the defaults): clear of
+    the floor and itself, and holding its payload; one Problem 1 set-up shared by every call."""
+    from excite.exceptions import InvalidValueError
+    from excite.excitation import ExcitationObjective
+    from excite.excitation.problem import ExcitationProblem, path_constraints
+    from excite.trajectory import Limits, TrajectorySpec
+    from excite.trajectory.feasible_set import FeasibleSet
+
+    feasible = FeasibleSet(model, TrajectorySpec(), limits or Limits(), False)
+    path = path_constraints(model, feasible.spec, feasible.limits, False)
+    objective = ExcitationObjective(model, np.zeros(model.n_joints), feasible.spec)
+
+    def ok(q0: Any) -> bool:
+        try:
+            ExcitationProblem.start_at(objective, feasible, q0, path)
+        except InvalidValueError:  # CollisionError, StartConfigurationError
+            return False
+        return True
+
+    return ok
+
+
+def collision_free_draw(model: Any, draw: Any, limits: Any = None) -> np.ndarray:
+    """The first of ``draw()``'s start configurations where the arm can rest (see
+    :func:`rest_check`)."""
+    ok = rest_check(model, limits)
+    for _ in range(1000):
+        q0 = np.asarray(draw(), dtype=float)
+        if ok(q0):
+            return q0
+    raise AssertionError("no collision-free start in 1000 draws")

@@ -37,7 +37,7 @@ from excite.dataset import (
     joint_limit_region,
     sample_q0,
 )
-from excite.dataset.generation import Task, solve_task
+from excite.dataset.generation import Task, solve_task, usable_start
 from excite.exceptions import InvalidValueError, StoreError
 from excite.excitation import SolverSettings
 from excite.robot import load_robot
@@ -306,7 +306,7 @@ def test_meta_records_the_settings(model, reference):
     with DatasetStore.open(reference[0]) as store:
         meta = store.meta
         assert store.count() == N_REF and store.status_counts() == {"ok": N_REF}
-    assert meta["format"] == "excite-dataset" and meta["format_version"] == 3
+    assert meta["format"] == "excite-dataset" and meta["format_version"] == 4
     settings = store.settings
     assert settings == DatasetSettings.from_meta(meta)
     assert settings.solver == SOLVER and settings.spec == TrajectorySpec() and settings.seed == 0
@@ -320,7 +320,10 @@ def test_meta_records_the_settings(model, reference):
         "smooth_start": True,
         "torque_payload_kg": 5.0,
         "payload_radius_m": 0.1,
-        "min_clearance_m": None,
+        "min_clearance_m": 0.02,
+        "floor_z_m": 0.0,
+        "boxes": 0,
+        "payload_size_m": 0.1,
         "note": None,
     }
     assert meta["amplitude_columns"] == ["A_1", "A_2", "A_3", "B_1", "B_2", "B_3"]
@@ -368,7 +371,8 @@ def test_sobol_and_lhs_stay_in_the_region_and_are_reproducible(model, sampler, t
     ) as store:
         arrays = store.arrays(status=None)
         assert store.meta["sampler"] == sampler
-    np.testing.assert_array_equal(arrays["q0"], sample_q0(4, low, high, 7, sampler))
+    keep = usable_start(DatasetSettings.from_meta(store.meta))  # starts in collision: redrawn
+    np.testing.assert_array_equal(arrays["q0"], sample_q0(4, low, high, 7, sampler, keep))
     # these samplers depend on n, so a store is only resumed with the same n
     with pytest.raises(StoreError, match="other settings"):
         generate(model, 8, path, 7, solver=SOLVER, sampler=sampler, region=region, workers=1)
@@ -934,16 +938,42 @@ def test_invalid_arguments(model, tmp_path, kwargs, match):
 
 
 def _as_version_2(path: Path) -> None:
-    """Make a store look like one written before format 3: no torque_ratio column, the limits
-    recorded the old way, no safety entry."""
+    """Make a store look like one written before format 3: no torque_ratio or min_clearance
+    column, the limits recorded the old way, no safety entry."""
     db = sqlite3.connect(path)
     db.execute("ALTER TABLE instances DROP COLUMN torque_ratio")
+    db.execute("ALTER TABLE instances DROP COLUMN min_clearance")
     old_limits = LIMITS_BEFORE_TORQUE_CONSTRAINTS
     with db:
         db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(2),))
         db.execute("UPDATE meta SET value = ? WHERE key = 'limits'", (json.dumps(old_limits),))
         db.execute("DELETE FROM meta WHERE key = 'safety'")
     db.close()
+
+
+def test_a_version_3_store_is_read_and_resumed_in_its_own_layout(model, tmp_path):
+    """Format 3: torque ratios but no min_clearance column, limits without collisions (made
+    before collisions were avoided): read as such, resumed with those settings only."""
+    path = tmp_path / "v3.sqlite"
+    limits = Limits(collisions=False)
+    generate(model, 2, path, rng=0, limits=limits, solver=SOLVER, workers=1).close()
+    db = sqlite3.connect(path)
+    db.execute("ALTER TABLE instances DROP COLUMN min_clearance")
+    record = {k: v for k, v in limits.to_dict().items() if k not in ("collisions", "environment")}
+    record.pop("payload_size")
+    with db:
+        db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(3),))
+        db.execute("UPDATE meta SET value = ? WHERE key = 'limits'", (json.dumps(record),))
+    db.close()
+    with DatasetStore.open(path) as store:
+        assert store.meta["format_version"] == 3 and store.settings.limits == limits
+        old = store.arrays()
+        assert np.all(np.isnan(old["min_clearance"])) and np.all(old["torque_ratio"] > 0)
+    generate(model, 3, path, rng=0, limits=limits, solver=SOLVER, workers=1).close()
+    with DatasetStore.open(path) as store:
+        assert store.count() == 3 and store.meta["format_version"] == 3
+    with pytest.raises(StoreError, match="other settings"):  # the defaults avoid collisions
+        generate(model, 3, path, rng=0, solver=SOLVER, workers=1)
 
 
 def test_a_version_2_store_is_read_and_resumed_in_its_own_layout(model, tmp_path):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import excite
-from conftest import assert_feasible
+from conftest import assert_feasible, collision_free_draw
 from excite._json import dumps
 from excite.exceptions import (
     InfeasibleLimitsError,
@@ -47,7 +47,9 @@ def ur5e():
 
 @cache
 def q0_of(seed: int) -> np.ndarray:
-    return np.random.default_rng(1000 + seed).uniform(-np.pi / 4, np.pi / 4, 6)
+    """A start in the paper's box where the arm is clear of the floor and itself."""
+    rng = np.random.default_rng(1000 + seed)
+    return collision_free_draw(ur5e(), lambda: rng.uniform(-np.pi / 4, np.pi / 4, 6))
 
 
 @cache
@@ -115,7 +117,8 @@ def test_design_result_is_canonical_and_on_the_boundary(seed):
     assert res.amplitudes.A[0] >= 0
     # at an optimum some inequality is active (the criterion improves with larger motion)
     assert len(res.active) >= 1
-    assert set(res.active) <= {"range (14)", "velocity (15)", "acceleration (16)"}
+    limits = {"range (14)", "velocity (15)", "acceleration (16)", "torque", "clearance"}
+    assert set(res.active) <= limits
 
 
 def test_same_seed_same_result():
@@ -145,7 +148,7 @@ def test_per_joint_design():
     assert res.status in ("ok", "not_converged")
     assert_feasible_design(res, q0_of(0), Limits())
     assert res.amplitudes.A[0, 0] >= 0  # canonical branch: first joint's A_1
-    for name in res.active:
+    for name in set(res.active) - {"torque", "clearance"}:  # the path constraints: whole arm
         assert "joint" in name  # per-joint constraint names carry the joint index
     # more freedom than shared amplitudes: no worse than the shared design from the same q0
     assert res.f <= shared_result(0).f * (1 + 1e-6)
@@ -359,7 +362,7 @@ def test_a_nan_column_scale_is_an_invalid_value():
 @pytest.mark.parametrize("robot", ["ur5e", "puma560"])
 def test_design_result_to_dict_is_json_with_the_results_values(robot):
     model = load_robot(robot)
-    q0 = np.array([0.1, 0.2, 0.3, 0.0, 0.2, 0.0])
+    q0 = np.array({"ur5e": [0.1, -1.0, 1.2, 0.0, 0.2, 0.0]}.get(robot, [0.1, 0.2, 0.3, 0, 0.2, 0]))
     res = design(model, q0, starts=2, rng=0)
     text = dumps(res.to_dict())
     data = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} is not JSON"))
@@ -375,7 +378,7 @@ def test_design_result_to_dict_is_json_with_the_results_values(robot):
     # the UR5e's torques are checked with its rated 5 kg; the PUMA 560 has no effort limits
     assert data["torque_ratio"] == res.torque_ratio
     assert (data["torque_ratio"] is None) == (robot == "puma560")
-    assert data["min_clearance"] is None and data["scaled"] == 1.0
+    assert data["min_clearance"] == res.check.clearance >= 0.02 and data["scaled"] == 1.0
     assert data["safety"] == res.problem.feasible.limits.safety(model)
     assert data["safety"]["setting"] == "default" and data["safety"]["smooth_start"]
     assert data["safety"]["torque_payload_kg"] == (5.0 if robot == "ur5e" else None)

@@ -61,8 +61,9 @@ EMPTY = InertialParameters.point_mass(0.0, (0.0, 0.0, 0.0))
 
 @pytest.fixture(scope="module")
 def optimal(ur5e):
-    """The optimal trajectory from Q0 (Problem 1, seeded)."""
-    result = excite.design(ur5e, Q0, rng=0)
+    """The optimal trajectory from Q0 (Problem 1, seeded; no floor: estimation is tested here,
+    with the paper's figures)."""
+    result = excite.design(ur5e, Q0, limits=excite.Limits(collisions=False), rng=0)
     assert result.status == "ok"
     return result.trajectory
 

@@ -33,7 +33,7 @@ from sklearn.exceptions import NotFittedError
 from sklearn.utils.estimator_checks import parametrize_with_checks
 from threadpoolctl import threadpool_limits
 
-from conftest import assert_feasible
+from conftest import assert_feasible, rest_check
 from excite._json import dumps
 from excite.cli import main
 from excite.dataset import PAPER_REGION, DatasetStore, generate
@@ -74,6 +74,9 @@ Q_BOX = np.pi / 4
 TOL = 1e-9
 Q0 = [0.1, -0.4, 0.3, 0.0, 0.2, 0.0]
 Q0_TEXT = "0.1,-0.4,0.3,0,0.2,0"  # starts with a digit: argparse takes '-0.1,...' for an option
+# The mechanics of learning and planning, on data and planners without collision avoidance
+# (with it, most starts of the paper's box are refused or scaled: test_safety, test_clearance)
+LIMITS = Limits(collisions=False)
 
 
 # ------------------------------------------------------------------------------ fixtures
@@ -92,7 +95,7 @@ def data_path(tmp_path_factory, ur5e) -> Path:
     path = tmp_path_factory.mktemp("learning") / "d.sqlite"
     store = generate(
         ur5e, n=N_DATA, store=path, rng=0, solver=SolverSettings(starts=2), region=PAPER_REGION,
-        workers=1,
+        workers=1, limits=LIMITS,
     )  # fmt: skip
     counts = store.status_counts()
     store.close()
@@ -119,7 +122,7 @@ def model_files(data_path) -> dict[str, Path]:
 
 @pytest.fixture(scope="module")
 def planners(model_files) -> dict[str, Planner]:
-    return {kind: Planner.load(path) for kind, path in model_files.items()}
+    return {kind: Planner.load(path, limits=LIMITS) for kind, path in model_files.items()}
 
 
 @pytest.fixture(scope="module")
@@ -748,7 +751,8 @@ def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
     assert default_planner.robot.name == "ur5e"
     assert default_planner.robot.content_hash == ur5e.content_hash
     assert default_planner.metadata.kind in KINDS
-    for q0 in np.vstack([q0_inside(30, seed=21), q0_outside(20, seed=22)]):
+    ok = rest_check(ur5e)  # the shipped model avoids collisions: starts clear of them
+    for q0 in [q for q in np.vstack([q0_inside(60, seed=21), q0_outside(40, seed=22)]) if ok(q)]:
         traj = default_planner.plan(q0)
         check_feasible(default_planner, traj, q0)
         assert np.isfinite(traj.f)
@@ -922,7 +926,7 @@ def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
     info = json.loads(text)
     assert info["robot"] == "ur5e" and info["q0"] == Q0
     assert np.isfinite(info["f"]) and info["f"] > 1
-    assert info["method"] == "best of 8 neighbours"
+    assert info["method"].startswith("best of 8 neighbours")  # and maybe scaled to be safe
     assert info["in_training_region"] is True
     assert info["latency_ms"] > 0 and len(info["A"]) == len(info["B"]) == 3
     saved = json.loads(json_path.read_text())
@@ -933,12 +937,12 @@ def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
 
 
 def test_cli_plan_default_model_and_budget(capsys):
-    code, text, err = run_cli(capsys, "plan --q0 0.1,2.0,0.3,0,0.2,0 --budget-ms 5 --json")
+    code, text, err = run_cli(capsys, "plan --q0 0.1,-2.0,0.3,0,0.2,0 --budget-ms 5 --json")
     assert code == 0, err
     info = json.loads(text)
     assert info["in_training_region"] is False
     assert "correction steps" in info["method"]
-    q0 = np.array([0.1, 2.0, 0.3, 0.0, 0.2, 0.0])
+    q0 = np.array([0.1, -2.0, 0.3, 0.0, 0.2, 0.0])
     assert info["q0"] == q0.tolist()
     amplitudes = Amplitudes(np.array(info["A"]), np.array(info["B"]))
     ur5e = load_robot("ur5e")

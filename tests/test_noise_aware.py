@@ -33,8 +33,11 @@ BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
 
 @pytest.fixture(scope="module")
 def trajectory(ur5e):
+    """A design with the safety defaults but no floor: this one's wrist sweeps below the mounting
+    plane, and estimation, not clearance, is tested here."""
+    limits = excite.Limits(collisions=False)
     return excite.design(
-        ur5e, np.array([0.2, -0.3, 0.4, 0.1, -0.2, 0.3]), starts=2, rng=0
+        ur5e, np.array([0.2, -0.3, 0.4, 0.1, -0.2, 0.3]), limits=limits, starts=2, rng=0
     ).trajectory
 
 

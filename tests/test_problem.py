@@ -37,7 +37,7 @@ LAYOUTS = [
     pytest.param(False, Limits.paper(), id="shared-paper"),
     pytest.param(True, replace(Limits.paper(), dq_max=1.5), id="per_joint-paper"),
     pytest.param(False, Limits(), id="shared"),
-    pytest.param(True, Limits(dq_max=2.0), id="per_joint"),
+    pytest.param(True, Limits(dq_max=2.0, collisions=False), id="per_joint"),
 ]
 
 
@@ -182,7 +182,7 @@ def test_random_start_is_feasible_and_deterministic_per_seed(problems, per_joint
 
 
 def test_at_equals_a_freshly_built_problem(ur5e):
-    limits = Limits(dq_max=1.5)
+    limits = Limits(dq_max=1.5, collisions=False)  # q1 folds the wrist onto the upper arm
     base = build_problem(ur5e, Q0, limits=limits, per_joint=True, criterion="logdet")
     q1 = np.array([-0.3, 0.2, 2.9, 0.1, -0.5, 1.0])  # joint 3 near its limit: a tighter range
     moved, fresh = (
@@ -292,7 +292,7 @@ def reference_margins(model, states, limits) -> np.ndarray:
 
 @pytest.mark.parametrize("per_joint", [False, True])
 def test_torque_row_is_the_soft_minimum_of_independent_margins(ur5e, per_joint):
-    limits = Limits(max_payload=8.0)
+    limits = Limits(max_payload=8.0, collisions=False)  # the torque row alone
     problem = build_problem(ur5e, Q0, limits=limits, per_joint=per_joint)
     row = problem.slsqp_constraints()[2]
     for x in points(problem, 6):
@@ -345,7 +345,7 @@ def test_a_position_constraint_plugs_in_with_its_gradient(ur5e):
 def test_dense_check_of_the_torques_against_numpy_inverse_dynamics(ur5e, mass):
     """The check's torque ratio: exact on the 20x grid with exact=True, and the fast bound
     from the samples' spectrum never below it and within 0.5 % of it."""
-    limits = Limits(max_payload=mass)
+    limits = Limits(max_payload=mass, collisions=False)  # random motions: only torques here
     problem = build_problem(ur5e, Q0, limits=limits)
     rng = np.random.default_rng(11)
     for _ in range(6):
@@ -382,8 +382,8 @@ def test_a_start_where_the_arm_cannot_hold_the_payload_is_refused(ur5e, puma560)
     assert err.value.joint == "joint2" and err.value.index == 1
     assert "N m, more than its limit of 150 N m" in str(err.value)
     build_problem(ur5e, q0, limits=Limits(max_payload=30.0, torque_limits=False))  # not checked
-    # a robot without effort limits: no torque row at all
-    assert len(path_constraints(puma560, TrajectorySpec(), Limits(), False)) == 0
+    # a robot without effort limits: no torque row at all (only the clearance)
+    assert path_constraints(puma560, TrajectorySpec(), Limits(), False).names == ("clearance",)
 
 
 def test_refine_keeps_the_torque_limits(ur5e):

@@ -93,7 +93,8 @@ def print_design(console: Any, model: RobotModel, result: DesignResult) -> None:
     )
     console.print(f"A = {fmt(amp.A)}\nB = {fmt(amp.B)}")
     console.print("active constraints: " + (", ".join(result.active) or "none"))
-    console.print(safety_line(result.problem.feasible.limits.safety(model), result.torque_ratio))
+    safety = result.problem.feasible.limits.safety(model)
+    console.print(safety_line(safety, result.torque_ratio, result.min_clearance))
     if result.scaled < 1.0:
         console.print(f"scaled down by {result.scaled:.4g} to pass the dense check")
     columns = ("joint", "|q-q0| max", "range", "|dq| max", "dq bound", "|ddq| max", "ddq bound")
@@ -113,8 +114,11 @@ def print_design(console: Any, model: RobotModel, result: DesignResult) -> None:
     console.print(table)
 
 
-def safety_line(safety: dict[str, Any], torque_ratio: float | None) -> str:
-    """One line: ddq(0), the worst torque ratio on the dense grid and the minimum clearance."""
+def safety_line(
+    safety: dict[str, Any], torque_ratio: float | None, clearance: float | None = None
+) -> str:
+    """One line: ddq(0), the worst torque ratio on the dense grid and the least distance
+    ``clearance`` (m) between the bodies kept apart there, against the clearance required."""
     start = "ddq(0) = 0" if safety["smooth_start"] else "ddq(0) free"
     if torque_ratio is None:
         torque = "torques not checked"
@@ -122,9 +126,17 @@ def safety_line(safety: dict[str, Any], torque_ratio: float | None) -> str:
         torque = (
             f"worst torque {torque_ratio:.1%} of tau_max with {safety['torque_payload_kg']:g} kg"
         )
-    clearance = safety.get("min_clearance_m")
-    room = "" if clearance is None else f", min clearance {clearance * 1e3:.0f} mm"
-    return f"safety ({safety['setting']}): {start}, {torque}{room}"
+    required = safety.get("min_clearance_m")
+    if required is None:
+        room = "collisions not checked"
+    else:
+        floor = safety.get("floor_z_m")
+        where = "no floor" if floor is None else f"floor z = {floor:g} m"
+        boxes = safety.get("boxes", 0)
+        where += f", {boxes} box{'es' if boxes != 1 else ''}" if boxes else ""
+        least = "" if clearance is None else f"least distance {clearance * 1e3:.1f} mm, "
+        room = f"{least}clearance {required * 1e3:.0f} mm kept ({where})"
+    return f"safety ({safety['setting']}): {start}, {torque}, {room}"
 
 
 def progress_bar(console: Any) -> Any:
@@ -188,7 +200,7 @@ def print_plan(
         )
     console.print(f"A = {fmt(traj.amplitudes.A)}\nB = {fmt(traj.amplitudes.B)}")
     if safety is not None:
-        console.print(safety_line(safety, traj.torque_ratio))
+        console.print(safety_line(safety, traj.torque_ratio, traj.min_clearance))
 
 
 def print_estimate(console: Any, result: LogEstimate) -> None:

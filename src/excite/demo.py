@@ -42,13 +42,14 @@ def run_demo(
     out_dir: str | Path | None = None,
     planner: Planner | None = None,
 ) -> DemoResult:
-    """Plan an exciting trajectory for q0 (default: random in the training region) with
+    """Plan an exciting trajectory for q0 (default: a random start in the training region
+    where the arm can rest, :meth:`Planner.random_start`) with
     ``planner`` (default: the shipped ur5e model), simulate the arm carrying ``payload`` with the paper's noise (1% of
     |tau'|), estimate the payload, and write two figures to ``out_dir`` if given."""
     planner = planner or Planner.load()
     rng = np.random.default_rng(seed)
     if q0 is None:
-        q0 = rng.uniform(planner.region[:, 0], planner.region[:, 1])
+        q0 = planner.random_start(rng)
     q0 = np.asarray(q0, dtype=float)
     traj = planner.plan(q0)
     latency = traj.elapsed_s

@@ -149,10 +149,8 @@ def cmd_design(args: argparse.Namespace) -> int:
         )  # fmt: skip
         print(f"wrote {args.plot}", file=sys.stderr if args.json else sys.stdout)
     if args.view:
-        from excite.view import view_trajectory
-
-        view_trajectory(
-            args.view, model, result.trajectory, title=f"{model.name}: f = {result.f:.4g}"
+        _write_view(
+            args.view, model, result.trajectory, limits, f"{model.name}: f = {result.f:.4g}"
         )
         print(f"wrote {args.view}", file=sys.stderr if args.json else sys.stdout)
     if result.status == "failed":
@@ -248,6 +246,17 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _write_view(path: str, robot: Any, trajectory: Any, limits: Any, title: str) -> None:
+    """The 3-D view of ``trajectory`` with the bodies and environment ``limits`` check (the
+    payload sphere included)."""
+    from excite.robot.model import with_payload_body
+    from excite.view import view_trajectory
+
+    bodies = with_payload_body(robot, limits.payload_size) if limits.collisions else robot
+    env = limits.environment if limits.collisions else None
+    view_trajectory(path, bodies, trajectory, env, title=title)
+
+
 @command(plan_options)
 def cmd_plan(args: argparse.Namespace) -> int:
     """generate an exciting trajectory online from a trained model"""
@@ -278,11 +287,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
             traj, planner.feasible.bounds(q0), args.plot, title, robot.joint_names, robot=robot
         )
     if args.view:
-        from excite.view import view_trajectory
-
-        view_trajectory(
-            args.view, robot, traj, title=f"{robot.name}: f = {traj.f:.4g} ({traj.method})"
-        )
+        title = f"{robot.name}: f = {traj.f:.4g} ({traj.method})"
+        _write_view(args.view, robot, traj, planner.limits, title)
     if args.json:
         print(dumps({"robot": robot.name, **traj.to_dict()}, indent=2))
         return 0

@@ -111,22 +111,86 @@ def add_safety(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--paper",
         action="store_true",
-        help="the paper's exact constraints (Table I): ddq(0) free, no torque limits",
+        help="the paper's exact constraints (Table I): ddq(0) free, no torque limits, "
+        "no collision avoidance",
+    )
+    p.add_argument(
+        "--env",
+        metavar="FILE",
+        help="environment file (.json, .yaml): floor_z, clearance and boxes (pose and size)",
+    )
+    p.add_argument(
+        "--floor", type=finite_float, metavar="Z", help="floor height in the base frame, m (0)"
+    )
+    p.add_argument("--no-floor", action="store_true", help="no floor plane")
+    p.add_argument(
+        "--clearance", type=finite_float, metavar="M", help="distance every body keeps, m (0.02)"
+    )
+    p.add_argument(
+        "--payload-size",
+        type=finite_float,
+        metavar="M",
+        help="diameter of the tool/payload sphere at the flange, m (0.1; 0: none)",
+    )
+    p.add_argument(
+        "--no-collisions", action="store_true", help="do not avoid the floor, boxes or the arm"
     )
 
 
+_COLLISION_FLAGS = ("env", "floor", "no_floor", "clearance", "payload_size")
+
+
 def safety_of(args: argparse.Namespace, limits: Any) -> Any:
-    """``limits`` with the safety options: --paper (ddq(0) free, no torque limits) and
-    --max-payload."""
+    """``limits`` with the safety options: --paper (ddq(0) free, no torque limits, no collision
+    avoidance), --max-payload, and the collision options (--env, --floor, --no-floor,
+    --clearance, --payload-size; --no-collisions)."""
     from dataclasses import replace
 
+    given = [
+        f"--{f.replace('_', '-')}"
+        for f in _COLLISION_FLAGS
+        if getattr(args, f) is not None and getattr(args, f) is not False
+    ]
+    off = "--paper" if args.paper else "--no-collisions" if args.no_collisions else None
+    if off and given:
+        raise UsageError(f"{given[0]} sets collision avoidance, which {off} switches off")
+    if args.floor is not None and args.no_floor:
+        raise UsageError("--floor and --no-floor contradict each other")
     if args.paper:
         if args.max_payload is not None:
             raise UsageError("--max-payload sets the torque limits, which --paper switches off")
-        return replace(limits, zero_initial_acceleration=False, torque_limits=False)
+        return replace(
+            limits, zero_initial_acceleration=False, torque_limits=False, collisions=False
+        )
     if args.max_payload is not None:
-        return replace(limits, max_payload=args.max_payload)
-    return limits
+        limits = replace(limits, max_payload=args.max_payload)
+    if args.no_collisions:
+        return replace(limits, collisions=False)
+    return replace(limits, collisions=True, **_collision_settings(args, limits))
+
+
+def _collision_settings(args: argparse.Namespace, limits: Any) -> dict[str, Any]:
+    """The environment and payload size the collision options give (the file first, then the
+    single options over it); what is not given stays as in ``limits``."""
+    from dataclasses import replace
+
+    from excite.collision import load_environment
+
+    env = limits.environment if args.env is None else load_environment(args.env)
+    if args.no_floor:
+        env = replace(env, floor_z=None)
+    elif args.floor is not None:
+        env = replace(env, floor_z=args.floor)
+    if args.clearance is not None:
+        if args.clearance < 0:
+            raise UsageError(f"--clearance must be >= 0 m, got {args.clearance:g}")
+        env = replace(env, clearance=args.clearance)
+    out: dict[str, Any] = {"environment": env}
+    if args.payload_size is not None:
+        if args.payload_size < 0:
+            raise UsageError(f"--payload-size must be >= 0 m, got {args.payload_size:g}")
+        out["payload_size"] = args.payload_size
+    return out
 
 
 def limits_of(args: argparse.Namespace) -> Any:

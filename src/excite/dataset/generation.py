@@ -30,6 +30,7 @@ from excite.dataset.sampling import Sampler, instance_rng, sample_q0
 from excite.dataset.settings import DatasetSettings
 from excite.dataset.store import DatasetStore
 from excite.exceptions import ExciteError, InvalidValueError
+from excite.excitation.problem import collision_checks
 from excite.excitation.solver import SolverSettings, design
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits
@@ -37,6 +38,7 @@ from excite.trajectory.fourier import TrajectorySpec
 
 Array = NDArray[np.float64]
 DASK_CHUNK = 4  # instances per Dask task
+START_HEADROOM = 0.01  # m beyond the clearance a sampled start keeps at rest
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
@@ -78,6 +80,7 @@ def solve_task(task: Task) -> dict[str, Any]:
         status=result.status,
         iterations=result.iterations,
         torque_ratio=result.torque_ratio,
+        min_clearance=result.min_clearance,
         time_s=time.perf_counter() - start,
     )
     return row
@@ -372,6 +375,23 @@ def generate(
     return db
 
 
+def usable_start(settings: DatasetSettings) -> Callable[[Array], NDArray[np.bool_]] | None:
+    """The start filter of a data set: q0 (m, n) -> whether every pair its limits keep apart
+    is at least the clearance plus :data:`START_HEADROOM` apart at rest there (None: collisions
+    are not checked). From a start just clear of an obstacle hardly any motion is allowed (with
+    shared amplitudes every joint moves both ways), so its design fails rank-deficient and
+    teaches a model nothing; the planner still plans from such starts."""
+    collision = collision_checks(settings.robot, settings.limits)
+    if collision is None:
+        return None
+
+    def keep(q: Array) -> NDArray[np.bool_]:
+        least = np.min(collision.distances(q, False)[0], axis=1)
+        return np.asarray(least >= collision.clearance + START_HEADROOM)
+
+    return keep
+
+
 def _solve_into(
     db: DatasetStore,
     model: RobotModel,
@@ -383,7 +403,7 @@ def _solve_into(
 ) -> None:
     """Solve the instances of ``db`` below index n that are not done yet, writing each at once."""
     box = settings.box
-    q0 = sample_q0(n, box[:, 0], box[:, 1], settings.seed, settings.sampler)
+    q0 = sample_q0(n, box[:, 0], box[:, 1], settings.seed, settings.sampler, usable_start(settings))
     done = db.done_indices()
     todo = [Task(i, q0[i], model, settings) for i in range(n) if i not in done]
     skipped = sum(1 for i in done if i < n)

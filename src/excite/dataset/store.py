@@ -5,9 +5,11 @@ any moment loses at most the instances still being solved. A ``meta`` table hold
 :class:`~excite.dataset.settings.DatasetSettings` that produced the data; opening a store with
 other settings is refused, which is what makes resuming safe.
 
-Format version 3 adds a ``torque_ratio`` column (max |tau| / tau_max of each design on the dense
-grid with the worst-case payload; NULL where torques were not checked). Version 2 stores (made
-before it) are read, and resumed, in their own layout, their torque ratios as NaN.
+Format version 3 added a ``torque_ratio`` column (max |tau| / tau_max of each design on the dense
+grid with the worst-case payload; NULL where torques were not checked), version 4 a
+``min_clearance`` column (m: the least distance between the bodies kept apart on the dense grid;
+NULL where collisions were not checked). Stores of versions 2 and 3 (made before them) are read,
+and resumed, in their own layout, the missing columns as NaN.
 """
 
 from __future__ import annotations
@@ -31,8 +33,8 @@ from excite.exceptions import StoreError
 
 Array = NDArray[np.float64]
 FORMAT = "excite-dataset"
-FORMAT_VERSION = 3
-READABLE_VERSIONS = (2, 3)  # 2: without the torque_ratio column
+FORMAT_VERSION = 4
+READABLE_VERSIONS = (2, 3, 4)  # 2: without torque_ratio, 3: without min_clearance
 
 
 @dataclass(frozen=True)
@@ -50,7 +52,7 @@ class Columns:
     @property
     def results(self) -> tuple[str, ...]:
         """The per-instance numbers after q0 and the amplitudes."""
-        extra = ("torque_ratio",) if self.version >= 3 else ()
+        extra = ("torque_ratio", "min_clearance")[: max(0, self.version - 2)]
         return ("f", "cond", "sigma_min", "iterations", "time_s", *extra)
 
     @property
@@ -325,8 +327,8 @@ class DatasetStore:
         """Columns as arrays, rows ordered by idx; ``status=None`` keeps every row.
 
         Keys: idx (M,), q0 (M, n), amplitudes (M, 2P) in solver-vector order, f, cond, sigma_min,
-        iterations, time_s, torque_ratio (M,) (NaN where not checked or not stored), status (M,)
-        strings, worker (M,) strings.
+        iterations, time_s, torque_ratio, min_clearance (m) (M,) (NaN where not checked or not
+        stored), status (M,) strings, worker (M,) strings.
         """
         cols = self.columns
         data = [r for r in self.rows() if status is None or r[-2] == status]
@@ -334,7 +336,8 @@ class DatasetStore:
         table = np.array([[np.nan if v is None else v for v in r[1:-2]] for r in data], dtype=float)
         table = table.reshape(len(data), len(cols.numeric))
         results = {name: table[:, n + p + i] for i, name in enumerate(cols.results)}
-        results.setdefault("torque_ratio", np.full(len(data), np.nan))
+        for name in ("torque_ratio", "min_clearance"):
+            results.setdefault(name, np.full(len(data), np.nan))
         return {
             "idx": np.array([r[0] for r in data], dtype=int),
             "q0": table[:, :n],

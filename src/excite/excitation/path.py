@@ -96,6 +96,7 @@ class PathConstraint(ABC):
     limit, of order 1 far from it), for states (T, n) each."""
 
     name: str = "path"
+    rho: float = RHO  # the soft minimum's sharpness on this constraint's margins
 
     @abstractmethod
     def values(self, q: Array, dq: Array, ddq: Array) -> Array:
@@ -110,6 +111,11 @@ class PathConstraint(ABC):
         """The smallest margin on ``grid`` for solver variables x and start q0 (the check);
         a constraint may return a lower bound of it, cheaper to get, unless ``exact``."""
         return float(np.min(self.values(*grid.states(x, q0))))
+
+    def rest_margin(self, q0: Array) -> float:
+        """The smallest margin at rest in q0 (n,), as the check measures it."""
+        zero = np.zeros((1, q0.size))
+        return float(np.min(self.values(q0[None, :], zero, zero)))
 
     def at_rest(self, q0: Array) -> tuple[str, int | None] | None:
         """Why the constraint fails at rest in q0 (n,) (a message, and the joint index it names
@@ -180,7 +186,7 @@ class PathSet:
     def soft_values(self, x: Array, q0: Array) -> Array:
         """KS of each constraint on the solver grid, (G,): >= 0 means satisfied there."""
         states = self.solver_grid.states(x, q0)
-        return np.array([soft_min(c.values(*states))[0] for c in self.constraints])
+        return np.array([soft_min(c.values(*states), c.rho)[0] for c in self.constraints])
 
     def soft_values_and_jacobian(self, x: Array, q0: Array) -> tuple[Array, Array]:
         """KS of each constraint (G,) and its exact gradient with respect to x, (G, n_variables)."""
@@ -189,15 +195,14 @@ class PathSet:
         values, rows = [], []
         for constraint in self.constraints:
             g, vjp = constraint.values_and_vjp(*states)
-            ks, weight = soft_min(g)
+            ks, weight = soft_min(g, constraint.rho)
             values.append(ks)
             rows.append(grid.pullback(vjp(weight)))
         return np.array(values), np.array(rows).reshape(len(rows), x.size)
 
     def rest_minima(self, q0: Array) -> dict[str, float]:
         """The margin of each constraint at rest in q0 (n,): what no motion at all gives."""
-        zero = np.zeros((1, q0.size))
-        return {c.name: float(np.min(c.values(q0[None, :], zero, zero))) for c in self.constraints}
+        return {c.name: c.rest_margin(q0) for c in self.constraints}
 
     def minima(
         self, x: Array, q0: Array, dense: bool = True, exact: bool = False

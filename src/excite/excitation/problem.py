@@ -22,11 +22,13 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite.collision.distance import CollisionModel, collision_model
 from excite.exceptions import StartConfigurationError
+from excite.excitation.clearance import ClearanceLimit
 from excite.excitation.objective import Criterion, ExcitationObjective
 from excite.excitation.path import PathConstraint, PathSet
 from excite.excitation.torque import TorqueLimit
-from excite.robot.model import RobotModel
+from excite.robot.model import RobotModel, with_payload_body
 from excite.trajectory.constraints import Bounds, Limits, constraint_violation
 from excite.trajectory.feasible_set import FeasibleSet
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
@@ -47,6 +49,9 @@ class SafetyCheck:
     (14)-(16), (3,). ddq0: max |ddq(0)|, rad/s^2 (0 required when the limits ask for it).
     minima: the smallest margin of each path constraint (>= 0 required). torque_ratio: max
     |tau| / tau_max with the worst-case payload (None: torques not checked). ok: all passed.
+    clearance: the least distance between the bodies kept apart, m (None: collisions not
+    checked). Path constraints evaluated with ``exact=False`` give bounds: the torque ratio
+    from above, the clearance from below.
     """
 
     motion: Array
@@ -54,6 +59,7 @@ class SafetyCheck:
     minima: dict[str, float]
     torque_ratio: float | None
     ok: bool
+    clearance: float | None = None
 
     @property
     def margin(self) -> float:
@@ -67,14 +73,27 @@ def path_constraints(
     model: RobotModel, spec: TrajectorySpec, limits: Limits, per_joint: bool
 ) -> PathSet:
     """The path constraints ``limits`` ask for on ``model``: the torque limit when a payload
-    mass is known (see :meth:`Limits.payload_mass`). Each is one more row of Problem 1 and one
-    more item of the dense check; any :class:`~excite.excitation.path.PathConstraint` (e.g. a
-    ``StateConstraint`` of distances) joins them here."""
+    mass is known (see :meth:`Limits.payload_mass`), and the clearance (``limits.collisions``)
+    of the robot's collision bodies and the payload body from the environment and each other.
+    Each is one more row of Problem 1 and one more item of the dense check; any
+    :class:`~excite.excitation.path.PathConstraint` joins them here."""
     constraints: list[PathConstraint] = []
     mass = limits.payload_mass(model)
     if mass is not None:
         constraints.append(TorqueLimit(model, mass, limits.payload_radius))
+    collision = collision_checks(model, limits)
+    if collision is not None:
+        constraints.append(ClearanceLimit(collision))
     return PathSet(constraints, spec, model.n_joints, per_joint)
+
+
+def collision_checks(model: RobotModel, limits: Limits) -> CollisionModel | None:
+    """The pairs ``limits`` keep apart on ``model`` (its collision bodies and the payload body
+    in ``limits.environment``), or None when collisions are not checked or nothing can collide."""
+    if not limits.collisions:
+        return None
+    collision = collision_model(with_payload_body(model, limits.payload_size), limits.environment)
+    return collision if collision.pairs else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,7 +284,14 @@ class ExcitationProblem:
             and all(v >= 0.0 for v in minima.values())
         )
         ratio = 1.0 - minima["torque"] if "torque" in minima else None
-        return SafetyCheck(motion, ddq0, minima, ratio, ok)
+        return SafetyCheck(motion, ddq0, minima, ratio, ok, self._clearance(minima))
+
+    def _clearance(self, minima: dict[str, float]) -> float | None:
+        """The clearance (m) of the clearance constraint's margin in ``minima``, if posed."""
+        for constraint in self.path.constraints:
+            if isinstance(constraint, ClearanceLimit) and constraint.name in minima:
+                return constraint.margin + constraint.scale * minima[constraint.name]
+        return None
 
     def make_safe(
         self, x: ArrayLike, exact: bool = False, report: SafetyCheck | None = None
@@ -294,11 +320,11 @@ class ExcitationProblem:
         minima = seen[scale]
         ratio = 1.0 - minima["torque"] if "torque" in minima else None
         ok = all(v >= 0.0 for v in minima.values())
-        return (
-            xv * scale,
-            SafetyCheck(report.motion * scale, report.ddq0 * scale, minima, ratio, ok),
-            scale,
+        clearance = self._clearance(minima)
+        check = SafetyCheck(
+            report.motion * scale, report.ddq0 * scale, minima, ratio, ok, clearance
         )
+        return xv * scale, check, scale
 
     def active(self, x: Array, rtol: float = 1e-6) -> tuple[str, ...]:
         """Names of the constraints (14)-(16) active at x, and of the path constraints whose

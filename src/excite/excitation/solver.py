@@ -94,8 +94,9 @@ class DesignResult:
     peak motion on a dense grid. problem: the instance solved (its bounds are the effective
     limits at q0). check: the dense check of the returned design. torque_ratio: its max |tau| /
     tau_max with the worst-case payload on the dense grid (None: torques not checked, and
-    ``torque_note`` says why). scaled: the factor the best design was scaled down by to pass
-    the check (1: it passed as solved).
+    ``torque_note`` says why). min_clearance: the least distance (m) between any two bodies kept
+    apart on the dense grid (None: collisions not checked). scaled: the factor the best design
+    was scaled down by to pass the check (1: it passed as solved).
     """
 
     amplitudes: Amplitudes
@@ -115,6 +116,10 @@ class DesignResult:
     check: SafetyCheck | None = field(default=None, repr=False)
     torque_note: str | None = None
     scaled: float = 1.0
+
+    @property
+    def min_clearance(self) -> float | None:
+        return None if self.check is None else self.check.clearance
 
     @property
     def n_local_optima(self) -> int:
@@ -142,7 +147,7 @@ class DesignResult:
             "local_optima": self.n_local_optima,
             "elapsed_s": self.elapsed,
             "torque_ratio": self.torque_ratio,
-            "min_clearance": None,  # m, once a clearance constraint is posed
+            "min_clearance": self.min_clearance,
             "scaled": self.scaled,
             "safety": self.problem.feasible.limits.safety(self.problem.objective.model),
             "peak": {k: getattr(peak, k).tolist() for k in ("q_offset", "dq", "ddq")},

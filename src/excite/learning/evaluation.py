@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -80,7 +80,9 @@ def evaluate_on_dataset(
     budget_ms: float | None = None,
 ) -> PlannerEvaluation:
     """:func:`evaluate_planner` on the solved instances of a data set with index >= from_index;
-    the data set must be for the planner's robot."""
+    the data set must be for the planner's robot. The planner plans under the data set's
+    collision settings (the stored designs' f is only comparable under the same constraints,
+    and a data set made without collision avoidance holds starts in collision)."""
     store = data if isinstance(data, DatasetStore) else DatasetStore.open(data)
     try:
         settings, rows = store.settings, store.arrays()
@@ -89,6 +91,15 @@ def evaluate_on_dataset(
             store.close()
     if settings.robot_hash != planner.robot.content_hash:
         raise RobotMismatchError(robot_mismatch("the model", planner.robot, settings.robot))
+    limits = settings.limits
+    planner = planner.with_limits(
+        replace(
+            planner.limits,
+            collisions=limits.collisions,
+            environment=limits.environment,
+            payload_size=limits.payload_size,
+        )
+    )
     keep = rows["idx"] >= from_index
     if not keep.any():
         raise InvalidValueError(f"no solved instances with index >= {from_index} in the data set")

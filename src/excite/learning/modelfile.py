@@ -10,6 +10,7 @@ newer versions and damaged files with a clear error.
 from __future__ import annotations
 
 import json
+import tokenize
 import zipfile
 import zlib
 from dataclasses import dataclass
@@ -85,6 +86,9 @@ def load_model_file(path: str | Path) -> ModelFile:
         OSError,
         EOFError,
         json.JSONDecodeError,
+        SyntaxError,  # a damaged .npy header: numpy parses it with ast.literal_eval
+        tokenize.TokenError,
+        TypeError,
     ) as err:
         raise ModelFileError(f"{p} is not a readable excite model file: {err}") from err
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:

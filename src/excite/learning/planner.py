@@ -9,7 +9,8 @@ it, keeping the best feasible point found in time ("prediction and correction").
 
 Every returned trajectory is safe under the planner's limits (by default the model's motion
 limits with the current safety settings: ddq(0) = 0 and the robot's torque limits with its
-rated or declared maximum payload, whatever the model was trained with): the candidates are
+rated or declared maximum payload, and the clearance from the floor, the environment's boxes
+and the arm itself, whatever the model was trained with): the candidates are
 checked on a grid 20 times denser than the samples (``ExcitationProblem.check``), best first,
 and failing ones are dropped; the correction keeps the path constraints and its result is
 checked too. If no candidate passes, the best one is scaled down towards q0 (which keeps the
@@ -27,7 +28,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite.exceptions import InfeasibleLimitsError, InvalidValueError, RobotMismatchError
+from excite.exceptions import (
+    CollisionError,
+    InfeasibleLimitsError,
+    InvalidValueError,
+    RobotMismatchError,
+    StartConfigurationError,
+)
 from excite.excitation.objective import ExcitationObjective
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, path_constraints
 from excite.excitation.solver import refine
@@ -41,6 +48,7 @@ Array = NDArray[np.float64]
 DEFAULT_MODEL = "ur5e-knn.excite"
 CHECKED = 2  # candidates checked, best first, before the best is scaled down instead,
 NEAR_MISS = 0.02  # the next one only if the best missed by less than this margin (2 % tau_max)
+START_DRAWS = 1000  # random_start: draws before giving up
 _clock = time.perf_counter  # the planner's clock, s (a module attribute: tests drive it)
 
 
@@ -62,11 +70,20 @@ class PlannedTrajectory(FourierTrajectory):
     check: SafetyCheck | None = field(default=None, repr=False)
     scaled: float = 1.0
     _objective: ExcitationObjective | None = field(default=None, repr=False)
+    _problem: ExcitationProblem | None = field(default=None, repr=False)
 
     @property
     def torque_ratio(self) -> float | None:
         """Upper bound of max |tau| / tau_max on the dense grid (None: torques not checked)."""
         return None if self.check is None else self.check.torque_ratio
+
+    @cached_property
+    def min_clearance(self) -> float | None:
+        """The least distance (m) between the bodies kept apart, exactly on the dense grid
+        (the check's own value is a lower bound); None if collisions are not checked."""
+        if self._problem is None or self.check is None or self.check.clearance is None:
+            return None if self.check is None else self.check.clearance
+        return self._problem.check(self.amplitudes.vector, exact=True).clearance
 
     @cached_property
     def f(self) -> float:
@@ -84,7 +101,7 @@ class PlannedTrajectory(FourierTrajectory):
             "in_training_region": self.in_training_region,
             "latency_ms": self.elapsed_s * 1e3,
             "torque_ratio": self.torque_ratio,
-            "min_clearance": None,  # m, once a clearance constraint is posed
+            "min_clearance": self.min_clearance,
             "scaled": self.scaled,
             "A": self.amplitudes.A.tolist(),
             "B": self.amplitudes.B.tolist(),
@@ -181,6 +198,23 @@ class Planner:
             self._objective, self.feasible, q0, self.path, check_start
         )
 
+    def random_start(self, rng: np.random.Generator | int | None = None) -> Array:
+        """A start q0 (n,), rad, uniform in the training region and redrawn (at most 1000
+        times) until the arm can rest there: clear of the floor, the boxes and itself, and
+        holding the payload within its torque limits."""
+        generator = np.random.default_rng(rng)
+        low, high = self.region[:, 0], self.region[:, 1]
+        for _ in range(START_DRAWS):
+            q0 = generator.uniform(low, high)
+            try:
+                self.problem(q0)
+            except (CollisionError, StartConfigurationError):
+                continue
+            return q0
+        raise InfeasibleLimitsError(
+            f"no start in the training region where the arm can rest, in {START_DRAWS} draws"
+        )
+
     def predict(self, q0: ArrayLike) -> Array:
         """Post-processed amplitudes (solver layout) of the model's first candidate for q0,
         without evaluating f (fast path)."""
@@ -231,6 +265,7 @@ class Planner:
             check=check,
             scaled=scaled,
             _objective=problem.objective,
+            _problem=problem,
         )
         if f_best is not None and np.isfinite(f_best):
             traj.__dict__["f"] = float(f_best)
@@ -288,11 +323,13 @@ class Planner:
 
 def planner_limits(trained: Limits) -> Limits:
     """The limits a planner enforces by default for a model trained with ``trained``: its motion
-    limits (14)-(16) and payload settings, with the current safety defaults (ddq(0) = 0,
-    torque limits) switched on, whatever the model was trained with."""
+    limits (14)-(16), payload settings and environment, with the current safety defaults
+    (ddq(0) = 0, torque limits, collision avoidance) switched on, whatever the model was trained
+    with."""
     defaults = Limits()
     return replace(
         trained,
         zero_initial_acceleration=defaults.zero_initial_acceleration,
         torque_limits=defaults.torque_limits,
+        collisions=defaults.collisions,
     )

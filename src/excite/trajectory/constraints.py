@@ -4,20 +4,22 @@ The inequalities bound |A_k sin + B_k cos| by r_k = sqrt(A_k^2 + B_k^2), so they
 conservative; ``peak_motion`` reports the true peaks on a dense time grid. Beyond the paper, by
 default: q0 +- range inside the robot's position limits, the robot's velocity and acceleration
 limits, ddq(0) = 0 (a smooth start and stop), and the robot's torque limits for a worst-case
-payload (a path constraint of Problem 1, see ``excite.excitation``). ``Limits.paper()`` is
-Table I exactly.
+payload, and a clearance from the floor, the environment's boxes and the arm itself (both path
+constraints of Problem 1, see ``excite.excitation``). ``Limits.paper()`` is Table I exactly.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite.collision.environment import Environment
 from excite.exceptions import InvalidValueError, ShapeError
 from excite.rigid_body.inertia import InertialParameters
+from excite.robot.geometry import DEFAULT_PAYLOAD_SIZE
 from excite.robot.model import RobotModel, check_q0, start_error
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
 
@@ -37,7 +39,11 @@ class Limits:
     within the robot's effort limits tau_max along the trajectory (default) for every payload
     of the worst-case model (:func:`torque_payloads`) of mass ``max_payload`` (kg; None: the
     robot's rated payload; torques go unchecked when neither is known) at ``payload_radius``
-    (m) along the last frame's z axis. :meth:`paper` gives the paper's exact Table I constraints.
+    (m) along the last frame's z axis. collisions: keep every collision body of the robot, and
+    the payload (a sphere of diameter ``payload_size``, m, at the payload frame's origin; 0: none),
+    ``environment.clearance`` away from the floor and boxes of ``environment`` and from the
+    bodies of the arm it may hit (default). :meth:`paper` gives the paper's exact Table I
+    constraints.
     """
 
     q_range: float | Array = np.pi / 4
@@ -48,6 +54,9 @@ class Limits:
     torque_limits: bool = True
     max_payload: float | None = None
     payload_radius: float = 0.1
+    collisions: bool = True
+    environment: Environment = field(default_factory=Environment)
+    payload_size: float = DEFAULT_PAYLOAD_SIZE
 
     def __post_init__(self) -> None:
         for name in ("q_range", "dq_max", "ddq_max"):
@@ -58,7 +67,12 @@ class Limits:
                 )
             value.setflags(write=False)
             object.__setattr__(self, name, value if value.ndim else float(value))
-        for name in ("use_robot_limits", "zero_initial_acceleration", "torque_limits"):
+        for name in (
+            "use_robot_limits",
+            "zero_initial_acceleration",
+            "torque_limits",
+            "collisions",
+        ):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise InvalidValueError(
                     f"{name} must be True or False, got {getattr(self, name)!r}"
@@ -70,17 +84,26 @@ class Limits:
         if isinstance(self.payload_radius, bool) or not _finite_at_least(self.payload_radius, 0.0):
             raise InvalidValueError(f"payload_radius must be >= 0 m, got {self.payload_radius!r}")
         object.__setattr__(self, "payload_radius", float(self.payload_radius))
+        if isinstance(self.payload_size, bool) or not _finite_at_least(self.payload_size, 0.0):
+            raise InvalidValueError(f"payload_size must be >= 0 m, got {self.payload_size!r}")
+        object.__setattr__(self, "payload_size", float(self.payload_size))
+        if not isinstance(self.environment, Environment):
+            raise InvalidValueError(
+                f"environment must be an Environment, got {type(self.environment).__name__}"
+            )
         if mass is not None:
             object.__setattr__(self, "max_payload", float(mass))
 
     @classmethod
     def paper(cls) -> Limits:
-        """The paper's exact constraints (Table I, (14)-(18)): no ddq(0) = 0, no torque limits."""
-        return cls(zero_initial_acceleration=False, torque_limits=False)
+        """The paper's exact constraints (Table I, (14)-(18)): no ddq(0) = 0, no torque limits,
+        no collision avoidance."""
+        return cls(zero_initial_acceleration=False, torque_limits=False, collisions=False)
 
     @property
     def setting(self) -> str:
-        """'default' (smooth start, torque limits), 'paper' (:meth:`paper`) or 'custom'."""
+        """'default' (smooth start, torque limits, collision avoidance with the default floor and
+        clearance), 'paper' (:meth:`paper`) or 'custom'."""
         if self == Limits():
             return "default"
         return "paper" if self == Limits.paper() else "custom"
@@ -109,20 +132,26 @@ class Limits:
     def safety(self, model: RobotModel) -> dict[str, Any]:
         """The safety settings as they apply to ``model``, JSON-able: the named setting, whether
         ddq(0) = 0, the payload mass torques are checked with (None: not checked, ``note``
-        says why), its radius, and the minimum clearance (None: none is posed)."""
+        says why), its radius, the clearance kept (m; None: collisions not checked), the floor's
+        height (None: no floor), the number of boxes and the payload body's size."""
+        env = self.environment
         return {
             "setting": self.setting,
             "smooth_start": self.zero_initial_acceleration,
             "torque_payload_kg": self.payload_mass(model),
             "payload_radius_m": self.payload_radius,
-            "min_clearance_m": None,
+            "min_clearance_m": env.clearance if self.collisions else None,
+            "floor_z_m": env.floor_z if self.collisions else None,
+            "boxes": len(env.boxes) if self.collisions else 0,
+            "payload_size_m": self.payload_size if self.collisions else None,
             "note": self.torque_note(model),
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Limits:
         """Inverse of :meth:`to_dict`; null bounds (JSON has no inf) mean no bound. Records of
-        earlier versions (``torque_payload_mass``) read as what they meant."""
+        earlier versions (``torque_payload_mass``; no ``collisions``: made before collisions
+        were avoided) read as what they meant."""
 
         def dec(v: Any) -> Any:
             if v is None:
@@ -139,6 +168,9 @@ class Limits:
             rest.setdefault("max_payload", mass)
             rest.setdefault("payload_radius", rest.pop("torque_payload_radius", 0.1))
             rest.setdefault("zero_initial_acceleration", False)
+        rest.setdefault("collisions", False)
+        if "environment" in rest:
+            rest["environment"] = Environment.from_dict(rest["environment"], "limits environment")
         return cls(**bounds, **rest)
 
     def __eq__(self, other: object) -> bool:
@@ -159,6 +191,9 @@ class Limits:
             "torque_limits": self.torque_limits,
             "max_payload": self.max_payload,
             "payload_radius": self.payload_radius,
+            "collisions": self.collisions,
+            "environment": self.environment.to_dict(),
+            "payload_size": self.payload_size,
         }
 
 

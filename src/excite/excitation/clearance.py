@@ -1,0 +1,98 @@
+"""The clearance path constraint: the arm's collision bodies (and the payload's) keep the
+environment's clearance from the floor, the boxes and each other along the whole trajectory.
+
+Margins are g = (d - clearance) / CLEARANCE_SCALE for every checked pair's signed distance d
+(m), with exact gradients from ``excite.collision``. The dense check does not need every pair at
+every one of its 2000 points: a pair's distance changes at most as fast as one body moves relative
+to the other, at most sum_i |dq_i| R_i over the joints between them (R_i: how far the moving
+body's points can be from joint i; ``CollisionModel.rate_bounds``). So the distances are
+computed at the samples, and the dense grid is evaluated only for the pairs and sample intervals
+this bound cannot clear (:meth:`ClearanceLimit.minimum`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from excite.collision.distance import CollisionModel, check_start
+from excite.excitation.path import VJP, StateAdjoint, StateConstraint, TimeGrid
+
+Array = NDArray[np.float64]
+CLEARANCE_SCALE = 0.1  # m: a distance this much above the clearance counts as far (g = 1)
+# The soft minimum lies at most log(count) / rho below the least margin: 5x the default
+# sharpness keeps that within 0.2 mm per e-fold of near-equal distances (0.9 mm for a start at
+# rest: 100 equal samples), so that starts just clear of an obstacle stay feasible.
+CLEARANCE_RHO = 500.0
+# The solver keeps this much more than the clearance at its samples, for the dips between them
+# that the dense check sees (which checks the clearance itself): fewer designs scaled down.
+SAMPLE_SLACK = 0.002  # m
+WEIGHT_FLOOR = 1e-15  # relative soft-min weight below which a grid point gets no gradient
+
+
+class ClearanceLimit(StateConstraint):
+    """Signed distance >= clearance for every pair ``collision`` checks, at every time."""
+
+    rho = CLEARANCE_RHO
+
+    def __init__(self, collision: CollisionModel) -> None:
+        super().__init__("clearance", collision.distances, collision.clearance, CLEARANCE_SCALE)
+        self.collision = collision
+        self._rates = collision.rate_bounds  # (P, n)
+        self._solver_margin = self.margin + SAMPLE_SLACK
+
+    def values(self, q: Array, dq: Array, ddq: Array) -> Array:
+        """The solver's margins: distances above clearance + :data:`SAMPLE_SLACK`."""
+        return (self.collision.distances(q, False)[0] - self._solver_margin) / self.scale
+
+    def values_and_vjp(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, VJP]:
+        """The solver's margins, and a VJP that computes distance gradients only at the grid points
+        where the weights matter (the soft minimum's weights vanish a few mm above the least
+        distance: most points of a trajectory need none)."""
+        d, _ = self.collision.distances(q, False)
+
+        def vjp(w: Array) -> StateAdjoint:
+            rows = np.flatnonzero(np.max(w, axis=1) > WEIGHT_FLOOR * np.max(w))
+            grad = np.asarray(self.collision.distances(q[rows], True)[1], dtype=float)
+            q_bar = np.zeros_like(q)
+            q_bar[rows] = np.einsum("tp,tpn->tn", w[rows], grad) / self.scale
+            return q_bar, None, None
+
+        return (d - self._solver_margin) / self.scale, vjp
+
+    def rest_margin(self, q0: Array) -> float:
+        return float((np.min(self.collision.distances(q0, False)[0]) - self.margin) / self.scale)
+
+    def at_rest(self, q0: Array) -> tuple[str, int | None] | None:
+        """Raises :class:`~excite.exceptions.CollisionError` naming the two bodies if q0 (n,)
+        is already closer than the clearance; None otherwise."""
+        check_start(self.collision.robot, self.collision.environment, q0)
+        return None
+
+    def minimum(self, grid: TimeGrid, x: Array, q0: Array, exact: bool = False) -> float:
+        """The least margin of the clearance itself (no slack) on ``grid``: exact, or a lower
+        bound from the samples and the rate bounds (see the module docstring)."""
+        if exact or grid.oversample == 1:
+            d, _ = self.collision.distances(grid.states(x, q0)[0], False)
+            return float((np.min(d) - self.margin) / self.scale)
+        d, _ = self.collision.distances(grid.samples.states(x, q0)[0], False)  # (N, P)
+        # |dq_i(t)| <= w_f sum_k k sqrt(A_ik^2 + B_ik^2) at every t, so pair p's distance
+        # changes at most at speed v_p; between samples d_j and d_j+1 (h apart) it stays
+        # above min(d_j, d_j+1, (d_j + d_j+1 - v_p h) / 2)
+        c = grid.coefficients(x)  # (2K, n)
+        k = grid.spec.n_harmonics
+        rates = grid.spec.omega_f * np.arange(1, k + 1) @ np.hypot(c[:k], c[k:])  # (n,)
+        step = grid.spec.duration / grid.spec.n_samples
+        following = np.roll(d, -1, axis=0)
+        low = np.minimum(
+            np.minimum(d, following), 0.5 * (d + following - step * (self._rates @ rates))
+        )  # (N, P): interval j's lower bound per pair
+        intervals, pairs = np.nonzero(low < self.margin)
+        bound = float(np.min(np.where(low < self.margin, np.inf, low), initial=np.inf))
+        if intervals.size:  # those pairs on the dense grid's points of those intervals
+            near = np.unique(intervals)
+            points = near[:, None] * grid.oversample + np.arange(grid.oversample + 1)
+            q = q0 + grid.basis[0][points.ravel() % grid.t.size] @ c
+            dense, _ = self.collision.subset(np.unique(pairs)).distances(q, False)
+            bound = min(bound, float(np.min(dense)))
+        return (bound - self.margin) / self.scale

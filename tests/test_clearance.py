@@ -1,0 +1,360 @@
+"""Collision-free trajectories (issue #14, item 3): the clearance as a path constraint of
+Problem 1 in ``design`` and ``dataset``, in the planner's check, on the command line, and
+refused starts.
+
+The returned trajectories are checked independently of excite's distance kernel: pinocchio
+places the bodies and coal measures the distances, of the UR5e's capsules and, for URDF arms,
+of the URDF's own collision meshes (which the capsules contain, so the meshes must be at least as
+far apart), on the 20x dense grid; the payload sphere and the floor and boxes are coal shapes.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from conftest import erd_urdf, rest_check
+from excite.cli import main
+from excite.collision import Box, Environment
+from excite.dataset import generate
+from excite.exceptions import CollisionError, InvalidValueError
+from excite.excitation import SolverSettings, build_problem, design
+from excite.excitation.clearance import ClearanceLimit
+from excite.excitation.problem import collision_checks
+from excite.robot import load_robot
+from excite.robot.model import with_payload_body
+from excite.trajectory import FourierTrajectory, Limits
+
+pin = pytest.importorskip("pinocchio")
+coal = pytest.importorskip("coal")
+
+CRATE = Box((0.3, 0.3, 0.4), (0.45, 0.35, 0.2), (0.0, 0.0, 0.4), "crate")
+TABLE = Limits(environment=Environment(floor_z=0.0, boxes=(CRATE,)))
+
+
+def dense_q(trajectory: FourierTrajectory, oversample: int = 20) -> np.ndarray:
+    spec = trajectory.spec
+    count = oversample * spec.n_samples
+    return trajectory.at(np.arange(count) * (spec.duration / count))[0]
+
+
+def collision_free_q0(model: Any, limits: Limits, count: int, seed: int) -> list[np.ndarray]:
+    """Random starts across the usable joint range where the arm can rest (collision free)."""
+    from excite.dataset import joint_limit_region
+
+    box = joint_limit_region(model, limits)
+    rng, ok = np.random.default_rng(seed), rest_check(model, limits)
+    out: list[np.ndarray] = []
+    while len(out) < count:
+        q0 = rng.uniform(box[:, 0], box[:, 1])
+        if ok(q0):
+            out.append(q0)
+    return out
+
+
+class CoalScene:
+    """The bodies ``limits`` keep apart on ``model``, placed by pinocchio and measured by coal:
+    the URDF's collision meshes (``urdf`` given) or excite's capsules, the payload sphere at
+    the payload frame, the floor as a half-space and the boxes."""
+
+    def __init__(self, model: Any, limits: Limits, urdf: Path | None = None) -> None:
+        from excite.testing import to_pinocchio
+
+        self.checks = collision_checks(model, limits)
+        assert self.checks is not None
+        self.model, self.env = model, limits.environment
+        self.radius = 0.5 * limits.payload_size
+        if urdf is not None:
+            from test_collision_urdf import PinocchioArm
+
+            self.arm = PinocchioArm(urdf, model)
+            self.pm, self.data = self.arm.model, self.arm.data
+        else:
+            self.arm = None
+            self.pm = to_pinocchio(model)
+            self.data = self.pm.createData()
+        self.capsules = {c.name: c for c in self.checks.robot.collision.capsules}
+
+    def _frames(self, q: np.ndarray) -> list[Any]:
+        """Poses of frames 0..n (base, then each joint's moving frame) by pinocchio."""
+        if self.arm is not None:
+            self.arm.place(q)
+            full = pin.neutral(self.pm)
+            full[self.arm.index] = q
+        else:
+            full = q
+        pin.forwardKinematics(self.pm, self.data, full)
+        ids = [0] + [self.pm.getJointId(j) for j in self.model.joint_names]
+        if self.arm is None:
+            ids = list(range(self.model.n_joints + 1))
+        return [self.data.oMi[i] for i in ids]
+
+    def _shape(self, name: str, frames: list[Any]) -> tuple[Any, Any]:
+        from test_collision import coal_capsule
+
+        if name == "floor":
+            return coal.Halfspace(np.array([0.0, 0.0, 1.0]), self.env.floor_z), coal.Transform3s()
+        for box in self.env.boxes:
+            if box.name == name:
+                return coal.Box(*box.size), coal.Transform3s(box.rotation, np.array(box.position))
+        if self.arm is not None and name != "payload":
+            i = self.arm.body(name)
+            return self.arm.geom.geometryObjects[i].geometry, self.arm.gdata.oMg[i]
+        capsule = self.capsules[name]
+        pose = frames[capsule.frame]
+        if name == "payload" and self.arm is not None:  # the tool frame: our kinematics' tip
+            from excite.dynamics.kinematics import forward_kinematics
+
+            rot, pos = forward_kinematics(self.model, self._q)
+            return coal.Sphere(self.radius), coal.Transform3s(rot[-1], pos[-1])
+        a = pose.rotation @ capsule.a + pose.translation
+        b = pose.rotation @ capsule.b + pose.translation
+        return coal_capsule(a, b, capsule.radius)
+
+    def least_distance(self, q: np.ndarray) -> tuple[float, tuple[str, str]]:
+        """The least coal distance over the checked pairs at each configuration of q (T, n)."""
+        from test_collision import coal_distance
+
+        least, pair = np.inf, ("", "")
+        for qt in q:
+            self._q = qt
+            frames = self._frames(qt)
+            for first, second in self.checks.pairs:
+                d = coal_distance(*self._shape(first, frames), *self._shape(second, frames))[0]
+                if d < least:
+                    least, pair = d, (first, second)
+        return float(least), pair
+
+
+# ------------------------------------------------------------------------------ the constraint
+
+
+def test_the_fast_dense_check_is_a_lower_bound_of_the_exact_one(ur5e):
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    problem = build_problem(ur5e, q0)
+    clearance = next(c for c in problem.path.constraints if isinstance(c, ClearanceLimit))
+    grid = problem.path.check_grid
+    rng = np.random.default_rng(0)
+    signs = set()
+    for scale in (0.02, 0.08, 0.2):
+        for _ in range(15):
+            x = rng.normal(0.0, scale, problem.n_variables)
+            fast, exact = clearance.minimum(grid, x, q0), clearance.minimum(grid, x, q0, True)
+            assert fast <= exact + 1e-12
+            signs.add((np.sign(fast), np.sign(exact)))
+    assert (1.0, 1.0) in signs and (-1.0, -1.0) in signs  # both outcomes were exercised
+
+
+def test_the_solver_row_has_the_exact_gradient(ur5e):
+    """The clearance's soft minimum over the solver grid against central finite differences
+    (the VJP computes distance gradients only where the weights matter)."""
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    path = build_problem(ur5e, q0, limits=TABLE).path
+    row = path.names.index("clearance")
+    rng = np.random.default_rng(2)
+    for _ in range(4):
+        x = rng.normal(0.0, 0.05, 6)
+        _, jacobian = path.soft_values_and_jacobian(x, q0)
+        step = 1e-6
+        fd = [
+            (path.soft_values(x + step * e, q0)[row] - path.soft_values(x - step * e, q0)[row])
+            / (2 * step)
+            for e in np.eye(6)
+        ]
+        np.testing.assert_allclose(jacobian[row], fd, atol=1e-7)
+
+
+def test_rate_bounds_bound_how_fast_each_distance_changes(ur5e):
+    """|d/dt d_p| = |grad_p . dq| <= rate_bounds @ |dq| at random states (grad: the exact
+    gradient the kernel returns, itself checked against finite differences)."""
+    checks = collision_checks(ur5e, TABLE)
+    rng = np.random.default_rng(1)
+    q = rng.uniform(ur5e.q_min, ur5e.q_max, (200, 6))
+    dq = rng.normal(0.0, 1.0, (200, 6))
+    _, grad = checks.distances(q)
+    rate = np.abs(np.einsum("tpn,tn->tp", grad, dq))
+    bound = np.abs(dq) @ checks.rate_bounds.T
+    assert np.all(rate <= bound + 1e-12)
+    assert np.max(rate / bound) > 0.3  # not vacuous
+
+
+def test_a_start_in_collision_is_refused_naming_the_bodies(ur5e):
+    with pytest.raises(CollisionError, match=r"'wrist_2' and 'floor' are 12\.8 mm apart") as err:
+        design(ur5e, np.zeros(6), starts=1)
+    assert err.value.bodies == ("wrist_2", "floor")
+    design(ur5e, np.zeros(6), limits=Limits(environment=Environment(floor_z=None)), starts=1)
+    from excite.dynamics.kinematics import forward_kinematics
+
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    tip = forward_kinematics(ur5e, q0)[1][-1]  # a crate 0.06 m below the flange
+    crate = replace(
+        CRATE, position=tuple(tip - [0.0, 0.0, 0.06 + CRATE.size[2] / 2]), rpy=(0, 0, 0)
+    )
+    with pytest.raises(CollisionError, match="and 'crate'"):
+        build_problem(ur5e, q0, limits=Limits(environment=Environment(boxes=(crate,))))
+
+
+def test_clearance_costs_at_most_twice_the_solve_time(ur5e):
+    """Problem 1 with the clearance constraint against the same problem without it, from
+    starts where the floor matters (a ratio in the same run: the machines are noisy)."""
+    import time
+
+    times = {True: 0.0, False: 0.0}
+    for q0 in collision_free_q0(ur5e, Limits(), 6, seed=3):
+        for collisions in (False, True):
+            limits = Limits(collisions=collisions)
+            start = time.perf_counter()
+            design(ur5e, q0, limits=limits, starts=2, rng=0)
+            times[collisions] += time.perf_counter() - start
+    assert times[True] <= 2.5 * times[False], times  # the benchmark measures the figure
+
+
+# ------------------------------------------------------------------------------ designs
+
+
+def _assert_clear_by_coal(
+    scene: CoalScene, trajectory: FourierTrajectory, clearance: float
+) -> None:
+    least, pair = scene.least_distance(dense_q(trajectory))
+    assert least >= clearance - 1e-6, (trajectory.q0, pair, least)
+
+
+def test_ur5e_designs_keep_the_clearance_from_floor_box_and_itself(ur5e):
+    scene = CoalScene(ur5e, TABLE)
+    for i, q0 in enumerate(collision_free_q0(ur5e, TABLE, 3, seed=5)):
+        result = design(ur5e, q0, limits=TABLE, starts=2, rng=i)
+        assert result.check.ok and result.min_clearance >= 0.02 - 1e-9
+        _assert_clear_by_coal(scene, result.trajectory, 0.02)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "relpath, lock, payload",
+    [
+        ("ur_description/urdf/ur10_robot.urdf", (), 10.0),
+        ("panda_description/urdf/panda.urdf", ("panda_finger_joint1", "panda_finger_joint2"), 3.0),
+    ],
+    ids=["ur10", "panda"],
+)
+def test_urdf_arm_designs_keep_the_clearance_by_their_own_meshes(relpath, lock, payload):
+    path = erd_urdf(relpath)
+    model = load_robot(path, lock_joints=lock)
+    limits = replace(TABLE, max_payload=payload)
+    scene = CoalScene(model, limits, urdf=path)
+    for i, q0 in enumerate(collision_free_q0(model, limits, 2, seed=7)):
+        result = design(model, q0, limits=limits, starts=2, rng=i)
+        assert result.check.ok
+        _assert_clear_by_coal(scene, result.trajectory, 0.02)
+
+
+# ------------------------------------------------------------------------------ data sets
+
+
+def test_data_sets_draw_collision_free_starts_and_store_the_clearance(ur5e, tmp_path):
+    """Starts in collision (half of the paper's box on the UR5e) are redrawn from the
+    instance's own stream, so a smaller run is still a prefix of a larger one."""
+    from excite.dataset import PAPER_REGION
+
+    solver = SolverSettings(starts=2)
+    args = {"rng": 0, "solver": solver, "workers": 1, "region": PAPER_REGION}
+    with generate(ur5e, 4, tmp_path / "a.sqlite", **args) as store:
+        small = store.arrays(status=None)
+    with generate(ur5e, 6, tmp_path / "b.sqlite", **args) as store:
+        large = store.arrays(status=None)
+    np.testing.assert_array_equal(small["q0"], large["q0"][:4])
+    checks = collision_checks(ur5e, Limits())
+    rest = np.min(checks.distances(large["q0"], False)[0], axis=1)
+    assert np.all(rest >= 0.02)
+    ok = np.isin(large["status"], ("ok", "not_converged"))
+    assert ok.sum() >= 4 and np.all(large["min_clearance"][ok] >= 0.02 - 1e-9)
+    for q0, amplitudes, least in zip(
+        large["q0"][ok], large["amplitudes"][ok], large["min_clearance"][ok], strict=True
+    ):
+        problem = build_problem(ur5e, q0)
+        assert problem.check(amplitudes, exact=True).clearance == pytest.approx(least, abs=1e-12)
+    paper = tmp_path / "paper.sqlite"
+    with generate(ur5e, 3, paper, limits=Limits.paper(), **args) as store:
+        assert np.all(np.isnan(store.arrays(status=None)["min_clearance"]))
+
+
+# ------------------------------------------------------------------------------ command line
+
+
+def run(capsys, *argv: Any) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_cli_collision_options(capsys, tmp_path):
+    q0 = "0.1,-1.0,1.2,0,0.2,0"
+    code, out, _ = run(capsys, "design", "--q0", q0, "--starts", "1", "--json")
+    assert code == 0
+    report = json.loads(out)
+    assert report["min_clearance"] >= 0.02 and report["safety"]["min_clearance_m"] == 0.02
+    env = tmp_path / "env.yaml"
+    env.write_text(
+        "floor_z: -0.05\nclearance: 0.025\nboxes:\n  - name: crate\n    size: [0.3, 0.3, 0.4]\n"
+        "    position: [0.45, 0.35, 0.2]\n"
+    )
+    code, out, _ = run(
+        capsys, "design", "--q0", q0, "--starts", "2", "--env", env, "--payload-size", "0.15"
+    )
+    assert code == 0 and "clearance 25 mm kept (floor z = -0.05 m, 1 box)" in out
+    code, _, err = run(capsys, "design", "--q0", "0,0,0,0,0,0", "--starts", "1")
+    assert code == 2 and "q0 is in collision: 'wrist_2' and 'floor'" in err
+    for extra in (("--no-floor",), ("--floor", "-0.1"), ("--no-collisions",)):
+        code, out, _ = run(capsys, "design", "--q0", "0,0,0,0,0,0", "--starts", "1", *extra)
+        assert code == 0, extra
+    for bad, message in (
+        (("--paper", "--floor", "0"), "--floor sets collision avoidance, which --paper"),
+        (("--no-collisions", "--clearance", "0.1"), "which --no-collisions switches off"),
+        (("--floor", "0", "--no-floor"), "contradict"),
+        (("--clearance", "-1"), "--clearance must be >= 0 m"),
+        (("--env", tmp_path / "missing.json"), "cannot read environment file"),
+    ):
+        code, _, err = run(capsys, "design", "--q0", q0, "--starts", "1", *bad)
+        assert code == 2 and message in err, (bad, err)
+
+
+def test_cli_plan_prints_the_least_distance_and_keeps_the_options(capsys):
+    q0 = "0.1,-1.0,1.2,0,0.2,0"
+    code, out, _ = run(capsys, "plan", "--q0", q0, "--json")
+    assert code == 0
+    plan = json.loads(out)
+    assert plan["min_clearance"] >= 0.02
+    code, out, _ = run(capsys, "plan", "--q0", q0, "--clearance", "0.05")
+    assert code == 0 and "clearance 50 mm kept" in " ".join(out.split())
+    least = float(" ".join(out.split()).split("least distance ")[1].split(" mm")[0])
+    assert least >= 50.0 - 1e-6
+
+
+def test_old_records_read_as_made_without_collision_avoidance():
+    record = Limits().to_dict()
+    for key in ("collisions", "environment", "payload_size"):
+        record.pop(key)
+    old = Limits.from_dict(record)
+    assert not old.collisions and old.environment == Environment()
+    assert Limits.from_dict(Limits(environment=TABLE.environment).to_dict()) == TABLE
+    with pytest.raises(InvalidValueError, match="payload_size must be >= 0 m"):
+        Limits(payload_size=-0.1)
+    with pytest.raises(InvalidValueError, match="environment must be an Environment"):
+        Limits(environment={"floor_z": 0})  # type: ignore[arg-type]
+
+
+def test_the_payload_body_is_checked_with_its_size(ur5e):
+    """A bigger tool sphere keeps the flange farther from the floor."""
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    small, large = (
+        design(ur5e, q0, limits=Limits(payload_size=size), starts=1, rng=0) for size in (0.0, 0.3)
+    )
+    robot = with_payload_body(ur5e, 0.3)
+    from excite.collision import min_clearance
+
+    assert min_clearance(robot, Environment(), dense_q(large.trajectory)).distance >= 0.02 - 1e-9
+    assert small.check.ok and large.check.ok
