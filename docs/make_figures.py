@@ -14,6 +14,7 @@ from excite.demo import run_demo
 from excite.excitation import design
 from excite.learning import Planner
 from excite.robot import load_robot
+from excite.robot.model import with_payload_body
 from excite.view import clearance_marker, find_browser, screenshot_view, view_trajectory
 
 DOCS = Path(__file__).resolve().parent
@@ -40,6 +41,7 @@ def view_figure() -> None:
         return
     robot = load_robot("ur5e")
     result = design(robot, Q0, rng=0)
+    robot = with_payload_body(robot)  # the bodies design keeps apart: the payload sphere too
     marker = clearance_marker(robot, result.trajectory)
     t = 0.0 if marker is None or marker.t is None else marker.t
     frame = round(t / result.trajectory.spec.duration * FRAMES) % FRAMES

@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from conftest import assert_feasible, erd_urdf
+from conftest import assert_feasible, erd_urdf, rest_check
 from excite._json import dumps
 from excite.cli import main
 from excite.dataset import DatasetStore, generate
@@ -30,6 +31,8 @@ from excite.trajectory import FourierTrajectory, Limits, torque_payloads
 
 Q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
 Q0_TEXT = "0.1,-0.4,0.3,0,0.2,0"
+# the model shipped until collision avoidance: 2000 designs under the paper's constraints
+PAPER_MODEL = Path(__file__).parent / "data" / "ur5e-knn-paper-2000.excite"
 UR10_PAYLOAD = 10.0  # kg, the UR10's rated payload (not in the URDF)
 # The paper's setting reproduces what excite computed before the safety defaults (values of
 # commit 222dd11, the last one before them): the same design and the same plans, to the bit.
@@ -66,9 +69,26 @@ def pinocchio_torque_ratio(model: Any, trajectory: FourierTrajectory, limits: Li
     return worst
 
 
+def assert_clear(model: Any, trajectory: FourierTrajectory, limits: Limits) -> float | None:
+    """Every pair ``limits`` keep apart is at least the clearance apart at every point of the
+    20x grid (exact distances; ``test_collision`` checks them against coal, ``test_clearance``
+    checks designs and plans against the URDF meshes); returns the least distance, m."""
+    from excite.excitation.problem import collision_checks
+
+    checks = collision_checks(model, limits)
+    if checks is None:
+        return None
+    spec = trajectory.spec
+    t = np.arange(20 * spec.n_samples) * (spec.duration / (20 * spec.n_samples))
+    least = float(np.min(checks.distances(trajectory.at(t)[0], False)[0]))
+    assert least >= checks.clearance - 1e-9, (trajectory.q0, least)
+    return least
+
+
 def assert_safe(model: Any, trajectory: FourierTrajectory, limits: Limits, reported: Any) -> float:
     """The independent checks of every returned trajectory; returns pinocchio's torque ratio."""
     assert_feasible(model, trajectory, trajectory.q0, limits, tol=1e-8, rest_tol=1e-12)
+    assert_clear(model, trajectory, limits)
     for t in (0.0, trajectory.spec.duration):  # a smooth start and stop
         np.testing.assert_allclose(trajectory.at(t)[2], 0.0, atol=1e-12)
     ratio = pinocchio_torque_ratio(model, trajectory, limits)
@@ -81,20 +101,18 @@ def assert_safe(model: Any, trajectory: FourierTrajectory, limits: Limits, repor
 
 def random_q0(model: Any, n: int, seed: int, limits: Limits | None = None) -> np.ndarray:
     """n start configurations across the usable joint range (the data sets' default region:
-    the joint limits less the q-range, within +-pi) where the arm can hold its payload."""
+    the joint limits less the q-range, within +-pi) where the arm can hold its payload and is
+    clear of the floor and itself."""
     from excite.dataset import joint_limit_region
-    from excite.excitation import build_problem
 
     limits = limits or Limits()
     box = joint_limit_region(model, limits)
-    rng, out = np.random.default_rng(seed), []
+    rng, ok = np.random.default_rng(seed), rest_check(model, limits)
+    out: list[np.ndarray] = []
     while len(out) < n:
         q0 = rng.uniform(box[:, 0], box[:, 1])
-        try:
-            build_problem(model, q0, limits=limits)
-        except StartConfigurationError:  # cannot hold the payload at rest here
-            continue
-        out.append(q0)
+        if ok(q0):
+            out.append(q0)
     return np.array(out)
 
 
@@ -158,7 +176,7 @@ def test_the_paper_setting_reproduces_the_behaviour_before_the_safety_defaults(u
     res = design(ur5e, Q0, limits=Limits.paper(), starts=2, rng=0)
     assert [res.f, *res.amplitudes.vector] == BEFORE["design"]
     assert res.torque_ratio is None and res.check.minima == {}
-    planner = Planner.load(limits=Limits.paper())
+    planner = Planner.load(PAPER_MODEL, limits=Limits.paper())
     for key, q0 in (("plan", Q0), ("plan_outside", [0.3, -1.2, 1.4, -1.8, -1.6, 0.2])):
         traj = planner.plan(q0)
         assert [traj.f, *traj.amplitudes.vector] == BEFORE[key]
@@ -198,12 +216,15 @@ def _plans_are_safe(planner: Planner, q0s: np.ndarray, budget_ms: float | None =
 
 
 def test_the_shipped_model_plans_under_the_current_safety_settings(ur5e):
-    """Trained with the paper's constraints; the planner enforces ddq(0) = 0 and the torque
-    limits with the rated 5 kg anyway."""
+    """Trained with the default safety settings, and planning under them; the model shipped
+    before, trained under the paper's constraints, plans under them all the same."""
     planner = Planner.load()
-    assert not planner.metadata.dataset.limits.zero_initial_acceleration
-    assert planner.limits == Limits()
+    assert planner.metadata.dataset.limits == planner.limits == Limits()
     _plans_are_safe(planner, random_q0(ur5e, 15, seed=31))
+    old = Planner.load(PAPER_MODEL)
+    assert not old.metadata.dataset.limits.zero_initial_acceleration
+    assert not old.metadata.dataset.limits.collisions and old.limits == Limits()
+    _plans_are_safe(old, random_q0(ur5e, 5, seed=34))
 
 
 @pytest.mark.slow
@@ -236,7 +257,8 @@ def test_plans_of_other_arms_are_safe(trained, puma560, ur10):
 def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
     """With 10 kg declared, many of the shipped model's candidates exceed the torque limits:
     the best is dropped for the next one if that passes, else scaled down onto the limit."""
-    planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=10.0))
+    old = Planner.load(PAPER_MODEL)  # the torques alone: no clearance to keep here
+    planner = old.with_limits(replace(old.limits, max_payload=10.0, collisions=False))
     dropped_q0 = [-0.658, 0.084, 0.736, -0.046, -0.298, 0.56]  # found among 300 random q0
     traj = planner.plan(dropped_q0)
     assert traj.method == "best of 8 neighbours, 1 unsafe dropped" and traj.scaled == 1.0
@@ -316,8 +338,8 @@ def test_cli_plan_reports_the_torque_ratio_and_takes_the_safety_options(capsys):
     assert code == 0 and err == "" and "safety (default): ddq(0) = 0, worst torque" in out
     code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json")
     data = json.loads(out)
-    assert 0 < data["torque_ratio"] <= 1 and data["min_clearance"] is None
-    code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json", "--paper")
+    assert 0 < data["torque_ratio"] <= 1 and data["min_clearance"] >= 0.02
+    code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json", "--paper", "--model", PAPER_MODEL)
     paper = json.loads(out)
     assert paper["torque_ratio"] is None
     assert [paper["f"], *paper["A"], *paper["B"]] == BEFORE["plan"]
