@@ -20,6 +20,7 @@ from excite.cli import main
 from excite.dynamics import payload_regressor
 from excite.estimation import payload_error, relative_error
 from excite.estimation.simulate import DEMO_PAYLOAD
+from excite.learning import Planner
 from excite.trajectory import Limits
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
@@ -120,11 +121,11 @@ def test_demo_prints_table_and_writes_figures(tmp_path, capsys):
     result = run_demo(seed=1)
     q0 = printed(r"from q0 = \[{n}, {n}, {n}, {n}, {n}, {n}\] rad", out)
     np.testing.assert_allclose(q0, result.trajectory.q0, atol=5e-4)
-    np.testing.assert_allclose(
-        q0, np.random.default_rng(1).uniform(-np.pi / 4, np.pi / 4, 6), atol=5e-4
+    np.testing.assert_allclose(  # the first draw in the region where the arm can rest
+        q0, Planner.load().random_start(np.random.default_rng(1)), atol=5e-4
     )
     (f,) = printed(r"1/sigma_min = {n}", " ".join(out.split()))
-    assert f == pytest.approx(result.trajectory.f, abs=5e-3)
+    assert f == pytest.approx(result.trajectory.f, rel=5e-4, abs=5e-3)  # printed to 4 digits
     true_mass, mass = printed(r"\bmass\b[^\d\n]*{n}\W+{n}", out)
     assert true_mass == 2.0 and mass == pytest.approx(result.estimate.payload.mass, abs=5e-5)
     flat = " ".join(out.split())

@@ -324,8 +324,8 @@ def test_cli_design_and_plan_write_the_view(tmp_path, capsys):
     assert f"wrote {planned}" in capsys.readouterr().out
     for path in (design, planned):
         assert _page(path)[3]["frames"] == 60
-    info = _page(design)[3]  # the built-in UR5e's capsules, over the floor z = 0
-    assert info["bodies"] == list(load_robot("ur5e").collision.names)
+    info = _page(design)[3]  # the built-in UR5e's capsules and the payload, over the floor z = 0
+    assert info["bodies"] == [*load_robot("ur5e").collision.names, "payload"]
     assert info["floor_z"] == 0.0 and info["min_clearance"]["names"][0] in info["bodies"]
     assert main(["plan", "--q0", q0, "--view", str(tmp_path / "v.txt")]) == 2
     err = capsys.readouterr().err.strip()
