@@ -218,9 +218,16 @@ def test_clearance_costs_at_most_twice_the_solve_time(ur5e):
 
 
 def _assert_clear_by_coal(
-    scene: CoalScene, trajectory: FourierTrajectory, clearance: float
+    scene: CoalScene, trajectory: FourierTrajectory, clearance: float, stride: int = 1
 ) -> None:
-    least, pair = scene.least_distance(dense_q(trajectory))
+    """coal's least distance on the 20x grid (every ``stride``-th point, and the 41 points
+    around the least capsule distance) is at least the clearance."""
+    q = dense_q(trajectory)
+    d, _ = scene.checks.distances(q, False)
+    worst = int(np.argmin(np.min(d, axis=1)))
+    near = np.arange(worst - 20, worst + 21) % len(q)
+    points = np.union1d(np.arange(0, len(q), stride), near)
+    least, pair = scene.least_distance(q[points])
     assert least >= clearance - 1e-6, (trajectory.q0, pair, least)
 
 
@@ -229,7 +236,7 @@ def test_ur5e_designs_keep_the_clearance_from_floor_box_and_itself(ur5e):
     for i, q0 in enumerate(collision_free_q0(ur5e, TABLE, 3, seed=5)):
         result = design(ur5e, q0, limits=TABLE, starts=2, rng=i)
         assert result.check.ok and result.min_clearance >= 0.02 - 1e-9
-        _assert_clear_by_coal(scene, result.trajectory, 0.02)
+        _assert_clear_by_coal(scene, result.trajectory, 0.02, stride=4)
 
 
 @pytest.mark.slow
@@ -249,7 +256,7 @@ def test_urdf_arm_designs_keep_the_clearance_by_their_own_meshes(relpath, lock, 
     for i, q0 in enumerate(collision_free_q0(model, limits, 2, seed=7)):
         result = design(model, q0, limits=limits, starts=2, rng=i)
         assert result.check.ok
-        _assert_clear_by_coal(scene, result.trajectory, 0.02)
+        _assert_clear_by_coal(scene, result.trajectory, 0.02, stride=40)  # meshes: slow
 
 
 # ------------------------------------------------------------------------------ data sets

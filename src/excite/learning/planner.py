@@ -293,6 +293,23 @@ class Planner:
                 more = problem.objective.values(xs[len(fs) : len(fs) + chunk])
                 fs = np.concatenate([fs, more])
             method = f"best of {len(fs)} neighbours"
+        found, first = self._first_safe(problem, xs, fs, method)
+        if found is None and fs is not None and len(fs) > chunk:
+            # the scouted ones all failed: what the plain plan does with the nearest k, so
+            # that a budget never ends worse than no budget
+            xs, fs = xs[:chunk], fs[:chunk]
+            found, first = self._first_safe(problem, xs, fs, method)
+        if found is not None:
+            return found
+        best = 0 if fs is None else int(np.argmin(fs))
+        return self._fallback(problem, xs[best], method, first)
+
+    def _first_safe(
+        self, problem: ExcitationProblem, xs: Array, fs: Array | None, method: str
+    ) -> tuple[tuple[Array, float | None, str, SafetyCheck, float] | None, SafetyCheck | None]:
+        """The best of the candidates xs (by fs) that passes the dense check, looking at
+        :data:`CHECKED` of them at most and at the next only after a near miss; and the best
+        one's check."""
         order = [0] if fs is None else list(np.argsort(fs))[:CHECKED]
         first = None
         for rank, i in enumerate(order):
@@ -300,10 +317,11 @@ class Planner:
             first = first or check
             if check.ok:
                 dropped = f", {rank} unsafe dropped" if rank else ""
-                return xs[i], None if fs is None else float(fs[i]), method + dropped, check, 1.0
+                f = None if fs is None else float(fs[i])
+                return (xs[i], f, method + dropped, check, 1.0), first
             if check.margin < -NEAR_MISS:  # the next ones are much alike: scale this one
                 break
-        return self._fallback(problem, xs[order[0]], method, first)
+        return None, first
 
     def _fallback(
         self, problem: ExcitationProblem, x: Array, method: str, check: SafetyCheck | None
