@@ -248,6 +248,24 @@ def rest_check(model: Any, limits: Any = None) -> Any:
     return ok
 
 
+def restable_q0(model: Any, n: int, seed: int, limits: Any = None) -> np.ndarray:
+    """n start configurations (n, dof) across the usable joint range (the data sets' default
+    region: the joint limits less the q-range, within +-pi) where the arm can rest under
+    ``limits`` (see :func:`rest_check`)."""
+    from excite.dataset import joint_limit_region
+    from excite.trajectory import Limits
+
+    limits = limits or Limits()
+    box = joint_limit_region(model, limits)
+    rng, ok = np.random.default_rng(seed), rest_check(model, limits)
+    out: list[np.ndarray] = []
+    while len(out) < n:
+        q0 = rng.uniform(box[:, 0], box[:, 1])
+        if ok(q0):
+            out.append(q0)
+    return np.array(out)
+
+
 def collision_free_draw(model: Any, draw: Any, limits: Any = None) -> np.ndarray:
     """The first of ``draw()``'s start configurations where the arm can rest (see
     :func:`rest_check`)."""

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from conftest import erd_urdf, rest_check
+from conftest import erd_urdf, restable_q0
 from excite.cli import main
 from excite.collision import Box, Environment
 from excite.dataset import generate
@@ -41,20 +41,6 @@ def dense_q(trajectory: FourierTrajectory, oversample: int = 20) -> np.ndarray:
     spec = trajectory.spec
     count = oversample * spec.n_samples
     return trajectory.at(np.arange(count) * (spec.duration / count))[0]
-
-
-def collision_free_q0(model: Any, limits: Limits, count: int, seed: int) -> list[np.ndarray]:
-    """Random starts across the usable joint range where the arm can rest (collision free)."""
-    from excite.dataset import joint_limit_region
-
-    box = joint_limit_region(model, limits)
-    rng, ok = np.random.default_rng(seed), rest_check(model, limits)
-    out: list[np.ndarray] = []
-    while len(out) < count:
-        q0 = rng.uniform(box[:, 0], box[:, 1])
-        if ok(q0):
-            out.append(q0)
-    return out
 
 
 class CoalScene:
@@ -205,7 +191,7 @@ def test_clearance_costs_at_most_twice_the_solve_time(ur5e):
     import time
 
     times = {True: 0.0, False: 0.0}
-    for q0 in collision_free_q0(ur5e, Limits(), 6, seed=3):
+    for q0 in restable_q0(ur5e, 6, seed=3):
         for collisions in (False, True):
             limits = Limits(collisions=collisions)
             start = time.perf_counter()
@@ -233,7 +219,7 @@ def _assert_clear_by_coal(
 
 def test_ur5e_designs_keep_the_clearance_from_floor_box_and_itself(ur5e):
     scene = CoalScene(ur5e, TABLE)
-    for i, q0 in enumerate(collision_free_q0(ur5e, TABLE, 3, seed=5)):
+    for i, q0 in enumerate(restable_q0(ur5e, 3, seed=5, limits=TABLE)):
         result = design(ur5e, q0, limits=TABLE, starts=2, rng=i)
         assert result.check.ok and result.min_clearance >= 0.02 - 1e-9
         _assert_clear_by_coal(scene, result.trajectory, 0.02, stride=4)
@@ -253,7 +239,7 @@ def test_urdf_arm_designs_keep_the_clearance_by_their_own_meshes(relpath, lock, 
     model = load_robot(path, lock_joints=lock)
     limits = replace(TABLE, max_payload=payload)
     scene = CoalScene(model, limits, urdf=path)
-    for i, q0 in enumerate(collision_free_q0(model, limits, 2, seed=7)):
+    for i, q0 in enumerate(restable_q0(model, 2, seed=7, limits=limits)):
         result = design(model, q0, limits=limits, starts=2, rng=i)
         assert result.check.ok
         _assert_clear_by_coal(scene, result.trajectory, 0.02, stride=40)  # meshes: slow

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from conftest import assert_feasible, erd_urdf, rest_check
+from conftest import assert_feasible, erd_urdf, restable_q0
 from excite._json import dumps
 from excite.cli import main
 from excite.dataset import DatasetStore, generate
@@ -99,23 +99,6 @@ def assert_safe(model: Any, trajectory: FourierTrajectory, limits: Limits, repor
     return ratio
 
 
-def random_q0(model: Any, n: int, seed: int, limits: Limits | None = None) -> np.ndarray:
-    """n start configurations across the usable joint range (the data sets' default region:
-    the joint limits less the q-range, within +-pi) where the arm can hold its payload and is
-    clear of the floor and itself."""
-    from excite.dataset import joint_limit_region
-
-    limits = limits or Limits()
-    box = joint_limit_region(model, limits)
-    rng, ok = np.random.default_rng(seed), rest_check(model, limits)
-    out: list[np.ndarray] = []
-    while len(out) < n:
-        q0 = rng.uniform(box[:, 0], box[:, 1])
-        if ok(q0):
-            out.append(q0)
-    return np.array(out)
-
-
 @pytest.fixture(scope="module")
 def ur10() -> Any:
     return load_robot(erd_urdf("ur_description/urdf/ur10_robot.urdf"))
@@ -131,7 +114,7 @@ def robots(ur5e: Any, puma560: Any, ur10: Any) -> list[tuple[Any, Limits]]:
 def _designs_are_safe(ur5e, puma560, ur10, count: int) -> None:
     for seed, (model, limits) in enumerate(robots(ur5e, puma560, ur10)):
         ratios = []
-        for i, q0 in enumerate(random_q0(model, count, seed=seed, limits=limits)):
+        for i, q0 in enumerate(restable_q0(model, count, seed=seed, limits=limits)):
             res = design(model, q0, limits=limits, starts=2, rng=i)
             assert res.status in ("ok", "not_converged") and res.check.ok
             ratios.append(assert_safe(model, res.trajectory, limits, res.torque_ratio))
@@ -153,14 +136,14 @@ def test_designs_are_safe_by_default_over_many_q0(ur5e, puma560, ur10):
 def test_a_heavy_payload_makes_the_torque_limit_active(ur10):
     """The UR10 with 2.5 times its rated payload: torques bind, and stay within the limits."""
     limits = Limits(max_payload=25.0)
-    q0 = random_q0(ur10, 1, seed=4, limits=limits)[0]
+    q0 = restable_q0(ur10, 1, seed=4, limits=limits)[0]
     res = design(ur10, q0, limits=limits, starts=2, rng=0)
     ratio = assert_safe(ur10, res.trajectory, limits, res.torque_ratio)
     assert ratio >= 0.95 and "torque" in res.active
 
 
 def test_a_urdf_arm_without_a_payload_says_torques_are_not_checked(ur10):
-    res = design(ur10, random_q0(ur10, 1, seed=5)[0], starts=1, rng=0)
+    res = design(ur10, restable_q0(ur10, 1, seed=5)[0], starts=1, rng=0)
     assert res.torque_ratio is None
     assert res.torque_note == (
         "torques are not checked: robot 'ur10' has no rated payload; give its maximum payload "
@@ -220,18 +203,18 @@ def test_the_shipped_model_plans_under_the_current_safety_settings(ur5e):
     before, trained under the paper's constraints, plans under them all the same."""
     planner = Planner.load()
     assert planner.metadata.dataset.limits == planner.limits == Limits()
-    _plans_are_safe(planner, random_q0(ur5e, 15, seed=31))
+    _plans_are_safe(planner, restable_q0(ur5e, 15, seed=31))
     old = Planner.load(PAPER_MODEL)
     assert not old.metadata.dataset.limits.zero_initial_acceleration
     assert not old.metadata.dataset.limits.collisions and old.limits == Limits()
-    _plans_are_safe(old, random_q0(ur5e, 5, seed=34))
+    _plans_are_safe(old, restable_q0(ur5e, 5, seed=34))
 
 
 @pytest.mark.slow
 def test_the_shipped_model_plans_safely_over_many_q0(ur5e):
     planner = Planner.load()
-    _plans_are_safe(planner, random_q0(ur5e, 200, seed=32))
-    _plans_are_safe(planner, random_q0(ur5e, 20, seed=33), budget_ms=10)
+    _plans_are_safe(planner, restable_q0(ur5e, 200, seed=32))
+    _plans_are_safe(planner, restable_q0(ur5e, 20, seed=33), budget_ms=10)
 
 
 @pytest.fixture(scope="module")
@@ -251,7 +234,7 @@ def test_plans_of_other_arms_are_safe(trained, puma560, ur10):
     for name, model in (("puma560", puma560), ("ur10", ur10)):
         planner = trained[name]
         assert planner.limits.payload_mass(model) == (UR10_PAYLOAD if name == "ur10" else None)
-        _plans_are_safe(planner, random_q0(model, 10, seed=41, limits=planner.limits))
+        _plans_are_safe(planner, restable_q0(model, 10, seed=41, limits=planner.limits))
 
 
 def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
@@ -268,7 +251,7 @@ def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
     assert not problem.check(best, exact=True).ok  # it really was unsafe
     assert_safe(ur5e, traj, planner.limits, traj.torque_ratio)
     scaled = 0
-    for q0 in random_q0(ur5e, 40, seed=51, limits=planner.limits):
+    for q0 in restable_q0(ur5e, 40, seed=51, limits=planner.limits):
         traj = planner.plan(q0)
         if traj.scaled < 1.0:
             scaled += 1
@@ -280,7 +263,7 @@ def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
 
 def test_the_budgeted_correction_keeps_the_torque_limits(ur5e):
     planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=10.0))
-    for q0 in random_q0(ur5e, 6, seed=52, limits=planner.limits):
+    for q0 in restable_q0(ur5e, 6, seed=52, limits=planner.limits):
         plain, refined = planner.plan(q0), planner.plan(q0, budget_ms=30)
         assert_safe(ur5e, refined, planner.limits, refined.torque_ratio)
         assert refined.f <= plain.f * (1 + 1e-9)
@@ -320,7 +303,7 @@ def test_cli_design_defaults_paper_and_max_payload(capsys):
 
 def test_cli_design_of_a_urdf_arm_notes_unchecked_torques(capsys, ur10):
     path = erd_urdf("ur_description/urdf/ur10_robot.urdf")
-    q0 = ",".join(f"{v:.4f}" for v in random_q0(ur10, 1, seed=5)[0])
+    q0 = ",".join(f"{v:.4f}" for v in restable_q0(ur10, 1, seed=5)[0])
     code, out, err = run(capsys, "design", "--robot", path, f"--q0={q0}", "--starts", "1")
     assert code == 0 and "torques not checked" in out
     assert err.strip() == (
