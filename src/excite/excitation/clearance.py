@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from excite.collision.distance import CollisionModel, check_start
-from excite.excitation.path import VJP, StateAdjoint, StateConstraint, TimeGrid
+from excite.excitation.path import VJP, PathConstraint, StateAdjoint, TimeGrid
 
 Array = NDArray[np.float64]
 CLEARANCE_SCALE = 0.1  # m: a distance this much above the clearance counts as far (g = 1)
@@ -30,14 +30,16 @@ SAMPLE_SLACK = 0.002  # m
 WEIGHT_FLOOR = 1e-15  # relative soft-min weight below which a grid point gets no gradient
 
 
-class ClearanceLimit(StateConstraint):
+class ClearanceLimit(PathConstraint):
     """Signed distance >= clearance for every pair ``collision`` checks, at every time."""
 
+    name = "clearance"
     rho = CLEARANCE_RHO
+    scale = CLEARANCE_SCALE
 
     def __init__(self, collision: CollisionModel) -> None:
-        super().__init__("clearance", collision.distances, collision.clearance, CLEARANCE_SCALE)
         self.collision = collision
+        self.margin = collision.clearance
         self._rates = collision.rate_bounds  # (P, n)
         self._solver_margin = self.margin + SAMPLE_SLACK
 

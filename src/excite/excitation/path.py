@@ -6,10 +6,9 @@ states. The solver sees each constraint as one smooth row: the Kreisselmeier-Ste
 minimum KS(g) = min g - log(sum exp(-rho (g - min g))) / rho over the grid, which is never above
 min g (so KS >= 0 is conservative), with its exact gradient pulled back through the Fourier map
 (eq. 9-11). Before a trajectory is returned, :meth:`PathSet.check` evaluates every constraint on
-a grid 20 times denser than the samples. The torque limit (``excitation.torque``) is one such
-constraint; a clearance constraint is a :class:`StateConstraint` of distances and their
-gradients with respect to q (``StateConstraint("clearance", collision_model.distances,
-margin=clearance, scale=0.1)``, added in ``excitation.problem.path_constraints``).
+a grid 20 times denser than the samples. The torque limit (``excitation.torque``) and the
+clearance (``excitation.clearance``) are such constraints; a :class:`StateConstraint` turns any
+function of the positions with its gradient into one.
 
 Kreisselmeier and Steinhauser, "Systematic control design by optimizing a vector performance
 index", IFAC 1979.
