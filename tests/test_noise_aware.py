@@ -134,7 +134,7 @@ def test_a_bootstrap_replaces_the_covariance_when_the_constraint_binds(ur5e, tra
     point = InertialParameters.point_mass(1.0, [0.0, 0.0, 0.05])
     rng = np.random.default_rng(4)
     rows = _rows(ur5e, trajectory, 25.0, rng, payload=point)
-    system = weighted_system(rows, TorqueNoise.parse("rel:0.01", 6).sigma(rows.scale))
+    system = weighted_system(rows, TorqueNoise.parse("rel:0.01", 6))
     free = np.linalg.lstsq(system.r, system.z, rcond=None)[0]
     assert consistency_violations(free)  # the free optimum is not physical: the LMI binds
     analytic = solve(system, "lmi")
@@ -236,6 +236,33 @@ def test_a_long_log_is_read_and_estimated_in_bounded_memory(tmp_path, ur5e, traj
     print(f"log {size / 1e6:.1f} MB, peak {peak / 1e6:.1f} MB ({peak / size:.2f}x)")
     assert peak < 3 * size
     assert payload_error(result.estimate.phi, BOX.to_phi()).mass_pct < 0.05
+
+
+@pytest.mark.slow
+def test_memory_grows_with_a_position_only_log_by_less_than_twice_its_size(
+    tmp_path, ur5e, trajectory
+):
+    """A log of t, q, tau only (q differentiated): between 8 and 24 periods at 1 kHz the peak of
+    Python allocations grows by at most 1.8x the file's growth (the arrays kept: t, q, dq, ddq,
+    tau, tau_L; one residual at a time; everything else a block or a column), so that a 200 MB
+    log stays within 3x its size with the interpreter's own ~250 MB."""
+    t = np.arange(round(24 * trajectory.spec.duration * 1000.0)) / 1000.0
+    q, dq, ddq = trajectory.at(t)
+    tau = simulate_torques(ur5e, BOX, q, dq, ddq, NoiseModel("paper", 0.01), 3).measured
+    info = {"robot": ur5e.name, "robot_hash": ur5e.content_hash}
+    sizes, peaks = [], []
+    for count in (len(t) // 3, len(t)):
+        log = write_log(tmp_path / f"{count}.csv", t[:count], q[:count], tau[:count], info=info)
+        tracemalloc.start()
+        result = estimate_from_logs(ur5e, log)
+        peaks.append(tracemalloc.get_traced_memory()[1])
+        tracemalloc.stop()
+        sizes.append(log.stat().st_size)
+        assert result.log.differentiated
+        assert payload_error(result.estimate.phi, BOX.to_phi()).mass_pct < 0.1
+    growth = (peaks[1] - peaks[0]) / (sizes[1] - sizes[0])
+    print(f"sizes {sizes}, peaks {peaks}: {growth:.2f}x the file's growth")
+    assert growth < 1.8
 
 
 def test_validation_on_another_run(tmp_path, ur5e, trajectory):

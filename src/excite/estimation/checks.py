@@ -31,9 +31,11 @@ def residual_structure(residual: Array, q: Array, step: float) -> Array:
     inside = freqs <= BAND_FACTOR * band_edge(q, step)
     if np.mean(~inside) < MIN_OUT_OF_BAND:
         return np.full(residual.shape[1], np.nan)
-    power = np.abs(np.fft.rfft(residual, axis=0)) ** 2
-    density = power[~inside].mean(axis=0)  # white noise: the same in every bin
-    excess = np.maximum(power[inside].sum(axis=0) - density * inside.sum(), 0.0)
+    density, excess = np.empty(residual.shape[1]), np.empty(residual.shape[1])
+    for j in range(residual.shape[1]):  # one joint at a time: temporaries of one column
+        power = np.abs(np.fft.rfft(residual[:, j])) ** 2
+        density[j] = power[~inside].mean()  # white noise: the same in every bin
+        excess[j] = max(power[inside].sum() - density[j] * inside.sum(), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.sqrt(excess / (density * len(freqs)))
     return np.where(density > 0, ratio, np.where(excess > 0, np.inf, 0.0))

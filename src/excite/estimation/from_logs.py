@@ -18,7 +18,13 @@ from excite.dynamics.regressor import payload_regressor
 from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
 from excite.estimation.estimators import Method, PayloadEstimate
 from excite.estimation.logs import JointLog, read_log
-from excite.estimation.noise import BLOCK, TorqueNoise, estimate_noise_aware, residuals
+from excite.estimation.noise import (
+    BLOCK,
+    TorqueNoise,
+    estimate_noise_aware,
+    residual_rms,
+    residuals,
+)
 from excite.exceptions import EstimationError, InvalidValueError, LogError, RobotMismatchError
 from excite.rigid_body.inertia import InertialParameters
 from excite.robot.model import RobotModel
@@ -101,13 +107,20 @@ def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class LogRows:
     """The regressor rows of a log (RegressorRows), made block by block: Y_L, then per joint
-    [dq, tanh(dq / FRICTION_SMOOTHING)] and an offset when friction is estimated."""
+    [dq, tanh(dq / FRICTION_SMOOTHING)] and an offset when friction is estimated. The noise
+    model's torque scale is |tau'| of the log, or sqrt(tau'^2 + tau_base^2) with a baseline
+    log (both logs' noise counts), also made a block at a time."""
 
     model: RobotModel
     log: JointLog
     tau: Array
-    scale: Array
     friction: Friction = "none"
+    baseline: JointLog | None = None
+
+    def torque_scale(self, samples: slice) -> Array:
+        if self.baseline is None:
+            return np.abs(self.log.tau[samples])
+        return np.hypot(self.log.tau[samples], self.baseline.tau[samples])
 
     def regressor(self, samples: slice) -> Array:
         q, dq, ddq = (kernel_array(x[samples]) for x in (self.log.q, self.log.dq, self.log.ddq))
@@ -135,27 +148,26 @@ def _in_blocks(func: Callable[[slice], Array], count: int, n: int) -> Array:
 
 def _load_torques(
     model: RobotModel, log: JointLog, baseline: JointLog | None, q_tolerance: float
-) -> tuple[Array, Array, str]:
-    """tau_L (T, n) = measured tau' minus tau without the payload, the torque scale of the
-    noise model (T, n), and where tau without the payload is from."""
+) -> tuple[Array, str]:
+    """tau_L (T, n) = measured tau' minus tau without the payload, and where tau without the
+    payload is from."""
     if baseline is None:
-        links = _in_blocks(
-            lambda s: inverse_dynamics(model, log.q[s], log.dq[s], log.ddq[s]),
+        load = _in_blocks(
+            lambda s: log.tau[s] - inverse_dynamics(model, log.q[s], log.dq[s], log.ddq[s]),
             len(log.t),
             model.n_joints,
         )
-        return log.tau - links, np.abs(log.tau), f"link model of {model.name}"
+        return load, f"link model of {model.name}"
     if baseline.t.shape != log.t.shape or np.max(np.abs(baseline.t - log.t)) > 1e-6:
         raise InvalidValueError(
             "the baseline log must have the same time stamps as the payload log"
         )
-    gap = float(np.max(np.abs(baseline.q - log.q)))
+    gap = max(float(np.max(np.abs(baseline.q[:, j] - log.q[:, j]))) for j in range(log.n_joints))
     if gap > q_tolerance:
         raise InvalidValueError(
             f"the baseline log follows another trajectory (max |q - q_baseline| = {gap:.3g} rad)"
         )
-    scale = np.hypot(log.tau, baseline.tau)  # both logs' noise counts
-    return log.tau - baseline.tau, scale, f"baseline log {baseline.path}"
+    return log.tau - baseline.tau, f"baseline log {baseline.path}"
 
 
 def _noise_of(noise: str | TorqueNoise | None, n_joints: int) -> tuple[bool, TorqueNoise | None]:
@@ -208,8 +220,8 @@ def estimate_from_logs(
         if recorded is not None:
             _check_robot(model, recorded)
             check_plausible(model, recorded)
-    tau_load, scale, source = _load_torques(model, run, base, q_tolerance)
-    rows = LogRows(model, run, tau_load, scale, friction)
+    tau_load, source = _load_torques(model, run, base, q_tolerance)
+    rows = LogRows(model, run, tau_load, friction, base)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -254,14 +266,14 @@ def _validation(
     other = read_log(path, model.n_joints)
     _check_robot(model, other)
     check_plausible(model, other)
-    tau_load, scale, _ = _load_torques(model, other, None, q_tolerance)
-    rows = LogRows(model, other, tau_load, scale, friction)
-    res = residuals(rows, np.concatenate([est.phi, est.extra]))
-    sigma = None if noise is None else noise.sigma(scale)
-    white = res if sigma is None else res / sigma
-    chi2 = float("nan") if sigma is None else float(np.mean(white**2))
+    tau_load, _ = _load_torques(model, other, None, q_tolerance)
+    rows = LogRows(model, other, tau_load, friction)
+    x = np.concatenate([est.phi, est.extra])
+    white = residuals(rows, x, noise)  # unweighted without a noise model
+    chi2 = float("nan") if noise is None else float(np.mean(white**2))
     structure = residual_structure(white, other.q, float(np.mean(np.diff(other.t))))
-    explained = 1.0 - float(np.sum(res**2) / max(float(np.sum(tau_load**2)), 1e-300))
+    rms = residual_rms(rows, x)
+    explained = 1.0 - rms**2 * tau_load.size / max(float(np.sum(tau_load**2)), 1e-300)
     warning = ""
     if chi2 > VALIDATION_CHI2 or np.nanmax(structure, initial=0.0) > STRUCTURE_LIMIT:
         warning = (
@@ -277,7 +289,7 @@ def _validation(
     return {
         "log": str(path),
         "samples": len(other.t),
-        "residual_rms": float(np.sqrt(np.mean(res**2))),
+        "residual_rms": rms,
         "chi2": chi2,
         "explained": explained,
         "residual_structure": structure.tolist(),
@@ -296,9 +308,7 @@ def _check_robot(model: RobotModel, recorded: JointLog) -> None:
 
 def _structure(rows: LogRows, est: PayloadEstimate, noise: TorqueNoise | None) -> Array:
     """Per joint, the RMS of the residual's structured part over its noise (residual_structure)."""
-    res = residuals(rows, np.concatenate([est.phi, est.extra]))
-    if noise is not None:
-        res = res / noise.sigma(rows.scale)
+    res = residuals(rows, np.concatenate([est.phi, est.extra]), noise)
     return residual_structure(res, rows.log.q, float(np.mean(np.diff(rows.log.t))))
 
 
@@ -357,18 +367,23 @@ def check_plausible(model: RobotModel, log: JointLog) -> None:
             f"{model.joint_names[j]!r} limits [{model.q_min[j]:.4g}, {model.q_max[j]:.4g}] rad; "
             "are the positions in degrees, or is this another robot?"
         )
-    fast = np.abs(log.dq).max(axis=0) > 3.0 * model.dq_max
+    speed = np.array([np.abs(log.dq[:, j]).max() for j in range(log.n_joints)])  # per column
+    fast = speed > 3.0 * model.dq_max
     if fast.any():
         j = int(np.argmax(fast))
         raise LogError(
-            f"{log.path}: dq{j + 1} reaches {np.abs(log.dq[:, j]).max():.4g}, over 3x joint "
+            f"{log.path}: dq{j + 1} reaches {speed[j]:.4g}, over 3x joint "
             f"{model.joint_names[j]!r}'s limit {model.dq_max[j]:.4g} rad/s; are the velocities in "
             "degrees/s?"
         )
     if not log.differentiated:
-        numeric = np.gradient(log.q, log.t, axis=0)
-        scale = float(np.sum(numeric * log.dq) / max(float(np.sum(log.dq**2)), 1e-300))
-        if np.sum(log.dq**2) > 1e-12 * len(log.t) and not 0.8 < scale < 1.25:
+        cross = power = 0.0
+        for j in range(log.n_joints):  # one column at a time: temporaries of one column
+            dq = log.dq[:, j]
+            cross += float(np.gradient(log.q[:, j], log.t) @ dq)
+            power += float(dq @ dq)
+        scale = cross / max(power, 1e-300)
+        if power > 1e-12 * len(log.t) and not 0.8 < scale < 1.25:
             hint = (
                 " (t in ms?)"
                 if scale < 0.01

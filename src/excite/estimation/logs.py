@@ -64,8 +64,9 @@ def _columns(header: list[str], prefix: str) -> list[int]:
 def read_log(path: str | Path, n_joints: int | None = None) -> JointLog:
     """Read and check a joint log; ``n_joints`` (if given) must match its columns.
 
-    The file is parsed in blocks of rows into one preallocated array, so memory stays near the
-    size of the numbers (8 bytes each), whatever the file's length.
+    The file is parsed in blocks of rows straight into the arrays of t, q, tau (and dq, ddq),
+    so memory stays near the size of those numbers (8 bytes each), whatever the file's length;
+    differentiation works one joint at a time.
     """
     p = Path(path)
     if not p.is_file():
@@ -74,10 +75,10 @@ def read_log(path: str | Path, n_joints: int | None = None) -> JointLog:
         with p.open(newline="", encoding="utf-8-sig") as fh:
             info, header, header_line = _preamble(p, fh)
             columns = _header_columns(p, header, n_joints)
-            data = _numbers(p, fh, len(header), header_line, _line_count(p))
+            arrays = _numbers(p, fh, len(header), header_line, _line_count(p), columns)
     except UnicodeDecodeError as err:
         raise LogError(f"{p} is not a text CSV file (byte {err.start} is not UTF-8)") from err
-    return _joint_log(p, data, header, columns, info)
+    return _joint_log(p, arrays, info)
 
 
 def _preamble(p: Path, fh: TextIO) -> tuple[dict[str, str], list[str], int]:
@@ -96,7 +97,8 @@ def _preamble(p: Path, fh: TextIO) -> tuple[dict[str, str], list[str], int]:
 
 
 def _header_columns(p: Path, header: list[str], n_joints: int | None) -> dict[str, list[int]]:
-    """Column indices of t, q, dq, ddq and tau, checked against each other and ``n_joints``."""
+    """Column indices of t, q, dq, ddq and tau, checked against each other and ``n_joints``
+    (dq and ddq only when the log has them)."""
     if len(header) == 1 and any(sep in header[0] for sep in ";\t"):
         raise LogError(f"{p}: the columns are not comma-separated ({header[0][:40]!r}...)")
     if "t" not in header:
@@ -115,7 +117,7 @@ def _header_columns(p: Path, header: list[str], n_joints: int | None) -> dict[st
         raise LogError(f"{p} has {n} joints, the robot has {n_joints}")
     if bool(dqi) != bool(ddqi) or (dqi and len(dqi) != n):
         raise LogError(f"{p}: give both dq1..dq{n} and ddq1..ddq{n}, or neither")
-    return cols
+    return {name: index for name, index in cols.items() if index}
 
 
 def _line_count(p: Path) -> int:
@@ -127,9 +129,17 @@ def _line_count(p: Path) -> int:
     return count + 1
 
 
-def _numbers(p: Path, fh: TextIO, width: int, header_line: int, max_rows: int) -> Array:
-    """The data rows after the header, (T, width), parsed ``BLOCK_ROWS`` lines at a time."""
-    data = np.empty((max_rows, width))
+def _numbers(
+    p: Path,
+    fh: TextIO,
+    width: int,
+    header_line: int,
+    max_rows: int,
+    columns: dict[str, list[int]],
+) -> dict[str, Array]:
+    """The data rows after the header as one array per quantity ((T, len(index)) for each
+    entry of ``columns``), parsed ``BLOCK_ROWS`` lines at a time and checked to be finite."""
+    out = {name: np.empty((max_rows, len(index))) for name, index in columns.items()}
     rows, line_number = 0, header_line
     while block := list(itertools.islice(fh, BLOCK_ROWS)):
         with warnings.catch_warnings():
@@ -140,10 +150,14 @@ def _numbers(p: Path, fh: TextIO, width: int, header_line: int, max_rows: int) -
                 raise LogError(_bad_row(p, block, width, line_number)) from None
         if values.size and values.shape[1] != width:
             raise LogError(_bad_row(p, block, width, line_number))
-        data[rows : rows + len(values)] = values
+        bad = ~np.isfinite(values)
+        if bad.any():
+            raise LogError(f"{p}: NaN or inf in data row {rows + int(np.argmax(bad.any(1))) + 1}")
+        for name, index in columns.items():
+            out[name][rows : rows + len(values)] = values[:, index]
         rows += len(values)
         line_number += len(block)
-    return data[:rows]
+    return {name: array[:rows] for name, array in out.items()}
 
 
 def _bad_row(p: Path, block: list[str], width: int, first_line: int) -> str:
@@ -162,21 +176,11 @@ def _bad_row(p: Path, block: list[str], width: int, first_line: int) -> str:
     return f"{p}: unreadable rows after line {first_line}"
 
 
-def _joint_log(
-    p: Path,
-    data: Array,
-    header: list[str],
-    cols: dict[str, list[int]],
-    info: dict[str, str],
-) -> JointLog:
-    """Check the sampling and split ``data`` into a JointLog (differentiating q if needed)."""
-    bad = ~np.isfinite(data)
-    if bad.any():
-        row = int(np.argmax(bad.any(axis=1)))
-        raise LogError(f"{p}: NaN or inf in data row {row + 1}")
-    if len(data) < MIN_SAMPLES:
-        raise LogError(f"{p}: {len(data)} samples are too few (need at least {MIN_SAMPLES})")
-    t = data[:, cols["t"][0]]
+def _joint_log(p: Path, arrays: dict[str, Array], info: dict[str, str]) -> JointLog:
+    """Check the sampling and make the JointLog (differentiating q if needed)."""
+    t = arrays["t"][:, 0]
+    if len(t) < MIN_SAMPLES:
+        raise LogError(f"{p}: {len(t)} samples are too few (need at least {MIN_SAMPLES})")
     dt = np.diff(t)
     if np.any(dt <= 0):
         raise LogError(f"{p}: time is not strictly increasing (row {int(np.argmax(dt <= 0)) + 2})")
@@ -184,21 +188,13 @@ def _joint_log(
         raise LogError(
             f"{p}: uneven sampling (dt from {dt.min():.4g} to {dt.max():.4g} s); resample it"
         )
-    q, tau = _block(data, cols["q"]), _block(data, cols["tau"])
-    if cols["dq"]:
-        return JointLog(
-            p, t, q, _block(data, cols["dq"]), _block(data, cols["ddq"]), tau, False, info
-        )
-    q, dq, ddq, how = differentiate(q, float(dt.mean()))
-    info = {**info, "differentiated": how}
-    return JointLog(p, t, q, dq, ddq, tau, True, info)
-
-
-def _block(data: Array, index: list[int]) -> Array:
-    """data[:, index], a view (no copy) when the columns are consecutive, as they usually are."""
-    if index == list(range(index[0], index[0] + len(index))):
-        return data[:, index[0] : index[0] + len(index)]
-    return data[:, index]
+    q, tau = arrays["q"], arrays["tau"]
+    if "dq" in arrays:
+        return JointLog(p, t, q, arrays["dq"], arrays["ddq"], tau, False, info)
+    step = float(dt.mean())
+    del arrays  # then the raw positions are freed as soon as they are differentiated
+    q, dq, ddq, how = differentiate(q, step)
+    return JointLog(p, t, q, dq, ddq, tau, True, {**info, "differentiated": how})
 
 
 def write_log(

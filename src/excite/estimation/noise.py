@@ -11,7 +11,7 @@ too. Either it is given (``TorqueNoise.parse("rel:0.01")``) or it is fitted: est
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
@@ -50,12 +50,14 @@ class TorqueNoise:
                 raise InvalidValueError(f"noise {name} must be >= 0, one per joint")
             object.__setattr__(self, name, value)
 
-    def sigma(self, scale: Array) -> Array:
+    def sigma(self, scale: Array, mean_scale: Array | None = None) -> Array:
         """Standard deviations (T, n), N m, at torque scales s (T, n), kept above FLOOR times
-        each joint's mean (a purely relative model would otherwise give a sample at zero
-        torque infinite weight)."""
-        sigma = self.absolute + self.relative * scale
-        return np.maximum(sigma, np.maximum(FLOOR * sigma.mean(axis=0), 1e-12))
+        each joint's mean sigma (a purely relative model would otherwise give a sample at zero
+        torque infinite weight). mean_scale: (n,) the mean s over all samples when ``scale`` is
+        a block of them (default: ``scale``'s own mean)."""
+        mean = scale.mean(axis=0) if mean_scale is None else mean_scale
+        floor = np.maximum(FLOOR * (self.absolute + self.relative * mean), 1e-12)
+        return np.maximum(self.absolute + self.relative * scale, floor)
 
     @classmethod
     def parse(cls, text: str, n_joints: int) -> TorqueNoise:
@@ -85,12 +87,29 @@ class TorqueNoise:
     def fit(cls, residual: Array, scale: Array, previous: TorqueNoise | None = None) -> TorqueNoise:
         """Fit a, b >= 0 per joint to |residual| ~ sqrt(2/pi) (a + b s), each (T, n), weighted
         by the previous model's 1/sigma^2."""
-        n = residual.shape[1]
-        weight = np.ones_like(scale) if previous is None else previous.sigma(scale) ** -2
-        absolute, relative = np.zeros(n), np.zeros(n)
-        for j in range(n):
-            w, s, r = weight[:, j], scale[:, j], np.abs(residual[:, j]) / MEAN_ABS
-            absolute[j], relative[j] = _nonnegative_line(w, s, r)
+        return cls.fit_blocks([(residual, scale)], scale.mean(axis=0), previous)
+
+    @classmethod
+    def fit_blocks(
+        cls,
+        blocks: Iterable[tuple[Array, Array]],
+        mean_scale: Array,
+        previous: TorqueNoise | None = None,
+    ) -> TorqueNoise:
+        """:meth:`fit` over (residual, scale) blocks of samples, (m_i, n) each, accumulating the
+        line fit's sums; mean_scale: (n,) the mean scale over all blocks (for sigma's floor)."""
+        sums: Array | None = None
+        for residual, scale in blocks:
+            w = np.ones_like(scale) if previous is None else previous.sigma(scale, mean_scale) ** -2
+            r = np.abs(residual) / MEAN_ABS
+            terms = (w, w * scale, w * scale * scale, w * r, w * scale * r, w * r * r)
+            block = np.stack([term.sum(axis=0) for term in terms])
+            sums = block if sums is None else sums + block
+        if sums is None:
+            raise InvalidValueError("no samples to fit a noise model to")
+        absolute, relative = np.array(
+            [_nonnegative_line(*sums[:, j]) for j in range(sums.shape[1])]
+        ).T
         return cls(absolute, relative, fitted=True)
 
     def to_dict(self) -> dict[str, Any]:
@@ -101,10 +120,11 @@ class TorqueNoise:
         }
 
 
-def _nonnegative_line(w: Array, s: Array, r: Array) -> tuple[float, float]:
-    """min sum w (r - a - b s)^2 over a, b >= 0."""
-    sw, sws, swss = w.sum(), (w * s).sum(), (w * s * s).sum()
-    swr, swsr = (w * r).sum(), (w * s * r).sum()
+def _nonnegative_line(
+    sw: float, sws: float, swss: float, swr: float, swsr: float, swrr: float
+) -> tuple[float, float]:
+    """min sum w (r - a - b s)^2 over a, b >= 0, from the sums of w, w s, w s^2, w r, w s r and
+    w r^2."""
     det = sw * swss - sws**2
     if det > 1e-12 * max(sw * swss, 1e-300):
         a = (swss * swr - sws * swsr) / det
@@ -113,20 +133,25 @@ def _nonnegative_line(w: Array, s: Array, r: Array) -> tuple[float, float]:
             return float(a), float(b)
     only_a = (max(swr / sw, 0.0), 0.0)
     only_b = (0.0, max(swsr / swss, 0.0) if swss > 0 else 0.0)
-    cost = lambda ab: float((w * (r - ab[0] - ab[1] * s) ** 2).sum())  # noqa: E731
+
+    def cost(ab: tuple[float, float]) -> float:  # sum w (r - a - b s)^2, expanded
+        a, b = ab
+        return swrr - 2 * a * swr - 2 * b * swsr + a * a * sw + 2 * a * b * sws + b * b * swss
+
     return min(only_a, only_b, key=cost)
 
 
 class RegressorRows(Protocol):
-    """Rows of a payload problem, sample-major (row t*n + j is joint j at sample t)."""
+    """Rows of a payload problem, sample-major (row t*n + j is joint j at sample t), made a
+    block of samples at a time."""
 
     @property
     def tau(self) -> Array:
         """(T, n) load torques tau_L, N m."""
 
-    @property
-    def scale(self) -> Array:
-        """(T, n) torque scale s of the noise model, N m."""
+    def torque_scale(self, samples: slice) -> Array:
+        """(len, n) torque scale s of the noise model at these samples, N m."""
+        ...
 
     def regressor(self, samples: slice) -> Array:
         """The regressor rows (len * n, p) of these samples; the first 10 columns are Y_L."""
@@ -141,33 +166,68 @@ class ArrayRows:
     tau: Array
     scale: Array
 
+    def torque_scale(self, samples: slice) -> Array:
+        return self.scale[samples]
+
     def regressor(self, samples: slice) -> Array:
         n = self.tau.shape[1]
         start, stop, _ = samples.indices(len(self.tau))
         return self.y[start * n : stop * n]
 
 
-def _blocks(rows: RegressorRows, block: int) -> Iterator[tuple[slice, Array]]:
-    for start in range(0, len(rows.tau), block):
-        samples = slice(start, min(start + block, len(rows.tau)))
-        yield samples, rows.regressor(samples)
+def _slices(rows: RegressorRows, block: int) -> Iterator[slice]:
+    count = len(rows.tau)
+    return (slice(start, min(start + block, count)) for start in range(0, count, block))
 
 
-def residuals(rows: RegressorRows, x: Array, block: int = BLOCK) -> Array:
-    """tau_L - Y x, (T, n)."""
+def mean_scale(rows: RegressorRows, block: int = BLOCK) -> Array:
+    """(n,) the mean torque scale over all samples."""
+    total = sum(rows.torque_scale(samples).sum(axis=0) for samples in _slices(rows, block))
+    return np.asarray(total, dtype=float) / len(rows.tau)
+
+
+def _residual_blocks(
+    rows: RegressorRows, x: Array, noise: TorqueNoise | None, block: int
+) -> Iterator[tuple[slice, Array]]:
+    """(samples, tau_L - Y x) block by block, divided by the noise model's sigma if given."""
+    n = rows.tau.shape[1]
+    mean = None if noise is None else mean_scale(rows, block)
+    for samples in _slices(rows, block):
+        res = rows.tau[samples] - (rows.regressor(samples) @ x).reshape(-1, n)
+        yield samples, res if noise is None else res / noise.sigma(rows.torque_scale(samples), mean)
+
+
+def residuals(
+    rows: RegressorRows, x: Array, noise: TorqueNoise | None = None, block: int = BLOCK
+) -> Array:
+    """tau_L - Y x, (T, n); whitened (divided by sigma) when ``noise`` is given."""
     out = np.empty_like(rows.tau)
-    for samples, y in _blocks(rows, block):
-        out[samples] = rows.tau[samples] - (y @ x).reshape(-1, rows.tau.shape[1])
+    for samples, res in _residual_blocks(rows, x, noise, block):
+        out[samples] = res
     return out
 
 
-def weighted_system(rows: RegressorRows, sigma: Array | None, block: int = BLOCK) -> LeastSquares:
-    """The reduced problem of the rows whitened by sigma (T, n) (None: unweighted)."""
+def residual_rms(rows: RegressorRows, x: Array, block: int = BLOCK) -> float:
+    """RMS of tau_L - Y x over all rows, N m, summed block by block."""
+    total = sum(float(np.sum(res**2)) for _, res in _residual_blocks(rows, x, None, block))
+    return float(np.sqrt(total / rows.tau.size))
+
+
+def weighted_system(
+    rows: RegressorRows, noise: TorqueNoise | None, block: int = BLOCK
+) -> LeastSquares:
+    """The reduced problem of the rows whitened by the noise model's sigma (None: unweighted),
+    one block of rows at a time."""
+    mean = None if noise is None else mean_scale(rows, block)
 
     def whitened() -> Iterator[tuple[Array, Array]]:
-        for samples, y in _blocks(rows, block):
-            inv = 1.0 if sigma is None else (1.0 / sigma[samples]).ravel()
-            yield y * np.reshape(inv, (-1, 1)), rows.tau[samples].ravel() * inv
+        for samples in _slices(rows, block):
+            y = rows.regressor(samples)
+            if noise is None:
+                yield y, rows.tau[samples].ravel()
+            else:
+                inv = (1.0 / noise.sigma(rows.torque_scale(samples), mean)).ravel()
+                yield y * inv[:, None], rows.tau[samples].ravel() * inv
 
     return LeastSquares.from_blocks(whitened())
 
@@ -194,12 +254,15 @@ def estimate_noise_aware(
         model = noise
     else:
         model = None
+        mean = mean_scale(rows)
         for _ in range(iterations):
-            sigma: Array | None = None if model is None else model.sigma(rows.scale)
-            est = solve(weighted_system(rows, sigma), method, ellipsoid, com_box, uncertainty=False)
+            est = solve(weighted_system(rows, model), method, ellipsoid, com_box, uncertainty=False)
             x = np.concatenate([est.phi, est.extra])
-            model = TorqueNoise.fit(residuals(rows, x), rows.scale, model)
-    sigma = None if model is None else model.sigma(rows.scale)
-    est = solve(weighted_system(rows, sigma), method, ellipsoid, com_box)
-    res = residuals(rows, np.concatenate([est.phi, est.extra]))
-    return replace(est, residual_rms=float(np.sqrt(np.mean(res**2)))), model
+            pairs = (
+                (res, rows.torque_scale(samples))
+                for samples, res in _residual_blocks(rows, x, None, BLOCK)
+            )
+            model = TorqueNoise.fit_blocks(pairs, mean, model)
+    est = solve(weighted_system(rows, model), method, ellipsoid, com_box)
+    rms = residual_rms(rows, np.concatenate([est.phi, est.extra]))
+    return replace(est, residual_rms=rms), model

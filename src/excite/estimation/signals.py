@@ -27,15 +27,18 @@ def band_edge(q: Array, step: float) -> float:
     """Highest frequency, Hz, of the motion q (T, n) sampled every ``step`` s: the last bin of
     q's spectrum that stands SIGNAL_OVER_FLOOR above the noise floor (the median of the upper
     half) and above DYNAMIC_RANGE times the strongest bin. A log that is not whole periods has
-    its linear trend removed and a Hann window applied first, against spectral leakage."""
+    its linear trend removed and a Hann window applied first, against spectral leakage. One
+    joint at a time: the temporaries are the size of one column."""
     count = len(q)
-    centred = q - q.mean(axis=0)
-    if not is_periodic(q):
-        ramp = np.linspace(-1.0, 1.0, count)[:, None]
-        centred = np.hanning(count)[:, None] * (
-            centred - ramp * (ramp * centred).sum(0) / (ramp**2).sum()
-        )
-    power = (np.abs(np.fft.rfft(centred, axis=0)) ** 2).sum(axis=1)
+    periodic = is_periodic(q)
+    ramp = np.linspace(-1.0, 1.0, count)
+    window = None if periodic else np.hanning(count)
+    power = np.zeros(count // 2 + 1)
+    for j in range(q.shape[1]):
+        centred = q[:, j] - q[:, j].mean()
+        if window is not None:
+            centred = window * (centred - ramp * (ramp @ centred) / (ramp @ ramp))
+        power += np.abs(np.fft.rfft(centred)) ** 2
     if power.max() <= 0:
         return 0.0
     floor = np.median(power[len(power) // 2 :])
@@ -46,29 +49,35 @@ def band_edge(q: Array, step: float) -> float:
 def is_periodic(q: Array) -> bool:
     """True when q (T, n) continues smoothly from its last sample to its first: the log spans
     whole periods."""
-    steps = np.abs(np.diff(q, axis=0)).max(axis=0)
+    steps = np.array([np.abs(np.diff(q[:, j])).max() for j in range(q.shape[1])])
     jump = np.abs(q[0] - (2 * q[-1] - q[-2]))
     return bool(np.all(jump <= PERIODIC_TOL * np.maximum(steps, 1e-12)))
 
 
 def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str]:
     """Low-passed q, dq and ddq (T, n) from positions q (T, n) sampled every ``step`` s, and
-    how ('spectral' or 'butterworth')."""
+    how ('spectral' or 'butterworth'); one joint at a time, so that the temporaries are the
+    size of one column."""
     nyquist = 0.5 / step
     edge = band_edge(q, step)
     if edge <= 0:
         return q.copy(), np.zeros_like(q), np.zeros_like(q), "constant"
+    smooth, dq, ddq = np.empty_like(q), np.empty_like(q), np.empty_like(q)
+    count = len(q)
     if is_periodic(q):
-        count = len(q)
-        spectrum = np.fft.rfft(q, axis=0)
         omega = 2 * np.pi * np.fft.rfftfreq(count, step)
-        spectrum[omega > 2 * np.pi * min(SPECTRAL_FACTOR * edge, nyquist)] = 0.0
-        dq = np.fft.irfft(1j * omega[:, None] * spectrum, count, axis=0)
-        ddq = np.fft.irfft(-(omega**2)[:, None] * spectrum, count, axis=0)
-        return np.fft.irfft(spectrum, count, axis=0), dq, ddq, "spectral"
+        keep = omega <= 2 * np.pi * min(SPECTRAL_FACTOR * edge, nyquist)
+        for j in range(q.shape[1]):
+            spectrum = np.fft.rfft(q[:, j]) * keep
+            smooth[:, j] = np.fft.irfft(spectrum, count)
+            dq[:, j] = np.fft.irfft(1j * omega * spectrum, count)
+            ddq[:, j] = np.fft.irfft(-(omega**2) * spectrum, count)
+        return smooth, dq, ddq, "spectral"
     cutoff = min(edge, 0.8 * nyquist)
     sos = butter(4, cutoff, fs=1.0 / step, output="sos")
-    pad = min(len(q) - 1, round(3.0 / (cutoff * step)))  # the filter's transient, 3 / cut-off
-    smooth = sosfiltfilt(sos, q, axis=0, padlen=pad)
-    dq = np.gradient(smooth, step, axis=0, edge_order=2)
-    return smooth, dq, np.gradient(dq, step, axis=0, edge_order=2), "butterworth"
+    pad = min(count - 1, round(3.0 / (cutoff * step)))  # the filter's transient, 3 / cut-off
+    for j in range(q.shape[1]):
+        smooth[:, j] = sosfiltfilt(sos, q[:, j], padlen=pad)
+        dq[:, j] = np.gradient(smooth[:, j], step, edge_order=2)
+        ddq[:, j] = np.gradient(dq[:, j], step, edge_order=2)
+    return smooth, dq, ddq, "butterworth"
