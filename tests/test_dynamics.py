@@ -37,11 +37,11 @@ ROBOTS = {
 
 
 def random_payload(rng):
+    """A solid box of random mass, size and COM, rotated at random."""
     rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    box = InertialParameters.box(rng.uniform(0.5, 5), rng.uniform(0.05, 0.4, 3))
     return InertialParameters(
-        rng.uniform(0.5, 5),
-        rng.normal(scale=0.1, size=3),
-        rot @ np.diag(rng.uniform(0.005, 0.05, 3)) @ rot.T,
+        box.mass, rng.normal(scale=0.1, size=3), rot @ box.inertia_com @ rot.T
     )
 
 

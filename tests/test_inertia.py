@@ -19,9 +19,9 @@ from excite.robot import load_robot
 def random_body(rng):
     a = rng.normal(size=(3, 3))
     rot, _ = np.linalg.qr(a)
-    moments = rng.uniform(0.01, 0.1, 3)
+    box = InertialParameters.box(rng.uniform(0.5, 5), rng.uniform(0.05, 0.4, 3))
     return InertialParameters(
-        rng.uniform(0.5, 5), rng.normal(scale=0.1, size=3), rot @ np.diag(moments) @ rot.T
+        box.mass, rng.normal(scale=0.1, size=3), rot @ box.inertia_com @ rot.T
     )
 
 
@@ -89,7 +89,7 @@ def test_consistency_checks():
     negative[9] = -1.0
     assert consistency_violations(negative) == ["mass must be positive"]
     # A rod's moments (0, 1, 1) are on the triangle boundary; (0.1, 0.1, 1) violate it.
-    bad = InertialParameters(1.0, np.zeros(3), np.diag([0.1, 0.1, 1.0])).to_phi()
+    bad = InertialParameters.unchecked(1.0, np.zeros(3), np.diag([0.1, 0.1, 1.0])).to_phi()
     problems = consistency_violations(bad)
     assert "principal moments must satisfy the triangle inequality" in problems
     assert "pseudo-inertia must be positive semidefinite" in problems
@@ -97,3 +97,27 @@ def test_consistency_checks():
         check_physical_consistency(bad, "payload")
     with pytest.raises(PhysicalConsistencyError, match="symmetric"):
         InertialParameters(1.0, np.zeros(3), np.array([[1, 0.1, 0], [0, 1, 0], [0, 0, 1.0]]))
+
+
+def test_a_body_no_rigid_body_can_have_is_refused_on_construction():
+    """Negative mass, a non-PSD inertia or moments that violate the triangle inequality are a
+    PhysicalConsistencyError naming the problem; ``unchecked`` (estimates, published data)
+    keeps them, and ``consistency_violations`` names them."""
+    with pytest.raises(PhysicalConsistencyError, match="not positive semidefinite"):
+        InertialParameters(1.0, np.zeros(3), np.diag([0.1, 0.2, -0.01]))
+    with pytest.raises(PhysicalConsistencyError, match="triangle inequality"):
+        InertialParameters(1.0, np.zeros(3), np.diag([0.1, 0.1, 0.25]))
+    rot, _ = np.linalg.qr(np.random.default_rng(0).normal(size=(3, 3)))
+    with pytest.raises(PhysicalConsistencyError, match="triangle inequality"):
+        InertialParameters(1.0, np.zeros(3), rot @ np.diag([0.1, 0.1, 0.25]) @ rot.T)
+    rod = InertialParameters(1.0, np.zeros(3), np.diag([0.0, 0.1, 0.1]))  # on the boundary
+    assert rod.mass == 1.0
+    odd = InertialParameters.unchecked(1.0, np.zeros(3), np.diag([0.1, 0.1, 0.25]))
+    assert "principal moments must satisfy the triangle inequality" in consistency_violations(
+        odd.to_phi()
+    )
+    with pytest.raises(PhysicalConsistencyError, match="triangle inequality"):
+        InertialParameters.from_phi(odd.to_phi())
+    assert InertialParameters.from_phi(odd.to_phi(), check=False).mass == 1.0
+    with pytest.raises(PhysicalConsistencyError, match="mass must be >= 0"):
+        InertialParameters.unchecked(-1.0, np.zeros(3), np.eye(3))

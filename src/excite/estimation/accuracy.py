@@ -41,11 +41,11 @@ def relative_error(phi_hat: ArrayLike, phi_true: ArrayLike) -> float:
 def payload_error(phi_hat: ArrayLike, phi_true: ArrayLike) -> PayloadError:
     """:class:`PayloadError` of an estimate phi_hat (10,) against phi_true (10,), eq. (2) order."""
     hat = as_float_array(phi_hat, "phi_hat", (10,))
-    true = InertialParameters.from_phi(as_float_array(phi_true, "phi_true", (10,)))
+    true = InertialParameters.from_phi(as_float_array(phi_true, "phi_true", (10,)), check=False)
     paper = relative_error(hat, true.to_phi())
     if hat[9] <= 0:
         return PayloadError(paper, float("nan"), float("nan"), float("nan"))
-    est = InertialParameters.from_phi(hat)
+    est = InertialParameters.from_phi(hat, check=False)
     return PayloadError(
         paper=paper,
         mass_pct=100.0 * abs(est.mass - true.mass) / true.mass,

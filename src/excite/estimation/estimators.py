@@ -257,7 +257,7 @@ def solve(
             samples = _bootstrap(system, x, chi2, method, ellipsoid, com_box, bootstrap)
             covariance = np.asarray(np.cov(samples, rowvar=False), dtype=float)
     phi = x[:10]
-    payload = InertialParameters.from_phi(phi) if phi[9] > 0 else None
+    payload = InertialParameters.from_phi(phi, check=False) if phi[9] > 0 else None
     spread = None
     if uncertainty and payload is not None and covariance is not None:
         if samples is None:

@@ -28,16 +28,27 @@ def _steiner(mass: float | Array, com: Array) -> Array:
     return np.asarray(mass)[..., None, None] * (sq * np.eye(3) - outer)
 
 
+MOMENT_TOL = 1e-9  # relative to the largest principal moment: rounding, not physics
+
+
 @dataclass(frozen=True, eq=False)
 class InertialParameters:
     """A rigid body's mass (kg), centre of mass (m, shape (3,)) and inertia about the COM
-    (kg m^2, shape (3, 3)), all expressed in one frame (for a payload: the last joint frame)."""
+    (kg m^2, shape (3, 3)), all expressed in one frame (for a payload: the last joint frame).
+
+    Checked on construction: finite values, m >= 0, a symmetric inertia that is positive
+    semidefinite with principal moments satisfying the triangle inequality (as every rigid
+    body's do). :meth:`unchecked` skips the last two, for estimates and published data that
+    may violate them."""
 
     mass: float
     com: Array
     inertia_com: Array
 
     def __post_init__(self) -> None:
+        self._set_checked(physical=True)
+
+    def _set_checked(self, physical: bool) -> None:
         mass = float(as_float_array(self.mass, "mass", ()))
         if mass < 0:
             raise PhysicalConsistencyError(f"mass must be >= 0 kg, got {mass:g}")
@@ -45,19 +56,33 @@ class InertialParameters:
         inertia = frozen_float_array(self.inertia_com, "inertia_com", (3, 3))
         if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12):
             raise PhysicalConsistencyError("inertia_com must be symmetric")
+        if physical:
+            _check_moments(inertia)
         for field, value in (("mass", mass), ("com", com), ("inertia_com", inertia)):
             object.__setattr__(self, field, value)
 
     @classmethod
-    def from_phi(cls, phi: ArrayLike) -> InertialParameters:
-        """Inverse of :meth:`to_phi`; phi (10,) in the paper's order (eq. 2). Needs m > 0."""
+    def unchecked(cls, mass: float, com: ArrayLike, inertia_com: ArrayLike) -> InertialParameters:
+        """The body without the positive-semidefinite and triangle-inequality checks: for
+        estimates (ordinary least squares may violate them; ``consistency_violations`` says
+        how) and published parameters that do."""
+        body = object.__new__(cls)
+        for field, value in (("mass", mass), ("com", com), ("inertia_com", inertia_com)):
+            object.__setattr__(body, field, value)
+        body._set_checked(physical=False)
+        return body
+
+    @classmethod
+    def from_phi(cls, phi: ArrayLike, check: bool = True) -> InertialParameters:
+        """Inverse of :meth:`to_phi`; phi (10,) in the paper's order (eq. 2). Needs m > 0;
+        ``check=False``: see :meth:`unchecked`."""
         p = as_float_array(phi, "phi", (10,))
         mass = p[9]
         if mass <= 0.0:
             raise PhysicalConsistencyError(f"phi has mass {mass:g} kg; a COM needs m > 0")
         com = p[6:9] / mass
-        inertia_origin = inertia_from_vector(p[:6])
-        return cls(mass, com, inertia_origin - _steiner(mass, com))
+        inertia_com = inertia_from_vector(p[:6]) - _steiner(mass, com)
+        return cls(mass, com, inertia_com) if check else cls.unchecked(mass, com, inertia_com)
 
     @classmethod
     def point_mass(cls, mass: float, com: ArrayLike) -> InertialParameters:
@@ -90,13 +115,33 @@ class InertialParameters:
         if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-9) or np.linalg.det(rot) < 0:
             raise PhysicalConsistencyError("rotation must be a proper rotation matrix")
         trans = as_float_array(translation, "translation", (3,))
-        return InertialParameters(self.mass, rot @ self.com + trans, rot @ self.inertia_com @ rot.T)
+        # a rigid motion keeps whatever consistency the body has: no new check
+        return InertialParameters.unchecked(
+            self.mass, rot @ self.com + trans, rot @ self.inertia_com @ rot.T
+        )
 
     def __repr__(self) -> str:
         com = np.array2string(self.com, precision=4)
         diag = np.array2string(np.diag(self.inertia_com), precision=5)
         return (
             f"InertialParameters(mass={self.mass:.4g} kg, com={com} m, diag(I_com)={diag} kg m^2)"
+        )
+
+
+def _check_moments(inertia: Array) -> None:
+    """PhysicalConsistencyError unless the inertia (3, 3) is positive semidefinite and its
+    principal moments satisfy the triangle inequality (within MOMENT_TOL)."""
+    moments = np.linalg.eigvalsh(inertia)
+    tol = MOMENT_TOL * max(float(np.abs(moments).max()), 1e-12)
+    if moments[0] < -tol:
+        raise PhysicalConsistencyError(
+            f"inertia_com is not positive semidefinite (principal moments {moments.tolist()} "
+            "kg m^2)"
+        )
+    if moments[0] + moments[1] < moments[2] - tol:
+        raise PhysicalConsistencyError(
+            f"inertia_com's principal moments {moments.tolist()} kg m^2 violate the triangle "
+            "inequality (j1 + j2 >= j3): no rigid body has them"
         )
 
 
@@ -125,7 +170,7 @@ def consistency_violations(phi: ArrayLike, tol: float = 1e-9) -> list[str]:
     if mass <= 0.0:
         return ["mass must be positive"]
     problems = []
-    body = InertialParameters.from_phi(p)
+    body = InertialParameters.from_phi(p, check=False)
     moments = np.linalg.eigvalsh(body.inertia_com)
     # Relative to the body's inertia about the frame origin too, so that a near-point mass
     # (moments ~ 0) on the boundary is not flagged for rounding errors.

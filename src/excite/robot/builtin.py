@@ -258,8 +258,8 @@ def puma560_collision() -> CollisionGeometry:
 
 def puma560() -> RobotModel:
     """Unimation PUMA 560, the classic benchmark arm (no published velocity/torque limits)."""
-    links = [
-        InertialParameters(m, c, np.diag(d))
+    links = [  # as published: link 3's moments violate the triangle inequality
+        InertialParameters.unchecked(m, c, np.diag(d))
         for m, c, d in zip(PUMA560_MASS, PUMA560_COM, PUMA560_INERTIA_DIAG, strict=True)
     ]
     return robot_from_dh(
