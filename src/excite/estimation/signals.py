@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import butter, sosfiltfilt
 
 Array = NDArray[np.float64]
 SIGNAL_OVER_FLOOR = 100.0  # power ratio (20 dB) over the noise floor that counts as motion
@@ -73,6 +72,8 @@ def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str]:
             dq[:, j] = np.fft.irfft(1j * omega * spectrum, count)
             ddq[:, j] = np.fft.irfft(-(omega**2) * spectrum, count)
         return smooth, dq, ddq, "spectral"
+    from scipy.signal import butter, sosfiltfilt  # here: importing scipy.signal takes ~1 s
+
     cutoff = min(edge, 0.8 * nyquist)
     sos = butter(4, cutoff, fs=1.0 / step, output="sos")
     pad = min(count - 1, round(3.0 / (cutoff * step)))  # the filter's transient, 3 / cut-off
