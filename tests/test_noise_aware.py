@@ -240,7 +240,7 @@ def test_a_long_log_is_read_and_estimated_in_bounded_memory(tmp_path, ur5e, traj
 
 @pytest.mark.slow
 def test_memory_grows_with_a_position_only_log_by_less_than_twice_its_size(
-    tmp_path, ur5e, trajectory
+    tmp_path, ur5e, trajectory, monkeypatch
 ):
     """A log of t, q, tau only (q differentiated): between 8 and 24 periods at 1 kHz the peak of
     Python allocations grows by at most 1.8x the file's growth (the arrays kept: t, q, dq, ddq,
@@ -250,6 +250,7 @@ def test_memory_grows_with_a_position_only_log_by_less_than_twice_its_size(
     q, dq, ddq = trajectory.at(t)
     tau = simulate_torques(ur5e, BOX, q, dq, ddq, NoiseModel("paper", 0.01), 3).measured
     info = {"robot": ur5e.name, "robot_hash": ur5e.content_hash}
+    monkeypatch.setattr("excite.estimation.from_logs.KEPT_BYTES", 0)  # as for a long log
     sizes, peaks = [], []
     for count in (len(t) // 3, len(t)):
         log = write_log(tmp_path / f"{count}.csv", t[:count], q[:count], tau[:count], info=info)

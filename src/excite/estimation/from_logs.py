@@ -6,6 +6,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -33,6 +34,7 @@ Array = NDArray[np.float64]
 
 
 FRICTION_SMOOTHING = 0.01  # rad/s: Coulomb friction is modelled as tanh(dq / this)
+KEPT_BYTES = 16e6  # regressor rows kept whole up to this size (~33k samples of a 6-joint arm)
 VALIDATION_CHI2 = 2.0  # mean squared residual / sigma^2 of the other run above which it fails
 QUANTITY_NAMES = {
     "mass": "the mass",
@@ -106,10 +108,15 @@ def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class LogRows:
-    """The regressor rows of a log (RegressorRows), made block by block: Y_L, then per joint
+    """The regressor rows of a log (RegressorRows): Y_L, then per joint
     [dq, tanh(dq / FRICTION_SMOOTHING)] and an offset when friction is estimated. The noise
     model's torque scale is |tau'| of the log, or sqrt(tau'^2 + tau_base^2) with a baseline
-    log (both logs' noise counts), also made a block at a time."""
+    log (both logs' noise counts).
+
+    Rows of up to KEPT_BYTES are made once, by the numpy regressor, and kept (the estimate
+    reads them several times; numpy needs no compiled kernel, whose loading would cost a fresh
+    process about a second); longer logs are made a block at a time by the compiled kernel, on
+    every read, so that memory does not grow with them."""
 
     model: RobotModel
     log: JointLog
@@ -122,9 +129,31 @@ class LogRows:
             return np.abs(self.log.tau[samples])
         return np.hypot(self.log.tau[samples], self.baseline.tau[samples])
 
+    @property
+    def columns(self) -> int:
+        """Unknowns per row: phi's 10 and the friction terms."""
+        terms = {"none": 0, "viscous+coulomb": 2, "viscous+coulomb+offset": 3}[self.friction]
+        return 10 + terms * self.model.n_joints
+
+    @cached_property
+    def _kept(self) -> Array | None:
+        """All rows, when they fit in KEPT_BYTES (None otherwise)."""
+        count = len(self.log.t)
+        if count * self.model.n_joints * self.columns * 8 > KEPT_BYTES:
+            return None
+        return self._rows(slice(0, count), reference=True)
+
     def regressor(self, samples: slice) -> Array:
+        kept = self._kept
+        if kept is None:
+            return self._rows(samples, reference=False)
+        start, stop, _ = samples.indices(len(self.log.t))
+        n = self.model.n_joints
+        return kept[start * n : stop * n]
+
+    def _rows(self, samples: slice, reference: bool) -> Array:
         q, dq, ddq = (kernel_array(x[samples]) for x in (self.log.q, self.log.dq, self.log.ddq))
-        y = payload_regressor(self.model, q, dq, ddq)
+        y = payload_regressor(self.model, q, dq, ddq, reference=reference)
         if self.friction == "none":
             return y
         n = self.model.n_joints
