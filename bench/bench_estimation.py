@@ -11,7 +11,7 @@ is scaled to the boundary of (14)-(16)). Payloads: ``DEMO_PAYLOAD`` (2 kg box) a
 Per q0, trajectory and payload, 10 draws of the paper's noise (1 % of |tau'| per sample and
 joint, on the measured tau') with common random numbers: draw r of q0 i and payload p is the
 same for every trajectory (``simulate_torques`` with rng [seed, i, p, r]). Every estimator runs
-on the same draw: OLS and WLS on all q0, the SDPs (cvxpy + Clarabel) on the first 100. Errors
+on the same draw: OLS and WLS on all q0, the SDPs (Clarabel) on the first 100. Errors
 by ``payload_error``; "impossible" = not physically consistent (``PayloadEstimate.consistent``:
 pseudo-inertia PSD). Also a noise-free check, and the baseline-log variant on the optimal
 trajectories: tau_L = tau' minus a second noisy log without the payload (no link model).
@@ -81,7 +81,7 @@ def main() -> int:
     p = _common.parser(__doc__)
     p.add_argument("--data", type=Path, default=_common.DATA, help="the data set (%(default)s)")
     args = p.parse_args()
-    run = _common.Run("bench_estimation", args, "numpy", "scipy", "cvxpy", "clarabel")
+    run = _common.Run("bench_estimation", args, "numpy", "scipy", "clarabel")
     size, n_q0, n_sdp, reps, n_exact = (200, 6, 3, 2, 2) if args.quick else (2000, 400, 100, 10, 5)
     split = size * 4 // 5
     model = load_robot("ur5e")

@@ -721,7 +721,7 @@ def _non_exciting_log(tmp_path, ur5e):
 def test_cli_non_exciting_log_warns_about_rank(tmp_path, capsys, ur5e, method):
     log = _non_exciting_log(tmp_path, ur5e)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # cvxpy's own 'inaccurate' warning is printed, not raised
+        warnings.simplefilter("ignore")
         code = main(
             ["estimate", "--log", str(log), "--robot", "ur5e", "--method", method, "--json"]
         )

@@ -159,7 +159,7 @@ def _provenance_block() -> dict[str, Any]:
     return {
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
         "machine": machine(),
-        "versions": versions("numpy", "scipy", "numba", "scikit-learn", "cvxpy"),
+        "versions": versions("numpy", "scipy", "numba", "scikit-learn", "clarabel"),
     }
 
 

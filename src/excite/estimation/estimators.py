@@ -4,8 +4,8 @@ Given the stacked load regressor Y_L (M, 10) and torques tau_L (M,), all estimat
 ||W^(1/2) (Y_L phi - tau_L)||^2: 'ols' and 'wls' without constraints; 'sdp' (the paper) with
 m >= 0 and the inertia about the frame origin PSD; 'lmi' with the pseudo-inertia PSD (physical
 consistency, Wensing, Kim and Slotine, RA-L 2017), optionally with the payload inside an
-ellipsoid (their bounding-ellipsoid LMI) or its COM inside a box. The SDPs are solved with cvxpy
-and Clarabel on the 10 x 10 triangular factor of the least-squares problem, so their size does
+ellipsoid (their bounding-ellipsoid LMI) or its COM inside a box. The SDPs are solved with
+Clarabel on the 10 x 10 triangular factor of the least-squares problem, so their size does
 not grow with the number of samples.
 """
 
@@ -15,8 +15,7 @@ import time
 import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,6 +32,8 @@ METHODS: tuple[str, ...] = ("ols", "wls", "sdp", "lmi")
 MAX_MAGNITUDE = 1e9  # |Y_L| and |tau_L| beyond this are no arm's torques (N m, SI units)
 # Clarabel's default 1e-8 gaps leave ~1e-4 relative error in phi on an objective scaled to 1
 SOLVER_TOLERANCES = {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-10}
+SOLVED = {"Solved": "ok", "AlmostSolved": "optimal_inaccurate"}  # Clarabel's status: ours
+SOLVER_STATUS = {"PrimalInfeasible": "infeasible", "AlmostPrimalInfeasible": "infeasible"}
 PHI_NAMES = ("Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz", "m*px", "m*py", "m*pz", "m")
 
 
@@ -312,44 +313,34 @@ def _bootstrap(
     return out
 
 
-@lru_cache(maxsize=8)
-def _sdp_problem(
+def _svec(matrices: Array) -> Array:
+    """Clarabel's PSD-triangle vector of symmetric matrices (k, d, d): (d(d+1)/2, k), the
+    upper triangle column by column with the off-diagonal entries times sqrt(2)."""
+    cols, rows = np.tril_indices(matrices.shape[-1])  # (row, col) = (0,0), (0,1), (1,1), ...
+    weight = np.where(rows == cols, 1.0, np.sqrt(2.0))
+    return (matrices[:, rows, cols] * weight).T
+
+
+def _constraint_rows(
     method: str,
-    ellipsoid: tuple[tuple[float, ...], tuple[float, ...]] | None,
-    com_box: tuple[tuple[float, ...], tuple[float, ...]] | None,
-    size: int = 10,
-) -> tuple[Any, Any, Any, Any]:
-    """A parametrised cvxpy problem min ||R x - z||^2 s.t. the method's LMIs on phi = x[:10] /
-    scale[:10] (x[10:]: further unknowns without constraints).
-
-    Parameters R (size, size), z (size,), inv_scale (size,); compiled once per method and
-    options (DPP), so each solve skips cvxpy's canonicalisation.
-    """
-    import cvxpy as cp
-
-    r_par, z_par, inv_scale = (
-        cp.Parameter((size, size)),
-        cp.Parameter(size),
-        cp.Parameter(size, nonneg=True),
-    )
-    x = cp.Variable(size)
-    phi = cp.multiply(inv_scale, x)
-    inertia = cp.bmat(
-        [[phi[0], phi[1], phi[2]], [phi[1], phi[3], phi[4]], [phi[2], phi[4], phi[5]]]
-    )
-    mass, first = phi[9], phi[6:9]
-    constraints = []
+    ellipsoid: tuple[ArrayLike, ArrayLike] | None,
+    com_box: tuple[ArrayLike, ArrayLike] | None,
+) -> tuple[Array, int, list[int]]:
+    """The method's constraints on phi (10,) as rows G (m, 10) with G phi in the cones: the
+    linear ones (>= 0) first, then the PSD ones. Returns G, the number of linear rows and the
+    sizes of the PSD matrices."""
+    basis = np.eye(10)
+    linear: list[Array] = []
+    psd: list[Array] = []
+    sizes: list[int] = []
     if method == "sdp":
-        constraints += [mass >= 0, inertia >> 0]
+        linear.append(basis[9][None, :])  # m >= 0
+        psd.append(_svec(inertia_from_vector(basis[:, :6])))  # inertia about the origin PSD
+        sizes.append(3)
     else:
-        sigma = 0.5 * cp.trace(inertia) * np.eye(3) - inertia
-        pseudo = cp.bmat(
-            [
-                [sigma, cp.reshape(first, (3, 1), order="F")],
-                [cp.reshape(first, (1, 3), order="F"), cp.reshape(mass, (1, 1), order="F")],
-            ]
-        )
-        constraints.append(0.5 * (pseudo + pseudo.T) >> 0)
+        pseudo = pseudo_inertia(basis)  # (10, 4, 4): linear in phi
+        psd.append(_svec(pseudo))
+        sizes.append(4)
         if ellipsoid is not None:
             center = np.asarray(ellipsoid[0], float)
             inv_sq = np.diag(1.0 / np.asarray(ellipsoid[1], float) ** 2)
@@ -359,15 +350,14 @@ def _sdp_problem(
                     [(inv_sq @ center)[None, :], np.array([[1.0 - center @ inv_sq @ center]])],
                 ]
             )
-            constraints.append(cp.trace(big_q @ pseudo) >= 0)
+            linear.append(np.einsum("ij,kji->k", big_q, pseudo)[None, :])  # tr(Q J) >= 0
     if com_box is not None:
         low, high = (np.asarray(v, float) for v in com_box)
-        constraints += [first >= mass * low, first <= mass * high]
-    # A tiny ridge on the scaled variables (columns of R have unit norm, so 1e-10 is relative)
-    # makes the solution unique when Y_L is rank deficient; otherwise it changes nothing.
-    objective = cp.sum_squares(r_par @ x - z_par) + 1e-10 * cp.sum_squares(x)
-    problem = cp.Problem(cp.Minimize(objective), constraints)
-    return problem, x, (r_par, z_par, inv_scale), cp
+        for axis in range(3):  # m low <= m c <= m high
+            linear.append(basis[6 + axis][None, :] - low[axis] * basis[9][None, :])
+            linear.append(high[axis] * basis[9][None, :] - basis[6 + axis][None, :])
+    rows = np.vstack(linear + psd) if linear else np.vstack(psd)
+    return rows, len(linear), sizes
 
 
 def _solve_sdp(
@@ -377,26 +367,45 @@ def _solve_sdp(
     ellipsoid: tuple[ArrayLike, ArrayLike] | None,
     com_box: tuple[ArrayLike, ArrayLike] | None,
 ) -> tuple[Array, str]:
-    """min ||r x - z||^2 under the method's constraints on phi = x[:10]; r (p, p), z (p,)."""
-    size = float(np.linalg.norm(z))  # the objective scaled to about 1: Clarabel misreports
-    if size > 0:  # well-posed weighted problems as infeasible when it is ~1e6
+    """min ||r x - z||^2 under the method's constraints on phi = x[:10]; r (p, p), z (p,).
+
+    Solved by Clarabel as the conic QP min 1/2 x^T P x + q^T x s.t. G phi in the cones, with
+    the objective scaled to about 1 and the columns of r to unit norm (Clarabel misreports
+    well-posed weighted problems as infeasible when the objective is ~1e6).
+    """
+    import clarabel
+    from scipy import sparse
+
+    size = float(np.linalg.norm(z))
+    if size > 0:
         r, z = r / size, z / size
     norms = np.linalg.norm(r, axis=0)  # column scaling for the solver, floored relative to the
     scale = np.maximum(norms, 1e-6 * norms.max())  # best column (unexcited ones stay bounded)
-    key = lambda v: None if v is None else tuple(tuple(float(c) for c in np.ravel(p)) for p in v)  # noqa: E731
-    args = (method, key(ellipsoid), key(com_box), len(z))
-    # The cached, compiled problem first; a solver failure gets one retry on a fresh copy.
-    for build in (_sdp_problem, _sdp_problem.__wrapped__):
-        problem, x, (r_par, z_par, inv_scale), cp = build(*args)
-        r_par.value, z_par.value, inv_scale.value = r / scale, z, 1.0 / scale
-        try:
-            problem.solve(solver=cp.CLARABEL, warm_start=False, **SOLVER_TOLERANCES)
-            break
-        except cp.error.SolverError as err:
-            failure = err
-    else:
-        raise EstimationError(f"the {method} solver failed: {failure}") from failure
-    if x.value is None:
-        raise EstimationError(f"the {method} problem is {problem.status}")
-    status = "ok" if problem.status == cp.OPTIMAL else str(problem.status)
-    return np.asarray(x.value) / scale, status
+    rs = r / scale
+    p = len(z)
+    # A tiny ridge on the scaled variables (columns of rs have unit norm, so 1e-10 is relative)
+    # makes the solution unique when Y_L is rank deficient; otherwise it changes nothing.
+    hessian = 2.0 * (rs.T @ rs + 1e-10 * np.eye(p))
+    rows, n_linear, psd_sizes = _constraint_rows(method, ellipsoid, com_box)
+    a = np.zeros((len(rows), p))
+    a[:, :10] = -rows / scale[:10]  # s = -A x = G phi, phi = x[:10] / scale[:10]
+    cones = ([clarabel.NonnegativeConeT(n_linear)] if n_linear else []) + [
+        clarabel.PSDTriangleConeT(d) for d in psd_sizes
+    ]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    for name, value in SOLVER_TOLERANCES.items():
+        setattr(settings, name, value)
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix(np.triu(hessian)),
+        -2.0 * rs.T @ z,
+        sparse.csc_matrix(a),
+        np.zeros(len(rows)),
+        cones,
+        settings,
+    )
+    solution = solver.solve()
+    status = str(solution.status)
+    if status not in SOLVED:
+        raise EstimationError(f"the {method} problem is {SOLVER_STATUS.get(status, status)}")
+    return np.asarray(solution.x) / scale, SOLVED[status]
