@@ -1,7 +1,8 @@
 """Benchmark of Problem 1 (excitation design) against a naive SciPy + pinocchio peer.
 
 For random q0 ~ U([-pi/4, pi/4]^6) of the UR5e (seed 2026), both sides get the SAME 8 feasible
-random starts (``build_problem(...).random_start(np.random.default_rng([seed, i]))``) and the
+random starts (``build_problem(...).random_start(np.random.default_rng([seed, i]))``), the
+paper's constraints (``Limits.paper()``: (14)-(18) only, which the peer implements) and the
 same SLSQP settings (200 iterations, ftol 1e-7 on f / f(start)); the time per q0 is the wall
 clock of all 8 starts, start generation excluded.
 
@@ -113,7 +114,8 @@ def main() -> int:
     run = _common.Run("bench_design", args, "numpy", "scipy", "numba", "pin")
     threadpool_limits(1)
     n_q0, n_per_joint = (3, 2) if args.quick else (50, 50)
-    model, spec, limits, solver = load_robot("ur5e"), TrajectorySpec(), Limits(), SolverSettings()
+    model, spec, solver = load_robot("ur5e"), TrajectorySpec(), SolverSettings()
+    limits = Limits.paper()  # the constraints the peer implements
     pm = to_pinocchio(model)
     q0s = np.random.default_rng(SEED).uniform(-np.pi / 4, np.pi / 4, (50, model.n_joints))[:n_q0]
     warm()

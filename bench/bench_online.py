@@ -2,7 +2,8 @@
 
 The paper's protocol on ``data/ur5e-2000-seed0.sqlite`` (M = 2000 designs, 8 starts each, q0 in
 Q = [-pi/4, pi/4]^6): train on idx < 1600, test on the 400 with idx >= 1600; 200 more q0
-outside Q (uniform in [-2.5, 2.5]^6, joint 3 in [-3, 3], one of joints 2-6 outside Q). For each
+outside Q (uniform in [-2.5, 2.5]^6, joint 3 in [-3, 3], one of joints 2-6 outside Q, redrawn
+where the arm cannot rest under the data set's limits: in collision, or over its torques). For each
 model: training time; ``evaluate_planner`` on the test q0 (f(plan) / f(stored design),
 feasibility) and outside Q (feasibility); warm latency of ``predict`` (prediction + Remark 2,
 no f) and ``plan`` over 2000 calls, five passes over the test q0, with the p99 over q0 of each
@@ -28,7 +29,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from excite.dataset import DatasetStore
-from excite.excitation import design
+from excite.exceptions import InvalidValueError
+from excite.excitation import build_problem, design
 from excite.learning import Planner, evaluate_planner, train
 from excite.robot import load_robot
 from excite.testing import q0_outside_box
@@ -92,6 +94,20 @@ def latency_us(times_s: np.ndarray, n_queries: int) -> dict[str, float]:
     }
 
 
+def outside_starts(robot: Any, settings: Any, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n start configurations outside Q where the arm can rest under the data set's limits (a
+    start in collision or over its torques is refused by Problem 1, hence by the planner)."""
+    keep: list[np.ndarray] = []
+    while len(keep) < n:
+        for q0 in q0_outside_box(n, rng, BOX, -OUTSIDE, OUTSIDE):
+            try:
+                build_problem(robot, q0, settings.spec, settings.limits)
+            except InvalidValueError:  # CollisionError, StartConfigurationError
+                continue
+            keep.append(q0)
+    return np.array(keep[:n])
+
+
 def bench_method(name: str, store: Path, split: int, test: dict, outside: np.ndarray, calls: int):
     """Train one model on idx < split, then every measurement of the module docstring."""
     (what, options), t0 = METHODS[name], time.perf_counter()
@@ -148,8 +164,8 @@ def main() -> int:
             sys.exit(f"{args.data} is not sampled in Q = [-pi/4, pi/4]^n: {settings.region}")
         keep = (rows["idx"] >= split) & (rows["idx"] < size)
         test = {k: v[keep] for k, v in rows.items()}
-        outside = q0_outside_box(n_outside, np.random.default_rng(2027), BOX, -OUTSIDE, OUTSIDE)
         robot, solver_s = load_robot("ur5e"), []
+        outside = outside_starts(robot, settings, n_outside, np.random.default_rng(2027))
         for q0, idx in zip(test["q0"], test["idx"], strict=True):
             t0 = time.perf_counter()
             design(robot, q0, settings.spec, settings.limits, settings.solver, rng=int(idx))
