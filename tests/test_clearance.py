@@ -120,6 +120,7 @@ class CoalScene:
 # ------------------------------------------------------------------------------ the constraint
 
 
+@pytest.mark.slow
 def test_the_fast_dense_check_is_a_lower_bound_of_the_exact_one(ur5e):
     q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
     problem = build_problem(ur5e, q0)
@@ -185,6 +186,7 @@ def test_a_start_in_collision_is_refused_naming_the_bodies(ur5e):
         build_problem(ur5e, q0, limits=Limits(environment=Environment(boxes=(crate,))))
 
 
+@pytest.mark.slow
 def test_clearance_costs_at_most_twice_the_solve_time(ur5e):
     """Problem 1 with the clearance constraint against the same problem without it, from
     starts where the floor matters (a ratio in the same run: the machines are noisy)."""
@@ -217,6 +219,7 @@ def _assert_clear_by_coal(
     assert least >= clearance - 1e-6, (trajectory.q0, pair, least)
 
 
+@pytest.mark.slow
 def test_ur5e_designs_keep_the_clearance_from_floor_box_and_itself(ur5e):
     scene = CoalScene(ur5e, TABLE)
     for i, q0 in enumerate(restable_q0(ur5e, 3, seed=5, limits=TABLE)):
@@ -248,6 +251,7 @@ def test_urdf_arm_designs_keep_the_clearance_by_their_own_meshes(relpath, lock, 
 # ------------------------------------------------------------------------------ data sets
 
 
+@pytest.mark.slow
 def test_data_sets_draw_collision_free_starts_and_store_the_clearance(ur5e, tmp_path):
     """Starts in collision (half of the paper's box on the UR5e) are redrawn from the
     instance's own stream, so a smaller run is still a prefix of a larger one."""
@@ -284,6 +288,7 @@ def run(capsys, *argv: Any) -> tuple[int, str, str]:
     return code, out, err
 
 
+@pytest.mark.slow
 def test_cli_collision_options(capsys, tmp_path):
     q0 = "0.1,-1.0,1.2,0,0.2,0"
     code, out, _ = run(capsys, "design", "--q0", q0, "--starts", "1", "--json")

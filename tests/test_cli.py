@@ -37,6 +37,7 @@ def run_error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_version_subprocess():
     proc = subprocess.run(
         [sys.executable, "-m", "excite.cli", "--version"],
@@ -110,6 +111,7 @@ def test_design_json(capsys):
     assert data["peak"]["ddq"] == res.peak.ddq.tolist()
 
 
+@pytest.mark.slow
 def test_design_json_per_joint(capsys):
     assert main(["design", "--q0", Q0, "--starts", "1", "--per-joint", "--json"]) == 0
     data = strict_json(capsys.readouterr().out)
@@ -152,6 +154,7 @@ def test_design_table_output(capsys):
         assert cells[4] == pytest.approx(peak, abs=5e-5) and cells[4] <= 4.0
 
 
+@pytest.mark.slow
 def test_design_plot_writes_png(capsys, tmp_path):
     path = tmp_path / "sub" / "out.png"
     assert main(["design", "--q0", Q0, "--starts", "1", "--json", "--plot", str(path)]) == 0
@@ -191,6 +194,7 @@ def test_design_errors_exit_2_with_one_line(capsys, argv, match):
     assert re.search(match, line), line
 
 
+@pytest.mark.slow
 def test_design_nonexistent_urdf(capsys, tmp_path):
     missing = tmp_path / "no_such_robot.urdf"
     line = run_error(capsys, ["design", "--robot", str(missing), "--q0", Q0])

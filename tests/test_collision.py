@@ -116,6 +116,7 @@ def check_witnesses(d: float, w: np.ndarray, ref: tuple[float, np.ndarray, np.nd
     np.testing.assert_allclose(w[1], p2, atol=2e-5)
 
 
+@pytest.mark.slow
 def test_capsule_pairs_match_coal():
     """Capsule-capsule and sphere pairs, apart and overlapping, at random poses of a random
     chain: signed distance and witness points equal coal's (GJK/EPA)."""

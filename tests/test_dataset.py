@@ -262,6 +262,7 @@ def test_every_instance_is_stored_with_all_columns(model, reference):
     assert set(arrays["worker"]) == {f"{HOST}:{os.getpid()}"}
 
 
+@pytest.mark.slow
 def test_each_instance_stores_its_worst_torque_ratio(model, reference):
     """The default limits: ddq(0) = 0 and the torques with the rated 5 kg within tau_max; the
     stored ratio is the one numpy inverse dynamics finds on the 20x grid."""
@@ -344,6 +345,7 @@ def test_two_local_workers_give_bitwise_the_same_rows(model, reference, tmp_path
     assert 1 <= len(workers) <= 2
 
 
+@pytest.mark.slow
 def test_uniform_q0_is_a_prefix_of_a_larger_run(model, reference, tmp_path):
     low, high = joint_limit_region(model, Limits()).T
     np.testing.assert_array_equal(sample_q0(4, low, high, 0), sample_q0(6, low, high, 0)[:4])
@@ -353,6 +355,7 @@ def test_uniform_q0_is_a_prefix_of_a_larger_run(model, reference, tmp_path):
     assert not np.array_equal(sample_q0(4, low, high, 1), sample_q0(4, low, high, 0))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sampler", ["sobol", "lhs"])
 def test_sobol_and_lhs_stay_in_the_region_and_are_reproducible(model, sampler, tmp_path):
     low, high = np.full(6, -REGION), np.full(6, REGION)
@@ -381,6 +384,7 @@ def test_sobol_and_lhs_stay_in_the_region_and_are_reproducible(model, sampler, t
 # ------------------------------------------------------------------------------ resume
 
 
+@pytest.mark.slow
 def test_resume_solves_only_the_missing_instances(model, reference, tmp_path):
     path = tmp_path / "resume.sqlite"
     with generate(model, 6, path, rng=0, solver=SOLVER, workers=1) as store:
@@ -900,6 +904,7 @@ def test_solve_task_records_an_error_instead_of_raising(model, tmp_path):
     assert np.isnan(arrays["f"][0]) and arrays["status"][0] == row["status"]
 
 
+@pytest.mark.slow
 def test_a_failing_instance_is_stored_and_counted(model, reference, tmp_path, monkeypatch):
     def boom() -> None:
         raise RuntimeError("boom")
@@ -951,6 +956,7 @@ def _as_version_2(path: Path) -> None:
     db.close()
 
 
+@pytest.mark.slow
 def test_a_version_3_store_is_read_and_resumed_in_its_own_layout(model, tmp_path):
     """Format 3: torque ratios but no min_clearance column, limits without collisions (made
     before collisions were avoided): read as such, resumed with those settings only."""

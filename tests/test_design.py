@@ -75,6 +75,7 @@ def assert_feasible_design(res: DesignResult, q0: np.ndarray, limits: Limits) ->
     np.testing.assert_array_equal(res.problem.bounds.stacked(), bounds.stacked())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", SEEDS)
 def test_design_is_feasible(seed):
     res = shared_result(seed)
@@ -139,6 +140,7 @@ def test_different_seed_different_starts():
     assert not np.array_equal(a.start_f, b.start_f)
 
 
+@pytest.mark.slow
 def test_per_joint_design():
     res = per_joint_result()
     assert res.amplitudes.per_joint
@@ -205,6 +207,7 @@ def test_smooth_start_and_stop_by_default():
     assert res.f >= paper.f * (1 - 1e-6)  # one more equality never helps f
 
 
+@pytest.mark.slow
 def test_explicit_starts():
     model, q0 = ur5e(), q0_of(2)
     problem = build_problem(model, q0, SPEC)
@@ -223,6 +226,7 @@ def test_explicit_starts():
     assert one.n_starts == 1
 
 
+@pytest.mark.slow
 def test_top_level_design_is_the_function():
     res = excite.design(ur5e(), q0_of(0), starts=2)
     assert isinstance(res, excite.DesignResult)
@@ -338,6 +342,7 @@ def test_with_options_replaces_fields_and_names_an_unknown_option():
         SolverSettings.with_options(base, starts=0)  # the replaced value is validated too
 
 
+@pytest.mark.slow
 def test_design_keywords_equal_solver_settings_bitwise():
     by_keyword = design(ur5e(), q0_of(1), starts=2, rng=5)
     by_settings = design(ur5e(), q0_of(1), solver=SolverSettings(starts=2), rng=5)

@@ -45,6 +45,7 @@ def test_every_example_is_tested():
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
+@pytest.mark.slow
 def test_example_01_design(capsys, ur5e):
     ns, out = run_example("01_design.py", capsys)
     result, q0 = ns["result"], ns["q0"]
@@ -85,6 +86,7 @@ def test_example_02_dataset_and_training(capsys, ur5e):
     assert 0 < latency_us < 1e5
 
 
+@pytest.mark.slow
 def test_example_03_plan_and_estimate(capsys, ur5e):
     ns, out = run_example("03_plan_and_estimate.py", capsys)
     payload, estimate, trajectory = ns["payload"], ns["estimate"], ns["trajectory"]

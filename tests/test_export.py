@@ -214,6 +214,7 @@ def _figures(trajectory: FourierTrajectory, path: Path) -> dict[str, object]:
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["out.txt", "out.csv", "out", "out.json"])
 @pytest.mark.parametrize("figure", ["plot_trajectory", "plot_estimate", "box_plot"])
 def test_figures_refuse_a_non_image_suffix(trajectory, tmp_path, name, figure):
@@ -231,6 +232,7 @@ def test_figures_refuse_a_non_image_suffix(trajectory, tmp_path, name, figure):
 @pytest.mark.parametrize(
     "suffix, magic", [(".png", b"\x89PNG\r\n\x1a\n"), (".pdf", b"%PDF"), (".svg", b"<?xml")]
 )
+@pytest.mark.slow
 def test_figures_write_the_format_of_the_suffix(trajectory, tmp_path, suffix, magic):
     path = tmp_path / f"out{suffix}"
     assert _figures(trajectory, path)["box_plot"]() == path
@@ -238,6 +240,7 @@ def test_figures_write_the_format_of_the_suffix(trajectory, tmp_path, suffix, ma
     assert leftovers(tmp_path, {path.name}) == []
 
 
+@pytest.mark.slow
 def test_cli_plot_to_a_non_image_suffix_is_one_line(tmp_path, capsys):
     from excite.cli import main
 

@@ -111,6 +111,7 @@ def test_json_names_robot_and_frame_and_parses_back_exactly(trajectory, tmp_path
 # ------------------------------------------------------------------------------ YAML
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".yaml", ".yml", ".YAML"])
 def test_yaml_is_a_ros2_joint_trajectory(trajectory, tmp_path, suffix):
     path = write_trajectory(trajectory, tmp_path / f"traj{suffix}", 500.0, NAMES, **LABELS)

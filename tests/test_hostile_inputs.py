@@ -213,6 +213,7 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
         (["design", "--robot", "nope.urdf", "--q0", Q0], "not found"),
     ],
 )
+@pytest.mark.slow
 def test_bad_arguments_are_one_line_errors(tmp_path, monkeypatch, capsys, argv, needle):
     monkeypatch.chdir(tmp_path)
     one_line_error(capsys, argv, needle)

@@ -14,6 +14,7 @@ import sys
 import textwrap
 
 import numpy as np
+import pytest
 
 from excite.rigid_body import InertialParameters
 from excite.trajectory import Amplitudes, FourierTrajectory, Limits, TrajectorySpec
@@ -67,6 +68,7 @@ EXERCISE = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_designs_meet_only_the_warmed_kernel_signatures():
     out = subprocess.run(
         [sys.executable, "-c", EXERCISE], capture_output=True, text=True, timeout=600

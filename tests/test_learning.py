@@ -215,6 +215,7 @@ def _expected_failed(estimator: Any) -> dict[str, str]:
     [CubicPolynomial(), GaussianProcess(), NearestNeighbours()],
     expected_failed_checks=_expected_failed,
 )
+@pytest.mark.slow
 def test_sklearn_estimator_checks(estimator, check):
     check(estimator)
 
@@ -349,6 +350,7 @@ def test_to_from_arrays_and_predict_one(estimator, tmp_path):
         np.testing.assert_allclose(est.predict_one(z), est.predict(z), rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("estimator", ESTIMATORS, ids=EST_IDS)
 def test_refit_with_other_sizes_equals_a_fresh_fit(estimator):
     """Fit on A, refit on B with other input and output sizes: the online path (predict_one,
@@ -401,6 +403,7 @@ def test_degree_zero_polynomial_predicts_the_mean():
     np.testing.assert_allclose(est.predict_one(x[0]), y.mean(axis=0), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_gp_online_prediction_matches_scikit_learn():
     """predict_one (compiled loops around numpy's exp) against scikit-learn's own prediction
     with the fitted hyperparameters."""
@@ -747,6 +750,7 @@ def test_refine_outside_uses_a_budget(planners):
 # ------------------------------------------------------------------------------ shipped default model
 
 
+@pytest.mark.slow
 def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
     assert default_planner.robot.name == "ur5e"
     assert default_planner.robot.content_hash == ur5e.content_hash
@@ -798,6 +802,7 @@ def test_bad_q0_raises_clear_errors(default_planner, q0, error, match):
 # ------------------------------------------------------------------------------ evaluation
 
 
+@pytest.mark.slow
 def test_evaluate_on_dataset_is_plan_against_the_stored_designs(planners, data_path, data):
     planner = planners["knn"]
     result = evaluate_on_dataset(planner, data_path, from_index=N_TRAIN)
@@ -910,6 +915,7 @@ def test_cli_plan_csv(capsys, model_files, tmp_path):
     assert np.all(np.abs(table[:, 13:]) <= 4.0 + 1e-8)
 
 
+@pytest.mark.slow
 def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
     json_path, png = tmp_path / "traj.json", tmp_path / "traj.png"
     code, text, err = run_cli(

@@ -113,6 +113,7 @@ def test_fitted_noise_model_beats_unweighted_and_nears_the_true_model(ur5e, traj
     assert med["fitted"] < 1.6 * med["true"]
 
 
+@pytest.mark.slow
 def test_intervals_cover_the_truth(ur5e, trajectory):
     """95 % intervals of mass and COM (each component) cover the truth about 95 % of the time."""
     rng = np.random.default_rng(3)
@@ -168,6 +169,7 @@ def test_a_500hz_log_identifies_the_inertia(tmp_path, ur5e, trajectory):
     )
 
 
+@pytest.mark.slow
 def test_friction_is_estimated_with_the_payload(tmp_path, ur5e, trajectory):
     friction = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
     clean = estimate_from_logs(ur5e, _log(tmp_path, ur5e, trajectory, "c.csv", 500.0, 6))

@@ -117,6 +117,7 @@ def test_the_torque_row_is_pinocchio_with_the_payload(robot, shared, figure):
     assert "3 kg payload" in axes[3, 0].get_ylabel() and "tau [N m]" in axes[3, 0].get_ylabel()
 
 
+@pytest.mark.slow
 def test_the_rated_payload_is_the_default(robot, shared, bounds, tmp_path):
     axes = _grid(_draw(shared, bounds, tmp_path / "t.png", robot=robot)[0])
     assert "5 kg (rated)" in axes[3, 0].get_ylabel()
@@ -158,6 +159,7 @@ def test_each_joint_has_its_own_panel_even_when_curves_coincide(robot, figure):
         assert dense.get_color() == _curves(axes[0, i])[0].get_color()
 
 
+@pytest.mark.slow
 def test_without_a_robot_and_bounds_only_the_motion(shared, tmp_path):
     fig, _ = _draw(shared, None, tmp_path / "t.png")
     assert len(fig.axes) == 3 * 6  # no torque row
@@ -167,6 +169,7 @@ def test_without_a_robot_and_bounds_only_the_motion(shared, tmp_path):
     assert "bound" not in legend and "robot limit" not in legend
 
 
+@pytest.mark.slow
 def test_unknown_torque_limits_are_said(shared, tmp_path):
     axes = _grid(_draw(shared, None, tmp_path / "t.png", robot=load_robot("puma560"))[0])
     assert "no tau_max known" in axes[3, 0].get_title()
@@ -180,6 +183,7 @@ def test_a_trajectory_for_another_arm_is_refused(robot, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_the_figure_is_written_atomically(robot, shared, tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 

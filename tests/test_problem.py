@@ -235,6 +235,7 @@ def start(problems) -> tuple[ExcitationProblem, np.ndarray, float]:
     return problem, x, problem.objective.value(x)
 
 
+@pytest.mark.slow
 def test_refine_improves_and_stays_feasible(start):
     problem, x, f0 = start
     clock = FakeClock(1e-6)  # 1 us per reading: 1000 s is a budget that never runs out
@@ -341,6 +342,7 @@ def test_a_position_constraint_plugs_in_with_its_gradient(ur5e):
     assert check.torque_ratio is None and check.ok == (low >= 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mass", [5.0, 9.0])
 def test_dense_check_of_the_torques_against_numpy_inverse_dynamics(ur5e, mass):
     """The check's torque ratio: exact on the 20x grid with exact=True, and the fast bound

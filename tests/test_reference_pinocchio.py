@@ -198,6 +198,7 @@ def test_payload_regressor_predicts_payload_torque(arm_models, rng, make_states,
         assert np.max(np.abs(y @ payload.to_phi() - pin_diff)) / scale <= RTOL
 
 
+@pytest.mark.slow
 def test_locked_joint_at_nonzero_value(rng, make_states, arms):
     """z1 with the gripper frozen half open: the merged gripper inertia moves with the lock."""
     z1 = next(a for a in arms if a.name == "z1")

@@ -124,6 +124,7 @@ def _designs_are_safe(ur5e, puma560, ur10, count: int) -> None:
             assert res.torque_ratio is None and "no effort limits" in res.torque_note
 
 
+@pytest.mark.slow
 def test_designs_are_safe_by_default(ur5e, puma560, ur10):
     _designs_are_safe(ur5e, puma560, ur10, 3)
 
@@ -168,6 +169,7 @@ def test_the_paper_setting_reproduces_the_behaviour_before_the_safety_defaults(u
     assert safe.f > res.f and np.max(np.abs(res.trajectory.at(0.0)[2])) > 1.0
 
 
+@pytest.mark.slow
 def test_reproduce_runs_under_the_paper_setting(tmp_path, monkeypatch):
     """excite reproduce: its data set and its planners use Limits.paper()."""
     import excite.reproduce as reproduce
@@ -198,6 +200,7 @@ def _plans_are_safe(planner: Planner, q0s: np.ndarray, budget_ms: float | None =
         assert_safe(model, traj, planner.limits, traj.torque_ratio)
 
 
+@pytest.mark.slow
 def test_the_shipped_model_plans_under_the_current_safety_settings(ur5e):
     """Trained with the default safety settings, and planning under them; the model shipped
     before, trained under the paper's constraints, plans under them all the same."""
@@ -230,6 +233,7 @@ def trained(tmp_path_factory, puma560, ur10) -> dict[str, Planner]:
     return out
 
 
+@pytest.mark.slow
 def test_plans_of_other_arms_are_safe(trained, puma560, ur10):
     for name, model in (("puma560", puma560), ("ur10", ur10)):
         planner = trained[name]
@@ -237,6 +241,7 @@ def test_plans_of_other_arms_are_safe(trained, puma560, ur10):
         _plans_are_safe(planner, restable_q0(model, 10, seed=41, limits=planner.limits))
 
 
+@pytest.mark.slow
 def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
     """With 10 kg declared, many of the shipped model's candidates exceed the torque limits:
     the best is dropped for the next one if that passes, else scaled down onto the limit."""
@@ -261,6 +266,7 @@ def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
     assert scaled >= 5
 
 
+@pytest.mark.slow
 def test_the_budgeted_correction_keeps_the_torque_limits(ur5e):
     planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=10.0))
     for q0 in restable_q0(ur5e, 6, seed=52, limits=planner.limits):
@@ -284,6 +290,7 @@ def run(capsys, *argv: Any) -> tuple[int, str, str]:
     return code, out, err
 
 
+@pytest.mark.slow
 def test_cli_design_defaults_paper_and_max_payload(capsys):
     code, out, err = run(capsys, "design", "--q0", Q0_TEXT, "--starts", "1")
     assert code == 0 and err == ""
@@ -301,6 +308,7 @@ def test_cli_design_defaults_paper_and_max_payload(capsys):
     assert heavy["safety"]["torque_payload_kg"] == 8.0 and heavy["torque_ratio"] <= 1.0
 
 
+@pytest.mark.slow
 def test_cli_design_of_a_urdf_arm_notes_unchecked_torques(capsys, ur10):
     path = erd_urdf("ur_description/urdf/ur10_robot.urdf")
     q0 = ",".join(f"{v:.4f}" for v in restable_q0(ur10, 1, seed=5)[0])

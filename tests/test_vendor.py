@@ -187,6 +187,7 @@ def test_kuka_half_way_tie_goes_to_the_positive_angle():
     np.testing.assert_allclose([kuka["A"], kuka["B"], kuka["C"]], [45.0, 0.0, 0.0], atol=1e-7)
 
 
+@pytest.mark.slow
 def test_kuka_principal_frame_is_the_closest_of_the_24_choices(rng):
     perms = vendor._SIGNED_PERMUTATIONS
     assert len(perms) == 24 and len({p.tobytes() for p in perms}) == 24
@@ -252,6 +253,7 @@ def test_kuka_text():
 @pytest.mark.parametrize(
     "to, back", [(to_ur, from_ur), (to_franka, from_franka), (to_kuka, from_kuka)]
 )
+@pytest.mark.slow
 def test_round_trip_to_phi(rng, to, back):
     for _ in range(300):
         body = random_payload(rng)

@@ -99,6 +99,7 @@ def _pin_poses(robot, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     ]
 
 
+@pytest.mark.slow
 def test_the_file_animates_each_body_where_pinocchio_puts_it(robot, trajectory, tmp_path):
     path = write_view(tmp_path / "v.html", robot, trajectory, bodies=BODIES, frames=12)
     traces, layout, frames, info, _ = _page(path)
@@ -197,6 +198,7 @@ def test_floor_boxes_and_the_clearance_marker(robot, trajectory, tmp_path):
     assert info["boxes"] == ["crate"] and info["floor_z"] == -0.1
 
 
+@pytest.mark.slow
 def test_the_clearance_marker_is_the_lowest_point_over_the_floor(robot, trajectory, tmp_path):
     from itertools import combinations
 
@@ -240,6 +242,7 @@ def test_a_penetration_is_called_a_collision(robot, trajectory, tmp_path):
     assert "collision: wrist_3 and floor penetrate by 12 mm at t = 1.00 s" in title
 
 
+@pytest.mark.slow
 def test_the_file_is_self_contained(robot, trajectory, tmp_path):
     path = write_view(tmp_path / "v.html", robot, trajectory, bodies=BODIES)
     text = path.read_text(encoding="utf-8")
@@ -400,6 +403,7 @@ def test_a_person_sees_the_arm_move(robot, trajectory, tmp_path):
     assert (differs & ~box).sum() < 0.02 * differs.sum(), (differs & ~box).sum()
 
 
+@pytest.mark.slow
 def test_screenshot_errors_are_one_line(robot, trajectory, tmp_path):
     with pytest.raises(ExciteError, match="no view file"):
         screenshot_view(tmp_path / "missing.html", tmp_path / "x.png", browser="chromium")
