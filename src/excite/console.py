@@ -208,7 +208,7 @@ def print_estimate(console: Any, result: LogEstimate) -> None:
     est = result.estimate
     title = (
         f"payload estimate ({est.method}, rank {est.rank}, cond {est.cond:.3g}, "
-        f"{len(result.log.t)} samples, tau_L from the {result.source})"
+        f"{result.samples} samples, tau_L from the {result.source})"
     )
     columns = ("mass (kg)", "COM (m)", "inertia about COM, kg m² (xx yy zz | xy xz yz)")
     table = _table(title, ("frame",))

@@ -34,6 +34,9 @@ from excite.cli.arguments import (
 from excite.exceptions import ArgumentError, ExciteError, UsageError
 
 EXIT_USAGE = 2
+AFTER_BUDGET_MS = (
+    50.0  # plan --after without --budget-ms: correction steps on the combined information
+)
 Command = Callable[[argparse.Namespace], int]
 Options = Callable[[argparse.ArgumentParser], None]
 COMMANDS: dict[str, tuple[Command, Options | None]] = {}  # in the order of `excite --help`
@@ -132,7 +135,8 @@ def cmd_design(args: argparse.Namespace) -> int:
     q0 = need(args.q0, "design needs --q0 with one value per joint")
     spec = TrajectorySpec(n_harmonics=args.harmonics)
     limits = limits_of(args)
-    result = design(model, q0, spec, limits, solver_settings(args), args.seed)
+    prior = _prior(args, model, spec.n_samples)
+    result = design(model, q0, spec, limits, solver_settings(args), args.seed, prior=prior)
     if result.torque_note:
         print(f"excite design: note: {result.torque_note}", file=sys.stderr)
     if args.json:
@@ -272,7 +276,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if planner.torque_note:
         print(f"excite plan: note: {planner.torque_note}", file=sys.stderr)
     q0 = need(args.q0, "plan needs --q0 with one value per joint")
-    traj = planner.plan(q0, budget_ms=args.budget_ms, refine_outside=args.refine_outside)
+    prior = _prior(args, planner.robot, planner.spec.n_samples)
+    budget = AFTER_BUDGET_MS if prior is not None and args.budget_ms is None else args.budget_ms
+    traj = planner.plan(q0, budget_ms=budget, refine_outside=args.refine_outside, prior=prior)
     robot = planner.robot
     if args.out:
         write_trajectory(
@@ -349,6 +355,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         f"payload {payload.mass:g} kg in frame {planner.robot.payload_frame}, noise {args.noise}"
     )
     return 0
+
+
+def _prior(args: argparse.Namespace, model: Any, samples: int) -> Any:
+    """The information of the runs behind ``--after`` on a design grid of ``samples``, or None."""
+    if not args.after:
+        return None
+    from excite.estimation import prior_information
+
+    return prior_information(args.after, samples, model)
 
 
 @command(estimate_options)

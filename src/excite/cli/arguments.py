@@ -250,6 +250,17 @@ def design_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of tables")
     p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq, torques with limits (PNG)")
     p.add_argument("--view", metavar="HTML", help="write a 3-D view of the motion (offline HTML)")
+    add_after(p)
+
+
+def add_after(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--after",
+        metavar="JSON",
+        help="an estimate of runs already made ('excite estimate --json'): design the next run "
+        "for the combined information (plan: with a 50 ms budget unless --budget-ms), then "
+        "estimate from all the logs together (--log first.csv --log next.csv)",
+    )
 
 
 def dataset_options(p: argparse.ArgumentParser) -> None:
@@ -313,6 +324,7 @@ def plan_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--view", metavar="HTML", help="write a 3-D view of the motion (offline HTML)")
     p.add_argument("--json", action="store_true")
     add_robot(p, None, "if given: must be the model's robot (the model file stores it)")
+    add_after(p)
 
 
 def evaluate_options(p: argparse.ArgumentParser) -> None:
@@ -353,8 +365,18 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
 
 
 def estimate_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--log", required=True, help="CSV log of the run with the payload")
-    p.add_argument("--baseline", help="CSV log of the same trajectory without payload")
+    p.add_argument(
+        "--log",
+        required=True,
+        action="append",
+        help="CSV log of the run with the payload; repeat it to estimate from several runs "
+        "together (e.g. one planned with --after)",
+    )
+    p.add_argument(
+        "--baseline",
+        action="append",
+        help="CSV log of the same trajectory without payload (one per --log)",
+    )
     add_robot(p, None, "the robot that made the log: built-in name or URDF path (required)")
     add_method(p)
     p.add_argument(

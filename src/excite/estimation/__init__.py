@@ -3,6 +3,7 @@
 from excite.estimation.accuracy import PayloadError, payload_error, relative_error
 from excite.estimation.estimators import METHODS, PayloadEstimate, estimate_payload
 from excite.estimation.from_logs import LogEstimate, estimate_from_logs
+from excite.estimation.information import prior_information
 from excite.estimation.logs import JointLog, read_log, write_log
 from excite.estimation.simulate import (
     DEMO_PAYLOAD,
@@ -26,6 +27,7 @@ __all__ = [
     "estimate_from_logs",
     "estimate_payload",
     "payload_error",
+    "prior_information",
     "read_log",
     "relative_error",
     "simulate_log",

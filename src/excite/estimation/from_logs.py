@@ -4,7 +4,7 @@ link model or a second log of the same trajectory without the payload (the basel
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -46,8 +46,9 @@ Friction = Literal["none", "viscous+coulomb", "viscous+coulomb+offset"]
 
 @dataclass(frozen=True, eq=False)
 class LogEstimate:
-    """A payload estimate from a log: the estimate, the log, where tau without the payload came
-    from (``source``), the payload in each requested frame, the noise model used (None:
+    """A payload estimate from a log: the estimate, the log (the first, when several runs were
+    estimated together: ``logs`` has them all), where tau without the payload came from
+    (``source``), the payload in each requested frame, the noise model used (None:
     unweighted), the friction estimated with it (per joint, N m s/rad, N m, N m) and the
     warnings raised on the way."""
 
@@ -60,6 +61,13 @@ class LogEstimate:
     friction: dict[str, list[float]] = field(default_factory=dict)
     structure: Array | None = None
     validation: dict[str, Any] | None = None
+    logs: tuple[JointLog, ...] = ()
+    robot: tuple[str, str] = ("", "")  # name and content hash of the robot estimated with
+
+    @property
+    def samples(self) -> int:
+        """Samples of all the runs estimated together."""
+        return sum(len(run.t) for run in self.logs or (self.log,))
 
     def to_dict(self) -> dict[str, Any]:
         """The payload per frame, its uncertainty and how it was obtained, as JSON-able values."""
@@ -84,7 +92,11 @@ class LogEstimate:
             "cond": est.cond,
             "status": est.status,
             "consistent": est.consistent,
-            "samples": len(self.log.t),
+            "samples": self.samples,
+            "logs": [str(run.path) for run in self.logs or (self.log,)],
+            "robot": self.robot[0],
+            "robot_hash": self.robot[1],
+            "covariance": None if est.covariance is None else est.covariance.tolist(),
             "torque_source": self.source,
             "differentiated": self.log.differentiated,
             "residual_rms": est.residual_rms,
@@ -212,8 +224,8 @@ def _noise_of(noise: str | TorqueNoise | None, n_joints: int) -> tuple[bool, Tor
 
 def estimate_from_logs(
     model: RobotModel,
-    log: str | Path,
-    baseline: str | Path | None = None,
+    log: str | Path | Sequence[str | Path],
+    baseline: str | Path | Sequence[str | Path] | None = None,
     method: Method = "lmi",
     tool_frame: ArrayLike | None = None,
     q_tolerance: float = 0.01,
@@ -221,11 +233,13 @@ def estimate_from_logs(
     friction: Friction = "none",
     validate: str | Path | None = None,
 ) -> LogEstimate:
-    """Estimate the payload from a CSV log (see :mod:`~excite.estimation.logs`).
+    """Estimate the payload from a CSV log (see :mod:`~excite.estimation.logs`), or from the
+    logs of several runs with the same payload together (a list: one noise model, the rows of
+    all; e.g. a run designed with :func:`prior_information` after a first one).
 
-    baseline: a log of the same trajectory without the payload (then the link model is not
-    needed; it cancels, and so does joint friction, which depends on the motion only);
-    otherwise ``model``'s link parameters give tau without the payload.
+    baseline: a log of the same trajectory without the payload (one per log) (then the link
+    model is not needed; it cancels, and so does joint friction, which depends on the motion
+    only); otherwise ``model``'s link parameters give tau without the payload.
     tool_frame: x, y, z, roll, pitch, yaw (m, rad) of a tool frame in the payload frame; the
     payload is then also reported there. q_tolerance: max |q - q_baseline|, rad.
     noise: 'fit' (a per-joint noise model a + b |tau'| fitted from the residuals: FGLS),
@@ -243,14 +257,31 @@ def estimate_from_logs(
             "friction cancels between a log and its baseline (same motion): drop --friction"
         )
     weighted, given = _noise_of(noise, model.n_joints)
-    run = read_log(log, model.n_joints)
-    base = None if baseline is None else read_log(baseline, model.n_joints)
-    for recorded in (run, base):
-        if recorded is not None:
-            _check_robot(model, recorded)
-            check_plausible(model, recorded)
-    tau_load, source = _load_torques(model, run, base, q_tolerance)
-    rows = LogRows(model, run, tau_load, friction, base)
+    paths, base_paths = (
+        _paths(log, "log"),
+        None if baseline is None else _paths(baseline, "baseline"),
+    )
+    if base_paths is not None and len(base_paths) != len(paths):
+        raise InvalidValueError(
+            f"give one baseline log per log: {len(paths)} logs, {len(base_paths)} baselines"
+        )
+    runs, bases, loads = [], [], []
+    for k, path in enumerate(paths):
+        run = read_log(path, model.n_joints)
+        base = None if base_paths is None else read_log(base_paths[k], model.n_joints)
+        for recorded in (run, base):
+            if recorded is not None:
+                _check_robot(model, recorded)
+                check_plausible(model, recorded)
+        tau_load, source = _load_torques(model, run, base, q_tolerance)
+        runs.append(run)
+        bases.append(base)
+        loads.append(tau_load)
+    each = [
+        LogRows(model, run, load, friction, base)
+        for run, load, base in zip(runs, loads, bases, strict=True)
+    ]
+    rows = each[0] if len(each) == 1 else _stacked(model, runs, loads, bases, friction)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -263,7 +294,7 @@ def estimate_from_logs(
             "the estimate has no positive mass; the log does not identify the payload "
             "(try method lmi)"
         )
-    structure = _structure(rows, est, used)
+    structure = np.max([_structure(one, est, used) for one in each], axis=0)  # per run
     warned = [str(w.message) for w in caught] + _warnings(model, est, used, structure)
     check = (
         None if validate is None else _validation(model, est, used, validate, friction, q_tolerance)
@@ -279,7 +310,49 @@ def estimate_from_logs(
     names = ("viscous", "coulomb", "offset")
     extra = est.extra.reshape(-1, model.n_joints)
     fric = {names[k]: extra[k].tolist() for k in range(len(extra))}
-    return LogEstimate(est, run, source, frames, tuple(warned), used, fric, structure, check)
+    if len(runs) > 1:
+        source += f" ({len(runs)} runs)"
+    return LogEstimate(
+        est,
+        runs[0],
+        source,
+        frames,
+        tuple(warned),
+        used,
+        fric,
+        structure,
+        check,
+        tuple(runs),
+        (model.name, model.content_hash),
+    )
+
+
+def _paths(given: str | Path | Sequence[str | Path], what: str) -> list[str | Path]:
+    """One path or several as a list; InvalidValueError for an empty list."""
+    paths = [given] if isinstance(given, (str, Path)) else list(given)
+    if not paths:
+        raise InvalidValueError(f"give at least one {what} file")
+    return paths
+
+
+def _stacked(
+    model: RobotModel,
+    runs: list[JointLog],
+    loads: list[Array],
+    bases: list[JointLog | None],
+    friction: Friction,
+) -> LogRows:
+    """The rows of several runs as one LogRows (their samples concatenated, in run order)."""
+
+    def joined(logs: list[JointLog]) -> JointLog:
+        t, q, dq, ddq, tau = (
+            np.concatenate([getattr(run, name) for run in logs])
+            for name in ("t", "q", "dq", "ddq", "tau")
+        )
+        return JointLog(logs[0].path, t, q, dq, ddq, tau, logs[0].differentiated)
+
+    base = None if bases[0] is None else joined([b for b in bases if b is not None])
+    return LogRows(model, joined(runs), np.concatenate(loads), friction, base)
 
 
 def _validation(

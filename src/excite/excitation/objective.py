@@ -73,7 +73,9 @@ class ExcitationObjective:
     model: the robot. q0: start configuration q(0), shape (n,), rad (eq. 9). per_joint: one
     amplitude set per joint (x has 2nK entries) instead of shared ones (2K). criterion: 'paper'
     (eq. 8), 'cond', or 'logdet' (-log det Y^T Y, D-optimality). column_scale: optional (10,)
-    weights applied to Y_L's columns first (the paper's footnote 1).
+    weights applied to Y_L's columns first (the paper's footnote 1). With a ``prior`` (see
+    :meth:`with_prior`) the criterion is taken of sqrt(eig(Y^T Y + prior)) instead of the
+    singular values of Y_L.
     """
 
     def __init__(
@@ -97,6 +99,7 @@ class ExcitationObjective:
         self.column_scale = None if column_scale is None else np.asarray(column_scale, dtype=float)
         if self.column_scale is not None and self.column_scale.shape != (10,):
             raise ShapeError(f"column_scale must have shape (10,), got {self.column_scale.shape}")
+        self.prior: Array | None = None
         ensure_warm("excite.excitation.objective", _kernels.objective_kernel)
         self._kernel_args = kernel_arrays(model)
         self._scale = np.ones(10) if self.column_scale is None else self.column_scale
@@ -120,6 +123,29 @@ class ExcitationObjective:
             raise ShapeError(f"q0 must have shape ({self.model.n_joints},), got {other.q0.shape}")
         return other
 
+    def with_prior(self, information: ArrayLike | None) -> ExcitationObjective:
+        """The same objective for the next run after runs already made: the criterion of the
+        combined information Y_L^T Y_L + ``information`` (10, 10, symmetric positive
+        semidefinite, phi order, in the units of Y_L^T Y_L on this objective's samples; see
+        :func:`excite.estimation.prior_information`). None: no prior."""
+        other = object.__new__(ExcitationObjective)
+        other.__dict__.update(self.__dict__)
+        if information is None:
+            other.prior = None
+            return other
+        prior = np.array(information, dtype=float)
+        if prior.shape != (10, 10) or not np.all(np.isfinite(prior)):
+            raise ShapeError(
+                f"the prior information must be a finite (10, 10) matrix, got {prior.shape}"
+            )
+        if not np.allclose(prior, prior.T, rtol=1e-8, atol=1e-12 * np.abs(prior).max()):
+            raise InvalidValueError("the prior information must be symmetric")
+        prior = 0.5 * (prior + prior.T)
+        if np.linalg.eigvalsh(prior)[0] < -1e-9 * max(np.abs(prior).max(), 1e-300):
+            raise InvalidValueError("the prior information must be positive semidefinite")
+        other.prior = self._scale[:, None] * prior * self._scale  # in the scaled columns
+        return other
+
     def amplitudes(self, x: ArrayLike) -> Amplitudes:
         """The amplitudes of solver variables x (n_variables,)."""
         return Amplitudes.from_vector(
@@ -141,6 +167,11 @@ class ExcitationObjective:
         y, lam, vec = _kernels.objective_kernel(
             *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
         )
+        if self.prior is not None:  # the combined information: never rank deficient
+            flat = y.reshape(10, -1) * self._scale[:, None]
+            lam, vec = np.linalg.eigh(flat @ flat.T + self.prior)
+            lam, vec = np.maximum(lam[::-1], 1e-300), vec[:, ::-1]
+            return y, np.sqrt(lam), vec, None, False
         if lam[-1] > _GRAM_RATIO**2 * lam[0]:
             return y, np.sqrt(lam), vec, None, False
         flat = y.reshape(10, -1) * self._scale[:, None]
@@ -157,7 +188,11 @@ class ExcitationObjective:
         y = self.regressor(x)
         if self.column_scale is not None:
             y = y * self.column_scale
-        sv = np.asarray(np.linalg.svd(y, compute_uv=False), dtype=float)
+        if self.prior is None:
+            sv = np.asarray(np.linalg.svd(y, compute_uv=False), dtype=float)
+        else:
+            lam = np.linalg.eigvalsh(y.T @ y + self.prior)[::-1]
+            sv = np.sqrt(np.maximum(lam, 0.0))
         if sv[0] == 0 or sv[-1] <= RANK_TOL * sv[0]:
             return ObjectiveReport(np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient")
         f = _criterion_value(self.criterion, sv)
@@ -176,6 +211,8 @@ class ExcitationObjective:
             raise ShapeError(
                 f"xs must be finite with shape (m, {self.n_variables}), got {np.shape(xs)}"
             )
+        if self.prior is not None:
+            return np.array([self.value(row) for row in x])
         lam = _kernels.objective_eigenvalues_kernel(
             *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
         )

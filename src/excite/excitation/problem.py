@@ -16,7 +16,7 @@ passes.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -145,6 +145,11 @@ class ExcitationProblem:
     def at(self, q0: ArrayLike) -> ExcitationProblem:
         """The same problem from another start q0 (n,), sharing the set-up."""
         return self.start_at(self.objective, self.feasible, q0, self.path)
+
+    def with_prior(self, information: ArrayLike | None) -> ExcitationProblem:
+        """The same problem for the next run after runs already made: the criterion of the
+        combined information (see :meth:`ExcitationObjective.with_prior`)."""
+        return replace(self, objective=self.objective.with_prior(information))
 
     def _check_start(self) -> None:
         """StartConfigurationError naming the constraint (and joint) that fails at rest in q0."""

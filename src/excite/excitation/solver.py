@@ -192,6 +192,7 @@ def design(
     solver: SolverSettings | None = None,
     rng: np.random.Generator | int | None = None,
     initial: Sequence[Amplitudes] | None = None,
+    prior: ArrayLike | None = None,
     **options: Any,
 ) -> DesignResult:
     """Solve Problem 1 for start configuration q0 (n,), rad.
@@ -199,6 +200,8 @@ def design(
     solver: the :class:`SolverSettings`; keyword ``options`` override single fields of it
     (``design(model, q0, starts=2, per_joint=True)``). rng: a Generator or seed for the random
     starts (same seed, same result). initial: explicit start amplitudes instead of random ones.
+    prior: the information (10, 10) of runs already made: the next run's trajectory is then
+    designed for the combined information (see :func:`excite.estimation.prior_information`).
     Returns the best design over all starts.
     """
     t_start = time.perf_counter()
@@ -206,7 +209,7 @@ def design(
     limits = limits or Limits()
     problem = build_problem(
         model, q0, spec, limits, settings.per_joint, settings.criterion, settings.column_scale
-    )
+    ).with_prior(prior)
     generator = as_rng(rng)
     starts = (
         [problem.random_start(generator) for _ in range(settings.starts)]

@@ -223,7 +223,11 @@ class Planner:
         return problem.project(self.estimator.predict_one(features))
 
     def plan(
-        self, q0: ArrayLike, budget_ms: float | None = None, refine_outside: bool = False
+        self,
+        q0: ArrayLike,
+        budget_ms: float | None = None,
+        refine_outside: bool = False,
+        prior: ArrayLike | None = None,
     ) -> PlannedTrajectory:
         """An exciting trajectory from q0 (n,), rad, that passed the dense check of the
         planner's limits (see the module docstring).
@@ -231,12 +235,17 @@ class Planner:
         budget_ms: time for prediction plus correction steps, the checks included (None:
         prediction only; the f of a single prediction is then computed when first read).
         refine_outside: refine with a 20 ms budget when q0 is outside the training region and
-        no budget is given. Raises StartConfigurationError for a q0 where the arm cannot rest
-        (e.g. hold its payload).
+        no budget is given. prior: the information (10, 10) of runs already made (see
+        :func:`excite.estimation.prior_information`): the candidates are then scored, and
+        corrected, on the combined information; give a budget, as the model was trained for a
+        first run. Raises StartConfigurationError for a q0 where the arm cannot rest (e.g.
+        hold its payload).
         """
         start = _clock()
         budget = _budget(budget_ms)
         problem = self.problem(q0, check_start=False)  # the rest check: only if all fail
+        if prior is not None:
+            problem = problem.with_prior(prior)
         q = problem.q0
         box = self.region[self.inputs]
         inside = bool(np.all((q[self.inputs] >= box[:, 0]) & (q[self.inputs] <= box[:, 1])))

@@ -1,0 +1,92 @@
+"""What runs already made know about the payload, for designing the next one (identify until
+identified).
+
+An estimate's covariance Sigma (10, 10) of phi says how much its runs told: their information
+is Sigma^-1. The next run's, on a design grid of N' samples, is about (N / N') Y_L^T Y_L /
+sigma^2 when it is logged like them (N samples, residual RMS sigma, N m). In the units of the
+design criterion (Y_L^T Y_L on the grid) the runs made are therefore worth
+
+    prior = (N' / N) sigma^2 Sigma^-1,
+
+and the next trajectory is designed for the combined information Y_L^T Y_L + prior
+(:meth:`excite.excitation.ExcitationObjective.with_prior`): it excites what the runs made left
+uncertain. Estimating from all the logs together (``estimate_from_logs([first, second])``) then
+gives the combined estimate.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from excite.estimation.from_logs import LogEstimate
+from excite.exceptions import EstimationError, InvalidValueError, RobotMismatchError
+from excite.robot.model import RobotModel
+
+Array = NDArray[np.float64]
+
+
+def prior_information(
+    estimate: LogEstimate | Mapping[str, Any] | str | Path,
+    samples: int,
+    robot: RobotModel | None = None,
+) -> Array:
+    """The information (10, 10) about phi of the runs behind ``estimate``, in the units of
+    Y_L^T Y_L over ``samples`` samples of the next trajectory's design grid (see the module
+    docstring).
+
+    estimate: a LogEstimate, its ``to_dict()``, or the path of that JSON (``excite estimate
+    --json``). robot: when given, the estimate must have been made with it.
+    """
+    info = _info(estimate)
+    if robot is not None and info.get("robot_hash") not in (None, "", robot.content_hash):
+        raise RobotMismatchError(
+            f"the estimate was made with robot {info.get('robot')!r} (hash "
+            f"{info.get('robot_hash')}), not {robot.name!r} (hash {robot.content_hash})"
+        )
+    if info.get("covariance") is None:
+        raise EstimationError(
+            "the estimate has no covariance (its regressor is rank deficient): estimate from "
+            "a more exciting run first"
+        )
+    try:
+        covariance = np.asarray(info["covariance"], dtype=float)
+        count, rms = int(info["samples"]), float(info["residual_rms"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise InvalidValueError(f"the estimate's info is incomplete or damaged: {err}") from None
+    if covariance.shape != (10, 10) or not np.all(np.isfinite(covariance)):
+        raise InvalidValueError(
+            f"the estimate's covariance must be finite (10, 10), got {covariance.shape}"
+        )
+    if count < 1 or not np.isfinite(rms) or rms <= 0 or samples < 1:
+        raise InvalidValueError(
+            f"samples and residual RMS must be positive (estimate: {count}, {rms:g} N m; "
+            f"design grid: {samples})"
+        )
+    try:
+        information = np.linalg.inv(0.5 * (covariance + covariance.T))
+    except np.linalg.LinAlgError:
+        raise EstimationError("the estimate's covariance is singular") from None
+    return np.asarray(samples / count * rms**2 * 0.5 * (information + information.T), dtype=float)
+
+
+def _info(estimate: LogEstimate | Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
+    """The ``info`` block of an estimate, from the object, its dict or its JSON file."""
+    if isinstance(estimate, LogEstimate):
+        return dict(estimate.to_dict()["info"])
+    if isinstance(estimate, (str, Path)):
+        path = Path(estimate)
+        try:
+            estimate = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise InvalidValueError(
+                f"{path} is not the JSON of 'excite estimate --json': {err}"
+            ) from None
+    if not isinstance(estimate, Mapping) or not isinstance(estimate.get("info"), Mapping):
+        raise InvalidValueError("not an estimate: the JSON of 'excite estimate --json' has 'info'")
+    return estimate["info"]
