@@ -109,6 +109,8 @@ def test_runs_estimated_together_know_more_and_give_the_prior(tmp_path, ur5e, tr
         estimate_from_logs(ur5e, [log1, log2], baseline=[log1])
     with pytest.raises(InvalidValueError, match="at least one log"):
         estimate_from_logs(ur5e, [])
+    with pytest.raises(InvalidValueError, match="is given twice"):
+        estimate_from_logs(ur5e, [log1, tmp_path / "." / "a.csv"])
 
 
 def test_a_prior_from_a_damaged_or_foreign_file_is_one_line(tmp_path, ur5e):

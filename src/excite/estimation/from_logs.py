@@ -332,6 +332,10 @@ def _paths(given: str | Path | Sequence[str | Path], what: str) -> list[str | Pa
     paths = [given] if isinstance(given, (str, Path)) else list(given)
     if not paths:
         raise InvalidValueError(f"give at least one {what} file")
+    seen = [Path(p).resolve() for p in paths]
+    twice = [str(p) for k, p in enumerate(paths) if seen[k] in seen[:k]]
+    if twice:  # the same run twice would claim twice its information
+        raise InvalidValueError(f"{what} {twice[0]} is given twice: each run once")
     return paths
 
 
