@@ -127,6 +127,14 @@ def test_a_prior_from_a_damaged_or_foreign_file_is_one_line(tmp_path, ur5e):
     bad.write_text(json.dumps({"info": {"covariance": [[1.0]], "samples": 10, "residual_rms": 1}}))
     with pytest.raises(InvalidValueError, match=r"\(10, 10\)"):
         prior_information(bad, 100)
+    bad.write_text(json.dumps({"info": {"covariance": [[1, 2], [3]], "samples": 10}}))
+    with pytest.raises(InvalidValueError, match=r"\(10, 10\) matrix of numbers"):
+        prior_information(bad, 100)
+    bad.write_text(json.dumps({"info": {"covariance": np.eye(10).tolist(), "samples": 10}}))
+    with pytest.raises(InvalidValueError, match="has no 'residual_rms'"):
+        prior_information(bad, 100)
+    with pytest.raises(InvalidValueError, match="estimate file not found"):
+        prior_information(tmp_path / "missing.json", 100)
 
 
 @pytest.mark.slow

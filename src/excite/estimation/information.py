@@ -56,9 +56,16 @@ def prior_information(
         )
     try:
         covariance = np.asarray(info["covariance"], dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidValueError(
+            "the estimate's covariance must be a (10, 10) matrix of numbers"
+        ) from None
+    try:
         count, rms = int(info["samples"]), float(info["residual_rms"])
-    except (KeyError, TypeError, ValueError) as err:
-        raise InvalidValueError(f"the estimate's info is incomplete or damaged: {err}") from None
+    except KeyError as err:
+        raise InvalidValueError(f"the estimate's info has no {err}") from None
+    except (TypeError, ValueError):
+        raise InvalidValueError("the estimate's samples and residual_rms must be numbers") from None
     if covariance.shape != (10, 10) or not np.all(np.isfinite(covariance)):
         raise InvalidValueError(
             f"the estimate's covariance must be finite (10, 10), got {covariance.shape}"
@@ -81,6 +88,8 @@ def _info(estimate: LogEstimate | Mapping[str, Any] | str | Path) -> Mapping[str
         return dict(estimate.to_dict()["info"])
     if isinstance(estimate, (str, Path)):
         path = Path(estimate)
+        if not path.is_file():
+            raise InvalidValueError(f"estimate file not found: {path}")
         try:
             estimate = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
