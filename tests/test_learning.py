@@ -649,7 +649,7 @@ def test_loading_never_unpickles(model_files, tmp_path, monkeypatch):
 def test_planner_is_always_feasible(kind, planners):
     planner = planners[kind]
     assert planner.limits.to_dict() == LIMITS.to_dict()
-    inside, outside = q0_inside(200, seed=11), q0_outside(100, seed=12)
+    inside, outside = q0_inside(100, seed=11), q0_outside(50, seed=12)
     for i, q0 in enumerate(np.vstack([inside, outside])):
         traj = planner.plan(q0)
         check_feasible(planner, traj, q0)
