@@ -72,6 +72,7 @@ class Controlled:
 
     def __init__(self, planner: Planner) -> None:
         self.planner, self.feasible, self.work = planner, planner.feasible, FixedWork(5.0)
+        self.problem = planner.problem  # evaluate_planner checks each plan with it
         self.calls: list[tuple[float, float, float]] = []
 
     def plan(self, q0: np.ndarray, budget_ms: float | None = None) -> Any:
