@@ -214,11 +214,15 @@ def residual_rms(rows: RegressorRows, x: Array, block: int = BLOCK) -> float:
 
 
 def weighted_system(
-    rows: RegressorRows, noise: TorqueNoise | None, block: int = BLOCK
+    rows: RegressorRows,
+    noise: TorqueNoise | None,
+    block: int = BLOCK,
+    mean: Array | None = None,
 ) -> LeastSquares:
     """The reduced problem of the rows whitened by the noise model's sigma (None: unweighted),
-    one block of rows at a time."""
-    mean = None if noise is None else mean_scale(rows, block)
+    one block of rows at a time; mean: the rows' :func:`mean_scale`, if known."""
+    if noise is not None and mean is None:
+        mean = mean_scale(rows, block)
 
     def whitened() -> Iterator[tuple[Array, Array]]:
         for samples in _slices(rows, block):
@@ -248,21 +252,22 @@ def estimate_noise_aware(
     Returns the estimate (residual_rms unweighted, N m) and the noise model used.
     """
     check_method(method, ellipsoid, com_box)
+    mean = mean_scale(rows)  # one pass over |tau|, shared by every weighted system below
     if not weighted:
         model = None
     elif noise is not None:
         model = noise
     else:
         model = None
-        mean = mean_scale(rows)
         for _ in range(iterations):
-            est = solve(weighted_system(rows, model), method, ellipsoid, com_box, uncertainty=False)
+            system = weighted_system(rows, model, mean=mean)
+            est = solve(system, method, ellipsoid, com_box, uncertainty=False)
             x = np.concatenate([est.phi, est.extra])
             pairs = (
                 (res, rows.torque_scale(samples))
                 for samples, res in _residual_blocks(rows, x, None, BLOCK)
             )
             model = TorqueNoise.fit_blocks(pairs, mean, model)
-    est = solve(weighted_system(rows, model), method, ellipsoid, com_box)
+    est = solve(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box)
     rms = residual_rms(rows, np.concatenate([est.phi, est.extra]))
     return replace(est, residual_rms=rms), model
