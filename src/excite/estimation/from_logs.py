@@ -277,11 +277,11 @@ def estimate_from_logs(
         runs.append(run)
         bases.append(base)
         loads.append(tau_load)
-    each = [
-        LogRows(model, run, load, friction, base)
-        for run, load, base in zip(runs, loads, bases, strict=True)
-    ]
-    rows = each[0] if len(each) == 1 else _stacked(model, runs, loads, bases, friction)
+    rows = (
+        LogRows(model, runs[0], loads[0], friction, bases[0])
+        if len(runs) == 1
+        else _stacked(model, runs, loads, bases, friction)
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -294,7 +294,7 @@ def estimate_from_logs(
             "the estimate has no positive mass; the log does not identify the payload "
             "(try method lmi)"
         )
-    structure = np.max([_structure(one, est, used) for one in each], axis=0)  # per run
+    structure = _structure(rows, runs, est, used)
     warned = [str(w.message) for w in caught] + _warnings(model, est, used, structure)
     check = (
         None if validate is None else _validation(model, est, used, validate, friction, q_tolerance)
@@ -412,10 +412,20 @@ def _check_robot(model: RobotModel, recorded: JointLog) -> None:
         )
 
 
-def _structure(rows: LogRows, est: PayloadEstimate, noise: TorqueNoise | None) -> Array:
-    """Per joint, the RMS of the residual's structured part over its noise (residual_structure)."""
+def _structure(
+    rows: LogRows, runs: list[JointLog], est: PayloadEstimate, noise: TorqueNoise | None
+) -> Array:
+    """Per joint, the RMS of the residual's structured part over its noise (residual_structure),
+    the largest over the runs whose samples ``rows`` holds one after the other."""
     res = residuals(rows, np.concatenate([est.phi, est.extra]), noise)
-    return residual_structure(res, rows.log.q, float(np.mean(np.diff(rows.log.t))))
+    ends = np.cumsum([len(run.t) for run in runs])
+    return np.max(
+        [
+            residual_structure(part, run.q, float(np.mean(np.diff(run.t))))
+            for part, run in zip(np.split(res, ends[:-1]), runs, strict=True)
+        ],
+        axis=0,
+    )
 
 
 def _warnings(
