@@ -121,7 +121,7 @@ class CoalScene:
 
 
 @pytest.mark.slow
-def test_the_fast_dense_check_is_a_lower_bound_of_the_exact_one(ur5e):
+def test_the_fast_dense_check_has_the_exact_sign_and_bounds_a_pass_from_below(ur5e):
     q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
     problem = build_problem(ur5e, q0)
     clearance = next(c for c in problem.path.constraints if isinstance(c, ClearanceLimit))
@@ -132,9 +132,56 @@ def test_the_fast_dense_check_is_a_lower_bound_of_the_exact_one(ur5e):
         for _ in range(15):
             x = rng.normal(0.0, scale, problem.n_variables)
             fast, exact = clearance.minimum(grid, x, q0), clearance.minimum(grid, x, q0, True)
-            assert fast <= exact + 1e-12
+            assert np.sign(fast) == np.sign(exact)
+            if fast >= 0:  # a lower bound of a pass
+                assert fast <= exact + 1e-12
+            else:  # a fail found at the samples, whose least margin the grid cannot exceed
+                assert exact <= fast + 1e-12
             signs.add((np.sign(fast), np.sign(exact)))
     assert (1.0, 1.0) in signs and (-1.0, -1.0) in signs  # both outcomes were exercised
+
+
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+def test_the_screen_is_the_exact_distance_at_its_samples_for_a_batch(ur5e, per_joint):
+    """problem.screen(xs, stride): the least margin at every stride-th sample of each
+    candidate, in one pass, as the collision model computes it from each trajectory's own
+    samples; < 0 only where the dense check fails (it is an upper bound of the check's)."""
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    problem = build_problem(ur5e, q0, limits=TABLE, per_joint=per_joint)
+    clearance = next(c for c in problem.path.constraints if isinstance(c, ClearanceLimit))
+    rng = np.random.default_rng(4)
+    xs = rng.normal(0.0, 0.15, (12, problem.n_variables))
+    for stride in (1, 5):
+        screened = problem.screen(xs, stride)
+        for x, value in zip(xs, screened, strict=True):
+            traj = problem.trajectory(problem.feasible.amplitudes(x))
+            d, _ = clearance.collision.distances(traj.at(traj.spec.times[::stride])[0], False)
+            assert value == pytest.approx((d.min() - 0.02) / clearance.scale, abs=1e-12)
+            dense = problem.check(x, exact=True).minima["clearance"]
+            assert dense <= value + 1e-12
+    assert (screened < 0).any() and (screened > 0).any()
+
+
+def test_screened_scales_keep_the_slack_and_are_near_the_largest(ur5e):
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    problem = build_problem(ur5e, q0, limits=TABLE)
+    xs = np.random.default_rng(5).normal(0.0, 0.3, (10, problem.n_variables))
+    scales = problem.screened_scales(xs, 0.02, stride=5)
+    assert ((scales > 0) & (scales < 1)).any()
+    for x, s in zip(xs, scales, strict=True):
+        assert problem.screen(s * x, 5)[0] >= 0.02  # keeps the slack
+        if s < 1:  # and a few per cent more motion does not (6 halving or secant steps)
+            assert problem.screen(min(1.0, 1.1 * s) * x, 5)[0] < 0.02
+    beside = Limits(environment=Environment(floor_z=q0_height(ur5e, q0) - 0.025))
+    close = build_problem(ur5e, q0, limits=beside)  # q0 itself 5 mm from the clearance
+    assert not close.screened_scales(xs, 0.02 / 0.1 * 5).any()
+
+
+def q0_height(model, q0) -> float:
+    """The least height of the checked bodies above z = 0 at rest in q0, m."""
+    checks = collision_checks(model, Limits(environment=Environment(floor_z=0.0)))
+    floor = [i for i, (_, b) in enumerate(checks.pairs) if b == "floor"]
+    return float(np.min(checks.distances(q0, False)[0][floor]))
 
 
 def test_the_solver_row_has_the_exact_gradient(ur5e):

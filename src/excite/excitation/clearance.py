@@ -6,8 +6,10 @@ Margins are g = (d - clearance) / CLEARANCE_SCALE for every checked pair's signe
 every one of its 2000 points: a pair's distance changes at most as fast as one body moves relative
 to the other, at most sum_i |dq_i| R_i over the joints between them (R_i: how far the moving
 body's points can be from joint i; ``CollisionModel.rate_bounds``). So the distances are
-computed at the samples, and the dense grid is evaluated only for the pairs and sample intervals
-this bound cannot clear (:meth:`ClearanceLimit.minimum`).
+computed at the samples (a trajectory that already fails there is done with), and the dense
+grid is evaluated only for the pairs and sample intervals this bound cannot clear
+(:meth:`ClearanceLimit.minimum`). :meth:`ClearanceLimit.screen` evaluates many candidates at
+a few samples in one pass, to drop the failing ones before their checks.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ CLEARANCE_RHO = 500.0
 # The solver keeps this much more than the clearance at its samples, for the dips between them
 # that the dense check sees (which checks the clearance itself): fewer designs scaled down.
 SAMPLE_SLACK = 0.002  # m
+SUBSETS_KEPT = 256  # pair subsets of the dense check kept for reuse
 WEIGHT_FLOOR = 1e-15  # relative soft-min weight below which a grid point gets no gradient
 
 
@@ -36,12 +39,14 @@ class ClearanceLimit(PathConstraint):
     name = "clearance"
     rho = CLEARANCE_RHO
     scale = CLEARANCE_SCALE
+    screening = -1  # before the torques: it fails most often, and cheaply (at the samples)
 
     def __init__(self, collision: CollisionModel) -> None:
         self.collision = collision
         self.margin = collision.clearance
         self._rates = collision.rate_bounds  # (P, n)
         self._solver_margin = self.margin + SAMPLE_SLACK
+        self._subsets: dict[bytes, CollisionModel] = {}
 
     def values(self, q: Array, dq: Array, ddq: Array) -> Array:
         """The solver's margins: distances above clearance + :data:`SAMPLE_SLACK`."""
@@ -72,16 +77,21 @@ class ClearanceLimit(PathConstraint):
         return None
 
     def minimum(self, grid: TimeGrid, x: Array, q0: Array, exact: bool = False) -> float:
-        """The least margin of the clearance itself (no slack) on ``grid``: exact, or a lower
-        bound from the samples and the rate bounds (see the module docstring)."""
+        """The least margin of the clearance itself (no slack) on ``grid``: exact, or (see the
+        module docstring) a lower bound of it from the samples and the rate bounds when that
+        passes, and the samples' least margin when that already fails (the grid's is at most
+        that): the sign is always the exact one."""
         if exact or grid.oversample == 1:
             d, _ = self.collision.distances(grid.states(x, q0)[0], False)
             return float((np.min(d) - self.margin) / self.scale)
-        d, _ = self.collision.distances(grid.samples.states(x, q0)[0], False)  # (N, P)
+        c = grid.coefficients(x)  # (2K, n)
+        d, _ = self.collision.distances(q0 + grid.samples.basis[0] @ c, False)  # (N, P)
+        least = float(np.min(d))
+        if least < self.margin:  # fails at the samples already
+            return (least - self.margin) / self.scale
         # |dq_i(t)| <= w_f sum_k k sqrt(A_ik^2 + B_ik^2) at every t, so pair p's distance
         # changes at most at speed v_p; between samples d_j and d_j+1 (h apart) it stays
         # above min(d_j, d_j+1, (d_j + d_j+1 - v_p h) / 2)
-        c = grid.coefficients(x)  # (2K, n)
         k = grid.spec.n_harmonics
         rates = grid.spec.omega_f * np.arange(1, k + 1) @ np.hypot(c[:k], c[k:])  # (n,)
         step = grid.spec.duration / grid.spec.n_samples
@@ -90,11 +100,27 @@ class ClearanceLimit(PathConstraint):
             np.minimum(d, following), 0.5 * (d + following - step * (self._rates @ rates))
         )  # (N, P): interval j's lower bound per pair
         intervals, pairs = np.nonzero(low < self.margin)
-        bound = float(np.min(np.where(low < self.margin, np.inf, low), initial=np.inf))
+        bound = float(np.min(low, initial=np.inf, where=low >= self.margin))
         if intervals.size:  # those pairs on the dense grid's points of those intervals
-            near = np.unique(intervals)
-            points = near[:, None] * grid.oversample + np.arange(grid.oversample + 1)
+            points = np.unique(intervals)[:, None] * grid.oversample + np.arange(grid.oversample + 1)
             q = q0 + grid.basis[0][points.ravel() % grid.t.size] @ c
-            dense, _ = self.collision.subset(np.unique(pairs)).distances(q, False)
+            dense, _ = self._subset(np.unique(pairs)).distances(q, False)
             bound = min(bound, float(np.min(dense)))
         return (bound - self.margin) / self.scale
+
+    def screen(self, grid: TimeGrid, xs: Array, q0: Array, stride: int) -> Array:
+        """The least margin of the clearance itself (c,) at every ``stride``-th point of
+        ``grid``, for solver variables xs (c, n_variables): every candidate in one pass."""
+        q = grid.positions(xs, q0, stride)  # (c, T', n)
+        d, _ = self.collision.distances(q, False)  # (c, T', P)
+        return (d.min(axis=(1, 2)) - self.margin) / self.scale
+
+    def _subset(self, pairs: Array) -> CollisionModel:
+        """The collision model of the pairs with indices ``pairs`` (kept for reuse)."""
+        key = pairs.tobytes()
+        found = self._subsets.get(key)
+        if found is None:
+            if len(self._subsets) >= SUBSETS_KEPT:
+                self._subsets.clear()
+            found = self._subsets[key] = self.collision.subset(pairs)
+        return found

@@ -66,6 +66,16 @@ class TimeGrid:
         c = self.coefficients(x)
         return q0 + self.basis[0] @ c, self.basis[1] @ c, self.basis[2] @ c
 
+    def positions(self, xs: Array, q0: Array, stride: int = 1) -> Array:
+        """q (rad) at every ``stride``-th grid point for a batch of solver variables xs
+        (c, n_variables): (c, T / stride, n)."""
+        basis = self.basis[0][::stride]  # (T', 2K)
+        n, k = self.n_joints, self.spec.n_harmonics
+        if not self.per_joint:
+            return q0 + (xs @ basis.T)[:, :, None]
+        coef = np.concatenate([xs[:, : n * k].reshape(-1, n, k), xs[:, n * k :].reshape(-1, n, k)], 2)
+        return q0 + np.einsum("tk,cnk->ctn", basis, coef)
+
     def joint_states(self, x: Array, q0: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq on the grid in the kernels' layout, each (n, T), C-ordered."""
         c = self.coefficients(x).T
@@ -96,6 +106,7 @@ class PathConstraint(ABC):
 
     name: str = "path"
     rho: float = RHO  # the soft minimum's sharpness on this constraint's margins
+    screening: int = 0  # order in a check that stops at the first failure (lowest first)
 
     @abstractmethod
     def values(self, q: Array, dq: Array, ddq: Array) -> Array:
@@ -110,6 +121,12 @@ class PathConstraint(ABC):
         """The smallest margin on ``grid`` for solver variables x and start q0 (the check);
         a constraint may return a lower bound of it, cheaper to get, unless ``exact``."""
         return float(np.min(self.values(*grid.states(x, q0))))
+
+    def screen(self, grid: TimeGrid, xs: Array, q0: Array, stride: int) -> Array | None:
+        """For a batch of solver variables xs (c, n_variables): the least margin (c,) at every
+        ``stride``-th point of ``grid`` (an upper bound of the check's: < 0 fails it for sure),
+        if this constraint has a screen much cheaper than its check; else None."""
+        return None
 
     def rest_margin(self, q0: Array) -> float:
         """The smallest margin at rest in q0 (n,), as the check measures it."""
@@ -199,14 +216,33 @@ class PathSet:
             rows.append(grid.pullback(vjp(weight)))
         return np.array(values), np.array(rows).reshape(len(rows), x.size)
 
+    def screen(self, xs: Array, q0: Array, stride: int = 1) -> Array:
+        """The least margin (c,) over the constraints that have a screen
+        (:meth:`PathConstraint.screen`) at every ``stride``-th sample, for solver variables xs
+        (c, n_variables); inf where none has one."""
+        least = np.full(len(xs), np.inf)
+        for c in self.constraints:
+            found = c.screen(self.solver_grid.samples, xs, q0, stride)
+            if found is not None:
+                least = np.minimum(least, found)
+        return least
+
     def rest_minima(self, q0: Array) -> dict[str, float]:
         """The margin of each constraint at rest in q0 (n,): what no motion at all gives."""
         return {c.name: c.rest_margin(q0) for c in self.constraints}
 
     def minima(
-        self, x: Array, q0: Array, dense: bool = True, exact: bool = False
+        self, x: Array, q0: Array, dense: bool = True, exact: bool = False, complete: bool = True
     ) -> dict[str, float]:
         """The smallest margin of each constraint on the dense grid (or the solver's): exact,
-        or a lower bound where a constraint has a cheaper one (see PathConstraint.minimum)."""
+        or a lower bound where a constraint has a cheaper one (see PathConstraint.minimum).
+        complete=False: only up to the first one that fails, in their screening order."""
         grid = self.check_grid if dense else self.solver_grid
-        return {c.name: c.minimum(grid, x, q0, exact) for c in self.constraints}
+        if complete:
+            return {c.name: c.minimum(grid, x, q0, exact) for c in self.constraints}
+        out = {}
+        for c in sorted(self.constraints, key=lambda c: c.screening):
+            out[c.name] = c.minimum(grid, x, q0, exact)
+            if out[c.name] < 0.0:
+                break
+        return out

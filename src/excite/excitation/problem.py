@@ -39,6 +39,7 @@ BIG = 1e12  # objective reported to SLSQP for a rank-deficient regressor
 CHECK_TOL = 1e-9  # slack of the dense check's (14)-(16) (relative) and ddq(0) = 0 (rad/s^2)
 SCALE_STEPS = 16  # the scale-down fallback stops within 2^-16 of the largest passing scale,
 MARGIN_TARGET = 3e-3  # or at a passing one with a margin below this (0.3 % of tau_max)
+GUARD = 0.25  # screened_scales' secant steps land at least this fraction of the bracket inside
 
 
 @dataclass(frozen=True)
@@ -272,24 +273,70 @@ class ExcitationProblem:
                 high, high_m = s, m
         return low
 
-    def check(self, x: ArrayLike, exact: bool = False) -> SafetyCheck:
+    def check(self, x: ArrayLike, exact: bool = False, complete: bool = True) -> SafetyCheck:
         """The dense check of solver variables x: (14)-(16) on the 20x grid, ddq(0) = 0 where
         the limits ask for it, and every path constraint there (see :class:`SafetyCheck`):
-        each evaluated at every grid point if ``exact``, else possibly bounded from below
-        (the torques: from their samples' spectrum, see ``excitation.torque``)."""
+        each evaluated at every grid point if ``exact``, else possibly bounded (the torques:
+        from their samples' spectrum, see ``excitation.torque``; the clearance: from its
+        samples, ``excitation.clearance``). complete=False stops at the first part that fails
+        (a verdict for a candidate to drop: its minima then hold the constraints evaluated)."""
         xv = np.asarray(x, dtype=float)
         peaks, ddq_start = self.path.check_grid.peaks(xv)
         motion = np.max(peaks / self.bounds.stacked(), axis=1)
         ddq0 = float(np.max(np.abs(ddq_start)))
-        minima = self.path.minima(xv, self.q0, exact=exact)
         smooth_start = ddq0 <= CHECK_TOL  # rad/s^2: the projections give ~1e-16
         ok = bool(
             np.all(motion <= 1.0 + CHECK_TOL)
             and (smooth_start or not self.bounds.zero_initial_acceleration)
-            and all(v >= 0.0 for v in minima.values())
         )
+        if ok or complete:
+            minima = self.path.minima(xv, self.q0, exact=exact, complete=complete)
+        else:
+            minima = {}
+        ok = ok and all(v >= 0.0 for v in minima.values())
         ratio = 1.0 - minima["torque"] if "torque" in minima else None
         return SafetyCheck(motion, ddq0, minima, ratio, ok, self._clearance(minima))
+
+    def screen(self, xs: ArrayLike, stride: int = 1) -> Array:
+        """A cheap verdict on candidates xs (c, n_variables) before their checks: the least
+        path-constraint margin (c,) at every ``stride``-th sample of the constraints that have
+        a screen (the clearance), an upper bound of what :meth:`check` finds (< 0: it fails for
+        sure); inf where none has one."""
+        return self.path.screen(np.atleast_2d(np.asarray(xs, dtype=float)), self.q0, stride)
+
+    def screened_scales(
+        self, xs: ArrayLike, slack: float, stride: int = 1, steps: int = 6
+    ) -> Array:
+        """For candidates xs (c, n_variables): the largest s (c,) in [0, 1] at which s x keeps
+        ``slack`` (margin units) at every ``stride``-th sample of :meth:`screen`, all in one
+        pass per step (``steps`` steps of the Illinois regula falsi, each at least
+        :data:`GUARD` of the bracket inside it, keeping a passing end: within a few per cent
+        of the largest in 6 steps): a cheap guess of what :meth:`make_safe` finds. 0 where q0
+        itself does not keep it."""
+        x = np.atleast_2d(np.asarray(xs, dtype=float))
+        rest = float(self.screen(np.zeros((1, x.shape[1])), stride)[0]) - slack
+        if rest < 0.0:
+            return np.zeros(len(x))
+        high_m = self.screen(x, stride) - slack
+        low, high = np.zeros(len(x)), np.ones(len(x))
+        low_m = np.full(len(x), rest)
+        low[high_m >= 0.0] = 1.0
+        kept = np.zeros(len(x))  # +1: the last step moved the low end, -1: the high end
+        for _ in range(steps):
+            open_ = np.flatnonzero(low < high)
+            if open_.size == 0:
+                break
+            lo, width = low[open_], high[open_] - low[open_]
+            trial = lo + width * low_m[open_] / (low_m[open_] - high_m[open_])
+            trial = np.clip(trial, lo + GUARD * width, high[open_] - GUARD * width)
+            m = self.screen(trial[:, None] * x[open_], stride) - slack
+            ok = m >= 0.0
+            up, down = open_[ok], open_[~ok]
+            high_m[up[kept[up] > 0]] *= 0.5  # Illinois: an end kept twice counts half
+            low_m[down[kept[down] < 0]] *= 0.5
+            low[up], low_m[up], kept[up] = trial[ok], m[ok], 1.0
+            high[down], high_m[down], kept[down] = trial[~ok], m[~ok], -1.0
+        return low
 
     def _clearance(self, minima: dict[str, float]) -> float | None:
         """The clearance (m) of the clearance constraint's margin in ``minima``, if posed."""
@@ -299,12 +346,15 @@ class ExcitationProblem:
         return None
 
     def make_safe(
-        self, x: ArrayLike, exact: bool = False, report: SafetyCheck | None = None
+        self,
+        x: ArrayLike,
+        exact: bool = False,
+        report: SafetyCheck | None = None,
     ) -> tuple[Array, SafetyCheck, float]:
-        """x if it passes :meth:`check` (``report``: its check, if known), else s x with the
-        largest s in [0, 1) that passes (regula falsi; scaling keeps the equalities, and shrinks
-        the motion and ddq(0): if only path constraints failed, only they are evaluated on the
-        way): (x, its check, s)."""
+        """x if it passes :meth:`check` (``report``: its complete check, if known), else s x
+        with the largest s in [0, 1) that passes (regula falsi; scaling keeps the equalities,
+        and shrinks the motion and ddq(0): if only path constraints failed, only they are
+        evaluated on the way): (x, its check, s)."""
         xv = np.asarray(x, dtype=float)
         report = report or self.check(xv, exact)
         if report.ok:

@@ -10,11 +10,13 @@ it, keeping the best feasible point found in time ("prediction and correction").
 Every returned trajectory is safe under the planner's limits (by default the model's motion
 limits with the current safety settings: ddq(0) = 0 and the robot's torque limits with its
 rated or declared maximum payload, and the clearance from the floor, the environment's boxes
-and the arm itself, whatever the model was trained with): the candidates are
-checked on a grid 20 times denser than the samples (``ExcitationProblem.check``), best first,
-and failing ones are dropped; the correction keeps the path constraints and its result is
-checked too. If no candidate passes, the best one is scaled down towards q0 (which keeps the
-equalities) until it does; a q0 where the arm cannot even rest is refused.
+and the arm itself, whatever the model was trained with). The candidates are screened in one
+pass (the clearance at every 5th sample: most that fail, fail there), then checked on a grid 20
+times denser than the samples (``ExcitationProblem.check``), best first, and failing ones are
+dropped; the correction keeps the path constraints and its result is checked too. If no
+candidate passes, each is scaled down towards q0 (which keeps the equalities) as far as the
+screen allows, and the best of them by f is scaled further until it passes the check; a q0
+where the arm cannot even rest is refused.
 """
 
 from __future__ import annotations
@@ -46,8 +48,9 @@ from excite.trajectory.fourier import FourierTrajectory
 
 Array = NDArray[np.float64]
 DEFAULT_MODEL = "ur5e-knn.excite"
-CHECKED = 2  # candidates checked, best first, before the best is scaled down instead,
-NEAR_MISS = 0.02  # the next one only if the best missed by less than this margin (2 % tau_max)
+SCREEN_STRIDE = 5  # the candidates' screen: every 5th sample
+SCREEN_SLACK = 0.02  # margin the scale-down's first guess keeps at the samples (2 mm clearance)
+GUESS_STEPS = 6  # secant and bisection steps of the scale-down guesses
 START_DRAWS = 1000  # random_start: draws before giving up
 _clock = time.perf_counter  # the planner's clock, s (a module attribute: tests drive it)
 
@@ -287,7 +290,8 @@ class Planner:
         dense check: (x, f or None, method, its check, scale-down factor).
 
         With a budget, up to 4k neighbours are looked at (a better basin beats more correction
-        steps), nearest first, k at a time, for at most a third of the budget."""
+        steps), nearest first, k at a time, for at most a third of the budget; the checks stop
+        at two thirds of it, and a scale-down at its end (once a passing scale is found)."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
@@ -301,45 +305,72 @@ class Planner:
             while len(fs) < len(xs) and _clock() <= scout_until:
                 more = problem.objective.values(xs[len(fs) : len(fs) + chunk])
                 fs = np.concatenate([fs, more])
+            xs = xs[: len(fs)]
             method = f"best of {len(fs)} neighbours"
-        found, first = self._first_safe(problem, xs, fs, method)
-        if found is None and fs is not None and len(fs) > chunk:
-            # the scouted ones all failed: what the plain plan does with the nearest k, so
-            # that a budget never ends worse than no budget
-            xs, fs = xs[:chunk], fs[:chunk]
-            found, first = self._first_safe(problem, xs, fs, method)
+        check_until = None if budget is None else start + budget * 1e-3 / 2
+        found = self._first_safe(problem, xs, fs, method, check_until)
         if found is not None:
             return found
-        best = 0 if fs is None else int(np.argmin(fs))
-        return self._fallback(problem, xs[best], method, first)
+        return self._fallback(problem, xs[: self.n_candidates], method)
 
     def _first_safe(
-        self, problem: ExcitationProblem, xs: Array, fs: Array | None, method: str
-    ) -> tuple[tuple[Array, float | None, str, SafetyCheck, float] | None, SafetyCheck | None]:
-        """The best of the candidates xs (by fs) that passes the dense check, looking at
-        :data:`CHECKED` of them at most and at the next only after a near miss; and the best
-        one's check."""
-        order = [0] if fs is None else list(np.argsort(fs))[:CHECKED]
-        first = None
+        self,
+        problem: ExcitationProblem,
+        xs: Array,
+        fs: Array | None,
+        method: str,
+        until: float | None = None,
+    ) -> tuple[Array, float | None, str, SafetyCheck, float] | None:
+        """The best candidate that passes the dense check, or None.
+
+        All candidates are screened at once first (:meth:`ExcitationProblem.screen`: most that
+        fail, fail there). Then the nearest k (the first ``n_candidates`` of xs) are checked
+        best first (by fs), then the scouted ones beyond them that score better than what
+        passed, best first, while the clock is before ``until`` (s): a budget never ends with
+        a worse candidate than none."""
+        if fs is None:
+            check = problem.check(xs[0])
+            return (xs[0], None, method, check, 1.0) if check.ok else None
+        chunk = min(self.n_candidates, len(fs))
+        order = list(np.argsort(fs[:chunk], kind="stable"))
+        order += list(chunk + np.argsort(fs[chunk:], kind="stable"))
+        screened = problem.screen(xs, SCREEN_STRIDE) >= 0.0
+        found, dropped = None, 0
         for rank, i in enumerate(order):
-            check = problem.check(xs[i])
-            first = first or check
-            if check.ok:
-                dropped = f", {rank} unsafe dropped" if rank else ""
-                f = None if fs is None else float(fs[i])
-                return (xs[i], f, method + dropped, check, 1.0), first
-            if check.margin < -NEAR_MISS:  # the next ones are much alike: scale this one
+            if rank >= chunk and (
+                (found is not None and fs[i] >= found[1])
+                or (until is not None and _clock() > until)
+            ):
                 break
-        return None, first
+            if found is not None and rank < chunk:
+                continue  # the nearest ones after one passed: worse
+            check = problem.check(xs[i], complete=False) if screened[i] else None
+            if check is not None and check.ok:
+                found = (xs[i], float(fs[i]), check)
+            else:
+                dropped += 1
+        if found is None:
+            return None
+        x, f, check = found
+        note = f", {dropped} unsafe dropped" if dropped else ""
+        return x, f, method + note, check, 1.0
 
     def _fallback(
-        self, problem: ExcitationProblem, x: Array, method: str, check: SafetyCheck | None
+        self, problem: ExcitationProblem, xs: Array, method: str
     ) -> tuple[Array, float | None, str, SafetyCheck, float]:
-        """No candidate passed the check (``check``: the best one's): the best one scaled down
-        towards q0 until it passes; a q0 where the arm cannot rest, or no motion at all
-        passing, is an error."""
+        """No candidate passed the check: each candidate xs (c, n_variables) scaled down
+        towards q0 as far as the screen keeps :data:`SCREEN_SLACK` at every
+        :data:`SCREEN_STRIDE`-th sample (if q0 itself does), the best of them by f scaled
+        further by dense checks until it passes; a q0 where the arm cannot rest, or no motion
+        at all passing, is an error."""
         problem = problem.at(problem.q0)  # with the rest check
-        safe, check, scale = problem.make_safe(x, report=check)
+        guesses = problem.screened_scales(xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS)
+        if guesses.any():
+            best = int(np.argmin(problem.objective.values(guesses[:, None] * xs)))
+        else:  # q0 itself within the slack: the dense checks alone, on the first
+            best, guesses = 0, np.ones(len(xs))
+        safe, check, scale = problem.make_safe(guesses[best] * xs[best])
+        scale *= guesses[best]
         if scale == 0.0:
             raise InfeasibleLimitsError(
                 f"no safe trajectory from q0 = {np.round(problem.q0, 4).tolist()}: even the "
