@@ -89,15 +89,19 @@ class ClearanceLimit(PathConstraint):
         least = float(np.min(d))
         if least < self.margin:  # fails at the samples already
             return (least - self.margin) / self.scale
-        # |dq_i(t)| <= w_f sum_k k sqrt(A_ik^2 + B_ik^2) at every t, so pair p's distance
-        # changes at most at speed v_p; between samples d_j and d_j+1 (h apart) it stays
-        # above min(d_j, d_j+1, (d_j + d_j+1 - v_p h) / 2)
+        # Between samples t_j and t_j+1 (h apart), |dq_i| <= (|dq_i(t_j)| + |dq_i(t_j+1)|
+        # + h a_i) / 2 with a_i = sum_k (k w_f)^2 sqrt(A_ik^2 + B_ik^2) >= |ddq_i|, so pair p's
+        # distance changes at most at speed v_pj = R_p . that, and stays above
+        # min(d_j, d_j+1, (d_j + d_j+1 - v_pj h) / 2) in the interval
         k = grid.spec.n_harmonics
-        rates = grid.spec.omega_f * np.arange(1, k + 1) @ np.hypot(c[:k], c[k:])  # (n,)
+        harmonic = grid.spec.omega_f * np.arange(1, k + 1)
+        accel = harmonic**2 @ np.hypot(c[:k], c[k:])  # (n,)
         step = grid.spec.duration / grid.spec.n_samples
+        speed = np.abs(grid.samples.basis[1] @ c)  # (N, n)
+        speed = 0.5 * (speed + np.roll(speed, -1, axis=0) + step * accel)  # interval j's bound
         following = np.roll(d, -1, axis=0)
         low = np.minimum(
-            np.minimum(d, following), 0.5 * (d + following - step * (self._rates @ rates))
+            np.minimum(d, following), 0.5 * (d + following - step * (speed @ self._rates.T))
         )  # (N, P): interval j's lower bound per pair
         intervals, pairs = np.nonzero(low < self.margin)
         bound = float(np.min(low, initial=np.inf, where=low >= self.margin))

@@ -286,55 +286,50 @@ class Planner:
     def _choose(
         self, problem: ExcitationProblem, start: float, budget: float | None
     ) -> tuple[Array, float | None, str, SafetyCheck, float]:
-        """Predict, post-process, score, check and keep the best candidate that passes the
-        dense check: (x, f or None, method, its check, scale-down factor).
+        """Predict, post-process, screen, score, check and keep the best candidate that passes
+        the dense check: (x, f or None, method, its check, scale-down factor).
 
-        With a budget, up to 4k neighbours are looked at (a better basin beats more correction
-        steps), nearest first, k at a time, for at most a third of the budget; the checks stop
-        at two thirds of it, and a scale-down at its end (once a passing scale is found)."""
+        Candidates are screened k at a time (:meth:`ExcitationProblem.screen`: most that fail,
+        fail there) and only those passing are scored. With a budget, up to 4k neighbours are
+        looked at (a better basin beats more correction steps), nearest first, for at most a
+        third of the budget, and the checks stop at half of it."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
-            xs = problem.project(self.estimator.predict_one(features))[None, :]
-            fs, method = None, f"{self.metadata.kind} prediction"
-        else:
-            count = chunk * (4 if budget is not None else 1)
-            scout_until = start + (budget or 0.0) * 1e-3 / 3
-            xs = problem.project(self.estimator.candidates(features, count))
-            fs = problem.objective.values(xs[:chunk])
-            while len(fs) < len(xs) and _clock() <= scout_until:
-                more = problem.objective.values(xs[len(fs) : len(fs) + chunk])
-                fs = np.concatenate([fs, more])
-            xs = xs[: len(fs)]
-            method = f"best of {len(fs)} neighbours"
+            x = problem.project(self.estimator.predict_one(features))
+            check = problem.check(x)
+            method = f"{self.metadata.kind} prediction"
+            if check.ok:
+                return x, None, method, check, 1.0
+            return self._fallback(problem, x[None, :], method)
+        count = chunk * (4 if budget is not None else 1)
+        scout_until = start + (budget or 0.0) * 1e-3 / 3
+        xs = problem.project(self.estimator.candidates(features, count))
+        fs = np.full(len(xs), np.inf)  # inf: failed the screen, not scored
+        seen = 0
+        while seen < len(xs) and (seen == 0 or _clock() <= scout_until):
+            part = seen + np.flatnonzero(problem.screen(xs[seen : seen + chunk], SCREEN_STRIDE) >= 0)
+            if part.size:
+                fs[part] = problem.objective.values(xs[part])
+            seen += chunk
+        xs, fs = xs[:seen], fs[:seen]
+        method = f"best of {seen} neighbours"
         check_until = None if budget is None else start + budget * 1e-3 / 2
         found = self._first_safe(problem, xs, fs, method, check_until)
         if found is not None:
             return found
-        return self._fallback(problem, xs[: self.n_candidates], method)
+        return self._fallback(problem, xs[:chunk], method)
 
     def _first_safe(
-        self,
-        problem: ExcitationProblem,
-        xs: Array,
-        fs: Array | None,
-        method: str,
-        until: float | None = None,
-    ) -> tuple[Array, float | None, str, SafetyCheck, float] | None:
-        """The best candidate that passes the dense check, or None.
-
-        All candidates are screened at once first (:meth:`ExcitationProblem.screen`: most that
-        fail, fail there). Then the nearest k (the first ``n_candidates`` of xs) are checked
-        best first (by fs), then the scouted ones beyond them that score better than what
-        passed, best first, while the clock is before ``until`` (s): a budget never ends with
-        a worse candidate than none."""
-        if fs is None:
-            check = problem.check(xs[0])
-            return (xs[0], None, method, check, 1.0) if check.ok else None
+        self, problem: ExcitationProblem, xs: Array, fs: Array, method: str, until: float | None
+    ) -> tuple[Array, float, str, SafetyCheck, float] | None:
+        """The best candidate that passes the dense check, or None. The nearest k (the first
+        ``n_candidates`` of xs) are checked best first (by fs; inf: failed the screen), then the
+        scouted ones beyond them that score better than what passed, best first, while the
+        clock is before ``until`` (s): a budget never ends with a worse candidate than none."""
         chunk = min(self.n_candidates, len(fs))
         order = list(np.argsort(fs[:chunk], kind="stable"))
         order += list(chunk + np.argsort(fs[chunk:], kind="stable"))
-        screened = problem.screen(xs, SCREEN_STRIDE) >= 0.0
         found, dropped = None, 0
         for rank, i in enumerate(order):
             if rank >= chunk and (
@@ -344,7 +339,7 @@ class Planner:
                 break
             if found is not None and rank < chunk:
                 continue  # the nearest ones after one passed: worse
-            check = problem.check(xs[i], complete=False) if screened[i] else None
+            check = problem.check(xs[i], complete=False) if np.isfinite(fs[i]) else None
             if check is not None and check.ok:
                 found = (xs[i], float(fs[i]), check)
             else:
