@@ -331,6 +331,30 @@ def test_knn_returns_the_nearest_training_target_and_sorted_candidates():
     assert est.candidates(x[0], 500).shape == (50, 2)  # k > M: all of them
 
 
+def test_knn_on_the_torus_finds_the_nearest_angles_and_survives_the_file(tmp_path):
+    """period=2 pi: the distance of angles (q and q + 2 pi alike), against brute force; the
+    tree is rebuilt from the arrays, so a loaded model answers the same."""
+    rng = np.random.default_rng(6)
+    x, y = rng.uniform(-2 * np.pi, 2 * np.pi, (300, 5)), rng.normal(size=(300, 3))
+    est = NearestNeighbours(k=6, period=2 * np.pi).fit(x, y)
+    again = NearestNeighbours.from_arrays(est.to_arrays(), est.get_params())
+    for _ in range(20):
+        z = rng.uniform(-2 * np.pi, 2 * np.pi, 5)
+        gap = np.abs(np.mod(x - z + np.pi, 2 * np.pi) - np.pi)
+        order = np.argsort((gap**2).sum(axis=1))
+        for model in (est, again):
+            np.testing.assert_array_equal(model.candidates(z), y[order[:6]])
+            np.testing.assert_array_equal(model.candidates(z + 2 * np.pi), y[order[:6]])
+            np.testing.assert_array_equal(model.predict_one(z - 2 * np.pi), y[order[0]])
+    with pytest.raises(ValueError, match="period must be positive"):
+        NearestNeighbours(period=0.0).fit(x, y)
+
+
+def test_trained_libraries_measure_joint_angles_on_the_circle(model_files):
+    trained = Planner.load(model_files["knn"]).metadata
+    assert trained.params["period"] == pytest.approx(2 * np.pi)
+
+
 @pytest.mark.parametrize("estimator", ESTIMATORS, ids=EST_IDS)
 def test_to_from_arrays_and_predict_one(estimator, tmp_path):
     x, y = smooth_data(40)

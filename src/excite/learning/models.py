@@ -269,21 +269,47 @@ class GaussianProcess(_MultiOutput, RegressorMixin, BaseEstimator):
 
 class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
     """A library of solved designs: ``predict`` returns the nearest neighbour's amplitudes,
-    ``candidates`` the k nearest (Euclidean distance in the inputs)."""
+    ``candidates`` the k nearest, found by a k-d tree (scipy's cKDTree: O(log M) per query).
+    period: None for the Euclidean distance in the inputs, or a period (e.g. 2 pi for joint
+    angles, rad) in every input: the distance on the torus, so q and q + 2 pi are the same."""
 
-    def __init__(self, k: int = 8) -> None:
+    def __init__(self, k: int = 8, period: float | None = None) -> None:
         self.k = k
+        self.period = period
 
     def _fit(self, x: Array, targets: Array) -> None:
-        """Store the designs."""
+        """Store the designs and index them."""
         self.x_train_ = x
         self.y_train_ = targets
         self.n_outputs_ = targets.shape[1]
+        self._index()
+
+    def _index(self) -> None:
+        from scipy.spatial import cKDTree
+
+        period = self.period
+        if period is not None and not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period must be positive and finite, or None, got {period!r}")
+        if period is None:
+            self.tree_ = cKDTree(self.x_train_)
+        else:
+            self.tree_ = cKDTree(self._wrap(self.x_train_), boxsize=period)
+
+    def _wrap(self, x: Array) -> Array:
+        """x into [0, period) in every input (the tree's torus)."""
+        if self.period is None:
+            return x
+        wrapped = np.mod(x, self.period)
+        return np.where(wrapped >= self.period, 0.0, wrapped)  # mod can round up to period
+
+    def _nearest(self, z: Array, k: int) -> Array:
+        """Indices of the k nearest designs of each input z (m, d), nearest first: (m, k)."""
+        _, index = self.tree_.query(self._wrap(z), k=[*range(1, k + 1)])
+        return np.asarray(index, dtype=np.intp).reshape(len(z), k)
 
     def predict_one(self, x: Array) -> Array:
-        """Online path: one validated input (d,) -> the nearest design (O,), plain numpy."""
-        diff = self.x_train_ - x
-        return self.y_train_[int(np.argmin(np.einsum("md,md->m", diff, diff)))]
+        """Online path: one validated input (d,) -> the nearest design (O,)."""
+        return self.y_train_[self._nearest(x[None, :], 1)[0, 0]]
 
     def candidates(self, x: ArrayLike, k: int | None = None) -> Array:
         """The k nearest stored designs (k, outputs) for one input x (d,), nearest first."""
@@ -293,23 +319,19 @@ class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
         if z.shape != (self.n_features_in_,):
             raise ValueError(f"x must have shape ({self.n_features_in_},), got {z.shape}")
         k = min(k or self.k, len(self.x_train_))
-        diff = self.x_train_ - z
-        dist = np.einsum("md,md->m", diff, diff)
-        nearest = np.argpartition(dist, k - 1)[:k] if k < len(dist) else np.arange(len(dist))
-        return self.y_train_[nearest[np.argsort(dist[nearest])]]
+        return self.y_train_[self._nearest(z[None, :], k)[0]]
 
     def predict(self, X: ArrayLike) -> Array:
         """Nearest designs, shape (M, O) for X (M, d), or (O,) for one input (d,)."""
         x = _check_predict(self, X)
-        z = np.atleast_2d(x)
-        dist = ((z[:, None, :] - self.x_train_[None]) ** 2).sum(-1)
-        out = self.y_train_[np.argmin(dist, axis=1)]
+        out = self.y_train_[self._nearest(np.atleast_2d(x), 1)[:, 0]]
         return out[0] if x.ndim == 1 else out
 
     _ARRAYS = ("x_train", "y_train")
 
     def _restore(self) -> None:
         self.n_features_in_, self.n_outputs_ = self.x_train_.shape[1], self.y_train_.shape[1]
+        self._index()
 
 
 MODELS: dict[str, type[CubicPolynomial | GaussianProcess | NearestNeighbours]] = {

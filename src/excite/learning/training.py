@@ -142,7 +142,9 @@ def train(
     """Fit model ``kind`` ('poly', 'gp', 'knn') on the first ``n_train`` solved instances (by
     index; default all) of a data set (path or open store); write a model file to ``out``.
 
-    candidates: for 'knn', how many neighbours the planner evaluates (1: plain nearest).
+    candidates: for 'knn', how many neighbours the planner evaluates (1: plain nearest); its
+    distance is the angles' (period 2 pi) unless an input joint is prismatic or ``params``
+    say otherwise.
     robot: if given, must be the data set's robot (the data set stores its model in full, so
     no URDF is needed). smooth_targets: fit to
     :func:`consistent_targets` instead of the raw designs (default: yes for the regressions
@@ -163,7 +165,10 @@ def train(
     targets = rows["amplitudes"]
     if smooth:
         targets = consistent_targets(model, settings, rows["q0"], targets, rows["f"], inputs)
-    estimator = MODELS[kind](**(params or {}))
+    params = dict(params or {})
+    if kind == "knn" and not np.any(model.prismatic[inputs]):
+        params.setdefault("period", 2 * np.pi)  # joint angles: q and q + 2 pi are alike
+    estimator = MODELS[kind](**params)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # scikit-learn's GP convergence chatter
         estimator.fit(rows["q0"][:, inputs], targets)
