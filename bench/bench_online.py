@@ -10,14 +10,18 @@ no f) and ``plan`` over 2000 calls, five passes over the test q0, with the p99 o
 q0's median over the passes beside the p99 of all calls (a burst of stolen time on a shared
 machine moves the one, a q0 that is slow every time the other); and ``plan(q0, budget_ms=10)``,
 after every call of which a fixed numpy workload of about 5 ms runs as a control of the machine.
-The design solver runs on the same test q0 (8 starts). One BLAS thread.
+The design solver runs on the same test q0 (8 starts). For ours, also the first
+``plan(q0, budget_ms=10)`` after ``Planner.load()`` in a fresh process against the same call
+warm, on 8 test q0. One BLAS thread.
 
     python bench/bench_online.py [--data FILE] [--quick] [--allow-dirty] [--out FILE]
 """
 
 from __future__ import annotations
 
+import json
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -36,6 +40,7 @@ from excite.robot import load_robot
 from excite.testing import q0_outside_box
 
 BUDGET_MS = 10.0
+FIRSTS = 8  # fresh processes timing the first plan after load
 OVER = 1.2  # a budgeted call more than 20 % over the budget counts as over
 BOX = np.pi / 4
 OUTSIDE = np.array([2.5, 2.5, 3.0, 2.5, 2.5, 2.5])  # rad, joint 3's limits are +-pi
@@ -109,6 +114,48 @@ def outside_starts(robot: Any, settings: Any, n: int, rng: np.random.Generator) 
     return np.array(keep[:n])
 
 
+FIRST_CALL = """
+import json, sys, time
+import numpy as np
+from threadpoolctl import threadpool_limits
+threadpool_limits(1)
+from excite.learning import Planner
+planner = Planner.load(sys.argv[1])
+q0 = np.array(json.loads(sys.argv[2]))
+out = []
+for _ in range(4):
+    traj = planner.plan(q0, budget_ms=float(sys.argv[3]))
+    out.append([traj.elapsed_s * 1e3, traj.refined_steps])
+print(json.dumps(out))
+"""
+
+
+def first_calls(model: Path, q0s: np.ndarray) -> dict[str, Any]:
+    """plan(q0, budget_ms=10) first after Planner.load() in a fresh process, then three times
+    again: the first call's latency over the median of the others, and the correction steps of
+    both, per q0."""
+    rows = []
+    for q0 in q0s:
+        args = [
+            sys.executable,
+            "-c",
+            FIRST_CALL,
+            str(model),
+            json.dumps(q0.tolist()),
+            str(BUDGET_MS),
+        ]
+        calls = np.array(
+            json.loads(subprocess.run(args, check=True, capture_output=True, text=True).stdout)
+        )
+        rows.append([calls[0, 0] / np.median(calls[1:, 0]), calls[0, 1], np.median(calls[1:, 1])])
+    ratio, first_steps, warm_steps = np.array(rows).T
+    return {
+        "latency_ratio": _common.stats(ratio),
+        "steps_first": first_steps.tolist(),
+        "steps_warm": warm_steps.tolist(),
+    }
+
+
 def bench_method(name: str, store: Path, split: int, test: dict, outside: np.ndarray, calls: int):
     """Train one model on idx < split, then every measurement of the module docstring."""
     (what, options), t0 = METHODS[name], time.perf_counter()
@@ -174,6 +221,10 @@ def main() -> int:
         design_s, methods = _common.stats(solver_s), {}
         for name in METHODS:
             methods[name] = m = bench_method(name, store, split, test, outside, calls)
+            if name == "knn-8":
+                m["first_call"] = first_calls(
+                    store.with_name(f"{name}.excite"), test["q0"][:FIRSTS]
+                )
             m["speedup_plan"] = design_s["median"] / (m["plan_us"]["p50"] * 1e-6)
             print(f"{name}: f/f* median {m['ratio']['median']:.4f}", flush=True)
     setup = {"data": str(args.data), "dataset": settings.to_meta(), "split": split, "size": size}
@@ -211,6 +262,19 @@ def targets(ms: dict[str, Any]) -> list[dict[str, Any]]:
             for name, p in (("polynomial", poly["predict_us"]), ("GP", gp["predict_us"]))
         ),
         t("ours, plan(budget_ms=10): f/f* max", ours["budget"]["ratio"]["max"], "<=", 1.01),
+        t(
+            "ours: first plan(budget_ms=10) after load / warm one, latency (median over q0)",
+            ours["first_call"]["latency_ratio"]["median"],
+            "<=",
+            1.2,
+            "correction steps first / warm: "
+            + ", ".join(
+                f"{a:.0f}/{b:.0f}"
+                for a, b in zip(
+                    ours["first_call"]["steps_first"], ours["first_call"]["steps_warm"], strict=True
+                )
+            ),
+        ),
         t(
             "plan(budget_ms=10): calls more than 20 % over the budget (every model)",
             sum(m["budget"]["n_over"] for m in ms.values()),

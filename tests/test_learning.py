@@ -1034,3 +1034,12 @@ def test_cli_damaged_model_file_exits_2(capsys, model_files, tmp_path):
     bad.write_bytes(model_files["poly"].read_bytes()[:100])
     code, _, err = run_cli(capsys, "plan --model", bad, "--q0", Q0_TEXT)
     assert code == 2 and "not a readable excite model file" in err
+
+
+def test_loading_a_planner_pays_the_first_use_costs_of_its_pipeline(default_planner):
+    """Planner.load() runs one budgeted plan, so the first plan() a user makes finds the BLAS
+    controller (threadpoolctl's library scan, ~50 ms) built and the correction's code loaded
+    (bench_online measures the first call's latency against a warm one)."""
+    from excite import _threads
+
+    assert _threads._controller.cache_info().currsize == 1

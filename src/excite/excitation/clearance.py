@@ -106,7 +106,9 @@ class ClearanceLimit(PathConstraint):
         intervals, pairs = np.nonzero(low < self.margin)
         bound = float(np.min(low, initial=np.inf, where=low >= self.margin))
         if intervals.size:  # those pairs on the dense grid's points of those intervals
-            points = np.unique(intervals)[:, None] * grid.oversample + np.arange(grid.oversample + 1)
+            points = np.unique(intervals)[:, None] * grid.oversample + np.arange(
+                grid.oversample + 1
+            )
             q = q0 + grid.basis[0][points.ravel() % grid.t.size] @ c
             dense, _ = self._subset(np.unique(pairs)).distances(q, False)
             bound = min(bound, float(np.min(dense)))

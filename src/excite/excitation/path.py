@@ -73,7 +73,9 @@ class TimeGrid:
         n, k = self.n_joints, self.spec.n_harmonics
         if not self.per_joint:
             return q0 + (xs @ basis.T)[:, :, None]
-        coef = np.concatenate([xs[:, : n * k].reshape(-1, n, k), xs[:, n * k :].reshape(-1, n, k)], 2)
+        coef = np.concatenate(
+            [xs[:, : n * k].reshape(-1, n, k), xs[:, n * k :].reshape(-1, n, k)], 2
+        )
         return q0 + np.einsum("tk,cnk->ctn", basis, coef)
 
     def joint_states(self, x: Array, q0: Array) -> tuple[Array, Array, Array]:

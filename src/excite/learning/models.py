@@ -302,7 +302,7 @@ class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
         wrapped = np.mod(x, self.period)
         return np.where(wrapped >= self.period, 0.0, wrapped)  # mod can round up to period
 
-    def _nearest(self, z: Array, k: int) -> Array:
+    def _nearest(self, z: Array, k: int) -> NDArray[np.intp]:
         """Indices of the k nearest designs of each input z (m, d), nearest first: (m, k)."""
         _, index = self.tree_.query(self._wrap(z), k=[*range(1, k + 1)])
         return np.asarray(index, dtype=np.intp).reshape(len(z), k)

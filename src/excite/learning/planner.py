@@ -50,8 +50,9 @@ Array = NDArray[np.float64]
 DEFAULT_MODEL = "ur5e-knn.excite"
 SCREEN_STRIDE = 5  # the candidates' screen: every 5th sample
 SCREEN_SLACK = 0.02  # margin the scale-down's first guess keeps at the samples (2 mm clearance)
-GUESS_STEPS = 6  # secant and bisection steps of the scale-down guesses
+GUESS_STEPS = 6  # regula falsi steps of the scale-down guesses
 START_DRAWS = 1000  # random_start: draws before giving up
+WARM_BUDGET_MS = 5.0  # the warm-up plan's budget: long enough for a correction step
 _clock = time.perf_counter  # the planner's clock, s (a module attribute: tests drive it)
 
 
@@ -171,6 +172,11 @@ class Planner:
         self._objective.values(x[None])
         self.path.minima(x, np.zeros(self.robot.n_joints))
         self.estimator.candidates(np.zeros(len(self.inputs)), self.n_candidates)
+        try:  # and every first-use cost of the pipeline (the correction's too) once
+            q0 = self.random_start(0)
+        except InfeasibleLimitsError:
+            return
+        self.plan(q0, budget_ms=WARM_BUDGET_MS)
 
     @classmethod
     def load(
@@ -308,7 +314,9 @@ class Planner:
         fs = np.full(len(xs), np.inf)  # inf: failed the screen, not scored
         seen = 0
         while seen < len(xs) and (seen == 0 or _clock() <= scout_until):
-            part = seen + np.flatnonzero(problem.screen(xs[seen : seen + chunk], SCREEN_STRIDE) >= 0)
+            part = seen + np.flatnonzero(
+                problem.screen(xs[seen : seen + chunk], SCREEN_STRIDE) >= 0
+            )
             if part.size:
                 fs[part] = problem.objective.values(xs[part])
             seen += chunk
