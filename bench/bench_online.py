@@ -12,7 +12,8 @@ machine moves the one, a q0 that is slow every time the other); and ``plan(q0, b
 after every call of which a fixed numpy workload of about 5 ms runs as a control of the machine.
 The design solver runs on the same test q0 (8 starts). For ours, also the first
 ``plan(q0, budget_ms=10)`` after ``Planner.load()`` in a fresh process against the same call
-warm, on 8 test q0. One BLAS thread.
+warm, on 8 test q0; and ours trained on the first M = 100, 200, 400, 800, 1600 designs (f / f*
+on the test q0: what a larger library buys). One BLAS thread.
 
     python bench/bench_online.py [--data FILE] [--quick] [--allow-dirty] [--out FILE]
 """
@@ -156,6 +157,22 @@ def first_calls(model: Path, q0s: np.ndarray) -> dict[str, Any]:
     }
 
 
+def quality_vs_size(store: Path, sizes: tuple[int, ...], test: dict) -> list[dict[str, Any]]:
+    """Ours (best of 8 neighbours) trained on the first M designs, for each M of ``sizes``: f /
+    f* on the test q0, and how many plans were scaled down to pass the check."""
+    rows = []
+    for m in sizes:
+        path = store.with_name(f"knn-8-m{m}.excite")
+        train(store, out=path, n_train=m, **METHODS["knn-8"][1])
+        planner = Planner.load(path)
+        plans = [planner.plan(q0) for q0 in test["q0"]]
+        ratio = np.array([p.f for p in plans]) / test["f"]
+        scaled = sum(p.scaled < 1.0 for p in plans)
+        rows.append({"m": m, "ratio": _common.stats(ratio), "n_scaled": int(scaled)})
+        print(f"M = {m}: f/f* median {np.median(ratio):.4f}", flush=True)
+    return rows
+
+
 def bench_method(name: str, store: Path, split: int, test: dict, outside: np.ndarray, calls: int):
     """Train one model on idx < split, then every measurement of the module docstring."""
     (what, options), t0 = METHODS[name], time.perf_counter()
@@ -219,6 +236,8 @@ def main() -> int:
             design(robot, q0, settings.spec, settings.limits, settings.solver, rng=int(idx))
             solver_s.append(time.perf_counter() - t0)
         design_s, methods = _common.stats(solver_s), {}
+        sizes = tuple(m for m in (100, 200, 400, 800, 1600) if m <= split) or (split,)
+        by_size = quality_vs_size(store, sizes, test)
         for name in METHODS:
             methods[name] = m = bench_method(name, store, split, test, outside, calls)
             if name == "knn-8":
@@ -230,7 +249,8 @@ def main() -> int:
     setup = {"data": str(args.data), "dataset": settings.to_meta(), "split": split, "size": size}
     setup |= {"outside": {"high": OUTSIDE.tolist(), "n": n_outside, "seed": 2027}, "calls": calls}
     setup |= {"budget_ms": BUDGET_MS, "fixed_work_ms": 5.0, "blas_threads": 1, "methods": METHODS}
-    return run.write(setup, {"design_s": design_s, "methods": methods}, targets(methods))
+    results = {"design_s": design_s, "methods": methods, "quality_vs_size": by_size}
+    return run.write(setup, results, targets(methods))
 
 
 def targets(ms: dict[str, Any]) -> list[dict[str, Any]]:

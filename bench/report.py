@@ -29,6 +29,7 @@ NAMES = (
     "bench_estimation",
     "bench_logs",
     "bench_safety",
+    "bench_coal",
 )
 # the benchmarks the rows of the README's headline table come from (its targets line: all NAMES)
 HEADLINE_NAMES = (
@@ -230,8 +231,14 @@ def dataset(r: dict[str, Any]) -> dict[str, str]:
     }
 
 
+SIZE_HEAD = (
+    "designs in the library, M: | f/f*, median: | p90: | max: | plans scaled down to pass the check:"
+)
+
+
 def online(r: dict[str, Any]) -> dict[str, str]:
     ms = r["methods"].values()
+    ms_list = list(ms)
     budget = [
         BUDGET_ROW.format(
             **m,
@@ -241,11 +248,17 @@ def online(r: dict[str, Any]) -> dict[str, str]:
         )
         for m in ms
     ]
+    size = [
+        f"{row['m']} | {g(row['ratio']['median'])} | {g(row['ratio']['p90'])} | "
+        f"{g(row['ratio']['max'])} | {row['n_scaled']}/{ms_list[0]['n_test']}"
+        for row in r["quality_vs_size"]
+    ]
     return {
         "bench_online": table(
             ONLINE.format(**r, rows="\n".join(ONLINE_ROW.format(**m) for m in ms))
         ),
         "bench_online.budget": table(BUDGET.format(rows="\n".join(budget))),
+        "bench_online.size": table("\n".join([SIZE_HEAD, *size])),
     }
 
 
@@ -280,6 +293,25 @@ def safety(r: dict[str, Any]) -> dict[str, str]:
         "time(default) / time(no clearance), median of per-q0 ratios: "
         f"**{g(r['clearance_time_ratio']['median'], 3)}x**."
     }
+
+
+COAL_HEAD = (
+    "robot (coal measures) | returned by | trajectories | failing an independent check: | "
+    "least coal distance: | median: | max abs(tau) / tau_max: | time per call, median:"
+)
+
+
+def coal(r: dict[str, Any]) -> dict[str, str]:
+    rows = [COAL_HEAD]
+    for name, robot in r["robots"].items():
+        for kind in ("design", "plan"):
+            c = robot[kind]
+            rows.append(
+                f"{name} ({robot['geometry']}) | {kind} | {c['n']} | **{c['n_unsafe']}** | "
+                f"{1e3 * c['coal_least_m']:.1f} mm | {1e3 * c['coal_median_m']:.1f} mm | "
+                f"{c['torque_max']:.3f} | {g(c['time_s']['median'], 3)} s"
+            )
+    return {"bench_coal": table("\n".join(rows))}
 
 
 def logs(r: dict[str, Any]) -> dict[str, str]:
@@ -329,7 +361,7 @@ def headline(docs: dict[str, dict[str, Any]]) -> str:
 
 
 RENDER = dict(
-    zip(NAMES, (regressor, design, dataset, online, estimation, logs, safety), strict=True)
+    zip(NAMES, (regressor, design, dataset, online, estimation, logs, safety, coal), strict=True)
 )
 
 

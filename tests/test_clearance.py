@@ -18,11 +18,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from conftest import erd_urdf, restable_q0
+from conftest import assert_feasible, erd_urdf, restable_q0
 from excite.cli import main
 from excite.collision import Box, Environment
 from excite.dataset import generate
 from excite.exceptions import CollisionError, InvalidValueError
+from excite.learning import Planner, train
 from excite.excitation import SolverSettings, build_problem, design
 from excite.excitation.clearance import ClearanceLimit
 from excite.excitation.problem import collision_checks
@@ -293,6 +294,62 @@ def test_urdf_arm_designs_keep_the_clearance_by_their_own_meshes(relpath, lock, 
         result = design(model, q0, limits=limits, starts=2, rng=i)
         assert result.check.ok
         _assert_clear_by_coal(scene, result.trajectory, 0.02, stride=40)  # meshes: slow
+
+
+def _plans_clear_by_coal(
+    planner: Any, model: Any, scene: CoalScene, count: int, seed: int, stride: int, around: int
+) -> int:
+    """Plans from ``count`` random collision-free starts across the usable joint range: each
+    within the limits with ddq(0) = 0, at least the clearance from everything on the whole 20x
+    grid by excite's exact distances, and by coal (meshes or capsules) at every ``stride``-th
+    point and the 2 ``around`` + 1 points around its least distance; returns how many were
+    scaled down."""
+    from test_safety import assert_clear
+
+    scaled = 0
+    for q0 in restable_q0(model, count, seed=seed, limits=planner.limits):
+        traj = planner.plan(q0)
+        assert traj.check.ok and traj.min_clearance >= 0.02 - 1e-9
+        assert_feasible(model, traj, q0, planner.limits, tol=1e-8, rest_tol=1e-12)
+        np.testing.assert_allclose(traj.at(0.0)[2], 0.0, atol=1e-12)
+        assert_clear(model, traj, planner.limits)
+        q = dense_q(traj)
+        d, _ = scene.checks.distances(q, False)
+        worst = int(np.argmin(np.min(d, axis=1)))
+        near = np.arange(worst - around, worst + around + 1) % len(q)
+        least, pair = scene.least_distance(q[np.union1d(np.arange(0, len(q), stride), near)])
+        assert least >= 0.02 - 1e-6, (q0, pair, least)
+        scaled += traj.scaled < 1.0
+    return scaled
+
+
+@pytest.mark.slow
+def test_plans_of_the_ur5e_keep_the_clearance_by_coal(ur5e):
+    """The shipped planner from 100 starts across the whole usable joint range (mostly
+    outside the region it was trained on), with the floor and a crate (bench_coal.py runs
+    the same checks on 1000 starts, designs too)."""
+    shipped = Planner.load()
+    planner = shipped.with_limits(replace(shipped.limits, environment=TABLE.environment))
+    scaled = _plans_clear_by_coal(planner, ur5e, CoalScene(ur5e, TABLE), 100, 61, 200, 10)
+    assert scaled > 0  # the scale-down was exercised
+
+
+@pytest.mark.slow
+def test_plans_of_a_urdf_arm_keep_the_clearance_by_its_own_meshes(tmp_path):
+    """example-robot-data's UR10 with the floor and a crate: a small library made here, and
+    coal on the URDF's collision meshes around each plan's least distance, from 100 starts
+    (1000 in bench_coal.py)."""
+    path = erd_urdf("ur_description/urdf/ur10_robot.urdf")
+    model = load_robot(path)
+    limits = replace(TABLE, max_payload=10.0)
+    store = generate(
+        model, 12, tmp_path / "ur10.sqlite", rng=0, limits=limits,
+        solver=SolverSettings(starts=1), workers=1,
+    )  # fmt: skip
+    store.close()
+    planner = Planner(train(tmp_path / "ur10.sqlite", "knn", params={"k": 4}, candidates=4))
+    assert planner.limits == limits
+    _plans_clear_by_coal(planner, model, CoalScene(model, limits, urdf=path), 100, 62, 2000, 2)
 
 
 # ------------------------------------------------------------------------------ data sets
