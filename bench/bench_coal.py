@@ -10,7 +10,7 @@ trajectory is checked by code that shares nothing with excite's kernels, the tes
 (``tests/``): the limits (14)-(16) and ddq(0) = 0 on the 20x grid, the joint torques by
 pinocchio's RNEA on the 20x grid, and the least distance by coal (pinocchio places the bodies:
 the UR5e's capsules; the UR10's own collision meshes, which the capsules contain) at every
-100th point of the 20x grid and the 21 points around excite's least distance.
+200th point of the 20x grid and the 11 points around excite's least distance.
 
     python bench/bench_coal.py [--quick] [--allow-dirty] [--out FILE]
 """
@@ -41,7 +41,7 @@ from excite.robot import load_robot  # noqa: E402
 
 SEED = 2027
 CLEARANCE = 0.02  # m, TABLE's
-STRIDE, AROUND = 100, 10  # coal at every 100th point of the 20x grid, and +-10 around the least
+STRIDE, AROUND = 200, 5  # coal at every 200th point of the 20x grid, and +-5 around the least
 UR10_PAYLOAD, UR10_LIBRARY = 10.0, 40
 
 

@@ -231,9 +231,7 @@ def dataset(r: dict[str, Any]) -> dict[str, str]:
     }
 
 
-SIZE_HEAD = (
-    "designs in the library, M: | f/f*, median: | p90: | max: | plans scaled down to pass the check:"
-)
+SIZE_HEAD = "designs in the library, M: | f/f*, median: | p90: | max: | plans scaled down to pass the check:"
 
 
 def online(r: dict[str, Any]) -> dict[str, str]:

@@ -108,11 +108,13 @@ class CoalScene:
         from test_collision import coal_distance
 
         least, pair = np.inf, ("", "")
+        names = {name for both in self.checks.pairs for name in both}
         for qt in q:
             self._q = qt
             frames = self._frames(qt)
+            shapes = {name: self._shape(name, frames) for name in names}  # once per body
             for first, second in self.checks.pairs:
-                d = coal_distance(*self._shape(first, frames), *self._shape(second, frames))[0]
+                d = coal_distance(*shapes[first], *shapes[second])[0]
                 if d < least:
                     least, pair = d, (first, second)
         return float(least), pair
