@@ -30,14 +30,13 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(_common.ROOT / "tests"))  # the tests' independent checks
 
-from conftest import assert_feasible, erd_urdf, restable_q0  # noqa: E402
-from test_clearance import TABLE, CoalScene, dense_q  # noqa: E402
-from test_safety import pinocchio_torque_ratio  # noqa: E402
-
-from excite.dataset import generate  # noqa: E402
-from excite.excitation import SolverSettings, design  # noqa: E402
-from excite.learning import Planner, train  # noqa: E402
-from excite.robot import load_robot  # noqa: E402
+from conftest import assert_feasible, erd_urdf, restable_q0
+from excite.dataset import generate
+from excite.excitation import SolverSettings, design
+from excite.learning import Planner, train
+from excite.robot import load_robot
+from test_clearance import TABLE, CoalScene, dense_q
+from test_safety import pinocchio_torque_ratio
 
 SEED = 2027
 CLEARANCE = 0.02  # m, TABLE's

@@ -23,10 +23,10 @@ from excite.cli import main
 from excite.collision import Box, Environment
 from excite.dataset import generate
 from excite.exceptions import CollisionError, InvalidValueError
-from excite.learning import Planner, train
 from excite.excitation import SolverSettings, build_problem, design
 from excite.excitation.clearance import ClearanceLimit
 from excite.excitation.problem import collision_checks
+from excite.learning import Planner, train
 from excite.robot import load_robot
 from excite.robot.model import with_payload_body
 from excite.trajectory import FourierTrajectory, Limits
