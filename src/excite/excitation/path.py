@@ -195,6 +195,7 @@ class PathSet:
     ) -> None:
         self.constraints = tuple(constraints)
         self.names = tuple(c.name for c in self.constraints)
+        self._screening_order = sorted(self.constraints, key=lambda c: c.screening)
         self.solver_grid = TimeGrid(spec, n_joints, per_joint, solver_oversample)
         self.check_grid = TimeGrid(spec, n_joints, per_joint, CHECK_OVERSAMPLE)
 
@@ -243,7 +244,7 @@ class PathSet:
         if complete:
             return {c.name: c.minimum(grid, x, q0, exact) for c in self.constraints}
         out = {}
-        for c in sorted(self.constraints, key=lambda c: c.screening):
+        for c in self._screening_order:
             out[c.name] = c.minimum(grid, x, q0, exact)
             if out[c.name] < 0.0:
                 break

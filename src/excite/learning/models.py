@@ -290,10 +290,7 @@ class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
         period = self.period
         if period is not None and not (np.isfinite(period) and period > 0):
             raise ValueError(f"period must be positive and finite, or None, got {period!r}")
-        if period is None:
-            self.tree_ = cKDTree(self.x_train_)
-        else:
-            self.tree_ = cKDTree(self._wrap(self.x_train_), boxsize=period)
+        self.tree_ = cKDTree(self._wrap(self.x_train_), boxsize=period)
 
     def _wrap(self, x: Array) -> Array:
         """x into [0, period) in every input (the tree's torus)."""

@@ -336,27 +336,31 @@ class Planner:
         scouted ones beyond them that score better than what passed, best first, while the
         clock is before ``until`` (s): a budget never ends with a worse candidate than none."""
         chunk = min(self.n_candidates, len(fs))
-        order = list(np.argsort(fs[:chunk], kind="stable"))
-        order += list(chunk + np.argsort(fs[chunk:], kind="stable"))
-        found, dropped = None, 0
-        for rank, i in enumerate(order):
-            if rank >= chunk and (
-                (found is not None and fs[i] >= found[1])
-                or (until is not None and _clock() > until)
-            ):
-                break
-            if found is not None and rank < chunk:
-                continue  # the nearest ones after one passed: worse
-            check = problem.check(xs[i], complete=False) if np.isfinite(fs[i]) else None
-            if check is not None and check.ok:
-                found = (xs[i], float(fs[i]), check)
-            else:
+        dropped = 0
+
+        def first_passing(
+            order: NDArray[np.intp], bar: float | None = None
+        ) -> tuple[int, SafetyCheck] | None:
+            """The first of ``order`` that passes; with a ``bar``, only those scoring below
+            it, while the clock is before ``until``."""
+            nonlocal dropped
+            for i in order:
+                if bar is not None and (fs[i] >= bar or (until is not None and _clock() > until)):
+                    break
+                check = problem.check(xs[i], complete=False) if np.isfinite(fs[i]) else None
+                if check is not None and check.ok:
+                    return int(i), check
                 dropped += 1
+            return None
+
+        found = first_passing(np.argsort(fs[:chunk], kind="stable"))
+        bar = np.inf if found is None else fs[found[0]]
+        found = first_passing(chunk + np.argsort(fs[chunk:], kind="stable"), bar) or found
         if found is None:
             return None
-        x, f, check = found
+        i, check = found
         note = f", {dropped} unsafe dropped" if dropped else ""
-        return x, f, method + note, check, 1.0
+        return xs[i], float(fs[i]), method + note, check, 1.0
 
     def _fallback(
         self, problem: ExcitationProblem, xs: Array, method: str
