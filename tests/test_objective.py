@@ -1,4 +1,4 @@
-"""The excitation criterion of eq. (8) (and 'cond', 'logdet') and its exact gradient."""
+"""The excitation criterion of eq. (8) (and 'cond', 'logdet', 'noise') and its exact gradient."""
 
 from __future__ import annotations
 
@@ -104,8 +104,10 @@ def test_gradient_matches_finite_differences(name, per_joint, criterion, scaled)
             assert g.shape == (obj.n_variables,) == x.shape
             assert np.all(np.isfinite(g))
             assert f == pytest.approx(rep.f, rel=1e-6)
-            # reference: differences of the exact-SVD value (report), which has no Gram noise
-            ref = central_difference(lambda v, o=obj: o.report(v).f, x)
+            # reference: differences of the exact-SVD value (report), which has no Gram noise;
+            # 'noise' weights peak where a torque crosses zero: a finer step
+            step = 1e-5 if criterion == "noise" else 1e-4
+            ref = central_difference(lambda v, o=obj: o.report(v).f, x, step)
             assert_grad_close(g, ref)
             n_checked += 1
     assert n_checked >= 2
@@ -180,7 +182,9 @@ def test_gradient_accurate_at_very_ill_conditioned_point():
 
 @pytest.mark.parametrize("name", ["ur5e", "puma560"])
 @pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
-@pytest.mark.parametrize("criterion", CRITERIA)
+# 'noise' weights rows over ~3 decades: its matrix is rarely in the Gram route's regime
+# (its value against an SVD is in test_noise_criterion.py)
+@pytest.mark.parametrize("criterion", [c for c in CRITERIA if c != "noise"])
 def test_value_equals_report_away_from_the_gram_switch(name, per_joint, criterion, rng):
     """Well conditioned (Gram route) and cond >= 1e5 (SVD route): value == report().f."""
     model = robot(name)
@@ -344,12 +348,16 @@ def test_report_values_match_the_svd(criterion, rng):
     q0 = random_q0(rng, "ur5e")
     obj = ExcitationObjective(model, q0, SPEC, criterion=criterion, column_scale=COLUMN_SCALE)
     x = feasible_x("ur5e", q0, False, rng)
-    sv = np.linalg.svd(obj.regressor(x) * COLUMN_SCALE, compute_uv=False)
+    matrix = obj.regressor(x) * COLUMN_SCALE
+    if criterion == "noise":
+        matrix = matrix * obj.weights(x)[:, None] * obj.weighting.scale
+    sv = np.linalg.svd(matrix, compute_uv=False)
     rep = obj.report(x)
     expected = {
         "paper": sv[0] / sv[-1] + 1 / sv[-1],
         "cond": sv[0] / sv[-1],
         "logdet": -2 * np.sum(np.log(sv)),
+        "noise": -2 * np.sum(np.log(sv)),
     }[criterion]
     assert rep.status == "ok"
     assert rep.f == pytest.approx(expected, rel=1e-12)

@@ -206,10 +206,20 @@ def add_q0(p: argparse.ArgumentParser, robot: bool = False) -> None:
         add_robot(p)
 
 
+CRITERIA = ("paper", "cond", "logdet", "noise")
+
+
 def add_solver(p: argparse.ArgumentParser) -> None:
     p.add_argument("--starts", type=int, default=8, help="random feasible starts per q0 (8)")
     p.add_argument("--per-joint", action="store_true", help="one amplitude set per joint")
-    p.add_argument("--criterion", default="paper", choices=("paper", "cond", "logdet"))
+    p.add_argument(
+        "--criterion",
+        default="paper",
+        choices=CRITERIA,  # excite.excitation.CRITERIA (not imported: ~1 s of start-up)
+        help="paper: cond + 1/sigma_min of Y_L (eq. 8); cond; logdet: -log det Y_L^T Y_L; "
+        "noise: -log det of Y_L weighted by the expected torque noise (1 %% of |tau'|) and "
+        "scaled to a nominal payload, as the noise-aware estimator sees it (about 2x slower)",
+    )
     p.add_argument("--seed", type=int, default=0)
 
 

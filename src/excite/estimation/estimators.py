@@ -360,6 +360,25 @@ def _constraint_rows(
     return rows, len(linear), sizes
 
 
+class CompressedColumns:
+    """A dense matrix (m, n) in the compressed-sparse-column layout Clarabel reads (shape,
+    indptr, indices, data, sorted and without duplicates), without scipy.sparse: its import
+    alone (~0.5 s) would double a fresh ``excite estimate``."""
+
+    has_canonical_format = True
+    has_sorted_indices = True
+    format = "csc"
+
+    def __init__(self, dense: Array) -> None:
+        columns = np.asarray(dense, dtype=float).T  # row-major over columns: CSC order
+        nonzero = columns != 0
+        self.shape = (columns.shape[1], columns.shape[0])
+        self.indptr = np.concatenate([[0], np.cumsum(nonzero.sum(axis=1))]).astype(np.int64)
+        self.indices = np.nonzero(nonzero)[1].astype(np.int64)
+        self.data = columns[nonzero]
+        self.nnz = int(self.data.size)
+
+
 def _solve_sdp(
     r: Array,
     z: Array,
@@ -374,7 +393,6 @@ def _solve_sdp(
     well-posed weighted problems as infeasible when the objective is ~1e6).
     """
     import clarabel
-    from scipy import sparse
 
     size = float(np.linalg.norm(z))
     if size > 0:
@@ -397,9 +415,9 @@ def _solve_sdp(
     for name, value in SOLVER_TOLERANCES.items():
         setattr(settings, name, value)
     solver = clarabel.DefaultSolver(
-        sparse.csc_matrix(np.triu(hessian)),
+        CompressedColumns(np.triu(hessian)),
         -2.0 * rs.T @ z,
-        sparse.csc_matrix(a),
+        CompressedColumns(a),
         np.zeros(len(rows)),
         cones,
         settings,

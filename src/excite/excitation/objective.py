@@ -20,12 +20,18 @@ from excite._jit import ensure_warm, kernel_array
 from excite.dynamics.regressor import kernel_arrays
 from excite.exceptions import InvalidValueError, ShapeError
 from excite.excitation import _kernels
+from excite.excitation.weighting import NoiseWeighting, RowWeights
 from excite.robot.model import RobotModel
+from excite.trajectory._kernels import fourier_states
 from excite.trajectory.fourier import Amplitudes, TrajectorySpec
 
 Array = NDArray[np.float64]
-Criterion = Literal["paper", "cond", "logdet"]
-CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet")
+Criterion = Literal["paper", "cond", "logdet", "noise"]
+CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet", "noise")
+# 'noise' is this function of the singular values of the noise-weighted, column-scaled Y_L
+# (excite.excitation.weighting): D-optimality of the weighted estimator's information (measured
+# against eq. 8 and A-optimality of the same matrix, in BENCHMARKS.md).
+NOISE_FUNCTION = "logdet"
 # Below this ratio sigma_min/sigma_max the Gram route (eigenvalues of Y^T Y) loses more than
 # ~1e-9 relative accuracy: use an SVD of Y instead (and U diag(F') V^T for the gradient).
 _GRAM_RATIO = 3e-4
@@ -45,6 +51,7 @@ class ObjectiveReport:
 
 def _criterion_value(name: str, sv: Array) -> Array:
     """Criterion ``name`` at singular values sv (..., r), descending along the last axis: (...)."""
+    name = NOISE_FUNCTION if name == "noise" else name
     s_max, s_min = sv[..., 0], sv[..., -1]
     if name == "paper":
         return s_max / s_min + 1.0 / s_min
@@ -58,6 +65,7 @@ def _criterion_value(name: str, sv: Array) -> Array:
 def _criterion(name: str, sv: Array) -> tuple[float, Array]:
     """Value and derivative dF/dsigma of criterion ``name`` at singular values sv (descending)."""
     value = float(_criterion_value(name, sv))
+    name = NOISE_FUNCTION if name == "noise" else name
     s_max, s_min = sv[0], sv[-1]
     if name == "logdet":
         return value, -2.0 / sv
@@ -72,10 +80,11 @@ class ExcitationObjective:
 
     model: the robot. q0: start configuration q(0), shape (n,), rad (eq. 9). per_joint: one
     amplitude set per joint (x has 2nK entries) instead of shared ones (2K). criterion: 'paper'
-    (eq. 8), 'cond', or 'logdet' (-log det Y^T Y, D-optimality). column_scale: optional (10,)
-    weights applied to Y_L's columns first (the paper's footnote 1). With a ``prior`` (see
-    :meth:`with_prior`) the criterion is taken of sqrt(eig(Y^T Y + prior)) instead of the
-    singular values of Y_L.
+    (eq. 8), 'cond', 'logdet' (-log det Y^T Y, D-optimality) or 'noise' (-log det of the
+    noise-weighted, column-scaled Y_L the estimator sees: :mod:`excite.excitation.weighting`).
+    column_scale: optional (10,) weights applied to Y_L's columns first (the paper's footnote
+    1). With a ``prior`` (see :meth:`with_prior`) the criterion is taken of
+    sqrt(eig(Y^T Y + prior)) instead of the singular values of Y_L.
     """
 
     def __init__(
@@ -100,9 +109,14 @@ class ExcitationObjective:
         if self.column_scale is not None and self.column_scale.shape != (10,):
             raise ShapeError(f"column_scale must have shape (10,), got {self.column_scale.shape}")
         self.prior: Array | None = None
+        self._unscaled_prior: Array | None = None
         ensure_warm("excite.excitation.objective", _kernels.objective_kernel)
         self._kernel_args = kernel_arrays(model)
         self._scale = np.ones(10) if self.column_scale is None else self.column_scale
+        self.weighting = NoiseWeighting.for_model(model) if criterion == "noise" else None
+        self._rows = None if self.weighting is None else RowWeights(model, self.weighting)
+        if self.weighting is not None:
+            self._scale = self._scale * self.weighting.scale
         self._basis_t = kernel_array(self.spec.basis().transpose(0, 2, 1))  # (3, 2K, N)
         n, k = model.n_joints, self.spec.n_harmonics
         self.n_variables = 2 * k * (n if per_joint else 1)
@@ -123,6 +137,13 @@ class ExcitationObjective:
             raise ShapeError(f"q0 must have shape ({self.model.n_joints},), got {other.q0.shape}")
         return other
 
+    def with_criterion(self, criterion: Criterion) -> ExcitationObjective:
+        """The same objective (start, samples, column_scale, prior) under another criterion."""
+        other = ExcitationObjective(
+            self.model, self.q0, self.spec, self.per_joint, criterion, self.column_scale
+        )
+        return other if self.prior is None else other.with_prior(self._unscaled_prior)
+
     def with_prior(self, information: ArrayLike | None) -> ExcitationObjective:
         """The same objective for the next run after runs already made: the criterion of the
         combined information Y_L^T Y_L + ``information`` (10, 10, symmetric positive
@@ -133,6 +154,11 @@ class ExcitationObjective:
         if information is None:
             other.prior = None
             return other
+        if self.weighting is not None:
+            raise InvalidValueError(
+                "criterion 'noise' does not take the information of earlier runs yet "
+                "(its units are the noise-weighted ones); use criterion 'logdet' with a prior"
+            )
         prior = np.array(information, dtype=float)
         if prior.shape != (10, 10) or not np.all(np.isfinite(prior)):
             raise ShapeError(
@@ -144,6 +170,7 @@ class ExcitationObjective:
         if np.linalg.eigvalsh(prior)[0] < -1e-9 * max(np.abs(prior).max(), 1e-300):
             raise InvalidValueError("the prior information must be positive semidefinite")
         other.prior = self._scale[:, None] * prior * self._scale  # in the scaled columns
+        other._unscaled_prior = prior
         return other
 
     def amplitudes(self, x: ArrayLike) -> Amplitudes:
@@ -161,12 +188,17 @@ class ExcitationObjective:
         return xv
 
     def _evaluate(self, x: Array) -> tuple[Array, Array, Array, Array | None, bool]:
-        """Y (10, n, N) of x and the singular values (descending), right singular vectors
-        (10, 10) and, from the SVD route only, left singular vectors (n N, 10) of the (scaled)
-        Y_L; the flag tells whether Y_L is rank deficient."""
+        """Y (10, n, N) of x (row-weighted for 'noise') and the singular values (descending),
+        right singular vectors (10, 10) and, from the SVD route only, left singular vectors
+        (n N, 10) of the (scaled) Y_L; the flag tells whether Y_L is rank deficient."""
         y, lam, vec = _kernels.objective_kernel(
             *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
         )
+        if self._rows is not None:
+            y = y * self._rows.weights(*self._states(x))[0]
+            flat = y.reshape(10, -1) * self._scale[:, None]
+            lam, vec = np.linalg.eigh(flat @ flat.T)
+            lam, vec = lam[::-1], vec[:, ::-1]
         if self.prior is not None:  # the combined information: never rank deficient
             flat = y.reshape(10, -1) * self._scale[:, None]
             lam, vec = np.linalg.eigh(flat @ flat.T + self.prior)
@@ -178,16 +210,32 @@ class ExcitationObjective:
         u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
         return y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0])
 
+    def _states(self, x: Array) -> tuple[Array, Array, Array]:
+        """q, dq, ddq (n, N) at the samples."""
+        return fourier_states(x, self._gather, self._basis_t, self.q0)  # type: ignore[no-any-return]
+
     def regressor(self, x: ArrayLike) -> Array:
         """Y_L (N*n, 10) of the trajectory with solver variables x, rows sample-major (eq. 7)."""
-        y = self._evaluate(self._check(x))[0]
+        xv = self._check(x)
+        y = _kernels.objective_kernel(
+            *self._kernel_args, xv, self._gather, self._basis_t, self.q0, self._scale
+        )[0]
         return y.transpose(2, 1, 0).reshape(-1, 10)
 
+    def weights(self, x: ArrayLike) -> Array | None:
+        """The row weights 1/sigma (N*n,) of criterion 'noise' at x (rows as in
+        :meth:`regressor`), 1/N m; None for the other criteria."""
+        if self._rows is None:
+            return None
+        return self._rows.weights(*self._states(self._check(x)))[0].T.ravel()
+
     def report(self, x: ArrayLike) -> ObjectiveReport:
-        """f, cond, sigma_min, sigma_max from an exact SVD of Y_L (slower; for results)."""
-        y = self.regressor(x)
-        if self.column_scale is not None:
-            y = y * self.column_scale
+        """f, cond, sigma_min, sigma_max from an exact SVD of the (scaled, weighted) Y_L
+        (slower; for results)."""
+        y = self.regressor(x) * self._scale
+        weights = self.weights(x)
+        if weights is not None:
+            y = y * weights[:, None]
         if self.prior is None:
             sv = np.asarray(np.linalg.svd(y, compute_uv=False), dtype=float)
         else:
@@ -211,7 +259,7 @@ class ExcitationObjective:
             raise ShapeError(
                 f"xs must be finite with shape (m, {self.n_variables}), got {np.shape(xs)}"
             )
-        if self.prior is not None:
+        if self.prior is not None or self._rows is not None:
             return np.array([self.value(row) for row in x])
         lam = _kernels.objective_eigenvalues_kernel(
             *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
@@ -235,9 +283,12 @@ class ExcitationObjective:
             weight = (weight_cols @ y.reshape(10, -1)).reshape(y.shape)
         else:  # dF/dY = U diag(F') V^T: accurate also when sigma_min is tiny
             weight = (self._scale[:, None] * ((vec * dsv) @ left.T)).reshape(y.shape)
-        bars = _kernels.objective_vjp_kernel(
-            *self._kernel_args, xv, self._gather, self._basis_t, self.q0, weight
-        )
+        if self._rows is None:
+            bars = _kernels.objective_vjp_kernel(
+                *self._kernel_args, xv, self._gather, self._basis_t, self.q0, weight
+            )
+        else:
+            bars = self._weighted_bars(xv, y, weight)
         grad_coef = sum(
             bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True)
         )  # (n, 2K)
@@ -247,6 +298,19 @@ class ExcitationObjective:
         else:
             grad = grad_coef.sum(axis=0)
         return float(f), grad
+
+    def _weighted_bars(self, x: Array, yw: Array, weight: Array) -> tuple[Array, ...]:
+        """dF/d(q, dq, ddq) (n, N each) for criterion 'noise', from dF/d(w Y) = ``weight``
+        (10, n, N) at the weighted Y ``yw``: through Y itself and through the weights w(tau')."""
+        assert self._rows is not None
+        states = self._states(x)
+        w, dw = self._rows.weights(*states)
+        bars = _kernels.objective_vjp_kernel(
+            *self._kernel_args, x, self._gather, self._basis_t, self.q0, weight * w
+        )
+        w_bar = np.einsum("cjt,cjt->jt", weight, yw) / w  # sum_c weight * Y
+        through_w = self._rows.pull_back(*states, w_bar * dw)
+        return tuple(a + b for a, b in zip(bars, through_w, strict=True))
 
 
 def warm() -> None:
@@ -266,3 +330,6 @@ def warm() -> None:
     objective.values(np.stack([x, 2 * x]))
     objective.value_and_grad(x)
     warm_torque()
+    weighted = ExcitationObjective(model, np.zeros(model.n_joints), criterion="noise")
+    weighted.value(x)
+    weighted.value_and_grad(x)

@@ -147,6 +147,10 @@ class ExcitationProblem:
         """The same problem from another start q0 (n,), sharing the set-up."""
         return self.start_at(self.objective, self.feasible, q0, self.path)
 
+    def with_criterion(self, criterion: Criterion) -> ExcitationProblem:
+        """The same problem under another criterion (same variables, constraints, prior)."""
+        return replace(self, objective=self.objective.with_criterion(criterion))
+
     def with_prior(self, information: ArrayLike | None) -> ExcitationProblem:
         """The same problem for the next run after runs already made: the criterion of the
         combined information (see :meth:`ExcitationObjective.with_prior`)."""

@@ -200,8 +200,10 @@ def design(
     solver: the :class:`SolverSettings`; keyword ``options`` override single fields of it
     (``design(model, q0, starts=2, per_joint=True)``). rng: a Generator or seed for the random
     starts (same seed, same result). initial: explicit start amplitudes instead of random ones.
-    prior: the information (10, 10) of runs already made: the next run's trajectory is then
-    designed for the combined information (see :func:`excite.estimation.prior_information`).
+    Criterion 'noise' solves from the paper criterion's optimum of each start (its own
+    landscape has more poor local optima), so it takes about twice as long. prior: the
+    information (10, 10) of runs already made: the next run's trajectory is then designed for
+    the combined information (see :func:`excite.estimation.prior_information`).
     Returns the best design over all starts.
     """
     t_start = time.perf_counter()
@@ -218,6 +220,9 @@ def design(
     )
     if not starts:
         raise InvalidValueError("initial must hold at least one start")
+    if settings.criterion == "noise":  # a rougher landscape: from the paper criterion's optima
+        paper = problem.with_criterion("paper")
+        starts = [_solve_from(paper, start, settings)[1] for start in starts]
     runs = [_solve_from(problem, start, settings) for start in starts]
     start_f = np.array([r[0] for r in runs])
     _, best, iterations, hit_cap = runs[int(np.argmin(start_f))]

@@ -1,0 +1,100 @@
+"""The 'noise' design criterion: Y_L weighted by the expected torque noise and scaled to a
+nominal payload (issue 13, item 7). Weights against pinocchio's RNEA, the value against an SVD
+in numpy, designs, and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from excite import design
+from excite.cli import main
+from excite.cli.arguments import CRITERIA as CLI_CRITERIA
+from excite.exceptions import InvalidValueError
+from excite.excitation import CRITERIA, ExcitationObjective
+from excite.excitation.weighting import RELATIVE_NOISE, NoiseWeighting
+from excite.robot import load_robot
+from excite.testing import pinocchio_inertia, to_pinocchio
+from excite.trajectory import FourierTrajectory, Limits
+
+Q0 = np.array([0.2, -0.8, 0.6, -0.4, 0.3, 0.1])
+
+
+@pytest.fixture(scope="module")
+def ur5e():
+    return load_robot("ur5e")
+
+
+@pytest.fixture(scope="module")
+def planned(ur5e):
+    """x of a paper-criterion design (the motion of a real design, not a random one)."""
+    return design(ur5e, Q0, starts=1, rng=0, limits=Limits(collisions=False)).amplitudes.vector
+
+
+def test_the_cli_offers_every_criterion():
+    assert CLI_CRITERIA == CRITERIA
+    assert "noise" in CRITERIA
+
+
+def test_weights_are_one_over_the_expected_noise_of_pinocchios_torques(ur5e, planned):
+    pin = pytest.importorskip("pinocchio")
+    objective = ExcitationObjective(ur5e, Q0, criterion="noise")
+    weighting = objective.weighting
+    assert weighting is not None
+    pm = to_pinocchio(ur5e)
+    last = pm.njoints - 1
+    pm.inertias[last] = pm.inertias[last] + pinocchio_inertia(weighting.payload)
+    data = pm.createData()
+    trajectory = FourierTrajectory(objective.spec, Q0, objective.amplitudes(planned))
+    q, dq, ddq = trajectory.samples()
+    tau = np.array([pin.rnea(pm, data, *s) for s in zip(q, dq, ddq, strict=True)])  # (N, n)
+    sigma = np.sqrt(weighting.floor**2 + (RELATIVE_NOISE * tau) ** 2)
+    np.testing.assert_allclose(objective.weights(planned), (1.0 / sigma).ravel(), rtol=1e-9)
+    # the wrist's samples weigh far more than the shoulder's (the reason for the criterion)
+    w = objective.weights(planned).reshape(-1, 6)
+    assert np.median(w[:, 5]) > 20 * np.median(w[:, 1])
+
+
+def test_value_is_minus_log_det_of_the_weighted_scaled_regressor(ur5e, planned):
+    objective = ExcitationObjective(ur5e, Q0, criterion="noise")
+    y = objective.regressor(planned) * objective.weights(planned)[:, None]
+    scaled = y * objective.weighting.scale
+    expected = -2.0 * np.sum(np.log(np.linalg.svd(scaled, compute_uv=False)))
+    assert objective.value(planned) == pytest.approx(expected, rel=1e-10)
+    assert objective.report(planned).f == pytest.approx(expected, rel=1e-12)
+    assert objective.values(np.stack([planned, 0.5 * planned]))[0] == objective.value(planned)
+    # not the unweighted criterion under another name
+    plain = ExcitationObjective(ur5e, Q0, criterion="logdet")
+    assert abs(plain.value(planned) - expected) > 1.0
+
+
+def test_nominal_payload_and_floor_follow_the_robot(ur5e):
+    weighting = NoiseWeighting.for_model(ur5e)
+    assert weighting.payload[9] == pytest.approx(0.5 * ur5e.rated_payload)
+    np.testing.assert_allclose(weighting.floor, RELATIVE_NOISE * 1e-3 * ur5e.tau_max)
+    assert np.all(weighting.scale > 0) and weighting.scale[9] == weighting.payload[9]
+
+
+def test_noise_design_improves_its_criterion_over_the_paper_design(ur5e):
+    limits = Limits(collisions=False)
+    paper = design(ur5e, Q0, starts=2, rng=4, limits=limits)
+    noise = design(ur5e, Q0, starts=2, rng=4, limits=limits, criterion="noise")
+    assert noise.status == "ok" and noise.check.ok
+    objective = ExcitationObjective(ur5e, Q0, criterion="noise")
+    assert noise.f == pytest.approx(objective.report(noise.amplitudes.vector).f, rel=1e-12)
+    assert noise.f < objective.value(paper.amplitudes.vector) - 0.01
+
+
+def test_noise_criterion_refuses_a_prior(ur5e):
+    with pytest.raises(InvalidValueError, match="criterion 'noise' does not take"):
+        ExcitationObjective(ur5e, Q0, criterion="noise").with_prior(np.eye(10))
+
+
+def test_cli_design_with_the_noise_criterion(capsys):
+    q0 = ",".join(str(v) for v in Q0)
+    args = ["design", "--q0", q0, "--starts", "1", "--no-collisions", "--criterion", "noise"]
+    assert main([*args, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "ok" and np.isfinite(out["f"])
