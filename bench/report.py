@@ -30,6 +30,7 @@ NAMES = (
     "bench_logs",
     "bench_safety",
     "bench_coal",
+    "bench_identification",
 )
 # the benchmarks the rows of the README's headline table come from (its targets line: all NAMES)
 HEADLINE_NAMES = (
@@ -325,6 +326,45 @@ def logs(r: dict[str, Any]) -> dict[str, str]:
     return {"bench_logs": table("\n".join(rows))}
 
 
+IDENTIFICATION_HEAD = "trajectories | samples | paper metric | mass | COM | inertia about the COM"
+IDENTIFICATION_KINDS = {
+    "planned": "planned (shipped model)",
+    "paper": "designed, paper criterion (eq. 8)",
+    "noise": "designed, criterion 'noise'",
+}
+
+
+def identification(r: dict[str, Any]) -> dict[str, str]:
+    rows = [IDENTIFICATION_HEAD]
+    for kind, label in IDENTIFICATION_KINDS.items():
+        for rate, e in r["errors"][kind].items():
+            cells = [
+                f"{g(e[m]['median'], 3)}{unit} (p90 {g(e[m]['p90'], 3)})"
+                for m, unit in (
+                    ("paper_pct", " %"),
+                    ("mass_pct", " %"),
+                    ("com_mm", " mm"),
+                    ("inertia_com_pct", " %"),
+                )
+            ]
+            rows.append(f"{label} | {rate} | " + " | ".join(cells))
+    ratio = r["noise_over_paper"]
+    lines = [
+        f"{rate}: paper metric {g(v['paper_pct'], 3)}, mass {g(v['mass_pct'], 3)}, "
+        f"COM {g(v['com_mm'], 3)}, inertia {g(v['inertia_com_pct'], 3)}"
+        for rate, v in ratio.items()
+    ]
+    d = r["design_s"]
+    return {
+        "bench_identification": table("\n".join(rows))
+        + f"\n\nMedians (p90) over {r['n_q0']} q0 x {r['draws']} draws. Criterion 'noise' "
+        "against the paper's, median over q0 of the ratio of their median errors: "
+        + "; ".join(lines)
+        + f". Design time per q0 (2 starts), median: paper {g(d['paper']['median'], 3)} s, "
+        f"noise {g(d['noise']['median'], 3)} s."
+    }
+
+
 def headline(docs: dict[str, dict[str, Any]]) -> str:
     reg, des, dat, onl, est = (docs[n]["results"] for n in HEADLINE_NAMES)
     us, peer_us = (reg["timings"][k]["median_us"] for k in ("design_objective", "pinocchio+svd"))
@@ -359,7 +399,11 @@ def headline(docs: dict[str, dict[str, Any]]) -> str:
 
 
 RENDER = dict(
-    zip(NAMES, (regressor, design, dataset, online, estimation, logs, safety, coal), strict=True)
+    zip(
+        NAMES,
+        (regressor, design, dataset, online, estimation, logs, safety, coal, identification),
+        strict=True,
+    )
 )
 
 

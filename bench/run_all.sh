@@ -16,7 +16,7 @@ for arg in "$@"; do [[ $arg == --quick ]] && quick=1; done
 n=$((quick ? 200 : 2000))
 data=data/ur5e-$n-seed0.sqlite
 excite dataset --robot ur5e -n "$n" --seed 0 --region paper --out "$data"
-for name in regressor design safety coal dataset online estimation logs; do
+for name in regressor design safety coal dataset online estimation identification logs; do
     extra=()
     [[ $name == online || $name == estimation ]] && extra=(--data "$data")
     python "bench/bench_$name.py" "$@" "${extra[@]}"

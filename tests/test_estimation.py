@@ -35,7 +35,7 @@ from excite.estimation import (
     simulate_torques,
     write_log,
 )
-from excite.estimation.estimators import PHI_NAMES
+from excite.estimation.estimators import PHI_NAMES, CompressedColumns
 from excite.exceptions import EstimationError, InvalidValueError, LogError, ShapeError
 from excite.rigid_body import InertialParameters, consistency_violations, pseudo_inertia
 
@@ -893,3 +893,36 @@ def test_payload_error_without_a_positive_mass_and_bad_shapes():
         payload_error(true[:9], true)
     with pytest.raises(InvalidValueError, match="phi_true contains NaN"):
         payload_error(true, np.full(10, np.nan))
+
+
+def test_compressed_columns_equal_scipy_sparse_csc(rng):
+    """The SDP's matrices reach Clarabel in the layout scipy.sparse.csc_matrix gives."""
+    from scipy import sparse
+
+    for shape in ((10, 10), (7, 12), (1, 3)):
+        dense = rng.normal(size=shape) * (rng.random(shape) < 0.4)
+        ours, theirs = CompressedColumns(dense), sparse.csc_matrix(dense)
+        theirs.sort_indices()
+        assert ours.shape == theirs.shape and ours.nnz == theirs.nnz
+        np.testing.assert_array_equal(ours.indptr, theirs.indptr)
+        np.testing.assert_array_equal(ours.indices, theirs.indices)
+        np.testing.assert_array_equal(ours.data, theirs.data)
+
+
+def test_an_lmi_estimate_imports_no_scipy_sparse():
+    """A fresh `excite estimate` pays for what it imports: scipy.sparse alone took ~0.5 s."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from excite.estimation import estimate_payload\n"
+        "rng = np.random.default_rng(0)\n"
+        "y = rng.normal(size=(60, 10))\n"
+        "phi = np.array([1e-3, 0, 0, 1e-3, 0, 1e-3, 0, 0, 0, 1.0])\n"
+        "est = estimate_payload(y, y @ phi + rng.normal(size=60), method='lmi')\n"
+        "assert est.status in ('ok', 'optimal_inaccurate'), est.status\n"
+        "print('clarabel' in sys.modules, 'scipy.sparse' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True False"  # the SDP was solved, without scipy.sparse

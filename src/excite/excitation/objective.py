@@ -29,8 +29,9 @@ Array = NDArray[np.float64]
 Criterion = Literal["paper", "cond", "logdet", "noise"]
 CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet", "noise")
 # 'noise' is this function of the singular values of the noise-weighted, column-scaled Y_L
-# (excite.excitation.weighting): D-optimality of the weighted estimator's information (measured
-# against eq. 8 and A-optimality of the same matrix, in BENCHMARKS.md).
+# (excite.excitation.weighting): D-optimality of the weighted estimator's information (eq. 8 and
+# A-optimality of the same matrix predicted no smaller errors; bench/bench_identification.py
+# measures it against eq. 8).
 NOISE_FUNCTION = "logdet"
 # Below this ratio sigma_min/sigma_max the Gram route (eigenvalues of Y^T Y) loses more than
 # ~1e-9 relative accuracy: use an SVD of Y instead (and U diag(F') V^T for the gradient).

@@ -1,0 +1,146 @@
+"""Inertia-grade identification (issue 13): the noise-aware estimate's errors on the shipped
+planner's trajectories, and the design criteria against each other on the same estimator.
+
+UR5e, the 2 kg box of 0.10 x 0.08 x 0.12 m with its COM at (10, -20, 60) mm, paper noise (1 %
+of |tau'| per sample and joint on the measured torque). 40 starts (``--quick``: 4) drawn by the
+shipped planner (``Planner.random_start``, seed below: where the arm can rest under the safety
+defaults, in the model's training region). From each q0 three trajectories:
+
+- planned: ``Planner.load().plan(q0)`` (the shipped model, no budget);
+- paper: ``design(model, q0, starts=2, rng=i)``, the paper's criterion (eq. 8);
+- noise: the same with ``criterion="noise"`` (excite.excitation.weighting).
+
+Each is measured at Table I's 100 samples at 25 Hz and at 500 Hz over the same 4 s (2000
+samples, q, dq and ddq given), 5 noise draws each (the same generator seeds for the three
+trajectories), and estimated by the default noise-aware estimator (``estimate_noise_aware``:
+the noise model a_j + b_j |tau| fitted from the residuals, three FGLS iterations, the
+pseudo-inertia LMI). Errors by ``payload_error``; the medians over all q0 x draws. The solve
+time is the wall time of each 500 Hz estimate (one BLAS thread).
+
+    python bench/bench_identification.py [--quick] [--allow-dirty] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import _common
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from excite import Planner, design
+from excite.dynamics import payload_regressor
+from excite.estimation import NoiseModel, payload_error, simulate_torques
+from excite.estimation.noise import ArrayRows, estimate_noise_aware
+from excite.rigid_body import InertialParameters, consistency_violations
+from excite.robot import load_robot
+
+SEED = 2026
+DRAWS = 5
+RATES = {"25 Hz (100 samples)": None, "500 Hz (2000 samples)": 500.0}
+BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
+NOISE = NoiseModel("paper", 0.01)
+METRICS = ("paper_pct", "mass_pct", "com_mm", "inertia_com_pct")
+
+
+def errors(model, trajectory, rate, draw_seed: int) -> tuple[list[list[float]], list[float], int]:
+    """[paper %, mass %, COM mm, inertia %] per draw, solve times (s), impossible estimates."""
+    if rate is None:
+        q, dq, ddq = trajectory.samples()
+    else:
+        _, q, dq, ddq = trajectory.resample(rate)
+    y = payload_regressor(model, q, dq, ddq)
+    rng = np.random.default_rng(draw_seed)
+    rows, times, impossible = [], [], 0
+    for _ in range(DRAWS):
+        m = simulate_torques(model, BOX, q, dq, ddq, NOISE, rng)
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            est, _ = estimate_noise_aware(ArrayRows(y, m.load, np.abs(m.measured)))
+        times.append(time.perf_counter() - t0)
+        impossible += bool(consistency_violations(est.phi, tol=1e-6))
+        e = payload_error(est.phi, BOX.to_phi())
+        rows.append([100 * e.paper, e.mass_pct, e.com_mm, e.inertia_com_pct])
+    return rows, times, impossible
+
+
+def main() -> int:
+    args = _common.parser(__doc__).parse_args()
+    run = _common.Run("bench_identification", args, "numpy", "scipy", "clarabel")
+    threadpool_limits(1)
+    n_q0 = 4 if args.quick else 40
+    model = load_robot("ur5e")
+    planner = Planner.load(robot=model)
+    rng = np.random.default_rng(SEED)
+    q0s = [planner.random_start(rng) for _ in range(n_q0)]
+    kinds = ("planned", "paper", "noise")
+    found = {k: {r: [] for r in RATES} for k in kinds}
+    solve_s: list[float] = []
+    impossible = 0
+    design_s = {"paper": [], "noise": []}
+    for i, q0 in enumerate(q0s):
+        trajectories = {"planned": planner.plan(q0)}
+        for criterion in ("paper", "noise"):
+            t0 = time.perf_counter()
+            trajectories[criterion] = design(
+                model, q0, starts=2, rng=i, criterion=criterion
+            ).trajectory
+            design_s[criterion].append(time.perf_counter() - t0)
+        for kind, trajectory in trajectories.items():
+            for name, rate in RATES.items():
+                rows, times, bad = errors(model, trajectory, rate, 1000 + i)
+                found[kind][name].extend(rows)
+                impossible += bad
+                if rate is not None:
+                    solve_s.extend(times)
+        print(f"{i + 1}/{n_q0}", flush=True)
+    results: dict = {"errors": {}, "impossible": impossible, "n_q0": n_q0, "draws": DRAWS}
+    for kind in kinds:
+        results["errors"][kind] = {}
+        for name in RATES:
+            a = np.array(found[kind][name])
+            results["errors"][kind][name] = {
+                m: {"median": _common.pct(a[:, j], 50), "p90": _common.pct(a[:, j], 90)}
+                for j, m in enumerate(METRICS)
+            }
+    results["solve_s_500hz"] = _common.stats(solve_s)
+    results["design_s"] = {k: _common.stats(v) for k, v in design_s.items()}
+    results["noise_over_paper"] = {  # median of per-q0 ratios of the per-q0 medians
+        name: {m: _ratio(found, name, j, n_q0) for j, m in enumerate(METRICS)} for name in RATES
+    }
+    low, high = (results["errors"]["planned"][n] for n in RATES)
+    med = {m: low[m]["median"] for m in METRICS}
+    targets = [
+        _common.target(
+            "planned, 25 Hz: paper metric / mass (%), COM (mm), inertia about the COM (%), medians",
+            [med[m] for m in METRICS],
+            "<=",
+            [0.10, 0.1, 0.15, 6.0],
+        ),
+        _common.target(
+            "planned, 500 Hz with q, dq, ddq: inertia about the COM (%), median",
+            high["inertia_com_pct"]["median"],
+            "<=",
+            0.6,
+        ),
+        _common.target("physically impossible estimates", impossible, "==", 0),
+        _common.target(
+            "solve time of 2000 samples (ms), median",
+            1e3 * results["solve_s_500hz"]["median"],
+            "<=",
+            50,
+        ),
+    ]
+    return run.write({"n_q0": n_q0, "draws": DRAWS, "seed": SEED}, results, targets)
+
+
+def _ratio(found: dict, rate: str, j: int, n_q0: int) -> float:
+    """Median over q0 of (noise design's median error) / (paper design's), metric j."""
+    per = {k: np.array(found[k][rate])[:, j].reshape(n_q0, DRAWS) for k in ("noise", "paper")}
+    return float(np.median(np.median(per["noise"], 1) / np.median(per["paper"], 1)))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
