@@ -15,7 +15,11 @@ samples, q, dq and ddq given), 5 noise draws each (the same generator seeds for 
 trajectories), and estimated by the default noise-aware estimator (``estimate_noise_aware``:
 the noise model a_j + b_j |tau| fitted from the residuals, three FGLS iterations, the
 pseudo-inertia LMI). Errors by ``payload_error``; the medians over all q0 x draws. The solve
-time is the wall time of each 500 Hz estimate (one BLAS thread).
+time is the wall time of each 500 Hz estimate (one BLAS thread). Coverage: the planned
+trajectories of the first 25 q0 at 25 Hz, 40 draws each (1000 estimates, ``--quick``: 4 x 10):
+how often each 95 % interval of the estimate (``est.uncertainty``: mass, the 3 COM components,
+the 6 entries of the inertia about the COM) holds the truth; per quantity the mean over its
+components, and the lowest component.
 
     python bench/bench_identification.py [--quick] [--allow-dirty] [--out FILE]
 """
@@ -42,6 +46,34 @@ RATES = {"25 Hz (100 samples)": None, "500 Hz (2000 samples)": 500.0}
 BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
 NOISE = NoiseModel("paper", 0.01)
 METRICS = ("paper_pct", "mass_pct", "com_mm", "inertia_com_pct")
+COVERAGE_Q0, COVERAGE_DRAWS = 25, 40
+UPPER = np.triu_indices(3)  # the 6 entries of a symmetric 3 x 3
+
+
+def coverage(model, trajectories: list, draws: int, seed: int) -> dict:
+    """Share of estimates whose 95 % intervals hold the truth, per quantity: mean and lowest
+    over its components."""
+    truth = {"mass": np.array([BOX.mass]), "com": BOX.com, "inertia_com": BOX.inertia_com[UPPER]}
+    hits: dict[str, list] = {k: [] for k in truth}
+    rng = np.random.default_rng(seed)
+    for trajectory in trajectories:
+        q, dq, ddq = trajectory.samples()
+        y = payload_regressor(model, q, dq, ddq)
+        for _ in range(draws):
+            m = simulate_torques(model, BOX, q, dq, ddq, NOISE, rng)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                est, _ = estimate_noise_aware(ArrayRows(y, m.load, np.abs(m.measured)))
+            for name, value in truth.items():
+                spread = getattr(est.uncertainty, name)
+                low, high = (np.atleast_2d(a)[UPPER] if name == "inertia_com" else
+                             np.atleast_1d(a) for a in (spread.low, spread.high))  # fmt: skip
+                hits[name].append((low <= value) & (value <= high))
+    rates = {k: np.mean(v, axis=0) for k, v in hits.items()}
+    n = len(trajectories) * draws
+    return {
+        k: {"mean": float(r.mean()), "lowest": float(r.min()), "n": n} for k, r in rates.items()
+    }
 
 
 def errors(model, trajectory, rate, draw_seed: int) -> tuple[list[list[float]], list[float], int]:
@@ -80,6 +112,7 @@ def main() -> int:
     solve_s: list[float] = []
     impossible = 0
     design_s = {"paper": [], "noise": []}
+    planned: list = []
     for i, q0 in enumerate(q0s):
         trajectories = {"planned": planner.plan(q0)}
         for criterion in ("paper", "noise"):
@@ -95,8 +128,12 @@ def main() -> int:
                 impossible += bad
                 if rate is not None:
                     solve_s.extend(times)
+        planned.append(trajectories["planned"])
         print(f"{i + 1}/{n_q0}", flush=True)
+    cover_q0, cover_draws = (4, 10) if args.quick else (COVERAGE_Q0, COVERAGE_DRAWS)
+    covered = coverage(model, planned[:cover_q0], cover_draws, SEED + 1)
     results: dict = {"errors": {}, "impossible": impossible, "n_q0": n_q0, "draws": DRAWS}
+    results["coverage_95"] = covered
     for kind in kinds:
         results["errors"][kind] = {}
         for name in RATES:
@@ -126,6 +163,18 @@ def main() -> int:
             0.6,
         ),
         _common.target("physically impossible estimates", impossible, "==", 0),
+        _common.target(
+            "95 % intervals: coverage of mass / COM / inertia about the COM (at least)",
+            [c["mean"] for c in covered.values()],
+            ">=",
+            [0.92] * 3,
+        ),
+        _common.target(
+            "95 % intervals: coverage of mass / COM / inertia about the COM (at most)",
+            [c["mean"] for c in covered.values()],
+            "<=",
+            [0.98] * 3,
+        ),
         _common.target(
             "solve time of 2000 samples (ms), median",
             1e3 * results["solve_s_500hz"]["median"],

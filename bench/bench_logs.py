@@ -6,12 +6,14 @@ UR5e, the shipped planner's trajectory from a random start where the arm can res
 per sample and joint), sampled at 500 Hz over whole periods: t = arange(count) / 500. Two
 formats of ``write_log``: positions only (t, q, tau: the estimator differentiates q) at about
 40 and 200 MB, and with velocities (t, q, dq, ddq, tau) at about 200 MB (``--quick``: 4 and
-20 MB); a log of 2 periods gives the fixed part (interpreter, imports, kernels). Each log is
+20 MB); a log of one period (4 s, the issue's "500 Hz log") gives the fixed part (interpreter,
+imports, kernels) and the end-to-end goal (<= 1 s, median of 5 fresh processes). Each log is
 estimated by ``excite estimate --log PATH --robot ur5e --json`` in a fresh process, timed by
 wall clock and measured by its own peak RSS (``os.wait4``); it must exit with 0 and give the
-mass within 1 % of 2 kg. The tiny log runs once first to warm the caches (not counted), then
-3 times, the others twice (``--quick``: once); wall and CPU time are the fastest run's, peak RSS
-the largest.
+mass within 1 % of 2 kg. The processes may write bytecode (an installed package has its .pyc
+files; this machine's PYTHONDONTWRITEBYTECODE is dropped for them). The one-period log runs once
+first to warm the caches (not counted), then 5 times, the others twice (``--quick``: once); wall
+and CPU time are the fastest run's, peak RSS the largest.
 
     python bench/bench_logs.py [--quick] [--allow-dirty] [--out FILE]
 """
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -40,7 +43,10 @@ RATE_HZ = 500.0
 NOISE = NoiseModel("paper", 0.01)
 MASS_TOLERANCE = 0.01  # relative
 CHUNK_PERIODS = 25  # periods simulated at a time
-TINY_PERIODS = 2
+TINY_PERIODS = 1
+TINY = "one period (4 s, 2000 rows)"
+TINY_RUNS = 5
+START_UP_GOAL_S = 1.0  # a fresh `excite estimate` of the 4 s log at 500 Hz
 MB = 1e6
 # Run argv[2:] (its stdout and stderr are the launcher's), wait for it, and write its wall time,
 # CPU time, peak RSS and exit code to argv[1] as JSON.
@@ -129,7 +135,8 @@ def estimate(exe: list[str], path: Path, tmp: Path) -> dict:
     cmd = [*exe, "estimate", "--log", str(path), "--robot", "ur5e", "--json"]
     with out.open("wb") as fo, err.open("wb") as fe:
         launcher = [sys.executable, "-I", "-S", "-c", LAUNCHER, str(report), *cmd]
-        subprocess.run(launcher, stdout=fo, stderr=fe, check=True)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        subprocess.run(launcher, stdout=fo, stderr=fe, check=True, env=env)
     measured = json.loads(report.read_text())
     code = measured["exit_code"]
     stderr = err.read_text(errors="replace").strip()
@@ -152,8 +159,8 @@ def main() -> int:
     args = _common.parser(__doc__).parse_args()
     run = _common.Run("bench_logs", args, "numpy", "scipy")
     small, big, reps = (4, 20, 1) if args.quick else (40, 200, 2)
-    logs = {  # name: (with velocities, target MB; None: the tiny log)
-        "tiny (2 periods)": (False, None),
+    logs = {  # name: (with velocities, target MB; None: the one-period log)
+        TINY: (False, None),
         f"positions only, {small} MB": (False, small),
         f"positions only, {big} MB": (False, big),
         f"with velocities, {big} MB": (True, big),
@@ -177,7 +184,7 @@ def main() -> int:
                 periods, size = make_log(states, path, target_mb * MB, velocities)
             rows = periods * states.per_period
             print(f"{name}: {size / MB:.1f} MB, {rows} rows, {periods} periods", flush=True)
-            runs = [estimate(exe, path, tmp) for _ in range(reps if target_mb else max(reps, 3))]
+            runs = [estimate(exe, path, tmp) for _ in range(reps if target_mb else TINY_RUNS)]
             for r in runs:
                 print(f"  {r['wall_s']:.2f} s, peak RSS {r['peak_rss_mb']:.0f} MB", flush=True)
             path.unlink()
@@ -193,7 +200,8 @@ def main() -> int:
                 "ok": all(r["ok"] for r in runs),
                 "runs": runs,
             }
-    tiny = results["logs"]["tiny (2 periods)"]
+    tiny = results["logs"][TINY]
+    tiny["wall_median_s"] = float(np.median([r["wall_s"] for r in tiny["runs"]]))
     for entry in results["logs"].values():  # the length-dependent part, start-up subtracted
         extra_rows = entry["rows"] - tiny["rows"]
         net = (entry["wall_s"] - tiny["wall_s"]) / extra_rows if extra_rows else float("nan")
@@ -217,7 +225,7 @@ def main() -> int:
 def targets(logs: dict, small: int, big: int) -> list[dict]:
     t = _common.target
     small_log, big_log = logs[f"positions only, {small} MB"], logs[f"positions only, {big} MB"]
-    velocities = logs[f"with velocities, {big} MB"]
+    velocities, tiny = logs[f"with velocities, {big} MB"], logs[TINY]
     failed = [name for name, entry in logs.items() if not entry["ok"]]
 
     def memory(what: str, entry: dict) -> dict:
@@ -228,6 +236,13 @@ def targets(logs: dict, small: int, big: int) -> list[dict]:
     rates = big_log["s_per_million_rows"], small_log["s_per_million_rows"]
     ratio = rates[0] / rates[1] if min(rates) > 0 else float("nan")  # noise above the signal
     return [
+        t(
+            "a fresh `excite estimate` of one 4 s period at 500 Hz, end to end (s), median",
+            tiny["wall_median_s"],
+            "<=",
+            START_UP_GOAL_S,
+            f"{len(tiny['runs'])} runs, fastest {tiny['wall_s']:.2f} s",
+        ),
         memory("position-only log", big_log),
         memory("log with velocities", velocities),
         t(
@@ -235,7 +250,7 @@ def targets(logs: dict, small: int, big: int) -> list[dict]:
             ratio,
             "<=",
             1.3,
-            f"{rates[0]:.1f} / {rates[1]:.1f} s per million rows, the tiny log's wall time and "
+            f"{rates[0]:.1f} / {rates[1]:.1f} s per million rows, the one-period log's wall time and "
             "rows subtracted" + ("; one is not positive: no ratio" if math.isnan(ratio) else ""),
         ),
         t(

@@ -128,7 +128,7 @@ ESTIMATION_COLUMNS = [  # key, scale, format, unit
     ("impossible_pct", 1, ".0f", " %"),
 ]
 LOGS_HEAD = (
-    "log | file: | rows: | peak RSS: | peak / file: | peak above the tiny log's / file: | wall: | "
+    "log | file: | rows: | peak RSS: | peak / file: | peak above the one-period log's / file: | wall: | "
     "per million rows (start-up subtracted): | exit 0, mass within 1 %:"
 )
 HEADLINE = """\
@@ -316,7 +316,10 @@ def coal(r: dict[str, Any]) -> dict[str, str]:
 def logs(r: dict[str, Any]) -> dict[str, str]:
     rows = [LOGS_HEAD]
     for name, e in r["logs"].items():
-        rate, extra = e["s_per_million_rows"], e["extra_rss_over_file"]  # rate None: tiny log
+        rate, extra = (
+            e["s_per_million_rows"],
+            e["extra_rss_over_file"],
+        )  # rate None: the one-period log
         rows.append(
             f"{name} | {e['file_mb']:.1f} MB | {e['rows']:,} | {e['peak_rss_mb']:.0f} MB | "
             f"**{e['peak_over_file']:.2f}x** | {'' if rate is None else f'{extra:.2f}x'} | "
@@ -354,14 +357,20 @@ def identification(r: dict[str, Any]) -> dict[str, str]:
         f"COM {g(v['com_mm'], 3)}, inertia {g(v['inertia_com_pct'], 3)}"
         for rate, v in ratio.items()
     ]
-    d = r["design_s"]
+    d, cover = r["design_s"], r["coverage_95"]
+    covered = ", ".join(
+        f"{name} {100 * c['mean']:.1f} % (lowest component {100 * c['lowest']:.1f} %)"
+        for name, c in (("mass", cover["mass"]), ("COM", cover["com"]),
+                        ("inertia about the COM", cover["inertia_com"]))
+    )  # fmt: skip
     return {
         "bench_identification": table("\n".join(rows))
         + f"\n\nMedians (p90) over {r['n_q0']} q0 x {r['draws']} draws. Criterion 'noise' "
         "against the paper's, median over q0 of the ratio of their median errors: "
         + "; ".join(lines)
         + f". Design time per q0 (2 starts), median: paper {g(d['paper']['median'], 3)} s, "
-        f"noise {g(d['noise']['median'], 3)} s."
+        f"noise {g(d['noise']['median'], 3)} s. The 95 % intervals held the truth in "
+        f"{cover['mass']['n']} planned 25 Hz estimates: {covered}."
     }
 
 
