@@ -21,13 +21,24 @@ how often each 95 % interval of the estimate (``est.uncertainty``: mass, the 3 C
 the 6 entries of the inertia about the COM) holds the truth; per quantity the mean over its
 components, and the lowest component.
 
+From logs (``simulate_log`` at 500 Hz, one period, ``estimate_from_logs`` as ``excite estimate``
+runs it), the planned trajectories of the first 10 q0 (``--quick``: 2), 3 draws each: a clean
+log (the reference); the same with viscous + Coulomb friction (2.0 .. 0.5 N m s/rad, 3.0 .. 1.0
+N m over the joints) estimated with ``friction="viscous+coulomb"`` (goal: every median error
+within 1.3x the clean log's) and without it (goal: flagged by the model check); the clean log
+estimated with link masses 5 % off the robot's (goal: flagged); the clean log's positions only
+(the estimator differentiates q; goal: inertia <= 3 %).
+
     python bench/bench_identification.py [--quick] [--allow-dirty] [--out FILE]
 """
 
 from __future__ import annotations
 
+import dataclasses
+import tempfile
 import time
 import warnings
+from pathlib import Path
 
 import _common
 import numpy as np
@@ -35,7 +46,16 @@ from threadpoolctl import threadpool_limits
 
 from excite import Planner, design
 from excite.dynamics import payload_regressor
-from excite.estimation import NoiseModel, payload_error, simulate_torques
+from excite.estimation import (
+    Friction,
+    NoiseModel,
+    estimate_from_logs,
+    payload_error,
+    read_log,
+    simulate_log,
+    simulate_torques,
+    write_log,
+)
 from excite.estimation.noise import ArrayRows, estimate_noise_aware
 from excite.rigid_body import InertialParameters, consistency_violations
 from excite.robot import load_robot
@@ -47,6 +67,9 @@ BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
 NOISE = NoiseModel("paper", 0.01)
 METRICS = ("paper_pct", "mass_pct", "com_mm", "inertia_com_pct")
 COVERAGE_Q0, COVERAGE_DRAWS = 25, 40
+LOG_Q0, LOG_DRAWS, LOG_RATE = 10, 3, 500.0
+FRICTION = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
+FLAG = "do not fit the model"  # the model check's warning
 UPPER = np.triu_indices(3)  # the 6 entries of a symmetric 3 x 3
 
 
@@ -98,6 +121,54 @@ def errors(model, trajectory, rate, draw_seed: int) -> tuple[list[list[float]], 
     return rows, times, impossible
 
 
+def from_logs(model, trajectories: list, draws: int, seed: int) -> dict:
+    """Errors [paper %, mass %, COM mm, inertia %] per case, and how often the model check
+    flagged each case, over the trajectories x draws."""
+    heavier = dataclasses.replace(model, link_phi=model.link_phi * 1.05)
+    cases = ("clean", "friction, modelled", "friction, not modelled", "link masses +5 %",
+             "positions only")  # fmt: skip
+    found: dict[str, list] = {c: [] for c in cases}
+    flagged = dict.fromkeys(cases, 0)
+    with tempfile.TemporaryDirectory(prefix="bench_identification_") as tmp:
+        k = 0
+        for trajectory in trajectories:
+            for _ in range(draws):
+                k += 1
+                clean, rough = (
+                    simulate_log(model, trajectory, BOX, Path(tmp) / f"{name}{k}.csv", LOG_RATE,
+                                 noise=NOISE, friction=f, rng=seed + k)
+                    for name, f in (("c", None), ("f", FRICTION))
+                )  # fmt: skip
+                run = read_log(clean)
+                only_q = write_log(Path(tmp) / f"q{k}.csv", run.t, run.q, run.tau, info=run.info)
+                anonymous = write_log(Path(tmp) / f"a{k}.csv", run.t, run.q, run.tau, run.dq,
+                                      run.ddq)  # fmt: skip
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    results = {
+                        "clean": estimate_from_logs(model, clean),
+                        "friction, modelled": estimate_from_logs(
+                            model, rough, friction="viscous+coulomb"
+                        ),
+                        "friction, not modelled": estimate_from_logs(model, rough),
+                        "link masses +5 %": estimate_from_logs(heavier, anonymous),
+                        "positions only": estimate_from_logs(model, only_q),
+                    }
+                for case, r in results.items():
+                    e = payload_error(r.estimate.phi, BOX.to_phi())
+                    found[case].append([100 * e.paper, e.mass_pct, e.com_mm, e.inertia_com_pct])
+                    flagged[case] += any(FLAG in w for w in r.warnings)
+    n = len(trajectories) * draws
+    return {
+        case: {
+            **{m: _common.pct(np.array(v)[:, j], 50) for j, m in enumerate(METRICS)},
+            "flagged": flagged[case],
+            "n": n,
+        }
+        for case, v in found.items()
+    }
+
+
 def main() -> int:
     args = _common.parser(__doc__).parse_args()
     run = _common.Run("bench_identification", args, "numpy", "scipy", "clarabel")
@@ -134,6 +205,8 @@ def main() -> int:
     covered = coverage(model, planned[:cover_q0], cover_draws, SEED + 1)
     results: dict = {"errors": {}, "impossible": impossible, "n_q0": n_q0, "draws": DRAWS}
     results["coverage_95"] = covered
+    log_q0 = 2 if args.quick else LOG_Q0
+    logs = results["logs"] = from_logs(model, planned[:log_q0], LOG_DRAWS, SEED + 2)
     for kind in kinds:
         results["errors"][kind] = {}
         for name in RATES:
@@ -163,6 +236,26 @@ def main() -> int:
             0.6,
         ),
         _common.target("physically impossible estimates", impossible, "==", 0),
+        _common.target(
+            "logs with friction, --friction: mass / COM / inertia median error over the "
+            "clean log's",
+            [logs["friction, modelled"][m] / logs["clean"][m] for m in METRICS[1:]],
+            "<=",
+            [1.3] * 3,
+        ),
+        _common.target(
+            "flagged by the model check: friction not modelled / link masses +5 % / clean "
+            "(of each)",
+            [logs[c]["flagged"] for c in ("friction, not modelled", "link masses +5 %", "clean")],
+            "==",
+            [logs["clean"]["n"], logs["clean"]["n"], 0],
+        ),
+        _common.target(
+            "500 Hz log with q columns only: inertia about the COM (%), median",
+            logs["positions only"]["inertia_com_pct"],
+            "<=",
+            3.0,
+        ),
         _common.target(
             "95 % intervals: coverage of mass / COM / inertia about the COM (at least)",
             [c["mean"] for c in covered.values()],

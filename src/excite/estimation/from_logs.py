@@ -122,8 +122,8 @@ def rotation_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
 class LogRows:
     """The regressor rows of a log (RegressorRows): Y_L, then per joint
     [dq, tanh(dq / FRICTION_SMOOTHING)] and an offset when friction is estimated. The noise
-    model's torque scale is |tau'| of the log, or sqrt(tau'^2 + tau_base^2) with a baseline
-    log (both logs' noise counts).
+    model's torque scale is |tau'| of the log (less an estimate's friction, when friction is
+    estimated), or sqrt(tau'^2 + tau_base^2) with a baseline log (both logs' noise counts).
 
     Rows of up to KEPT_BYTES are made once, by the numpy regressor, and kept (the estimate
     reads them several times; numpy needs no compiled kernel, whose loading would cost a fresh
@@ -136,10 +136,14 @@ class LogRows:
     friction: Friction = "none"
     baseline: JointLog | None = None
 
-    def torque_scale(self, samples: slice) -> Array:
+    def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
+        tau = self.log.tau[samples]
+        if x is not None and self.friction != "none":  # the rigid bodies' torque
+            extra = self.regressor(samples)[:, 10:] @ x[10:]
+            tau = tau - extra.reshape(tau.shape)
         if self.baseline is None:
-            return np.abs(self.log.tau[samples])
-        return np.hypot(self.log.tau[samples], self.baseline.tau[samples])
+            return np.abs(tau)
+        return np.hypot(tau, self.baseline.tau[samples])
 
     @property
     def columns(self) -> int:

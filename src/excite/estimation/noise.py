@@ -7,6 +7,11 @@ paper's noise is 1 % of |tau'|), sqrt(tau'_j^2 + tau_base,j^2) when a baseline l
 too. Either it is given (``TorqueNoise.parse("rel:0.01")``) or it is fitted: estimate, regress
 |residual| on [1, s] per joint (E|e| = sqrt(2/pi) sigma for Gaussian e), re-weight the rows by
 1/sigma^2, estimate again, a few times.
+
+When joint friction is estimated with the payload, the friction (and offset) torque of the
+current estimate is taken out of tau' first: the noise is taken to scale with the rigid bodies'
+torque (as in ``simulate_log``, where friction is a deterministic addition). Otherwise a wrist
+whose measured torque is mostly friction gets a noise model far too coarse.
 """
 
 from __future__ import annotations
@@ -149,8 +154,9 @@ class RegressorRows(Protocol):
     def tau(self) -> Array:
         """(T, n) load torques tau_L, N m."""
 
-    def torque_scale(self, samples: slice) -> Array:
-        """(len, n) torque scale s of the noise model at these samples, N m."""
+    def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
+        """(len, n) torque scale s of the noise model at these samples, N m; x: an estimate
+        (p,) whose friction terms (the columns after phi's 10) are taken out, if any."""
         ...
 
     def regressor(self, samples: slice) -> Array:
@@ -166,7 +172,7 @@ class ArrayRows:
     tau: Array
     scale: Array
 
-    def torque_scale(self, samples: slice) -> Array:
+    def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
         return self.scale[samples]
 
     def regressor(self, samples: slice) -> Array:
@@ -180,9 +186,9 @@ def _slices(rows: RegressorRows, block: int) -> Iterator[slice]:
     return (slice(start, min(start + block, count)) for start in range(0, count, block))
 
 
-def mean_scale(rows: RegressorRows, block: int = BLOCK) -> Array:
-    """(n,) the mean torque scale over all samples."""
-    total = sum(rows.torque_scale(samples).sum(axis=0) for samples in _slices(rows, block))
+def mean_scale(rows: RegressorRows, block: int = BLOCK, x: Array | None = None) -> Array:
+    """(n,) the mean torque scale over all samples (at estimate x, see ``torque_scale``)."""
+    total = sum(rows.torque_scale(samples, x).sum(axis=0) for samples in _slices(rows, block))
     return np.asarray(total, dtype=float) / len(rows.tau)
 
 
@@ -191,10 +197,12 @@ def _residual_blocks(
 ) -> Iterator[tuple[slice, Array]]:
     """(samples, tau_L - Y x) block by block, divided by the noise model's sigma if given."""
     n = rows.tau.shape[1]
-    mean = None if noise is None else mean_scale(rows, block)
+    mean = None if noise is None else mean_scale(rows, block, x)
     for samples in _slices(rows, block):
         res = rows.tau[samples] - (rows.regressor(samples) @ x).reshape(-1, n)
-        yield samples, res if noise is None else res / noise.sigma(rows.torque_scale(samples), mean)
+        if noise is not None:
+            res = res / noise.sigma(rows.torque_scale(samples, x), mean)
+        yield samples, res
 
 
 def residuals(
@@ -218,11 +226,13 @@ def weighted_system(
     noise: TorqueNoise | None,
     block: int = BLOCK,
     mean: Array | None = None,
+    x: Array | None = None,
 ) -> LeastSquares:
     """The reduced problem of the rows whitened by the noise model's sigma (None: unweighted),
-    one block of rows at a time; mean: the rows' :func:`mean_scale`, if known."""
+    one block of rows at a time; mean: the rows' :func:`mean_scale`, if known; x: the estimate
+    whose friction is taken out of the torque scale (see ``RegressorRows.torque_scale``)."""
     if noise is not None and mean is None:
-        mean = mean_scale(rows, block)
+        mean = mean_scale(rows, block, x)
 
     def whitened() -> Iterator[tuple[Array, Array]]:
         for samples in _slices(rows, block):
@@ -230,7 +240,7 @@ def weighted_system(
             if noise is None:
                 yield y, rows.tau[samples].ravel()
             else:
-                inv = (1.0 / noise.sigma(rows.torque_scale(samples), mean)).ravel()
+                inv = (1.0 / noise.sigma(rows.torque_scale(samples, x), mean)).ravel()
                 yield y * inv[:, None], rows.tau[samples].ravel() * inv
 
     return LeastSquares.from_blocks(whitened())
@@ -252,22 +262,30 @@ def estimate_noise_aware(
     Returns the estimate (residual_rms unweighted, N m) and the noise model used.
     """
     check_method(method, ellipsoid, com_box)
-    mean = mean_scale(rows)  # one pass over |tau|, shared by every weighted system below
+    x: Array | None = None  # the estimate whose friction the torque scale leaves out
+    mean = mean_scale(rows)  # one pass over |tau|, shared by the weighted systems at this x
     if not weighted:
         model = None
     elif noise is not None:
         model = noise
+        if rows.regressor(slice(0, 1)).shape[1] > 10:  # friction: its torque is not noise
+            est = solve(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box,
+                        uncertainty=False)  # fmt: skip
+            x = np.concatenate([est.phi, est.extra])
+            mean = mean_scale(rows, x=x)
     else:
         model = None
         for _ in range(iterations):
-            system = weighted_system(rows, model, mean=mean)
+            system = weighted_system(rows, model, mean=mean, x=x)
             est = solve(system, method, ellipsoid, com_box, uncertainty=False)
             x = np.concatenate([est.phi, est.extra])
+            if est.extra.size:
+                mean = mean_scale(rows, x=x)
             pairs = (
-                (res, rows.torque_scale(samples))
+                (res, rows.torque_scale(samples, x))
                 for samples, res in _residual_blocks(rows, x, None, BLOCK)
             )
             model = TorqueNoise.fit_blocks(pairs, mean, model)
-    est = solve(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box)
+    est = solve(weighted_system(rows, model, mean=mean, x=x), method, ellipsoid, com_box)
     rms = residual_rms(rows, np.concatenate([est.phi, est.extra]))
     return replace(est, residual_rms=rms), model
