@@ -357,6 +357,13 @@ def identification(r: dict[str, Any]) -> dict[str, str]:
         f"COM {g(v['com_mm'], 3)}, inertia {g(v['inertia_com_pct'], 3)}"
         for rate, v in ratio.items()
     ]
+    log_rows = ["log (500 Hz, one period), estimated | paper metric | mass | COM | inertia about "
+                "the COM | flagged by the model check"]  # fmt: skip
+    for case, e in r["logs"].items():
+        log_rows.append(
+            f"{case} | {g(e['paper_pct'], 3)} % | {g(e['mass_pct'], 3)} % | "
+            f"{g(e['com_mm'], 3)} mm | {g(e['inertia_com_pct'], 3)} % | {e['flagged']}/{e['n']}"
+        )
     d, cover = r["design_s"], r["coverage_95"]
     covered = ", ".join(
         f"{name} {100 * c['mean']:.1f} % (lowest component {100 * c['lowest']:.1f} %)"
@@ -370,7 +377,8 @@ def identification(r: dict[str, Any]) -> dict[str, str]:
         + "; ".join(lines)
         + f". Design time per q0 (2 starts), median: paper {g(d['paper']['median'], 3)} s, "
         f"noise {g(d['noise']['median'], 3)} s. The 95 % intervals held the truth in "
-        f"{cover['mass']['n']} planned 25 Hz estimates: {covered}."
+        f"{cover['mass']['n']} planned 25 Hz estimates: {covered}.\n\nFrom logs (medians):\n\n"
+        + table("\n".join(log_rows))
     }
 
 
