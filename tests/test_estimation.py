@@ -926,3 +926,11 @@ def test_an_lmi_estimate_imports_no_scipy_sparse():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "True False"  # the SDP was solved, without scipy.sparse
+
+
+def test_the_band_edges_median_equals_numpys(rng):
+    from excite.estimation.signals import _median
+
+    for n in (1, 2, 3, 4, 11, 500, 501):
+        values = rng.random(n)
+        assert _median(values) == np.median(values)

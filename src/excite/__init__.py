@@ -7,13 +7,7 @@ commands start fast; ``from excite import payload_regressor`` works as usual.
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
-
-try:
-    __version__ = version("excite")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
 
 _EXPORTS = {
     "ExciteError": "excite.exceptions",
@@ -45,7 +39,20 @@ _EXPORTS = {
 __all__ = ["__version__", *sorted(_EXPORTS)]
 
 
+def _version() -> str:
+    """The installed distribution's version (importlib.metadata: ~40 ms, so only when asked)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("excite")
+    except PackageNotFoundError:  # running from a source tree without installation
+        return "0.0.0+unknown"
+
+
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     if name in _EXPORTS:
         module = _EXPORTS[name]
         value = getattr(importlib.import_module(module), name)

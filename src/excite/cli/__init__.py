@@ -10,7 +10,6 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from excite import __version__
 from excite._files import refuse_inputs
 from excite._json import dumps
 from excite.cli.arguments import (
@@ -399,12 +398,26 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
 
 # -- the parser ---------------------------------------------------------------------------------
+class _Version(argparse.Action):
+    """``--version``: the version is looked up only when asked for (it costs every command
+    ~40 ms of importlib.metadata otherwise)."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        from excite import __version__
+
+        print(f"excite {__version__}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="excite",
         description="Exciting trajectories and payload identification for robot arms.",
     )
-    parser.add_argument("--version", action="version", version=f"excite {__version__}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (func, options) in COMMANDS.items():
         help_ = " ".join((func.__doc__ or "").split())

@@ -40,9 +40,18 @@ def band_edge(q: Array, step: float) -> float:
         power += np.abs(np.fft.rfft(centred)) ** 2
     if power.max() <= 0:
         return 0.0
-    floor = np.median(power[len(power) // 2 :])
+    floor = _median(power[len(power) // 2 :])
     above = np.flatnonzero(power > max(SIGNAL_OVER_FLOOR * floor, DYNAMIC_RANGE * power.max()))
     return float(np.fft.rfftfreq(count, step)[above[-1]])
+
+
+def _median(values: Array) -> float:
+    """np.median of a 1-d array (np.median imports numpy.ma: ~20 ms of a fresh estimate)."""
+    half = len(values) // 2
+    if len(values) % 2:
+        return float(np.partition(values, half)[half])
+    low, high = np.partition(values, [half - 1, half])[half - 1 : half + 1]
+    return 0.5 * float(low + high)
 
 
 def is_periodic(q: Array) -> bool:
