@@ -316,3 +316,19 @@ def test_cli_noise_friction_and_validate(tmp_path, ur5e, trajectory, capsys):
     assert main([*argv, "--noise", "rel:-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "noise 'rel:-1'" in err[0]
+
+
+def test_the_noise_scale_leaves_out_the_estimated_friction(tmp_path, ur5e, trajectory):
+    """With friction estimated, sigma scales with the rigid bodies' torque: |tau' - friction|."""
+    from excite.estimation.from_logs import LogRows
+
+    friction = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
+    log = read_log(_log(tmp_path, ur5e, trajectory, "s.csv", 125.0, 3, friction=friction))
+    rows = LogRows(ur5e, log, np.zeros_like(log.tau), "viscous+coulomb")
+    x = np.concatenate([BOX.to_phi(), friction.viscous, friction.coulomb])
+    every = slice(0, len(log.t))
+    np.testing.assert_allclose(rows.torque_scale(every), np.abs(log.tau))
+    rigid = np.abs(log.tau - friction.torque(log.dq))
+    np.testing.assert_allclose(rows.torque_scale(every, x), rigid, rtol=1e-9, atol=1e-9)
+    plain = LogRows(ur5e, log, np.zeros_like(log.tau))  # no friction estimated: x is ignored
+    np.testing.assert_allclose(plain.torque_scale(every, BOX.to_phi()), np.abs(log.tau))
