@@ -14,7 +14,7 @@ from excite.cli import main
 from excite.cli.arguments import CRITERIA as CLI_CRITERIA
 from excite.exceptions import InvalidValueError
 from excite.excitation import CRITERIA, ExcitationObjective
-from excite.excitation.weighting import RELATIVE_NOISE, NoiseWeighting
+from excite.excitation.weighting import FLOOR_UNLIMITED, RELATIVE_NOISE, NoiseWeighting
 from excite.robot import load_robot
 from excite.testing import pinocchio_inertia, to_pinocchio
 from excite.trajectory import FourierTrajectory, Limits
@@ -75,6 +75,9 @@ def test_nominal_payload_and_floor_follow_the_robot(ur5e):
     assert weighting.payload[9] == pytest.approx(0.5 * ur5e.rated_payload)
     np.testing.assert_allclose(weighting.floor, RELATIVE_NOISE * 1e-3 * ur5e.tau_max)
     assert np.all(weighting.scale > 0) and weighting.scale[9] == weighting.payload[9]
+    unlimited = NoiseWeighting.for_model(load_robot("puma560"))  # no effort limits, no rating
+    np.testing.assert_allclose(unlimited.floor, RELATIVE_NOISE * FLOOR_UNLIMITED)
+    assert unlimited.payload[9] == 1.0
 
 
 def test_noise_design_improves_its_criterion_over_the_paper_design(ur5e):

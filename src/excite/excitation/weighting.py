@@ -30,7 +30,8 @@ from excite.robot.model import RobotModel
 Array = NDArray[np.float64]
 RELATIVE_NOISE = 0.01  # b: the paper's 1 % of |tau'|
 FLOOR = 1e-3  # a_j / (b tau_max_j): the noise floor, relative to the joint's effort limit
-FLOOR_UNLIMITED = 1e-3  # a_j / b, N m, for a joint without a finite effort limit
+FLOOR_UNLIMITED = 0.01  # a_j / b, N m, for a joint without a finite effort limit (a UR5e
+# wrist's floor is 0.028 N m / b: weights stay below ~1e4 where a torque crosses zero)
 NOMINAL_SIZE = 0.1  # m: the nominal payload's size (its column scales: m, m r, m r^2, r = size/2)
 
 
@@ -50,8 +51,9 @@ class NoiseWeighting:
     @classmethod
     def for_model(cls, model: RobotModel) -> NoiseWeighting:
         """The weighting for ``model``: the paper's relative noise, a floor of FLOOR of each
-        effort limit, and a nominal payload of half the rated payload (1 kg if not rated), a
-        solid cube of NOMINAL_SIZE sitting on the flange (its centre half that along z)."""
+        effort limit (FLOOR_UNLIMITED N m for a joint without one, times b), and a nominal
+        payload of half the rated payload (1 kg if not rated), a solid cube of NOMINAL_SIZE
+        sitting on the flange (its centre half that along z)."""
         tau_max = np.asarray(model.tau_max, dtype=float)
         floor = RELATIVE_NOISE * np.where(np.isfinite(tau_max), FLOOR * tau_max, FLOOR_UNLIMITED)
         rated = float(model.rated_payload)
