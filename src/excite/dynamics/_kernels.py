@@ -249,7 +249,13 @@ def _bracket_left(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: igno
 def payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: ignore[no-untyped-def]
     """Y (10, n, N) for states (n, N): Y[:, :, j].T is sample j's block of Y_L."""
     jac, _, v, a, _ = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
-    n, ns = q.shape
+    return regressor_at_state(jac, v, a)
+
+
+@njit(inline="always", **_JIT)
+def regressor_at_state(jac, v, a):  # type: ignore[no-untyped-def]
+    """Y (10, n, N) from tip_state's J (6, n, N), v_n and a_n (6, N)."""
+    _, n, ns = jac.shape
     out = np.empty((10, n, ns))
     for k in range(n):
         for j in range(ns):
@@ -274,7 +280,13 @@ def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, d
     dJ_i/dq_k = crm(J_i) J_k for i < k and dg/dq_k = crm(g) J_k.
     """
     jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
-    n, ns = q.shape
+    return regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight)
+
+
+@njit(inline="always", **_JIT)
+def regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight):  # type: ignore[no-untyped-def]
+    """payload_regressor_vjp_kernel from tip_state's outputs (the forward pass done once)."""
+    n, ns = dq.shape
     jac_bar = np.empty((6, n, ns))
     a_bar = np.zeros((6, ns))
     v_bar = np.zeros((6, ns))

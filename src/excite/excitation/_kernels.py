@@ -11,7 +11,9 @@ from excite.dynamics._kernels import (
     _crm,
     _sincos,
     payload_regressor_kernel,
-    payload_regressor_vjp_kernel,
+    regressor_at_state,
+    regressor_vjp_at_state,
+    tip_state,
 )
 from excite.trajectory._kernels import fourier_states
 
@@ -22,6 +24,13 @@ def objective_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis
     (D Y)(D Y)^T with D = diag(scale): eigenvalues descending (10,), eigenvectors (10, 10)."""
     q, dq, ddq = fourier_states(x, gather, basis, q0)
     y = payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+    lam, vec = _gram_eigh(y, scale)
+    return y, lam, vec
+
+
+@njit(inline="always", **_JIT)
+def _gram_eigh(y, scale):  # type: ignore[no-untyped-def]
+    """Eigenvalues (descending) and eigenvectors of (D Y)(D Y)^T, Y (10, n, N)."""
     flat = y.reshape(10, -1)
     gram = np.empty((10, 10))
     for a in range(10):  # plain loops, not BLAS: the same bits whatever the BLAS threading
@@ -31,7 +40,26 @@ def objective_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis
                 acc += flat[a, j] * flat[b, j]
             gram[a, b] = gram[b, a] = acc * scale[a] * scale[b]
     lam, vec = np.linalg.eigh(gram)
-    return y, lam[::-1].copy(), np.ascontiguousarray(vec[:, ::-1])
+    return lam[::-1].copy(), np.ascontiguousarray(vec[:, ::-1])
+
+
+@njit(**_JIT)
+def objective_state_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale):  # type: ignore[no-untyped-def]
+    """objective_kernel's outputs and the forward pass the gradient needs again: dq, ddq
+    (n, N) and tip_state's J, g, v_n, a_n, v_<k, for :func:`objective_vjp_state_kernel`."""
+    q, dq, ddq = fourier_states(x, gather, basis, q0)
+    jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+    y = regressor_at_state(jac, v, a)
+    lam, vec = _gram_eigh(y, scale)
+    return y, lam, vec, (dq, ddq, jac, grav, v, a, v_before)
+
+
+@njit(**_JIT)
+def objective_vjp_state_kernel(state, weight):  # type: ignore[no-untyped-def]
+    """The gradients of <weight, Y> (weight (10, n, N)) with respect to q, dq, ddq, (n, N)
+    each (payload_regressor_vjp_kernel), from objective_state_kernel's forward pass."""
+    dq, ddq, jac, grav, v, a, v_before = state
+    return regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight)
 
 
 @njit(**_JIT)
@@ -47,15 +75,6 @@ def objective_eigenvalues_kernel(
             place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale
         )[1]
     return out
-
-
-@njit(**_JIT)
-def objective_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, weight):  # type: ignore[no-untyped-def]
-    """payload_regressor_vjp_kernel at the states of solver variables x."""
-    q, dq, ddq = fourier_states(x, gather, basis, q0)
-    return payload_regressor_vjp_kernel(
-        place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq, weight
-    )
 
 
 # -- joint torques of the arm with payload variants (Featherstone's RNEA) and their adjoint ------

@@ -188,13 +188,19 @@ class ExcitationObjective:
             raise ShapeError(f"x must be finite with shape ({self.n_variables},), got {xv.shape}")
         return xv
 
-    def _evaluate(self, x: Array) -> tuple[Array, Array, Array, Array | None, bool]:
+    def _evaluate(
+        self, x: Array, keep_state: bool = False
+    ) -> tuple[Array, Array, Array, Array | None, bool, tuple[Array, ...] | None]:
         """Y (10, n, N) of x (row-weighted for 'noise') and the singular values (descending),
         right singular vectors (10, 10) and, from the SVD route only, left singular vectors
-        (n N, 10) of the (scaled) Y_L; the flag tells whether Y_L is rank deficient."""
-        y, lam, vec = _kernels.objective_kernel(
-            *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
-        )
+        (n N, 10) of the (scaled) Y_L; the flag tells whether Y_L is rank deficient; with
+        ``keep_state``, the forward pass for the gradient's reverse one (else None)."""
+        args = (*self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale)
+        state = None
+        if keep_state:
+            y, lam, vec, state = _kernels.objective_state_kernel(*args)
+        else:
+            y, lam, vec = _kernels.objective_kernel(*args)
         if self._rows is not None:
             y = y * self._rows.weights(*self._states(x))[0]
             flat = y.reshape(10, -1) * self._scale[:, None]
@@ -204,12 +210,12 @@ class ExcitationObjective:
             flat = y.reshape(10, -1) * self._scale[:, None]
             lam, vec = np.linalg.eigh(flat @ flat.T + self.prior)
             lam, vec = np.maximum(lam[::-1], 1e-300), vec[:, ::-1]
-            return y, np.sqrt(lam), vec, None, False
+            return y, np.sqrt(lam), vec, None, False, state
         if lam[-1] > _GRAM_RATIO**2 * lam[0]:
-            return y, np.sqrt(lam), vec, None, False
+            return y, np.sqrt(lam), vec, None, False, state
         flat = y.reshape(10, -1) * self._scale[:, None]
         u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
-        return y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0])
+        return y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0]), state
 
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq (n, N) at the samples."""
@@ -249,7 +255,7 @@ class ExcitationObjective:
 
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
-        _, sv, _, _, deficient = self._evaluate(self._check(x))
+        _, sv, _, _, deficient, _ = self._evaluate(self._check(x))
         return np.inf if deficient else float(_criterion_value(self.criterion, sv))
 
     def values(self, xs: ArrayLike) -> Array:
@@ -275,7 +281,7 @@ class ExcitationObjective:
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""
         xv = self._check(x)
-        y, sv, vec, left, deficient = self._evaluate(xv)
+        y, sv, vec, left, deficient, state = self._evaluate(xv, keep_state=True)
         if deficient:
             return np.inf, np.zeros(self.n_variables)
         f, dsv = _criterion(self.criterion, sv)
@@ -285,11 +291,9 @@ class ExcitationObjective:
         else:  # dF/dY = U diag(F') V^T: accurate also when sigma_min is tiny
             weight = (self._scale[:, None] * ((vec * dsv) @ left.T)).reshape(y.shape)
         if self._rows is None:
-            bars = _kernels.objective_vjp_kernel(
-                *self._kernel_args, xv, self._gather, self._basis_t, self.q0, weight
-            )
+            bars = _kernels.objective_vjp_state_kernel(state, weight)
         else:
-            bars = self._weighted_bars(xv, y, weight)
+            bars = self._weighted_bars(xv, y, weight, state)
         grad_coef = sum(
             bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True)
         )  # (n, 2K)
@@ -300,15 +304,16 @@ class ExcitationObjective:
             grad = grad_coef.sum(axis=0)
         return float(f), grad
 
-    def _weighted_bars(self, x: Array, yw: Array, weight: Array) -> tuple[Array, ...]:
+    def _weighted_bars(
+        self, x: Array, yw: Array, weight: Array, state: tuple[Array, ...] | None
+    ) -> tuple[Array, ...]:
         """dF/d(q, dq, ddq) (n, N each) for criterion 'noise', from dF/d(w Y) = ``weight``
-        (10, n, N) at the weighted Y ``yw``: through Y itself and through the weights w(tau')."""
+        (10, n, N) at the weighted Y ``yw``: through Y itself and through the weights w(tau');
+        ``state``: the forward pass of :meth:`_evaluate`."""
         assert self._rows is not None
         states = self._states(x)
         w, dw = self._rows.weights(*states)
-        bars = _kernels.objective_vjp_kernel(
-            *self._kernel_args, x, self._gather, self._basis_t, self.q0, weight * w
-        )
+        bars = _kernels.objective_vjp_state_kernel(state, kernel_array(weight * w))
         w_bar = np.einsum("cjt,cjt->jt", weight, yw) / w  # sum_c weight * Y
         through_w = self._rows.pull_back(*states, w_bar * dw)
         return tuple(a + b for a, b in zip(bars, through_w, strict=True))
