@@ -51,8 +51,8 @@ class ObjectiveReport:
 
 
 def _criterion_value(name: str, sv: Array) -> Array:
-    """Criterion ``name`` at singular values sv (..., r), descending along the last axis: (...)."""
-    name = NOISE_FUNCTION if name == "noise" else name
+    """Criterion function ``name`` ('paper', 'cond' or 'logdet') at singular values sv (..., r),
+    descending along the last axis: (...)."""
     s_max, s_min = sv[..., 0], sv[..., -1]
     if name == "paper":
         return s_max / s_min + 1.0 / s_min
@@ -66,7 +66,6 @@ def _criterion_value(name: str, sv: Array) -> Array:
 def _criterion(name: str, sv: Array) -> tuple[float, Array]:
     """Value and derivative dF/dsigma of criterion ``name`` at singular values sv (descending)."""
     value = float(_criterion_value(name, sv))
-    name = NOISE_FUNCTION if name == "noise" else name
     s_max, s_min = sv[0], sv[-1]
     if name == "logdet":
         return value, -2.0 / sv
@@ -74,6 +73,23 @@ def _criterion(name: str, sv: Array) -> tuple[float, Array]:
     d[0] = 1.0 / s_min
     d[-1] = -(s_max + 1.0) / s_min**2 if name == "paper" else -s_max / s_min**2
     return value, d
+
+
+@dataclass(frozen=True, eq=False)
+class _Forward:
+    """One evaluation at x: Y (10, n, N) (row-weighted for 'noise'), the singular values
+    (descending), right singular vectors (10, 10) and, from the SVD route only, left singular
+    vectors (n N, 10) of the (scaled) Y_L, whether it is rank deficient; the kernel's forward
+    pass for the reverse one (``keep_state``) and, for 'noise', the states (q, dq, ddq) with the
+    row weights w and dw/dtau' (n, N)."""
+
+    y: Array
+    sv: Array
+    vec: Array
+    left: Array | None
+    deficient: bool
+    state: tuple[Array, ...] | None = None
+    rows: tuple[tuple[Array, Array, Array], Array, Array] | None = None
 
 
 class ExcitationObjective:
@@ -106,11 +122,11 @@ class ExcitationObjective:
             raise ShapeError(f"q0 must have shape ({model.n_joints},), got {self.q0.shape}")
         self.per_joint = per_joint
         self.criterion = criterion
+        self._function = NOISE_FUNCTION if criterion == "noise" else criterion  # of the sv
         self.column_scale = None if column_scale is None else np.asarray(column_scale, dtype=float)
         if self.column_scale is not None and self.column_scale.shape != (10,):
             raise ShapeError(f"column_scale must have shape (10,), got {self.column_scale.shape}")
         self.prior: Array | None = None
-        self._unscaled_prior: Array | None = None
         ensure_warm("excite.excitation.objective", _kernels.objective_kernel)
         self._kernel_args = kernel_arrays(model)
         self._scale = np.ones(10) if self.column_scale is None else self.column_scale
@@ -143,7 +159,9 @@ class ExcitationObjective:
         other = ExcitationObjective(
             self.model, self.q0, self.spec, self.per_joint, criterion, self.column_scale
         )
-        return other if self.prior is None else other.with_prior(self._unscaled_prior)
+        if self.prior is None:
+            return other
+        return other.with_prior(self.prior / np.outer(self._scale, self._scale))
 
     def with_prior(self, information: ArrayLike | None) -> ExcitationObjective:
         """The same objective for the next run after runs already made: the criterion of the
@@ -171,7 +189,6 @@ class ExcitationObjective:
         if np.linalg.eigvalsh(prior)[0] < -1e-9 * max(np.abs(prior).max(), 1e-300):
             raise InvalidValueError("the prior information must be positive semidefinite")
         other.prior = self._scale[:, None] * prior * self._scale  # in the scaled columns
-        other._unscaled_prior = prior
         return other
 
     def amplitudes(self, x: ArrayLike) -> Amplitudes:
@@ -188,21 +205,20 @@ class ExcitationObjective:
             raise ShapeError(f"x must be finite with shape ({self.n_variables},), got {xv.shape}")
         return xv
 
-    def _evaluate(
-        self, x: Array, keep_state: bool = False
-    ) -> tuple[Array, Array, Array, Array | None, bool, tuple[Array, ...] | None]:
-        """Y (10, n, N) of x (row-weighted for 'noise') and the singular values (descending),
-        right singular vectors (10, 10) and, from the SVD route only, left singular vectors
-        (n N, 10) of the (scaled) Y_L; the flag tells whether Y_L is rank deficient; with
-        ``keep_state``, the forward pass for the gradient's reverse one (else None)."""
+    def _evaluate(self, x: Array, keep_state: bool = False) -> _Forward:
+        """The forward pass at x (see :class:`_Forward`); ``keep_state`` keeps what the
+        gradient's reverse pass needs."""
         args = (*self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale)
-        state = None
+        state, rows = None, None
         if keep_state:
             y, lam, vec, state = _kernels.objective_state_kernel(*args)
         else:
             y, lam, vec = _kernels.objective_kernel(*args)
         if self._rows is not None:
-            y = y * self._rows.weights(*self._states(x))[0]
+            states = self._states(x)
+            w, dw = self._rows.weights(*states)
+            rows = (states, w, dw)
+            y = y * w
             flat = y.reshape(10, -1) * self._scale[:, None]
             lam, vec = np.linalg.eigh(flat @ flat.T)
             lam, vec = lam[::-1], vec[:, ::-1]
@@ -210,12 +226,12 @@ class ExcitationObjective:
             flat = y.reshape(10, -1) * self._scale[:, None]
             lam, vec = np.linalg.eigh(flat @ flat.T + self.prior)
             lam, vec = np.maximum(lam[::-1], 1e-300), vec[:, ::-1]
-            return y, np.sqrt(lam), vec, None, False, state
+            return _Forward(y, np.sqrt(lam), vec, None, False, state, rows)
         if lam[-1] > _GRAM_RATIO**2 * lam[0]:
-            return y, np.sqrt(lam), vec, None, False, state
+            return _Forward(y, np.sqrt(lam), vec, None, False, state, rows)
         flat = y.reshape(10, -1) * self._scale[:, None]
         u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
-        return y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0]), state
+        return _Forward(y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0]), state, rows)
 
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq (n, N) at the samples."""
@@ -250,13 +266,13 @@ class ExcitationObjective:
             sv = np.sqrt(np.maximum(lam, 0.0))
         if sv[0] == 0 or sv[-1] <= RANK_TOL * sv[0]:
             return ObjectiveReport(np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient")
-        f = _criterion_value(self.criterion, sv)
+        f = _criterion_value(self._function, sv)
         return ObjectiveReport(float(f), float(sv[0] / sv[-1]), float(sv[-1]), float(sv[0]), "ok")
 
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
-        _, sv, _, _, deficient, _ = self._evaluate(self._check(x))
-        return np.inf if deficient else float(_criterion_value(self.criterion, sv))
+        fw = self._evaluate(self._check(x))
+        return np.inf if fw.deficient else float(_criterion_value(self._function, fw.sv))
 
     def values(self, xs: ArrayLike) -> Array:
         """f for a batch of solver variables xs (m, n_variables): (m,), in one compiled call
@@ -273,7 +289,7 @@ class ExcitationObjective:
         )
         gram = lam[:, -1] > _GRAM_RATIO**2 * lam[:, 0]
         out = np.empty(len(x))
-        out[gram] = _criterion_value(self.criterion, np.sqrt(lam[gram]))
+        out[gram] = _criterion_value(self._function, np.sqrt(lam[gram]))
         for i in np.flatnonzero(~gram):
             out[i] = self.value(x[i])
         return out
@@ -281,19 +297,20 @@ class ExcitationObjective:
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""
         xv = self._check(x)
-        y, sv, vec, left, deficient, state = self._evaluate(xv, keep_state=True)
-        if deficient:
+        fw = self._evaluate(xv, keep_state=True)
+        y, sv, vec, left = fw.y, fw.sv, fw.vec, fw.left
+        if fw.deficient:
             return np.inf, np.zeros(self.n_variables)
-        f, dsv = _criterion(self.criterion, sv)
+        f, dsv = _criterion(self._function, sv)
         if left is None:  # dF/dY = Y V diag(F'/sigma) V^T, transposed to the (10, n N) layout
             weight_cols = self._scale[:, None] * ((vec * (dsv / sv)) @ vec.T) * self._scale
             weight = (weight_cols @ y.reshape(10, -1)).reshape(y.shape)
         else:  # dF/dY = U diag(F') V^T: accurate also when sigma_min is tiny
             weight = (self._scale[:, None] * ((vec * dsv) @ left.T)).reshape(y.shape)
-        if self._rows is None:
-            bars = _kernels.objective_vjp_state_kernel(state, weight)
+        if fw.rows is None:
+            bars = _kernels.objective_vjp_state_kernel(fw.state, weight)
         else:
-            bars = self._weighted_bars(xv, y, weight, state)
+            bars = self._weighted_bars(fw, weight)
         grad_coef = sum(
             bar @ basis.T for bar, basis in zip(bars, self._basis_t, strict=True)
         )  # (n, 2K)
@@ -304,17 +321,13 @@ class ExcitationObjective:
             grad = grad_coef.sum(axis=0)
         return float(f), grad
 
-    def _weighted_bars(
-        self, x: Array, yw: Array, weight: Array, state: tuple[Array, ...] | None
-    ) -> tuple[Array, ...]:
+    def _weighted_bars(self, fw: _Forward, weight: Array) -> tuple[Array, ...]:
         """dF/d(q, dq, ddq) (n, N each) for criterion 'noise', from dF/d(w Y) = ``weight``
-        (10, n, N) at the weighted Y ``yw``: through Y itself and through the weights w(tau');
-        ``state``: the forward pass of :meth:`_evaluate`."""
-        assert self._rows is not None
-        states = self._states(x)
-        w, dw = self._rows.weights(*states)
-        bars = _kernels.objective_vjp_state_kernel(state, kernel_array(weight * w))
-        w_bar = np.einsum("cjt,cjt->jt", weight, yw) / w  # sum_c weight * Y
+        (10, n, N) at the forward pass ``fw``: through Y itself and through the weights w(tau')."""
+        assert self._rows is not None and fw.rows is not None
+        states, w, dw = fw.rows
+        bars = _kernels.objective_vjp_state_kernel(fw.state, kernel_array(weight * w))
+        w_bar = np.einsum("cjt,cjt->jt", weight, fw.y) / w  # sum_c weight * Y
         through_w = self._rows.pull_back(*states, w_bar * dw)
         return tuple(a + b for a, b in zip(bars, through_w, strict=True))
 
