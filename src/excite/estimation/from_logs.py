@@ -139,8 +139,9 @@ class LogRows:
     def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
         tau = self.log.tau[samples]
         if x is not None and self.friction != "none":  # the rigid bodies' torque
-            extra = self.regressor(samples)[:, 10:] @ x[10:]
-            tau = tau - extra.reshape(tau.shape)
+            terms = self._friction_terms(self.log.dq[samples])
+            coefficients = x[10:].reshape(len(terms), -1)  # (terms, n), the columns' order
+            tau = tau - sum(t * c for t, c in zip(terms, coefficients, strict=True))
         if self.baseline is None:
             return np.abs(tau)
         return np.hypot(tau, self.baseline.tau[samples])
@@ -167,15 +168,21 @@ class LogRows:
         n = self.model.n_joints
         return kept[start * n : stop * n]
 
+    def _friction_terms(self, dq: Array) -> list[Array]:
+        """The friction columns' factors per joint at velocities dq (T, n): dq, tanh(dq / s)
+        and (with an offset) ones, each (T, n)."""
+        terms = [dq, np.tanh(dq / FRICTION_SMOOTHING)]
+        if self.friction.endswith("offset"):
+            terms.append(np.ones_like(dq))
+        return terms
+
     def _rows(self, samples: slice, reference: bool) -> Array:
         q, dq, ddq = (kernel_array(x[samples]) for x in (self.log.q, self.log.dq, self.log.ddq))
         y = payload_regressor(self.model, q, dq, ddq, reference=reference)
         if self.friction == "none":
             return y
         n = self.model.n_joints
-        terms = [dq, np.tanh(dq / FRICTION_SMOOTHING)]
-        if self.friction.endswith("offset"):
-            terms.append(np.ones_like(dq))
+        terms = self._friction_terms(dq)
         extra = np.zeros((len(dq), n, len(terms) * n))
         for k, term in enumerate(terms):
             extra[:, np.arange(n), k * n + np.arange(n)] = term

@@ -154,6 +154,10 @@ class RegressorRows(Protocol):
     def tau(self) -> Array:
         """(T, n) load torques tau_L, N m."""
 
+    @property
+    def columns(self) -> int:
+        """p: the unknowns per row, phi's 10 first."""
+
     def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
         """(len, n) torque scale s of the noise model at these samples, N m; x: an estimate
         (p,) whose friction terms (the columns after phi's 10) are taken out, if any."""
@@ -171,6 +175,10 @@ class ArrayRows:
     y: Array
     tau: Array
     scale: Array
+
+    @property
+    def columns(self) -> int:
+        return int(self.y.shape[1])
 
     def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
         return self.scale[samples]
@@ -268,7 +276,7 @@ def estimate_noise_aware(
         model = None
     elif noise is not None:
         model = noise
-        if rows.regressor(slice(0, 1)).shape[1] > 10:  # friction: its torque is not noise
+        if rows.columns > 10:  # friction: its torque is not noise
             est = solve(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box,
                         uncertainty=False)  # fmt: skip
             x = np.concatenate([est.phi, est.extra])
