@@ -13,7 +13,7 @@ from excite import design
 from excite.cli import main
 from excite.cli.arguments import CRITERIA as CLI_CRITERIA
 from excite.exceptions import InvalidValueError
-from excite.excitation import CRITERIA, ExcitationObjective
+from excite.excitation import CRITERIA, ExcitationObjective, build_problem
 from excite.excitation.weighting import FLOOR_UNLIMITED, RELATIVE_NOISE, NoiseWeighting
 from excite.robot import load_robot
 from excite.testing import pinocchio_inertia, to_pinocchio
@@ -38,23 +38,50 @@ def test_the_cli_offers_every_criterion():
     assert "noise" in CRITERIA
 
 
-def test_weights_are_one_over_the_expected_noise_of_pinocchios_torques(ur5e, planned):
+def _check_weights_against_pinocchio(model, q0, x) -> None:
+    """The 'noise' row weights of ``model`` at solver variables x: 1 / sqrt(a^2 + (b tau)^2)
+    with tau from pinocchio's RNEA of the arm carrying the nominal payload."""
     pin = pytest.importorskip("pinocchio")
-    objective = ExcitationObjective(ur5e, Q0, criterion="noise")
+    objective = ExcitationObjective(model, q0, criterion="noise")
     weighting = objective.weighting
     assert weighting is not None
-    pm = to_pinocchio(ur5e)
+    pm = to_pinocchio(model)
     last = pm.njoints - 1
     pm.inertias[last] = pm.inertias[last] + pinocchio_inertia(weighting.payload)
     data = pm.createData()
-    trajectory = FourierTrajectory(objective.spec, Q0, objective.amplitudes(planned))
+    trajectory = FourierTrajectory(objective.spec, q0, objective.amplitudes(x))
     q, dq, ddq = trajectory.samples()
     tau = np.array([pin.rnea(pm, data, *s) for s in zip(q, dq, ddq, strict=True)])  # (N, n)
     sigma = np.sqrt(weighting.floor**2 + (RELATIVE_NOISE * tau) ** 2)
-    np.testing.assert_allclose(objective.weights(planned), (1.0 / sigma).ravel(), rtol=1e-9)
+    np.testing.assert_allclose(objective.weights(x), (1.0 / sigma).ravel(), rtol=1e-9)
+
+
+def _random_design(model, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """q0 in the middle of the joint ranges and a random feasible x there."""
+    low, high = np.asarray(model.q_min, float), np.asarray(model.q_max, float)
+    bounded = np.isfinite(low) & np.isfinite(high)
+    q0 = np.zeros(model.n_joints)
+    q0[bounded] = 0.5 * (low[bounded] + high[bounded])
+    problem = build_problem(model, q0, limits=Limits(collisions=False, torque_limits=False))
+    return q0, problem.random_start(np.random.default_rng(seed)).vector
+
+
+def test_weights_are_one_over_the_expected_noise_of_pinocchios_torques(ur5e, planned):
+    _check_weights_against_pinocchio(ur5e, Q0, planned)
     # the wrist's samples weigh far more than the shoulder's (the reason for the criterion)
-    w = objective.weights(planned).reshape(-1, 6)
+    w = ExcitationObjective(ur5e, Q0, criterion="noise").weights(planned).reshape(-1, 6)
     assert np.median(w[:, 5]) > 20 * np.median(w[:, 1])
+
+
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+def test_weights_match_pinocchio_on_every_builtin_robot(name):
+    model = load_robot(name)  # puma560: no effort limits, no rated payload
+    _check_weights_against_pinocchio(model, *_random_design(model, 3))
+
+
+def test_weights_match_pinocchio_on_urdf_arms(arm):
+    model = arm.load()
+    _check_weights_against_pinocchio(model, *_random_design(model, 4))
 
 
 def test_value_is_minus_log_det_of_the_weighted_scaled_regressor(ur5e, planned):
