@@ -367,3 +367,37 @@ def test_report_values_match_the_svd(criterion, rng):
     # column scaling changes the value (the option is not ignored)
     plain = ExcitationObjective(model, q0, SPEC, criterion=criterion)
     assert abs(plain.value(x) - obj.value(x)) > 1e-6 * abs(obj.value(x))
+
+
+@pytest.mark.parametrize("criterion", ["paper", "cond", "logdet"])
+def test_the_one_call_gradient_gives_the_value_of_value_to_the_bit(criterion, rng):
+    """value_and_grad's fused kernel and value's kernel share the forward pass and the
+    eigensolver: the same f, so the solver never sees two values at one point."""
+    for name in ("ur5e", "puma560"):
+        q0 = random_q0(rng, name)
+        obj = ExcitationObjective(robot(name), q0, SPEC, criterion=criterion)
+        for _ in range(3):
+            x = feasible_x(name, q0, False, rng)
+            assert obj.value_and_grad(x)[0] == obj.value(x)
+
+
+def test_shared_amplitudes_give_the_states_of_equal_per_joint_ones_to_the_bit(rng):
+    """The kernel computes the shared sums once and copies them to every joint: the same bits
+    as computing them per joint."""
+    q0 = random_q0(rng, "ur5e")
+    shared = ExcitationObjective(robot("ur5e"), q0, SPEC)
+    per_joint = ExcitationObjective(robot("ur5e"), q0, SPEC, per_joint=True)
+    x = feasible_x("ur5e", q0, False, rng)
+    amp = shared.amplitudes(x)
+    x_joint = Amplitudes(np.tile(amp.A, (6, 1)), np.tile(amp.B, (6, 1))).vector
+    for a, b in zip(shared._states(x), per_joint._states(x_joint), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert shared.value(x) == per_joint.value(x_joint)
+
+
+def test_amplitudes_too_large_for_a_finite_regressor_are_refused_by_name():
+    obj = ExcitationObjective(robot("ur5e"), np.zeros(6), SPEC)
+    x = np.full(obj.n_variables, 1e200)
+    for call in (obj.value, obj.value_and_grad, lambda v: obj.values(v[None])):
+        with pytest.raises(InvalidValueError, match="not finite at these amplitudes"):
+            call(x)

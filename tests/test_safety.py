@@ -35,7 +35,9 @@ Q0_TEXT = "0.1,-0.4,0.3,0,0.2,0"
 PAPER_MODEL = Path(__file__).parent / "data" / "ur5e-knn-paper-2000.excite"
 UR10_PAYLOAD = 10.0  # kg, the UR10's rated payload (not in the URDF)
 # The paper's setting reproduces what excite computed before the safety defaults (values of
-# commit 222dd11, the last one before them): the same design and the same plans, to the bit.
+# commit 222dd11, the last one before them): the same design and the same plans, to the bit
+# until the objective's own eigensolver and fused gradient (session 9) changed the last bits of
+# f and of the solver's path; now to 1e-12 relative in f and 1e-10 in the amplitudes.
 BEFORE = {
     "design": [8.646670937410349, 0.4560068269843317, -0.22187290270026508,
                -0.0040870071946005285, 0.16302951618992725, -0.16215563048573362,
@@ -156,14 +158,20 @@ def test_a_urdf_arm_without_a_payload_says_torques_are_not_checked(ur10):
 # ------------------------------------------------------------------------------ the paper setting
 
 
+def assert_before(values: list[float], key: str) -> None:
+    """f and the amplitudes as BEFORE[key], to rounding."""
+    assert values[0] == pytest.approx(BEFORE[key][0], rel=1e-12, abs=0)
+    np.testing.assert_allclose(values[1:], BEFORE[key][1:], rtol=0, atol=1e-10)
+
+
 def test_the_paper_setting_reproduces_the_behaviour_before_the_safety_defaults(ur5e):
     res = design(ur5e, Q0, limits=Limits.paper(), starts=2, rng=0)
-    assert [res.f, *res.amplitudes.vector] == BEFORE["design"]
+    assert_before([res.f, *res.amplitudes.vector], "design")
     assert res.torque_ratio is None and res.check.minima == {}
     planner = Planner.load(PAPER_MODEL, limits=Limits.paper())
     for key, q0 in (("plan", Q0), ("plan_outside", [0.3, -1.2, 1.4, -1.8, -1.6, 0.2])):
         traj = planner.plan(q0)
-        assert [traj.f, *traj.amplitudes.vector] == BEFORE[key]
+        assert_before([traj.f, *traj.amplitudes.vector], key)
     # the defaults give another design: ddq(0) = 0 costs a little f
     safe = design(ur5e, Q0, starts=2, rng=0)
     assert safe.f > res.f and np.max(np.abs(res.trajectory.at(0.0)[2])) > 1.0
@@ -333,7 +341,7 @@ def test_cli_plan_reports_the_torque_ratio_and_takes_the_safety_options(capsys):
     code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json", "--paper", "--model", PAPER_MODEL)
     paper = json.loads(out)
     assert paper["torque_ratio"] is None
-    assert [paper["f"], *paper["A"], *paper["B"]] == BEFORE["plan"]
+    assert_before([paper["f"], *paper["A"], *paper["B"]], "plan")
     code, out, _ = run(capsys, "plan", "--q0", Q0_TEXT, "--json", "--max-payload", "9")
     assert json.loads(out)["torque_ratio"] <= 1.0
 

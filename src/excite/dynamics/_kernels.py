@@ -110,6 +110,12 @@ def _six_at(x, j):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **_JIT)
+def _row_at(x, k, j):  # type: ignore[no-untyped-def]
+    """The 6-vector x[k, :, j] of an (n, 6, N) array, as a tuple."""
+    return x[k, 0, j], x[k, 1, j], x[k, 2, j], x[k, 3, j], x[k, 4, j], x[k, 5, j]
+
+
+@njit(inline="always", **_JIT)
 def _dot6(x, y):  # type: ignore[no-untyped-def]
     return x[0] * y[0] + x[1] * y[1] + x[2] * y[2] + x[3] * y[3] + x[4] * y[4] + x[5] * y[5]
 
@@ -285,59 +291,74 @@ def payload_regressor_vjp_kernel(place_r, place_p, axes, prismatic, a0_lin, q, d
 
 @njit(inline="always", **_JIT)
 def regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight):  # type: ignore[no-untyped-def]
-    """payload_regressor_vjp_kernel from tip_state's outputs (the forward pass done once)."""
+    """payload_regressor_vjp_kernel from tip_state's outputs (the forward pass done once).
+
+    Each sample loop stores to one or two arrays and reads a few: few enough for LLVM's
+    run-time alias checks, so that every one of them vectorises."""
     n, ns = dq.shape
     jac_bar = np.empty((6, n, ns))
     a_bar = np.zeros((6, ns))
     v_bar = np.zeros((6, ns))
     for k in range(n):
-        for j in range(ns):
+        for j in range(ns):  # d<w_k, Y_k>/dJ_k through [a] and crm(v)
             x0, x1, x2, x3, x4, x5 = _six(jac, k, j)
             v0, v1, v2, v3, v4, v5 = v[0, j], v[1, j], v[2, j], v[3, j], v[4, j], v[5, j]
             ga = _inertia_mul(weight, k, j, a[0, j], a[1, j], a[2, j], a[3, j], a[4, j], a[5, j])
             gv = _inertia_mul(weight, k, j, v0, v1, v2, v3, v4, v5)
+            cv = _crm_t(v0, v1, v2, v3, v4, v5, gv[0], gv[1], gv[2], gv[3], gv[4], gv[5])
+            for r in range(6):
+                jac_bar[r, k, j] = ga[r] - cv[r]
+        for j in range(ns):  # ... and d/da, d/dv
+            x0, x1, x2, x3, x4, x5 = _six(jac, k, j)
+            v0, v1, v2, v3, v4, v5 = v[0, j], v[1, j], v[2, j], v[3, j], v[4, j], v[5, j]
+            gv = _inertia_mul(weight, k, j, v0, v1, v2, v3, v4, v5)
             gx = _inertia_mul(weight, k, j, x0, x1, x2, x3, x4, x5)
             u = _crm(v0, v1, v2, v3, v4, v5, x0, x1, x2, x3, x4, x5)
             gu = _inertia_mul(weight, k, j, u[0], u[1], u[2], u[3], u[4], u[5])
-            cv = _crm_t(v0, v1, v2, v3, v4, v5, gv[0], gv[1], gv[2], gv[3], gv[4], gv[5])
             cx = _crm_t(x0, x1, x2, x3, x4, x5, gv[0], gv[1], gv[2], gv[3], gv[4], gv[5])
             for r in range(6):
-                jac_bar[r, k, j] = ga[r] - cv[r]
                 a_bar[r, j] += gx[r]
                 v_bar[r, j] += cx[r] - gu[r]
     q_bar = np.empty((n, ns))
     dq_bar = np.empty((n, ns))
     ddq_bar = np.empty((n, ns))
     e = np.empty((6, n, ns))
-    for k in range(n):
+    for k in range(n):  # a += J_k ddq_k + crm(v_<k) J_k dq_k ; v += J_k dq_k
+        for j in range(ns):
+            ddq_bar[k, j] = _dot6(_six(jac, k, j), _six_at(a_bar, j))
+        for j in range(ns):
+            x0, x1, x2, x3, x4, x5 = _six(jac, k, j)
+            p0, p1, p2, p3, p4, p5 = _row_at(v_before, k, j)
+            pj = _crm(p0, p1, p2, p3, p4, p5, x0, x1, x2, x3, x4, x5)
+            dq_bar[k, j] = _dot6(pj, _six_at(a_bar, j)) + _dot6(
+                (x0, x1, x2, x3, x4, x5), _six_at(v_bar, j)
+            )
+        for j in range(ns):
+            b0, b1, b2, b3, b4, b5 = _six_at(a_bar, j)
+            p0, p1, p2, p3, p4, p5 = _row_at(v_before, k, j)
+            pt = _crm_t(p0, p1, p2, p3, p4, p5, b0, b1, b2, b3, b4, b5)
+            d, dd = dq[k, j], ddq[k, j]
+            for r in range(6):
+                jac_bar[r, k, j] += a_bar[r, j] * dd + (pt[r] + v_bar[r, j]) * d
         for j in range(ns):
             x0, x1, x2, x3, x4, x5 = _six(jac, k, j)
             b0, b1, b2, b3, b4, b5 = _six_at(a_bar, j)
-            p0, p1, p2 = v_before[k, 0, j], v_before[k, 1, j], v_before[k, 2, j]
-            p3, p4, p5 = v_before[k, 3, j], v_before[k, 4, j], v_before[k, 5, j]
-            d, dd = dq[k, j], ddq[k, j]
-            # a += J_k ddq_k + crm(v_<k) J_k dq_k ; v += J_k dq_k
-            ddq_bar[k, j] = x0 * b0 + x1 * b1 + x2 * b2 + x3 * b3 + x4 * b4 + x5 * b5
-            pj = _crm(p0, p1, p2, p3, p4, p5, x0, x1, x2, x3, x4, x5)
-            pt = _crm_t(p0, p1, p2, p3, p4, p5, b0, b1, b2, b3, b4, b5)
-            dq_bar[k, j] = _dot6(pj, (b0, b1, b2, b3, b4, b5)) + _dot6(
-                (x0, x1, x2, x3, x4, x5), _six_at(v_bar, j)
-            )
             ek = _crm_t(x0, x1, x2, x3, x4, x5, b0, b1, b2, b3, b4, b5)
+            d = dq[k, j]
             for r in range(6):
-                jac_bar[r, k, j] += a_bar[r, j] * dd + (pt[r] + v_bar[r, j]) * d
                 e[r, k, j] = -ek[r] * d
     # e_k is the gradient w.r.t. v_<k = sum_{i<k} J_i dq_i: accumulate from the tip down.
     acc = np.zeros((6, ns))
     for i in range(n - 1, -1, -1):
         for j in range(ns):
+            dq_bar[i, j] += _dot6(_six(jac, i, j), _six_at(acc, j))
+        for j in range(ns):
             d = dq[i, j]
-            s_ = 0.0
             for r in range(6):
-                s_ += jac[r, i, j] * acc[r, j]
                 jac_bar[r, i, j] += acc[r, j] * d
+        for j in range(ns):
+            for r in range(6):
                 acc[r, j] += e[r, i, j]
-            dq_bar[i, j] += s_
     # q enters through J_i (dJ_i/dq_k = crm(J_i) J_k, i < k) and g (dg/dq_k = crm(g) J_k).
     for j in range(ns):
         g0, g1, g2, g3, g4, g5 = _six_at(grav, j)
@@ -347,8 +368,9 @@ def regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight):  # type:
             acc[r, j] = cg[r]
     for k in range(n):
         for j in range(ns):
+            q_bar[k, j] = _dot6(_six(jac, k, j), _six_at(acc, j))
+        for j in range(ns):
             x0, x1, x2, x3, x4, x5 = _six(jac, k, j)
-            q_bar[k, j] = _dot6((x0, x1, x2, x3, x4, x5), _six_at(acc, j))
             g0, g1, g2, g3, g4, g5 = _six(jac_bar, k, j)
             cj = _crm_t(x0, x1, x2, x3, x4, x5, g0, g1, g2, g3, g4, g5)
             for r in range(6):

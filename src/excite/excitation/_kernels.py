@@ -15,22 +15,22 @@ from excite.dynamics._kernels import (
     regressor_vjp_at_state,
     tip_state,
 )
+from excite.excitation._eigh import eigh10
 from excite.trajectory._kernels import fourier_states
 
 
 @njit(**_JIT)
 def objective_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale):  # type: ignore[no-untyped-def]
-    """For solver variables x: Y (10, n, N) of the trajectory and the eigen-decomposition of
-    (D Y)(D Y)^T with D = diag(scale): eigenvalues descending (10,), eigenvectors (10, 10)."""
+    """For solver variables x: Y (10, n, N) of the trajectory and the eigenvalues (10,),
+    descending, of (D Y)(D Y)^T with D = diag(scale)."""
     q, dq, ddq = fourier_states(x, gather, basis, q0)
     y = payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
-    lam, vec = _gram_eigh(y, scale)
-    return y, lam, vec
+    return y, eigh10(_gram(y, scale))[0]
 
 
-@njit(inline="always", **_JIT)
-def _gram_eigh(y, scale):  # type: ignore[no-untyped-def]
-    """Eigenvalues (descending) and eigenvectors of (D Y)(D Y)^T, Y (10, n, N)."""
+@njit(**_JIT)  # not inlined: one machine code, so the same bits, for every caller
+def _gram(y, scale):  # type: ignore[no-untyped-def]
+    """(D Y)(D Y)^T (10, 10) of Y (10, n, N)."""
     flat = y.reshape(10, -1)
     gram = np.empty((10, 10))
     for a in range(10):  # plain loops, not BLAS: the same bits whatever the BLAS threading
@@ -39,18 +39,18 @@ def _gram_eigh(y, scale):  # type: ignore[no-untyped-def]
             for j in range(flat.shape[1]):
                 acc += flat[a, j] * flat[b, j]
             gram[a, b] = gram[b, a] = acc * scale[a] * scale[b]
-    lam, vec = np.linalg.eigh(gram)
-    return lam[::-1].copy(), np.ascontiguousarray(vec[:, ::-1])
+    return gram
 
 
 @njit(**_JIT)
 def objective_state_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale):  # type: ignore[no-untyped-def]
-    """objective_kernel's outputs and the forward pass the gradient needs again: dq, ddq
-    (n, N) and tip_state's J, g, v_n, a_n, v_<k, for :func:`objective_vjp_state_kernel`."""
+    """objective_kernel's outputs, the eigenvectors (10, 10) as columns and the forward pass
+    the gradient needs again: dq, ddq (n, N) and tip_state's J, g, v_n, a_n, v_<k, for
+    :func:`objective_vjp_state_kernel`."""
     q, dq, ddq = fourier_states(x, gather, basis, q0)
     jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
     y = regressor_at_state(jac, v, a)
-    lam, vec = _gram_eigh(y, scale)
+    lam, vec = eigh10(_gram(y, scale))
     return y, lam, vec, (dq, ddq, jac, grav, v, a, v_before)
 
 
@@ -60,6 +60,60 @@ def objective_vjp_state_kernel(state, weight):  # type: ignore[no-untyped-def]
     each (payload_regressor_vjp_kernel), from objective_state_kernel's forward pass."""
     dq, ddq, jac, grav, v, a, v_before = state
     return regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight)
+
+
+@njit(**_JIT)
+def objective_gradient_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale, function, min_ratio
+):  # type: ignore[no-untyped-def]
+    """The whole gradient in one call, by the Gram route: the eigenvalues (10,), descending, of
+    objective_kernel, df/dx (n_variables,) of the criterion ``function`` (0: 'paper', 1: 'cond',
+    2: 'logdet'; of the singular values sqrt(eigenvalues)) and True; or (eigenvalues, zeros,
+    False) if the smallest eigenvalue is at most min_ratio times the largest (too
+    ill-conditioned for this route). With W = D V diag(F'(s)/s) V^T D the gradient of f with
+    respect to Y is W Y, pulled back through the regressor to q, dq, ddq, then to the
+    coefficients by the basis (3, 2K, N) and summed into x by ``gather`` (n, 2K)."""
+    q, dq, ddq = fourier_states(x, gather, basis, q0)
+    jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+    y = regressor_at_state(jac, v, a)
+    lam, vec = eigh10(_gram(y, scale))
+    grad = np.zeros(x.shape[0])
+    if not lam[9] > min_ratio * lam[0]:
+        return lam, grad, False
+    sv = np.sqrt(lam)
+    ratio = np.zeros(10)  # F'(s) / s
+    if function == 2:
+        for i in range(10):
+            ratio[i] = -2.0 / lam[i]
+    else:
+        ratio[0] = 1.0 / (sv[9] * sv[0])
+        top = sv[0] + 1.0 if function == 0 else sv[0]
+        ratio[9] = -top / (lam[9] * sv[9])
+    w = np.empty((10, 10))
+    for r in range(10):
+        for c in range(10):
+            acc = 0.0
+            for i in range(10):
+                acc += vec[r, i] * ratio[i] * vec[c, i]
+            w[r, c] = scale[r] * acc * scale[c]
+    n, ns = dq.shape
+    flat = y.reshape(10, -1)
+    weight = np.zeros((10, n * ns))
+    for r in range(10):
+        for c in range(10):
+            wrc = w[r, c]
+            for j in range(n * ns):
+                weight[r, j] += wrc * flat[c, j]
+    bars = regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight.reshape(10, n, ns))
+    for i in range(n):
+        for c in range(gather.shape[1]):
+            acc = 0.0
+            for d in range(3):
+                bar = bars[d]
+                for j in range(ns):
+                    acc += bar[i, j] * basis[d, c, j]
+            grad[gather[i, c]] += acc
+    return lam, grad, True
 
 
 @njit(**_JIT)

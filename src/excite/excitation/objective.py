@@ -50,6 +50,9 @@ class ObjectiveReport:
     status: str
 
 
+_FUNCTIONS = ("paper", "cond", "logdet")  # the criterion functions' codes in the kernels
+
+
 def _criterion_value(name: str, sv: Array) -> Array:
     """Criterion function ``name`` ('paper', 'cond' or 'logdet') at singular values sv (..., r),
     descending along the last axis: (...)."""
@@ -75,6 +78,16 @@ def _criterion(name: str, sv: Array) -> tuple[float, Array]:
     return value, d
 
 
+def _finite(lam: Array, x: Array) -> Array:
+    """lam, the Gram matrix's eigenvalues at x, if finite (NaN if Y_L was not)."""
+    if not np.isfinite(lam).all():
+        raise InvalidValueError(
+            f"the regressor is not finite at these amplitudes (largest |x| = "
+            f"{np.abs(x).max():.3g}): far too large for any trajectory of this robot"
+        )
+    return lam
+
+
 @dataclass(frozen=True, eq=False)
 class _Forward:
     """One evaluation at x: Y (10, n, N) (row-weighted for 'noise'), the singular values
@@ -85,7 +98,7 @@ class _Forward:
 
     y: Array
     sv: Array
-    vec: Array
+    vec: Array | None
     left: Array | None
     deficient: bool
     state: tuple[Array, ...] | None = None
@@ -213,7 +226,9 @@ class ExcitationObjective:
         if keep_state:
             y, lam, vec, state = _kernels.objective_state_kernel(*args)
         else:
-            y, lam, vec = _kernels.objective_kernel(*args)
+            y, lam = _kernels.objective_kernel(*args)
+            vec = None
+        _finite(lam, x)
         if self._rows is not None:
             states = self._states(x)
             w, dw = self._rows.weights(*states)
@@ -271,7 +286,17 @@ class ExcitationObjective:
 
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
-        fw = self._evaluate(self._check(x))
+        xv = self._check(x)
+        if self._rows is None and self.prior is None:  # the Gram route, if well conditioned
+            lam = _finite(
+                _kernels.objective_kernel(
+                    *self._kernel_args, xv, self._gather, self._basis_t, self.q0, self._scale
+                )[1],
+                xv,
+            )
+            if lam[-1] > _GRAM_RATIO**2 * lam[0]:
+                return float(_criterion_value(self._function, np.sqrt(lam)))
+        fw = self._evaluate(xv)
         return np.inf if fw.deficient else float(_criterion_value(self._function, fw.sv))
 
     def values(self, xs: ArrayLike) -> Array:
@@ -284,8 +309,11 @@ class ExcitationObjective:
             )
         if self.prior is not None or self._rows is not None:
             return np.array([self.value(row) for row in x])
-        lam = _kernels.objective_eigenvalues_kernel(
-            *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
+        lam = _finite(
+            _kernels.objective_eigenvalues_kernel(
+                *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
+            ),
+            x,
         )
         gram = lam[:, -1] > _GRAM_RATIO**2 * lam[:, 0]
         out = np.empty(len(x))
@@ -297,8 +325,17 @@ class ExcitationObjective:
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""
         xv = self._check(x)
+        if self._rows is None and self.prior is None:  # one compiled call, if well conditioned
+            lam, grad, done = _kernels.objective_gradient_kernel(
+                *self._kernel_args, xv, self._gather, self._basis_t, self.q0, self._scale,
+                _FUNCTIONS.index(self._function), _GRAM_RATIO**2,
+            )  # fmt: skip
+            if done:
+                _finite(lam, xv)
+                return float(_criterion_value(self._function, np.sqrt(lam))), grad
         fw = self._evaluate(xv, keep_state=True)
         y, sv, vec, left = fw.y, fw.sv, fw.vec, fw.left
+        assert vec is not None  # the forward pass with keep_state has the vectors
         if fw.deficient:
             return np.inf, np.zeros(self.n_variables)
         f, dsv = _criterion(self._function, sv)

@@ -13,15 +13,30 @@ from excite._jit import FAST as _JIT
 @njit(**_JIT)
 def fourier_states(x, gather, basis, q0):  # type: ignore[no-untyped-def]
     """q, dq, ddq (n, N) of eq. (9)-(11): coefficients x[gather] (n, 2K) times basis (3, 2K, N),
-    plus q0 (n,) on the positions."""
+    plus q0 (n,) on the positions. A joint whose coefficients are those of an earlier joint
+    (shared amplitudes) reuses its sums."""
     n, m = gather.shape
     ns = basis.shape[2]
     q = np.empty((n, ns))
     dq = np.empty((n, ns))
     ddq = np.empty((n, ns))
     for i in range(n):
+        same = -1
+        for e in range(i):
+            if same < 0:
+                equal = True
+                for c in range(m):
+                    equal = equal and gather[e, c] == gather[i, c]
+                if equal:
+                    same = e
+        if same >= 0:
+            for j in range(ns):
+                q[i, j] = q[same, j]
+                dq[i, j] = dq[same, j]
+                ddq[i, j] = ddq[same, j]
+            continue
         for j in range(ns):
-            q[i, j] = q0[i]
+            q[i, j] = 0.0
             dq[i, j] = 0.0
             ddq[i, j] = 0.0
         for c in range(m):
@@ -30,6 +45,9 @@ def fourier_states(x, gather, basis, q0):  # type: ignore[no-untyped-def]
                 q[i, j] += w * basis[0, c, j]
                 dq[i, j] += w * basis[1, c, j]
                 ddq[i, j] += w * basis[2, c, j]
+    for i in range(n):
+        for j in range(ns):
+            q[i, j] += q0[i]
     return q, dq, ddq
 
 
