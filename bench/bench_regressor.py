@@ -4,19 +4,24 @@ per-sample pinocchio loop, and start-up times.
 UR5e, Table I trajectory (N = 100 samples at 25 Hz over 4 s, the shared amplitudes below), Y_L
 600 x 10. pinocchio runs on our model converted (excite.testing.to_pinocchio), so every path
 computes the same Y_L and f (checked). Also: the first payload_regressor call in a fresh process
-with an empty and then a filled numba cache, and `excite --version`.
+with an empty and then a filled numba cache, and `excite --version`. And the design objective
+and its gradient against the core as it was at commit BASELINE (issue #15's "today's kernel"),
+both timed alike in fresh processes (bench/_objective_timing.py), alternating, the best median
+of three rounds each; the baseline runs from a temporary git worktree.
 
     python bench/bench_regressor.py [--quick] [--allow-dirty] [--out FILE]
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import _common
 import numpy as np
@@ -27,6 +32,8 @@ from excite.robot import load_robot
 from excite.testing import pinocchio_payload_regressor, to_pinocchio
 from excite.trajectory import Amplitudes, FourierTrajectory, TrajectorySpec
 
+BASELINE = "24125ec"  # the last commit before the faster core (issue #15, item 1)
+TIMING = Path(__file__).with_name("_objective_timing.py")
 Q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
 AMPLITUDES = Amplitudes(np.array([0.2, -0.1, 0.0]), np.array([0.1, -0.05, -0.05]))
 FIRST_CALL = (
@@ -48,6 +55,43 @@ def wall_s(command: list[str], env: dict[str, str] | None = None) -> tuple[float
     return time.perf_counter() - t0, done.stdout.split()[-1]
 
 
+def core_against_baseline(calls: int, min_s: float, rounds: int = 3) -> dict[str, object]:
+    """The objective's value and gradient per call (us) now and at BASELINE, each the best of
+    ``rounds`` fresh-process medians, the rounds alternating."""
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory(prefix="excite-baseline-") as tmp:
+        tree = Path(tmp) / "tree"
+        git = ["git", "-C", str(root)]
+        subprocess.run([*git, "worktree", "add", "--detach", str(tree), BASELINE], check=True,
+                       capture_output=True)  # fmt: skip
+        try:
+            sources = {"now": root / "src", "baseline": tree / "src"}
+            runs: dict[str, list[dict[str, float]]] = {k: [] for k in sources}
+            for i in range(rounds + 1):  # round 0 fills each tree's numba cache: not counted
+                for name, src in sources.items():
+                    env = dict(os.environ, PYTHONPATH=str(src))
+                    out = subprocess.run(
+                        [sys.executable, str(TIMING), str(calls if i else 20), str(min_s if i else 0)],
+                        env=env, check=True, capture_output=True, text=True,
+                    )  # fmt: skip
+                    if i:
+                        runs[name].append(json.loads(out.stdout))
+        finally:
+            subprocess.run([*git, "worktree", "remove", "--force", str(tree)], check=False,
+                           capture_output=True)  # fmt: skip
+    best = {
+        name: {k: min(r[k] for r in rs) for k in ("value_us", "gradient_us")}
+        for name, rs in runs.items()
+    }
+    return {
+        "baseline_commit": BASELINE,
+        **best,
+        "f": {name: rs[0]["f"] for name, rs in runs.items()},
+        "value_speedup": best["baseline"]["value_us"] / best["now"]["value_us"],
+        "gradient_speedup": best["baseline"]["gradient_us"] / best["now"]["gradient_us"],
+    }
+
+
 def main() -> int:
     args = _common.parser(__doc__).parse_args()
     run = _common.Run("bench_regressor", args, "numpy", "numba", "pin")
@@ -61,6 +105,7 @@ def main() -> int:
 
     paths = {
         "design_objective": lambda: objective.value(x),
+        "design_gradient": lambda: objective.value_and_grad(x),
         "payload_regressor": lambda: payload_regressor(model, q, dq, ddq),
         "payload_regressor+svd": lambda: svd_f(payload_regressor(model, q, dq, ddq)),
         "reference+svd": lambda: svd_f(payload_regressor(model, q, dq, ddq, reference=True)),
@@ -85,6 +130,12 @@ def main() -> int:
             "calls": t.size,
         }
         print(f"  {name:<22} median {timings[name]['median_us']:8.1f} us", flush=True)
+    core = core_against_baseline(calls, min_s)
+    print(
+        f"  against {BASELINE}: value {core['value_speedup']:.2f}x, "
+        f"gradient {core['gradient_speedup']:.2f}x faster",
+        flush=True,
+    )
     with tempfile.TemporaryDirectory(prefix="excite-numba-cache-") as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)  # the first run fills the empty cache
         first = [float(wall_s([sys.executable, "-c", FIRST_CALL], env)[1]) for _ in range(2)]
@@ -93,13 +144,38 @@ def main() -> int:
     startup = {"cold_cache_s": first[0], "warm_cache_s": first[1], "version_command_s": version}
     settings = {"robot": "ur5e", "q0": Q0.tolist(), "A": AMPLITUDES.A.tolist(), "calls": calls}
     agree = max(y_diff, f_diff)
+    value_us = timings["design_objective"]["median_us"]
+    gradient_over_value = timings["design_gradient"]["median_us"] / value_us
+    loop_over_objective = timings["pinocchio"]["median_us"] / value_us
     return run.write(
         settings | {"B": AMPLITUDES.B.tolist(), "min_s": min_s, "spec": TrajectorySpec().to_dict()},
-        {"timings": timings, "max_abs_diff_y": y_diff, "f_rel_diff": f_diff, "startup": startup},
+        {
+            "timings": timings,
+            "max_abs_diff_y": y_diff,
+            "f_rel_diff": f_diff,
+            "startup": startup,
+            "core": core,
+            "gradient_over_value": gradient_over_value,
+        },
         [
             _common.target(
                 "every path: max |Y - Y_pinocchio| and f relative difference", agree, "<=", 1e-9
-            )
+            ),
+            _common.target(
+                "design objective (us), median",
+                timings["design_objective"]["median_us"],
+                "<=",
+                12.0,
+                "issue #15: Table I on the UR5e, one core",
+            ),
+            _common.target(
+                "design objective: speed-up over the per-sample pinocchio loop (Y_L alone)",
+                loop_over_objective,
+                ">=",
+                29.0,
+                "12 us where that loop took 348 us, the issue's machine (9.4 x 37 us)",
+            ),
+            _common.target("objective + gradient / objective", gradient_over_value, "<=", 2.5),
         ],
     )
 

@@ -48,6 +48,7 @@ REGRESSOR = """\
 method | what | median us: | p90 us: | vs pinocchio loop:
 ours, design objective (compiled: amplitudes -> states -> Y_L -> Gram eigenvalues -> f) | \
 trajectory + Y_L + f | {design_objective}
+ours, the same + exact gradient (one compiled call) | f + df/dA | {design_gradient}
 ours, `payload_regressor` (public API, validated input) | Y_L | {payload_regressor}
 ours, `payload_regressor` + numpy SVD | Y_L + f | {payload_regressor+svd}
 ours, pure-numpy reference path | Y_L + f | {reference+svd}
@@ -56,7 +57,13 @@ pinocchio, the same + numpy SVD | Y_L + f | {pinocchio+svd}
 
 All paths agree: max |Y - Y_other| = {y_diff}, f equal to {f_diff} relative. Start-up: `excite \
 --version` {version} s; first regressor call in a fresh process {warm} s with a warm numba cache \
-({cold} s with an empty one, once after installation)."""
+({cold} s with an empty one, once after installation).
+
+Against the core of commit {core[baseline_commit]} (before issue #15's faster core), both timed \
+alike in fresh processes, best of three: objective {core[baseline][value_us]:.1f} -> \
+{core[now][value_us]:.1f} us (**{core[value_speedup]:.2f}x**), objective + gradient \
+{core[baseline][gradient_us]:.1f} -> {core[now][gradient_us]:.1f} us \
+(**{core[gradient_speedup]:.2f}x**); gradient / objective **{gradient_over_value:.2f}x**."""
 DESIGN = """\
  | ours: | peer (SciPy SLSQP + finite differences + pinocchio loop):
 time per q0, median / p90 | **{time_ours_s[median]:.3g} s / {time_ours_s[p90]:.3g} s** | \
@@ -198,6 +205,10 @@ def regressor(r: dict[str, Any]) -> dict[str, str]:
         k: f"{v['median_us']:.1f} | {v['p90_us']:.1f} | {base[k]['median_us'] / v['median_us']:.1f}x"
         for k, v in t.items()
     }
+    if "design_gradient" in t:  # pinocchio computes no gradient: no ratio
+        v = t["design_gradient"]
+        cells["design_gradient"] = f"{v['median_us']:.1f} | {v['p90_us']:.1f} | "
+    core, gradient_over_value = r["core"], r["gradient_over_value"]
     y_diff, f_diff = g(r["max_abs_diff_y"], 2), g(r["f_rel_diff"], 2)
     version, warm, cold = (
         g(s[k], 2) for k in ("version_command_s", "warm_cache_s", "cold_cache_s")
