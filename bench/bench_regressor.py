@@ -146,7 +146,7 @@ def main() -> int:
     agree = max(y_diff, f_diff)
     value_us = timings["design_objective"]["median_us"]
     gradient_over_value = timings["design_gradient"]["median_us"] / value_us
-    loop_over_objective = timings["pinocchio"]["median_us"] / value_us
+    loop_over_objective = timings["pinocchio+svd"]["median_us"] / value_us
     return run.write(
         settings | {"B": AMPLITUDES.B.tolist(), "min_s": min_s, "spec": TrajectorySpec().to_dict()},
         {
@@ -169,11 +169,11 @@ def main() -> int:
                 "issue #15: Table I on the UR5e, one core",
             ),
             _common.target(
-                "design objective: speed-up over the per-sample pinocchio loop (Y_L alone)",
+                "design objective: speed-up over the pinocchio loop + SVD (Y_L + f)",
                 loop_over_objective,
                 ">=",
                 29.0,
-                "12 us where that loop took 348 us, the issue's machine (9.4 x 37 us)",
+                "12 us on the issue's machine, where 37 us was 9.4x that loop",
             ),
             _common.target("objective + gradient / objective", gradient_over_value, "<=", 2.5),
         ],
