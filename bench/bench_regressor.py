@@ -6,8 +6,10 @@ UR5e, Table I trajectory (N = 100 samples at 25 Hz over 4 s, the shared amplitud
 computes the same Y_L and f (checked). Also: the first payload_regressor call in a fresh process
 with an empty and then a filled numba cache, and `excite --version`. And the design objective
 and its gradient against the core as it was at commit BASELINE (issue #15's "today's kernel"),
-both timed alike in fresh processes (bench/_objective_timing.py), alternating, the best median
-of three rounds each; the baseline runs from a temporary git worktree.
+both timed alike in fresh processes (bench/_objective_timing.py), alternating in seven rounds:
+the median over rounds of the per-round ratio (on this shared VM the speed drifts by 1.5x within
+minutes: adjacent runs compare best), and each side's best median; the baseline runs from a
+temporary git worktree.
 
     python bench/bench_regressor.py [--quick] [--allow-dirty] [--out FILE]
 """
@@ -55,9 +57,10 @@ def wall_s(command: list[str], env: dict[str, str] | None = None) -> tuple[float
     return time.perf_counter() - t0, done.stdout.split()[-1]
 
 
-def core_against_baseline(calls: int, min_s: float, rounds: int = 3) -> dict[str, object]:
+def core_against_baseline(calls: int, min_s: float, rounds: int = 7) -> dict[str, object]:
     """The objective's value and gradient per call (us) now and at BASELINE, each the best of
-    ``rounds`` fresh-process medians, the rounds alternating."""
+    ``rounds`` fresh-process medians, the rounds alternating; the speed-ups are medians of the
+    per-round ratios."""
     root = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory(prefix="excite-baseline-") as tmp:
         tree = Path(tmp) / "tree"
@@ -83,12 +86,18 @@ def core_against_baseline(calls: int, min_s: float, rounds: int = 3) -> dict[str
         name: {k: min(r[k] for r in rs) for k in ("value_us", "gradient_us")}
         for name, rs in runs.items()
     }
+    speedup = {
+        f"{k.removesuffix('_us')}_speedup": float(
+            np.median([b[k] / n[k] for b, n in zip(runs["baseline"], runs["now"], strict=True)])
+        )
+        for k in ("value_us", "gradient_us")
+    }
     return {
         "baseline_commit": BASELINE,
         **best,
         "f": {name: rs[0]["f"] for name, rs in runs.items()},
-        "value_speedup": best["baseline"]["value_us"] / best["now"]["value_us"],
-        "gradient_speedup": best["baseline"]["gradient_us"] / best["now"]["gradient_us"],
+        **speedup,
+        "rounds": runs,
     }
 
 

@@ -60,10 +60,11 @@ All paths agree: max |Y - Y_other| = {y_diff}, f equal to {f_diff} relative. Sta
 ({cold} s with an empty one, once after installation).
 
 Against the core of commit {core[baseline_commit]} (before issue #15's faster core), both timed \
-alike in fresh processes, best of three: objective {core[baseline][value_us]:.1f} -> \
-{core[now][value_us]:.1f} us (**{core[value_speedup]:.2f}x**), objective + gradient \
-{core[baseline][gradient_us]:.1f} -> {core[now][gradient_us]:.1f} us \
-(**{core[gradient_speedup]:.2f}x**); gradient / objective **{gradient_over_value:.2f}x**."""
+alike in fresh processes, seven alternating rounds (best medians; speed-up: the median of the \
+per-round ratios): objective {core[baseline][value_us]:.1f} -> {core[now][value_us]:.1f} us \
+(**{core[value_speedup]:.2f}x**), objective + gradient {core[baseline][gradient_us]:.1f} -> \
+{core[now][gradient_us]:.1f} us (**{core[gradient_speedup]:.2f}x**); gradient / objective \
+**{gradient_over_value:.2f}x**."""
 DESIGN = """\
  | ours: | peer (SciPy SLSQP + finite differences + pinocchio loop):
 time per q0, median / p90 | **{time_ours_s[median]:.3g} s / {time_ours_s[p90]:.3g} s** | \
