@@ -61,7 +61,8 @@ def core_against_baseline(calls: int, min_s: float, rounds: int = 7) -> dict[str
     """The objective's value and gradient per call (us) now and at BASELINE, each the best of
     ``rounds`` fresh-process medians, the rounds alternating; the speed-ups are medians of the
     per-round ratios."""
-    root = Path(__file__).resolve().parents[1]
+    root = _common.ROOT
+    point = [json.dumps(Q0.tolist()), json.dumps(AMPLITUDES.vector.tolist())]
     with tempfile.TemporaryDirectory(prefix="excite-baseline-") as tmp:
         tree = Path(tmp) / "tree"
         git = ["git", "-C", str(root)]
@@ -74,7 +75,8 @@ def core_against_baseline(calls: int, min_s: float, rounds: int = 7) -> dict[str
                 for name, src in sources.items():
                     env = dict(os.environ, PYTHONPATH=str(src))
                     out = subprocess.run(
-                        [sys.executable, str(TIMING), str(calls if i else 20), str(min_s if i else 0)],
+                        [sys.executable, str(TIMING), str(calls if i else 20),
+                         str(min_s if i else 0), *point],
                         env=env, check=True, capture_output=True, text=True,
                     )  # fmt: skip
                     if i:

@@ -81,7 +81,7 @@ def objective_gradient_kernel(
     if not lam[9] > min_ratio * lam[0]:
         return lam, grad, False
     sv = np.sqrt(lam)
-    ratio = np.zeros(10)  # F'(s) / s
+    ratio = np.zeros(10)  # F'(s) / s, of objective._criterion's derivative
     if function == 2:
         for i in range(10):
             ratio[i] = -2.0 / lam[i]

@@ -11,7 +11,7 @@ little more than the value.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +36,7 @@ NOISE_FUNCTION = "logdet"
 # Below this ratio sigma_min/sigma_max the Gram route (eigenvalues of Y^T Y) loses more than
 # ~1e-9 relative accuracy: use an SVD of Y instead (and U diag(F') V^T for the gradient).
 _GRAM_RATIO = 3e-4
+_GRAM_MIN = _GRAM_RATIO**2  # the same bound on lambda_min / lambda_max of the Gram
 RANK_TOL = 1e-10  # sigma_min/sigma_max below which Y_L counts as rank deficient
 
 
@@ -136,6 +137,7 @@ class ExcitationObjective:
         self.per_joint = per_joint
         self.criterion = criterion
         self._function = NOISE_FUNCTION if criterion == "noise" else criterion  # of the sv
+        self._function_code = _FUNCTIONS.index(self._function)
         self.column_scale = None if column_scale is None else np.asarray(column_scale, dtype=float)
         if self.column_scale is not None and self.column_scale.shape != (10,):
             raise ShapeError(f"column_scale must have shape (10,), got {self.column_scale.shape}")
@@ -221,7 +223,7 @@ class ExcitationObjective:
     def _evaluate(self, x: Array, keep_state: bool = False) -> _Forward:
         """The forward pass at x (see :class:`_Forward`); ``keep_state`` keeps what the
         gradient's reverse pass needs."""
-        args = (*self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale)
+        args = self._args(x)
         state, rows = None, None
         if keep_state:
             y, lam, vec, state = _kernels.objective_state_kernel(*args)
@@ -242,11 +244,21 @@ class ExcitationObjective:
             lam, vec = np.linalg.eigh(flat @ flat.T + self.prior)
             lam, vec = np.maximum(lam[::-1], 1e-300), vec[:, ::-1]
             return _Forward(y, np.sqrt(lam), vec, None, False, state, rows)
-        if lam[-1] > _GRAM_RATIO**2 * lam[0]:
+        if lam[-1] > _GRAM_MIN * lam[0]:
             return _Forward(y, np.sqrt(lam), vec, None, False, state, rows)
         flat = y.reshape(10, -1) * self._scale[:, None]
         u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
         return _Forward(y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0]), state, rows)
+
+    @property
+    def _plain(self) -> bool:
+        """No row weights and no prior: the compiled kernels give f and its gradient alone."""
+        return self._rows is None and self.prior is None
+
+    def _args(self, x: Array) -> tuple[NDArray[Any], ...]:
+        """The objective kernels' arguments for solver variables x (n_variables,), or a batch
+        (m, n_variables) for the eigenvalues kernel."""
+        return (*self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale)
 
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq (n, N) at the samples."""
@@ -255,9 +267,7 @@ class ExcitationObjective:
     def regressor(self, x: ArrayLike) -> Array:
         """Y_L (N*n, 10) of the trajectory with solver variables x, rows sample-major (eq. 7)."""
         xv = self._check(x)
-        y = _kernels.objective_kernel(
-            *self._kernel_args, xv, self._gather, self._basis_t, self.q0, self._scale
-        )[0]
+        y = _kernels.objective_kernel(*self._args(xv))[0]
         return y.transpose(2, 1, 0).reshape(-1, 10)
 
     def weights(self, x: ArrayLike) -> Array | None:
@@ -287,14 +297,9 @@ class ExcitationObjective:
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
         xv = self._check(x)
-        if self._rows is None and self.prior is None:  # the Gram route, if well conditioned
-            lam = _finite(
-                _kernels.objective_kernel(
-                    *self._kernel_args, xv, self._gather, self._basis_t, self.q0, self._scale
-                )[1],
-                xv,
-            )
-            if lam[-1] > _GRAM_RATIO**2 * lam[0]:
+        if self._plain:  # the Gram route, if well conditioned
+            lam = _finite(_kernels.objective_kernel(*self._args(xv))[1], xv)
+            if lam[-1] > _GRAM_MIN * lam[0]:
                 return float(_criterion_value(self._function, np.sqrt(lam)))
         fw = self._evaluate(xv)
         return np.inf if fw.deficient else float(_criterion_value(self._function, fw.sv))
@@ -307,15 +312,10 @@ class ExcitationObjective:
             raise ShapeError(
                 f"xs must be finite with shape (m, {self.n_variables}), got {np.shape(xs)}"
             )
-        if self.prior is not None or self._rows is not None:
+        if not self._plain:
             return np.array([self.value(row) for row in x])
-        lam = _finite(
-            _kernels.objective_eigenvalues_kernel(
-                *self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale
-            ),
-            x,
-        )
-        gram = lam[:, -1] > _GRAM_RATIO**2 * lam[:, 0]
+        lam = _finite(_kernels.objective_eigenvalues_kernel(*self._args(x)), x)
+        gram = lam[:, -1] > _GRAM_MIN * lam[:, 0]
         out = np.empty(len(x))
         out[gram] = _criterion_value(self._function, np.sqrt(lam[gram]))
         for i in np.flatnonzero(~gram):
@@ -325,12 +325,11 @@ class ExcitationObjective:
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""
         xv = self._check(x)
-        if self._rows is None and self.prior is None:  # one compiled call, if well conditioned
+        if self._plain:  # one compiled call, if well conditioned
             lam, grad, done = _kernels.objective_gradient_kernel(
-                *self._kernel_args, xv, self._gather, self._basis_t, self.q0, self._scale,
-                _FUNCTIONS.index(self._function), _GRAM_RATIO**2,
-            )  # fmt: skip
-            if done:
+                *self._args(xv), self._function_code, _GRAM_MIN
+            )
+            if done:  # (fastmath may take a NaN for well conditioned: tested here)
                 _finite(lam, xv)
                 return float(_criterion_value(self._function, np.sqrt(lam))), grad
         fw = self._evaluate(xv, keep_state=True)
