@@ -369,15 +369,16 @@ def test_report_values_match_the_svd(criterion, rng):
     assert abs(plain.value(x) - obj.value(x)) > 1e-6 * abs(obj.value(x))
 
 
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
 @pytest.mark.parametrize("criterion", ["paper", "cond", "logdet"])
-def test_the_one_call_gradient_gives_the_value_of_value_to_the_bit(criterion, rng):
+def test_the_one_call_gradient_gives_the_value_of_value_to_the_bit(criterion, per_joint, rng):
     """value_and_grad's fused kernel and value's kernel share the forward pass and the
     eigensolver: the same f, so the solver never sees two values at one point."""
     for name in ("ur5e", "puma560"):
         q0 = random_q0(rng, name)
-        obj = ExcitationObjective(robot(name), q0, SPEC, criterion=criterion)
+        obj = ExcitationObjective(robot(name), q0, SPEC, per_joint, criterion)
         for _ in range(3):
-            x = feasible_x(name, q0, False, rng)
+            x = feasible_x(name, q0, per_joint, rng)
             assert obj.value_and_grad(x)[0] == obj.value(x)
 
 
@@ -395,8 +396,10 @@ def test_shared_amplitudes_give_the_states_of_equal_per_joint_ones_to_the_bit(rn
     assert shared.value(x) == per_joint.value(x_joint)
 
 
-def test_amplitudes_too_large_for_a_finite_regressor_are_refused_by_name():
-    obj = ExcitationObjective(robot("ur5e"), np.zeros(6), SPEC)
+@pytest.mark.parametrize("criterion", CRITERIA)
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+def test_amplitudes_too_large_for_a_finite_regressor_are_refused_by_name(name, criterion):
+    obj = ExcitationObjective(robot(name), np.zeros(6), SPEC, criterion=criterion)
     x = np.full(obj.n_variables, 1e200)
     for call in (obj.value, obj.value_and_grad, lambda v: obj.values(v[None])):
         with pytest.raises(InvalidValueError, match="not finite at these amplitudes"):
