@@ -244,6 +244,35 @@ def test_gradients_match_finite_differences():
             np.testing.assert_array_equal(grad[:, i, 1:], 0.0)
 
 
+@pytest.mark.parametrize("count", [1, 127, 128, 129, 300])
+def test_distances_alone_equal_the_full_kernels(count: int):
+    """The distances without gradients come from a samples-innermost kernel of their own
+    (blocks of configurations): equal to the full kernel's (checked against coal above) for
+    every pair kind (capsules, spheres, floor, boxes apart and penetrating), revolute and
+    prismatic joints, and batches that end inside a block."""
+    rng = np.random.default_rng(11 + count)
+    for _ in range(4):
+        caps = tuple(
+            random_capsule(rng, name, frame)
+            for name, frame in zip("ABCDE", (0, 1, 2, 3, 4), strict=True)
+        )
+        model = chain(rng, caps)
+        boxes = (
+            Box(tuple(rng.uniform(0.2, 0.8, 3)), tuple(rng.normal(0, 0.3, 3)), (0.3, -0.2, 1.0)),
+        )
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cm = collision_model(model, Environment(floor_z=-0.1, boxes=boxes, clearance=0.0))
+        q = rng.normal(0.0, 1.5, (count, 4))
+        alone, none = cm.distances(q, gradient=False)
+        full, _ = cm.distances(q, gradient=True)
+        assert none is None and alone.shape == full.shape == (count, len(cm.pairs))
+        np.testing.assert_allclose(alone, full, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(alone, cm.witness_points(q)[0], rtol=0, atol=1e-12)
+        if count > 100:
+            assert np.any(full < 0) and np.any(full > 0)
+
+
 def test_batch_shapes_and_input_errors(ur5e):
     cm = collision_model(ur5e)
     n_pairs = len(cm.pairs)
@@ -251,7 +280,7 @@ def test_batch_shapes_and_input_errors(ur5e):
     assert d.shape == (2, 3, n_pairs) and g is not None and g.shape == (2, 3, n_pairs, 6)
     d1, none = cm.distances(np.zeros(6), gradient=False)
     assert d1.shape == (n_pairs,) and none is None
-    np.testing.assert_array_equal(d1, d[0, 0])
+    np.testing.assert_allclose(d1, d[0, 0], rtol=0, atol=1e-12)  # another kernel: rounding
     with pytest.raises(Exception, match=r"q must have shape \(\.\.\., 6\)"):
         cm.distances(np.zeros(5))
     with pytest.raises(InvalidValueError, match="NaN or inf"):

@@ -26,6 +26,7 @@ import numpy as np
 from numba import njit
 
 from excite._jit import EXACT as _JIT
+from excite.dynamics._kernels import _sincos
 
 SELF, FLOOR, BOX = 0, 1, 2
 _TINY = 1e-18  # squared length below which a segment is a point
@@ -344,3 +345,166 @@ def distance_kernel(  # type: ignore[no-untyped-def]
                     _pull(grad, t, p, fi, other_frame, -1.0, n0, n1, n2, v, prismatic, zax, mom)
                 else:
                     _pull(grad, t, p, other_frame, fi, 1.0, n0, n1, n2, w, prismatic, zax, mom)
+
+
+# -- the value path, samples innermost ------------------------------------------------------------
+
+BLOCK = 128  # configurations per block of the value kernel: its arrays stay in the L1/L2 cache
+_SEGMENTS, _FIRST_POINT, _SECOND_POINT, _POINTS = 0, 1, 2, 3  # a self pair's shapes
+
+
+@njit(**_JIT)
+def _ends_block(frame_index, frame, cap_a, cap_b, rot, pos, m, ends):  # type: ignore[no-untyped-def]
+    """ends[c, :, :, :m] (end, coordinate, configuration) of the capsules c on frame
+    ``frame_index``, whose poses are rot (3, 3, :m) and pos (3, :m)."""
+    for c in range(frame.shape[0]):
+        if frame[c] != frame_index:
+            continue
+        for e in range(2):
+            e0, e1, e2 = (
+                (cap_a[c, 0], cap_a[c, 1], cap_a[c, 2])
+                if e == 0
+                else (cap_b[c, 0], cap_b[c, 1], cap_b[c, 2])
+            )
+            for r in range(3):
+                for j in range(m):
+                    ends[c, e, r, j] = pos[r, j] + (
+                        rot[r, 0, j] * e0 + rot[r, 1, j] * e1 + rot[r, 2, j] * e2
+                    )
+
+
+@njit(**_JIT)
+def _capsule_ends_block(place_r, place_p, axes, prismatic, q, start, m, frame, cap_a, cap_b, ends):  # type: ignore[no-untyped-def]
+    """The capsules' ends (C, 2, 3, :m), base frame, at the configurations q[:, start : start +
+    m] (q (n, T)): forward kinematics one frame at a time, each step a loop over the block that
+    reads one array and writes another, all but q allocated here (so that LLVM knows they do
+    not overlap, and vectorises)."""
+    n = q.shape[0]
+    rot, tmp, pos = np.empty((3, 3, m)), np.empty((3, 3, m)), np.empty((3, m))
+    angle = np.empty(m)
+    for r in range(3):
+        for j in range(m):
+            pos[r, j] = 0.0
+        for c in range(3):
+            one = 1.0 if r == c else 0.0
+            for j in range(m):
+                rot[r, c, j] = one
+    _ends_block(0, frame, cap_a, cap_b, rot, pos, m, ends)
+    for i in range(n):
+        ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
+        pp0, pp1, pp2 = place_p[i, 0], place_p[i, 1], place_p[i, 2]
+        for r in range(3):
+            for j in range(m):
+                pos[r, j] += rot[r, 0, j] * pp0 + rot[r, 1, j] * pp1 + rot[r, 2, j] * pp2
+            for c in range(3):
+                pr0, pr1, pr2 = place_r[i, 0, c], place_r[i, 1, c], place_r[i, 2, c]
+                for j in range(m):
+                    tmp[r, c, j] = rot[r, 0, j] * pr0 + rot[r, 1, j] * pr1 + rot[r, 2, j] * pr2
+        if prismatic[i]:
+            for r in range(3):
+                for j in range(m):
+                    t0, t1, t2 = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
+                    rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = t0, t1, t2
+                    pos[r, j] += (t0 * ax0 + t1 * ax1 + t2 * ax2) * q[i, start + j]
+        else:
+            for j in range(m):
+                angle[j] = q[i, start + j]
+            for j in range(m):
+                s, co = _sincos(angle[j])
+                v = 1.0 - co
+                m00, m11, m22 = co + v * ax0 * ax0, co + v * ax1 * ax1, co + v * ax2 * ax2
+                m01, m10 = v * ax0 * ax1 - s * ax2, v * ax0 * ax1 + s * ax2
+                m02, m20 = v * ax0 * ax2 + s * ax1, v * ax0 * ax2 - s * ax1
+                m12, m21 = v * ax1 * ax2 - s * ax0, v * ax1 * ax2 + s * ax0
+                for r in range(3):
+                    t0, t1, t2 = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
+                    rot[r, 0, j] = t0 * m00 + t1 * m10 + t2 * m20
+                    rot[r, 1, j] = t0 * m01 + t1 * m11 + t2 * m21
+                    rot[r, 2, j] = t0 * m02 + t1 * m12 + t2 * m22
+        _ends_block(i + 1, frame, cap_a, cap_b, rot, pos, m, ends)
+
+
+@njit(**_JIT)
+def _self_block(ends, i, k, shape, a, e, radii, dist, p, start, m):  # type: ignore[no-untyped-def]
+    """dist[p, start : start + m] of capsules i and k from their ends (C, 2, 3, :m): Ericson's
+    closest points as in ``_closest_params``, its branches as selects (the shape, which of the
+    segments is a point, is fixed per pair), so that the loop vectorises. a, e: the squared
+    lengths of the segments (rigid: the same at every configuration)."""
+    inv_a = 1.0 / a if shape == _SEGMENTS or shape == _SECOND_POINT else 0.0
+    inv_e = 1.0 / e if shape == _SEGMENTS or shape == _FIRST_POINT else 0.0
+    for j in range(m):
+        p1x, p1y, p1z = ends[i, 0, 0, j], ends[i, 0, 1, j], ends[i, 0, 2, j]
+        p2x, p2y, p2z = ends[k, 0, 0, j], ends[k, 0, 1, j], ends[k, 0, 2, j]
+        d1x, d1y, d1z = ends[i, 1, 0, j] - p1x, ends[i, 1, 1, j] - p1y, ends[i, 1, 2, j] - p1z
+        d2x, d2y, d2z = ends[k, 1, 0, j] - p2x, ends[k, 1, 1, j] - p2y, ends[k, 1, 2, j] - p2z
+        r0, r1, r2 = p1x - p2x, p1y - p2y, p1z - p2z
+        f = d2x * r0 + d2y * r1 + d2z * r2
+        c = d1x * r0 + d1y * r1 + d1z * r2
+        if shape == _POINTS:
+            s, t = 0.0, 0.0
+        elif shape == _FIRST_POINT:
+            s, t = 0.0, _clamp01(f * inv_e)
+        elif shape == _SECOND_POINT:
+            s, t = _clamp01(-c * inv_a), 0.0
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            denom = a * e - b * b
+            free = _clamp01((b * f - c * e) / denom)
+            s = free if denom > 1e-12 * a * e else 0.0
+            t = (b * s + f) * inv_e
+            low, high = _clamp01(-c * inv_a), _clamp01((b - c) * inv_a)
+            s = low if t < 0.0 else (high if t > 1.0 else s)
+            t = _clamp01(t)
+        g0 = r0 + s * d1x - t * d2x
+        g1 = r1 + s * d1y - t * d2y
+        g2 = r2 + s * d1z - t * d2z
+        dist[p, start + j] = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2) - radii
+
+
+@njit(**_JIT)
+def distance_values_kernel(  # type: ignore[no-untyped-def]
+    place_r, place_p, axes, prismatic, q,
+    frame, cap_a, cap_b, radius,
+    kind, first, second,
+    floor_z, box_r, box_p, box_h,
+    dist,
+):  # fmt: skip
+    """distance_kernel's signed distances alone, dist (P, T), m, for configurations q (n, T),
+    samples innermost: blocks of :data:`BLOCK` configurations, each step a loop over the block
+    that compiles to SIMD code (the box pairs, rarer, one configuration at a time)."""
+    count = q.shape[1]
+    n_caps, n_pairs = frame.shape[0], kind.shape[0]
+    length2 = np.empty(n_caps)  # squared segment lengths
+    for c in range(n_caps):
+        dx, dy, dz = cap_b[c, 0] - cap_a[c, 0], cap_b[c, 1] - cap_a[c, 1], cap_b[c, 2] - cap_a[c, 2]
+        length2[c] = dx * dx + dy * dy + dz * dz
+    ends = np.empty((n_caps, 2, 3, BLOCK))
+    local = np.empty((2, 3))
+    for start in range(0, count, BLOCK):
+        m = min(BLOCK, count - start)
+        _capsule_ends_block(
+            place_r, place_p, axes, prismatic, q, start, m, frame, cap_a, cap_b, ends
+        )
+        for p in range(n_pairs):
+            i = first[p]
+            if kind[p] == SELF:
+                k = second[p]
+                a, e = length2[i], length2[k]
+                shape = (_FIRST_POINT if a <= _TINY else 0) + (_SECOND_POINT if e <= _TINY else 0)
+                _self_block(ends, i, k, shape, a, e, radius[i] + radius[k], dist, p, start, m)
+            elif kind[p] == FLOOR:
+                lift = floor_z + radius[i]
+                for j in range(m):
+                    dist[p, start + j] = min(ends[i, 0, 2, j], ends[i, 1, 2, j]) - lift
+            else:
+                k = second[p]
+                for j in range(m):
+                    for e in range(2):  # endpoints into box coordinates: R^T (x - c)
+                        for r in range(3):
+                            local[e, r] = (
+                                box_r[k, 0, r] * (ends[i, e, 0, j] - box_p[k, 0])
+                                + box_r[k, 1, r] * (ends[i, e, 1, j] - box_p[k, 1])
+                                + box_r[k, 2, r] * (ends[i, e, 2, j] - box_p[k, 2])
+                            )
+                    gap = _segment_box(local[0], local[1], box_h[k])[0]
+                    dist[p, start + j] = gap - radius[i]

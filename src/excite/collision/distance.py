@@ -65,12 +65,18 @@ class CollisionModel:
 
     def _run(self, q: ArrayLike, grad: bool, points: bool) -> tuple[Array, Array, Array, tuple]:
         from excite._jit import ensure_warm
-        from excite.collision._kernels import distance_kernel
+        from excite.collision._kernels import distance_kernel, distance_values_kernel
 
         ensure_warm("excite.collision.distance", distance_kernel)
         n, n_pairs = self.robot.n_joints, len(self.pairs)
         arr = as_batch(q, "q", n)
         batch = arr.shape[:-1]
+        if not (grad or points):  # the distances alone: the samples-innermost kernel
+            by_pair = np.empty((n_pairs, arr.size // n))
+            joints = kernel_array(arr.reshape(-1, n).T)
+            distance_values_kernel(*self._arrays[:4], joints, *self._arrays[4:], by_pair)
+            none = np.empty((1, 1, n)), np.empty((1, 1, 2, 3))
+            return by_pair.T, *none, batch
         flat = kernel_array(arr.reshape(-1, n))
         count = len(flat)
         dist = np.empty((count, n_pairs))
@@ -280,8 +286,8 @@ def check_start(robot: RobotModel, environment: Environment | None, q0: ArrayLik
 
 
 def warm() -> None:
-    """Load (or compile) the distance kernel's signature, in a fixed order."""
-    from excite.collision._kernels import distance_kernel
+    """Load (or compile) the distance kernels' signatures, in a fixed order."""
+    from excite.collision._kernels import distance_kernel, distance_values_kernel
     from excite.collision.environment import Box
     from excite.robot.builtin import ur5e
 
@@ -291,3 +297,4 @@ def warm() -> None:
     dist, grad = np.empty((2, n_pairs)), np.empty((2, n_pairs, 6))
     points = np.empty((2, n_pairs, 2, 3))
     distance_kernel(*model._arrays[:4], q, *model._arrays[4:], True, True, dist, grad, points)
+    distance_values_kernel(*model._arrays[:4], q.T.copy(), *model._arrays[4:], dist.T.copy())
