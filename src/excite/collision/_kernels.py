@@ -508,3 +508,39 @@ def distance_values_kernel(  # type: ignore[no-untyped-def]
                             )
                     gap = _segment_box(local[0], local[1], box_h[k])[0]
                     dist[p, start + j] = gap - radius[i]
+
+
+@njit(**_JIT)
+def interval_bounds_kernel(dist, speed, accel, step, rates, margin, dense_pairs, dense_intervals):  # type: ignore[no-untyped-def]
+    """Lower bounds of every pair's distance between consecutive configurations of a periodic
+    motion: dist (P, N), m, at N configurations t = 0, h, .., (N-1) h (h = ``step``, s; the
+    last interval wraps to the first), |dq| (n, N) there and accel (n,) >= |ddq| everywhere.
+    In interval j a joint moves at most v_i = (|dq_i(t_j)| + |dq_i(t_j+1)| + h accel_i) / 2, so
+    pair p's distance changes at most at speed rates[p] . v (``CollisionModel.rate_bounds``) and
+    stays above min(d_j, d_j+1, (d_j + d_j+1 - h rates[p] . v) / 2). Marks the pairs (P,) and
+    intervals (N,) whose bound falls below ``margin`` (dense_pairs, dense_intervals, in place)
+    and returns (the least distance at the configurations, the least bound at or above
+    ``margin``, inf if none)."""
+    n_pairs, count = dist.shape
+    n = speed.shape[0]
+    least, bound = np.inf, np.inf
+    dense_pairs[:] = False
+    dense_intervals[:] = False
+    v = np.empty(n)
+    for j in range(count):
+        following = j + 1 if j + 1 < count else 0
+        for i in range(n):
+            v[i] = 0.5 * (speed[i, j] + speed[i, following] + step * accel[i])
+        for p in range(n_pairs):
+            here, there = dist[p, j], dist[p, following]
+            least = min(least, here)
+            rate = 0.0
+            for i in range(n):
+                rate += rates[p, i] * v[i]
+            low = min(min(here, there), 0.5 * (here + there - step * rate))
+            if low < margin:
+                dense_pairs[p] = True
+                dense_intervals[j] = True
+            else:
+                bound = min(bound, low)
+    return least, bound

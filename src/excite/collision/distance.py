@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._jit import kernel_array
+from excite._jit import ensure_warm, kernel_array
 from excite._validation import as_batch
 from excite.collision.environment import FLOOR, Environment
 from excite.exceptions import CollisionError
@@ -64,19 +64,15 @@ class CollisionModel:
         return self.environment.clearance
 
     def _run(self, q: ArrayLike, grad: bool, points: bool) -> tuple[Array, Array, Array, tuple]:
-        from excite._jit import ensure_warm
-        from excite.collision._kernels import distance_kernel, distance_values_kernel
+        from excite.collision._kernels import distance_kernel
 
         ensure_warm("excite.collision.distance", distance_kernel)
         n, n_pairs = self.robot.n_joints, len(self.pairs)
         arr = as_batch(q, "q", n)
         batch = arr.shape[:-1]
         if not (grad or points):  # the distances alone: the samples-innermost kernel
-            by_pair = np.empty((n_pairs, arr.size // n))
-            joints = kernel_array(arr.reshape(-1, n).T)
-            distance_values_kernel(*self._arrays[:4], joints, *self._arrays[4:], by_pair)
             none = np.empty((1, 1, n)), np.empty((1, 1, 2, 3))
-            return by_pair.T, *none, batch
+            return self.pair_distances(arr.reshape(-1, n).T).T, *none, batch
         flat = kernel_array(arr.reshape(-1, n))
         count = len(flat)
         dist = np.empty((count, n_pairs))
@@ -84,6 +80,35 @@ class CollisionModel:
         w = np.empty((count, n_pairs, 2, 3) if points else (1, 1, 2, 3))
         distance_kernel(*self._arrays[:4], flat, *self._arrays[4:], grad, points, dist, g, w)
         return dist, g, w, batch
+
+    def pair_distances(self, joints: Array) -> Array:
+        """Signed distances (P, T), m, pair-major, for finite configurations joints (n, T),
+        rad or m, joint-major (no checks: the caller's own arrays; see :meth:`distances`)."""
+        from excite.collision._kernels import distance_values_kernel
+
+        ensure_warm("excite.collision.distance", distance_values_kernel)
+        out = np.empty((len(self.pairs), joints.shape[1]))
+        distance_values_kernel(*self._arrays[:4], kernel_array(joints), *self._arrays[4:], out)
+        return out
+
+    def interval_bounds(
+        self, dist: Array, speed: Array, accel: Array, step: float, margin: float
+    ) -> tuple[float, float, NDArray[np.bool_], NDArray[np.bool_]]:
+        """For distances dist (P, N), m, at N configurations of a periodic motion h = ``step``
+        seconds apart, with joint speeds |dq| (n, N) there and bounds accel (n,) of |ddq|: the
+        least of dist, the least lower bound between the configurations (from
+        :attr:`rate_bounds`) at or above ``margin``, and the pairs (P,) and intervals (N,) where
+        the bound falls below it, to be evaluated densely (``_kernels.interval_bounds_kernel``)."""
+        from excite.collision._kernels import interval_bounds_kernel
+
+        ensure_warm("excite.collision.distance", interval_bounds_kernel)
+        pairs = np.empty(dist.shape[0], dtype=np.bool_)
+        intervals = np.empty(dist.shape[1], dtype=np.bool_)
+        least, bound = interval_bounds_kernel(
+            kernel_array(dist), kernel_array(speed), kernel_array(accel), float(step),
+            self._rate_bounds, float(margin), pairs, intervals,
+        )  # fmt: skip
+        return least, bound, pairs, intervals
 
     def subset(self, pairs: ArrayLike) -> CollisionModel:
         """The same checks for the pairs with indices ``pairs`` only, in that order."""
@@ -94,6 +119,10 @@ class CollisionModel:
         return CollisionModel(
             self.robot, self.environment, names, (*a[:8], *chosen, *a[11:]), self.never_clear
         )
+
+    @cached_property
+    def _rate_bounds(self) -> Array:
+        return kernel_array(self.rate_bounds)
 
     @cached_property
     def rate_bounds(self) -> Array:
@@ -298,3 +327,4 @@ def warm() -> None:
     points = np.empty((2, n_pairs, 2, 3))
     distance_kernel(*model._arrays[:4], q, *model._arrays[4:], True, True, dist, grad, points)
     distance_values_kernel(*model._arrays[:4], q.T.copy(), *model._arrays[4:], dist.T.copy())
+    model.interval_bounds(dist.T.copy(), q.T.copy(), np.zeros(6), 0.04, 0.02)

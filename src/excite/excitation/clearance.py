@@ -85,32 +85,24 @@ class ClearanceLimit(PathConstraint):
             d, _ = self.collision.distances(grid.states(x, q0)[0], False)
             return float((np.min(d) - self.margin) / self.scale)
         c = grid.coefficients(x)  # (2K, n)
-        d, _ = self.collision.distances(q0 + grid.samples.basis[0] @ c, False)  # (N, P)
-        least = float(np.min(d))
-        if least < self.margin:  # fails at the samples already
-            return (least - self.margin) / self.scale
-        # Between samples t_j and t_j+1 (h apart), |dq_i| <= (|dq_i(t_j)| + |dq_i(t_j+1)|
-        # + h a_i) / 2 with a_i = sum_k (k w_f)^2 sqrt(A_ik^2 + B_ik^2) >= |ddq_i|, so pair p's
-        # distance changes at most at speed v_pj = R_p . that, and stays above
-        # min(d_j, d_j+1, (d_j + d_j+1 - v_pj h) / 2) in the interval
+        samples = grid.samples.basis
+        d = self.collision.pair_distances((q0 + samples[0] @ c).T)  # (P, N)
         k = grid.spec.n_harmonics
         harmonic = grid.spec.omega_f * np.arange(1, k + 1)
-        accel = harmonic**2 @ np.hypot(c[:k], c[k:])  # (n,)
+        accel: Array = harmonic**2 @ np.hypot(c[:k], c[k:])  # (n,) >= |ddq| everywhere
         step = grid.spec.duration / grid.spec.n_samples
-        speed = np.abs(grid.samples.basis[1] @ c)  # (N, n)
-        speed = 0.5 * (speed + np.roll(speed, -1, axis=0) + step * accel)  # interval j's bound
-        following = np.roll(d, -1, axis=0)
-        low = np.minimum(
-            np.minimum(d, following), 0.5 * (d + following - step * (speed @ self._rates.T))
-        )  # (N, P): interval j's lower bound per pair
-        intervals, pairs = np.nonzero(low < self.margin)
-        bound = float(np.min(low, initial=np.inf, where=low >= self.margin))
-        if intervals.size:  # those pairs on the dense grid's points of those intervals
-            points = np.unique(intervals)[:, None] * grid.oversample + np.arange(
+        speed = np.abs(samples[1] @ c).T  # (n, N)
+        least, bound, pairs, intervals = self.collision.interval_bounds(
+            d, speed, accel, step, self.margin
+        )
+        if least < self.margin:  # fails at the samples already (the grid's least is lower)
+            return (least - self.margin) / self.scale
+        if intervals.any():  # the pairs left on the dense grid's points of those intervals
+            points = np.flatnonzero(intervals)[:, None] * grid.oversample + np.arange(
                 grid.oversample + 1
             )
             q = q0 + grid.basis[0][points.ravel() % grid.t.size] @ c
-            dense, _ = self._subset(np.unique(pairs)).distances(q, False)
+            dense = self._subset(np.flatnonzero(pairs)).pair_distances(q.T)
             bound = min(bound, float(np.min(dense)))
         return (bound - self.margin) / self.scale
 
@@ -121,7 +113,7 @@ class ClearanceLimit(PathConstraint):
         d, _ = self.collision.distances(q, False)  # (c, T', P)
         return (d.min(axis=(1, 2)) - self.margin) / self.scale
 
-    def _subset(self, pairs: Array) -> CollisionModel:
+    def _subset(self, pairs: NDArray[np.intp]) -> CollisionModel:
         """The collision model of the pairs with indices ``pairs`` (kept for reuse)."""
         key = pairs.tobytes()
         found = self._subsets.get(key)
