@@ -89,7 +89,7 @@ class ClearanceLimit(PathConstraint):
         d = self.collision.pair_distances((q0 + samples[0] @ c).T)  # (P, N)
         k = grid.spec.n_harmonics
         harmonic = grid.spec.omega_f * np.arange(1, k + 1)
-        accel: Array = harmonic**2 @ np.hypot(c[:k], c[k:])  # (n,) >= |ddq| everywhere
+        accel = np.asarray(harmonic**2 @ np.hypot(c[:k], c[k:]), dtype=float)  # (n,) >= |ddq|
         step = grid.spec.duration / grid.spec.n_samples
         speed = np.abs(samples[1] @ c).T  # (n, N)
         least, bound, pairs, intervals = self.collision.interval_bounds(
