@@ -544,3 +544,79 @@ def interval_bounds_kernel(dist, speed, accel, step, rates, margin, dense_pairs,
             else:
                 bound = min(bound, low)
     return least, bound
+
+
+@njit(**_JIT)
+def _least_at_scales(  # type: ignore[no-untyped-def]
+    place_r, place_p, axes, prismatic,
+    frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
+    q0, motion, which, scales,
+):  # fmt: skip
+    """The least distance (m) over every pair and configuration of the motions q0 + s motion[c]
+    (motion (C, n, T)) for the candidates c = which[a] at the scales s = scales[a]: (a,)."""
+    count, n, size = which.size, motion.shape[1], motion.shape[2]
+    joints = np.empty((n, count * size))
+    for a in range(count):
+        c, s = which[a], scales[a]
+        for i in range(n):
+            for j in range(size):
+                joints[i, a * size + j] = q0[i] + s * motion[c, i, j]
+    dist = np.empty((kind.shape[0], count * size))
+    distance_values_kernel(
+        place_r, place_p, axes, prismatic, joints,
+        frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h, dist,
+    )  # fmt: skip
+    least = np.full(count, np.inf)
+    for a in range(count):
+        for p in range(kind.shape[0]):
+            for j in range(size):
+                least[a] = min(least[a], dist[p, a * size + j])
+    return least
+
+
+@njit(**_JIT)
+def clear_scales_kernel(  # type: ignore[no-untyped-def]
+    place_r, place_p, axes, prismatic,
+    frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
+    q0, motion, target, steps, guard,
+):  # fmt: skip
+    """For the motions q0 + s motion[c] (motion (C, n, T), s in [0, 1]): the largest s (C,)
+    keeping every distance >= target (m) at all T configurations, by ``steps`` Illinois steps
+    from the bracket [0, 1] for all unfinished candidates at once (each trial at least
+    ``guard`` of its bracket inside it), keeping a passing end; 1 where s = 1 passes, 0 for all
+    if q0 itself does not."""
+    count = motion.shape[0]
+    args = (place_r, place_p, axes, prismatic, frame, cap_a, cap_b, radius, kind, first, second)
+    env = (floor_z, box_r, box_p, box_h)
+    low, high = np.zeros(count), np.ones(count)
+    rest = _least_at_scales(*args, *env, q0, motion[:1], np.zeros(1, np.int64), np.zeros(1))
+    if rest[0] < target:
+        return low
+    low_m = np.full(count, rest[0] - target)
+    high_m = _least_at_scales(*args, *env, q0, motion, np.arange(count), np.ones(count)) - target
+    for c in range(count):
+        if high_m[c] >= 0.0:
+            low[c] = 1.0
+    kept = np.zeros(count)  # +1: the last step moved the low end, -1: the high end
+    for _ in range(steps):
+        which = np.flatnonzero(low < high)
+        if which.size == 0:
+            break
+        trial = np.empty(which.size)
+        for a in range(which.size):
+            c = which[a]
+            width = high[c] - low[c]
+            s = low[c] + width * low_m[c] / (low_m[c] - high_m[c])
+            trial[a] = min(max(s, low[c] + guard * width), high[c] - guard * width)
+        margin = _least_at_scales(*args, *env, q0, motion, which, trial) - target
+        for a in range(which.size):
+            c = which[a]
+            if margin[a] >= 0.0:
+                if kept[c] > 0:
+                    high_m[c] *= 0.5  # Illinois: an end kept twice counts half
+                low[c], low_m[c], kept[c] = trial[a], margin[a], 1.0
+            else:
+                if kept[c] < 0:
+                    low_m[c] *= 0.5
+                high[c], high_m[c], kept[c] = trial[a], margin[a], -1.0
+    return low

@@ -30,6 +30,7 @@ from excite.robot.model import RobotModel, check_q0
 Array = NDArray[np.float64]
 _SELF, _FLOOR, _BOX = 0, 1, 2  # pair kinds, as in _kernels
 NEVER_CLEAR_SAMPLES = 2000  # random configurations that look for a floor or box pair's room
+SCALE_GUARD = 0.25  # clear_scales' secant steps land at least this fraction of the bracket inside
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,6 +110,19 @@ class CollisionModel:
             self._rate_bounds, float(margin), pairs, intervals,
         )  # fmt: skip
         return least, bound, pairs, intervals
+
+    def clear_scales(self, q0: Array, motion: Array, target: float, steps: int) -> Array:
+        """For the motions q0 (n,) + s motion[c] (motion (C, n, T), rad or m): the largest s
+        (C,) in [0, 1] that keeps every distance >= target (m) at all T configurations, within
+        a few per cent after 6 ``steps`` of a safeguarded regula falsi (Illinois), all
+        candidates in one compiled call; 0 for all if q0 itself does not keep it."""
+        from excite.collision._kernels import clear_scales_kernel
+
+        ensure_warm("excite.collision.distance", clear_scales_kernel)
+        a = self._arrays
+        return clear_scales_kernel(  # type: ignore[no-any-return]
+            *a, kernel_array(q0), kernel_array(motion), float(target), int(steps), SCALE_GUARD
+        )
 
     def subset(self, pairs: ArrayLike) -> CollisionModel:
         """The same checks for the pairs with indices ``pairs`` only, in that order."""
@@ -328,3 +342,4 @@ def warm() -> None:
     distance_kernel(*model._arrays[:4], q, *model._arrays[4:], True, True, dist, grad, points)
     distance_values_kernel(*model._arrays[:4], q.T.copy(), *model._arrays[4:], dist.T.copy())
     model.interval_bounds(dist.T.copy(), q.T.copy(), np.zeros(6), 0.04, 0.02)
+    model.clear_scales(np.zeros(6), np.ones((2, 6, 3)), 0.02, 2)

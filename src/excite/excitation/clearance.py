@@ -113,6 +113,16 @@ class ClearanceLimit(PathConstraint):
         d, _ = self.collision.distances(q, False)  # (c, T', P)
         return (d.min(axis=(1, 2)) - self.margin) / self.scale
 
+    def screened_scales(
+        self, grid: TimeGrid, xs: Array, q0: Array, stride: int, slack: float, steps: int
+    ) -> Array:
+        """The largest s (c,) at which s x keeps the clearance + ``slack`` (margin units) at
+        every ``stride``-th point of ``grid``, for solver variables xs (c, n_variables): one
+        compiled call (``CollisionModel.clear_scales``)."""
+        motion = grid.positions(xs, np.zeros(grid.n_joints), stride).transpose(0, 2, 1)
+        target = self.margin + slack * self.scale
+        return self.collision.clear_scales(q0, motion, target, steps)
+
     def _subset(self, pairs: NDArray[np.intp]) -> CollisionModel:
         """The collision model of the pairs with indices ``pairs`` (kept for reuse)."""
         key = pairs.tobytes()

@@ -130,6 +130,15 @@ class PathConstraint(ABC):
         if this constraint has a screen much cheaper than its check; else None."""
         return None
 
+    def screened_scales(
+        self, grid: TimeGrid, xs: Array, q0: Array, stride: int, slack: float, steps: int
+    ) -> Array | None:
+        """For a batch of solver variables xs (c, n_variables): the largest s (c,) in [0, 1]
+        at which s x keeps ``slack`` (margin units) in :meth:`screen`, within a few per cent
+        (``steps`` steps of a regula falsi), 0 where q0 itself does not; None without a
+        screen."""
+        return None
+
     def rest_margin(self, q0: Array) -> float:
         """The smallest margin at rest in q0 (n,), as the check measures it."""
         zero = np.zeros((1, q0.size))
@@ -226,6 +235,19 @@ class PathSet:
         least = np.full(len(xs), np.inf)
         for c in self.constraints:
             found = c.screen(self.solver_grid.samples, xs, q0, stride)
+            if found is not None:
+                least = np.minimum(least, found)
+        return least
+
+    def screened_scales(
+        self, xs: Array, q0: Array, slack: float, stride: int = 1, steps: int = 6
+    ) -> Array:
+        """The largest scales (c,) at which the candidates xs (c, n_variables) keep ``slack``
+        in every screen (:meth:`PathConstraint.screened_scales`; the least over the
+        constraints that have one, 1 where none has)."""
+        least = np.ones(len(xs))
+        for c in self.constraints:
+            found = c.screened_scales(self.solver_grid.samples, xs, q0, stride, slack, steps)
             if found is not None:
                 least = np.minimum(least, found)
         return least

@@ -39,7 +39,6 @@ BIG = 1e12  # objective reported to SLSQP for a rank-deficient regressor
 CHECK_TOL = 1e-9  # slack of the dense check's (14)-(16) (relative) and ddq(0) = 0 (rad/s^2)
 SCALE_STEPS = 16  # the scale-down fallback stops within 2^-16 of the largest passing scale,
 MARGIN_TARGET = 3e-3  # or at a passing one with a margin below this (0.3 % of tau_max)
-GUARD = 0.25  # screened_scales' secant steps land at least this fraction of the bracket inside
 
 
 @dataclass(frozen=True)
@@ -312,35 +311,12 @@ class ExcitationProblem:
         self, xs: ArrayLike, slack: float, stride: int = 1, steps: int = 6
     ) -> Array:
         """For candidates xs (c, n_variables): the largest s (c,) in [0, 1] at which s x keeps
-        ``slack`` (margin units) at every ``stride``-th sample of :meth:`screen`, all in one
-        pass per step (``steps`` steps of the Illinois regula falsi, each at least
-        :data:`GUARD` of the bracket inside it, keeping a passing end: within a few per cent
-        of the largest in 6 steps): a cheap guess of what :meth:`make_safe` finds. 0 where q0
+        ``slack`` (margin units) at every ``stride``-th sample of :meth:`screen`, within a few
+        per cent (``steps`` steps of the Illinois regula falsi for all candidates at once,
+        keeping a passing end): a cheap guess of what :meth:`make_safe` finds. 0 where q0
         itself does not keep it."""
         x = np.atleast_2d(np.asarray(xs, dtype=float))
-        rest = float(self.screen(np.zeros((1, x.shape[1])), stride)[0]) - slack
-        if rest < 0.0:
-            return np.zeros(len(x))
-        high_m = self.screen(x, stride) - slack
-        low, high = np.zeros(len(x)), np.ones(len(x))
-        low_m = np.full(len(x), rest)
-        low[high_m >= 0.0] = 1.0
-        kept = np.zeros(len(x))  # +1: the last step moved the low end, -1: the high end
-        for _ in range(steps):
-            open_ = np.flatnonzero(low < high)
-            if open_.size == 0:
-                break
-            lo, width = low[open_], high[open_] - low[open_]
-            trial = lo + width * low_m[open_] / (low_m[open_] - high_m[open_])
-            trial = np.clip(trial, lo + GUARD * width, high[open_] - GUARD * width)
-            m = self.screen(trial[:, None] * x[open_], stride) - slack
-            ok = m >= 0.0
-            up, down = open_[ok], open_[~ok]
-            high_m[up[kept[up] > 0]] *= 0.5  # Illinois: an end kept twice counts half
-            low_m[down[kept[down] < 0]] *= 0.5
-            low[up], low_m[up], kept[up] = trial[ok], m[ok], 1.0
-            high[down], high_m[down], kept[down] = trial[~ok], m[~ok], -1.0
-        return low
+        return self.path.screened_scales(x, self.q0, slack, stride, steps)
 
     def _clearance(self, minima: dict[str, float]) -> float | None:
         """The clearance (m) of the clearance constraint's margin in ``minima``, if posed."""
