@@ -370,7 +370,6 @@ class Planner:
         :data:`SCREEN_STRIDE`-th sample (if q0 itself does), the best of them by f scaled
         further by dense checks until it passes; a q0 where the arm cannot rest, or no motion
         at all passing, is an error."""
-        problem = problem.at(problem.q0)  # with the rest check
         guesses = problem.screened_scales(xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS)
         if guesses.any():
             best = int(np.argmin(problem.objective.values(guesses[:, None] * xs)))
@@ -378,7 +377,8 @@ class Planner:
             best, guesses = 0, np.ones(len(xs))
         safe, check, scale = problem.make_safe(guesses[best] * xs[best])
         scale *= guesses[best]
-        if scale == 0.0:
+        if scale == 0.0:  # a q0 where the arm cannot rest is refused as such
+            problem.at(problem.q0)
             raise InfeasibleLimitsError(
                 f"no safe trajectory from q0 = {np.round(problem.q0, 4).tolist()}: even the "
                 "smallest fraction of the planned motion fails the dense check"
