@@ -273,6 +273,31 @@ def test_distances_alone_equal_the_full_kernels(count: int):
             assert np.any(full < 0) and np.any(full > 0)
 
 
+def test_interval_bounds_follow_the_rate_bound(ur5e):
+    """CollisionModel.interval_bounds: between configurations j and j+1 (the last wrapping to
+    the first), min(d_j, d_j+1, (d_j + d_j+1 - h R_p . v_j) / 2) with v_j the joints' speed
+    bound over the interval; the pairs and intervals below the margin flagged, the least bound
+    above it and the least distance returned."""
+    cm = collision_model(ur5e)
+    rng = np.random.default_rng(8)
+    n_pairs, count, step, margin = len(cm.pairs), 50, 0.04, 0.02
+    for _ in range(5):
+        d = rng.uniform(0.015, 0.4, (n_pairs, count))
+        speed, accel = rng.uniform(0.0, 0.5, (6, count)), rng.uniform(0.0, 1.0, 6)
+        least, bound, pairs, intervals = cm.interval_bounds(d, speed, accel, step, margin)
+        v = 0.5 * (speed + np.roll(speed, -1, axis=1) + step * accel[:, None])  # (n, N)
+        following = np.roll(d, -1, axis=1)
+        low = np.minimum(
+            np.minimum(d, following), 0.5 * (d + following - step * cm.rate_bounds @ v)
+        )
+        below = low < margin
+        assert least == d.min()
+        assert bound == pytest.approx(low[~below].min(), rel=1e-14)
+        np.testing.assert_array_equal(pairs, below.any(axis=1))
+        np.testing.assert_array_equal(intervals, below.any(axis=0))
+        assert below.any() and not below.all()
+
+
 def test_batch_shapes_and_input_errors(ur5e):
     cm = collision_model(ur5e)
     n_pairs = len(cm.pairs)

@@ -18,6 +18,12 @@ q (T, n); capsule frames (C,), endpoints a, b (C, 3) in their frames, radii (C,)
 kind (P,) (0: capsule-capsule, 1: capsule-floor, 2: capsule-box), first (P,) a capsule, second
 (P,) a capsule or a box; floor height; boxes' rotations (B, 3, 3), centres (B, 3), half sizes
 (B, 3).
+
+The distances alone (the checks, the screens, the solver's values) come from
+``distance_values_kernel``, laid out samples innermost (q (n, T), distances (P, T)) so that its
+loops compile to SIMD code; on it build the bound between samples of the dense check
+(``interval_bounds_kernel``) and the scale search of the planner's fallback
+(``clear_scales_kernel``).
 """
 
 from __future__ import annotations

@@ -9,7 +9,9 @@ body's points can be from joint i; ``CollisionModel.rate_bounds``). So the dista
 computed at the samples (a trajectory that already fails there is done with), and the dense
 grid is evaluated only for the pairs and sample intervals this bound cannot clear
 (:meth:`ClearanceLimit.minimum`). :meth:`ClearanceLimit.screen` evaluates many candidates at
-a few samples in one pass, to drop the failing ones before their checks.
+a few samples in one pass, to drop the failing ones before their checks, and
+:meth:`ClearanceLimit.screened_scales` scales failing ones down to where that screen passes, in
+one compiled call for all of them.
 """
 
 from __future__ import annotations
