@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from excite._jit import EXACT
 from excite._jit import FAST as _JIT
 from excite.dynamics._kernels import (
     _crm,
@@ -462,3 +463,28 @@ def arm_torques_vjp_kernel(
             for r in range(6):
                 v_bar[r, j] = t[r]
     return tau, q_bar, dq_bar, ddq_bar
+
+
+@njit(**EXACT)  # a bound of a safety check: no reassociation
+def spectral_bounds_kernel(series, parts, weights, quarter):  # type: ignore[no-untyped-def]
+    """For S sampled periodic functions series (S, N) and their real DFT parts (S, 2H) (times
+    ``torque._real_dft``): max_j |f(t_j)| + sum_k weights[k] |c_k| (S,), with |c_k| the
+    amplitude of harmonic k, and the largest over the functions of sum_{k >= quarter} |c_k|
+    (what the samples cannot see)."""
+    count, n = series.shape
+    half = parts.shape[1] // 2
+    bounds = np.empty(count)
+    tail = 0.0
+    for r in range(count):
+        peak = 0.0
+        for j in range(n):
+            peak = max(peak, abs(series[r, j]))
+        curvature, above = 0.0, 0.0
+        for k in range(half):
+            amplitude = np.hypot(parts[r, k], parts[r, half + k]) * (2.0 / n)
+            curvature += amplitude * weights[k]
+            if k >= quarter:
+                above += amplitude
+        tail = max(tail, above)
+        bounds[r] = peak + curvature
+    return bounds, tail

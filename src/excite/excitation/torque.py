@@ -137,14 +137,14 @@ def _dense_peaks(series: Array, oversample: int, omega: float, duration: float) 
     of what the samples cannot see) is added to all."""
     n = series.shape[1]
     half = n // 2 + 1
-    parts = series @ _real_dft(n)
-    amplitude = np.hypot(parts[:, :half], parts[:, half:]) * (2.0 / n)  # harmonic k's (k > 0)
-    tail = float(np.max(amplitude[:, n // 4 :].sum(axis=1)))
-    if tail > TAIL_TOL:
-        return None
     step = duration / n
     weights = (np.arange(half) * omega) ** 2 * (0.125 * step**2)
-    bound = np.max(np.abs(series), axis=1) + amplitude @ weights + tail
+    bound, tail = _kernels.spectral_bounds_kernel(
+        kernel_array(series), series @ _real_dft(n), weights, n // 4
+    )
+    if tail > TAIL_TOL:
+        return None
+    bound += tail
     close = bound > 1.0
     if not close.any():
         return float(bound.max())
@@ -171,3 +171,4 @@ def warm() -> None:
     payloads = np.zeros((3, 10))
     _kernels.arm_torques_kernel(*args, payloads, q, q, q)
     _kernels.arm_torques_vjp_kernel(*args, payloads, q, q, q, np.zeros((3, model.n_joints, 4)))
+    _kernels.spectral_bounds_kernel(np.zeros((2, 4)), np.zeros((2, 6)), np.zeros(3), 1)
