@@ -467,6 +467,72 @@ def _self_block(ends, i, k, shape, a, e, radii, dist, p, start, m):  # type: ign
         dist[p, start + j] = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2) - radii
 
 
+@njit(inline="always", **_JIT)
+def _box_slope(t, a0, a1, a2, d0, d1, d2, h0, h1, h2):  # type: ignore[no-untyped-def]
+    """``_slope`` with scalar arguments: half the derivative of the squared distance of
+    a + t d to the box [-h, h] at t."""
+    return (
+        d0 * _excess(a0 + t * d0, h0)
+        + d1 * _excess(a1 + t * d1, h1)
+        + d2 * _excess(a2 + t * d2, h2)
+    )
+
+
+@njit(inline="always", **_JIT)
+def _bracket(t, s, lo, s_lo, hi, s_hi):  # type: ignore[no-untyped-def]
+    """The bracket [lo, hi] of the slope's root narrowed by a breakpoint t with slope s (none
+    if t is not inside (0, 1), e.g. inf or NaN for an axis the segment does not cross): as
+    selects, so that the loop around it vectorises."""
+    inside = (t > 0.0) & (t < 1.0)
+    left = inside & (s <= 0.0) & (t > lo)
+    right = inside & (s > 0.0) & (t < hi)
+    return (t if left else lo), (s if left else s_lo), (t if right else hi), (s if right else s_hi)
+
+
+@njit(**_JIT)
+def _box_block(ends, i, rot, centre, h, radius, dist, p, start, m):  # type: ignore[no-untyped-def]
+    """dist[p, start : start + m] of capsule i and the box (rotation rot (3, 3), centre (3,),
+    half sizes h (3,)) from the capsule's ends (C, 2, 3, :m): the closest point of the segment
+    as in ``_segment_box_apart`` (the root of the nondecreasing, piecewise-linear slope between
+    its bracketing breakpoints, found with selects: order does not matter), vectorised; where
+    the segment enters the box, the penetration depth one configuration at a time
+    (``_segment_box``)."""
+    local = np.empty((2, 3, m))
+    for e in range(2):  # endpoints into box coordinates: R^T (x - c)
+        for r in range(3):
+            for j in range(m):
+                local[e, r, j] = (
+                    rot[0, r] * (ends[i, e, 0, j] - centre[0])
+                    + rot[1, r] * (ends[i, e, 1, j] - centre[1])
+                    + rot[2, r] * (ends[i, e, 2, j] - centre[2])
+                )
+    gap = np.empty(m)
+    h0, h1, h2 = h[0], h[1], h[2]
+    for j in range(m):
+        a0, a1, a2 = local[0, 0, j], local[0, 1, j], local[0, 2, j]
+        d0, d1, d2 = local[1, 0, j] - a0, local[1, 1, j] - a1, local[1, 2, j] - a2
+        s_lo = _box_slope(0.0, a0, a1, a2, d0, d1, d2, h0, h1, h2)
+        s_hi = _box_slope(1.0, a0, a1, a2, d0, d1, d2, h0, h1, h2)
+        lo, hi, low_s, high_s = 0.0, 1.0, s_lo, s_hi
+        for t in (
+            (-h0 - a0) / d0, (h0 - a0) / d0, (-h1 - a1) / d1,
+            (h1 - a1) / d1, (-h2 - a2) / d2, (h2 - a2) / d2,
+        ):  # fmt: skip
+            s = _box_slope(t, a0, a1, a2, d0, d1, d2, h0, h1, h2)
+            lo, low_s, hi, high_s = _bracket(t, s, lo, low_s, hi, high_s)
+        root = lo + (hi - lo) * (-low_s) / (high_s - low_s)
+        t = 0.0 if s_lo >= 0.0 else (1.0 if s_hi <= 0.0 else root)
+        g0 = _excess(a0 + t * d0, h0)
+        g1 = _excess(a1 + t * d1, h1)
+        g2 = _excess(a2 + t * d2, h2)
+        gap[j] = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+    for j in range(m):
+        if gap[j] > 0.0:
+            dist[p, start + j] = gap[j] - radius
+        else:  # the segment enters the box
+            dist[p, start + j] = _segment_box(local[0, :, j], local[1, :, j], h)[0] - radius
+
+
 @njit(**_JIT)
 def distance_values_kernel(  # type: ignore[no-untyped-def]
     place_r, place_p, axes, prismatic, q,
@@ -477,7 +543,7 @@ def distance_values_kernel(  # type: ignore[no-untyped-def]
 ):  # fmt: skip
     """distance_kernel's signed distances alone, dist (P, T), m, for configurations q (n, T),
     samples innermost: blocks of :data:`BLOCK` configurations, each step a loop over the block
-    that compiles to SIMD code (the box pairs, rarer, one configuration at a time)."""
+    that compiles to SIMD code (but a box's penetration depth)."""
     count = q.shape[1]
     n_caps, n_pairs = frame.shape[0], kind.shape[0]
     length2 = np.empty(n_caps)  # squared segment lengths
@@ -485,7 +551,6 @@ def distance_values_kernel(  # type: ignore[no-untyped-def]
         dx, dy, dz = cap_b[c, 0] - cap_a[c, 0], cap_b[c, 1] - cap_a[c, 1], cap_b[c, 2] - cap_a[c, 2]
         length2[c] = dx * dx + dy * dy + dz * dz
     ends = np.empty((n_caps, 2, 3, BLOCK))
-    local = np.empty((2, 3))
     for start in range(0, count, BLOCK):
         m = min(BLOCK, count - start)
         _capsule_ends_block(
@@ -504,16 +569,7 @@ def distance_values_kernel(  # type: ignore[no-untyped-def]
                     dist[p, start + j] = min(ends[i, 0, 2, j], ends[i, 1, 2, j]) - lift
             else:
                 k = second[p]
-                for j in range(m):
-                    for e in range(2):  # endpoints into box coordinates: R^T (x - c)
-                        for r in range(3):
-                            local[e, r] = (
-                                box_r[k, 0, r] * (ends[i, e, 0, j] - box_p[k, 0])
-                                + box_r[k, 1, r] * (ends[i, e, 1, j] - box_p[k, 1])
-                                + box_r[k, 2, r] * (ends[i, e, 2, j] - box_p[k, 2])
-                            )
-                    gap = _segment_box(local[0], local[1], box_h[k])[0]
-                    dist[p, start + j] = gap - radius[i]
+                _box_block(ends, i, box_r[k], box_p[k], box_h[k], radius[i], dist, p, start, m)
 
 
 @njit(**_JIT)
