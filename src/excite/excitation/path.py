@@ -84,9 +84,14 @@ class TimeGrid:
         return q0[:, None] + c @ self._basis_t[0], c @ self._basis_t[1], c @ self._basis_t[2]
 
     def peaks(self, x: Array) -> tuple[Array, Array]:
-        """max over the grid of |q - q0|, |dq|, |ddq| per joint, (3, n), and ddq(0) (n,)."""
-        motion = (self.coefficients(x).T @ self._stacked_t).reshape(self.n_joints, 3, -1)
-        return np.maximum(motion.max(axis=2), -motion.min(axis=2)).T, motion[:, 2, 0]
+        """max over the grid of |q - q0|, |dq|, |ddq| per joint, (3, n), and ddq(0) (n,)
+        (shared amplitudes: one motion, evaluated once)."""
+        c = self.coefficients(x).T if self.per_joint else np.asarray(x, dtype=float)[None, :]
+        motion = (c @ self._stacked_t).reshape(len(c), 3, -1)
+        peak, start = np.maximum(motion.max(axis=2), -motion.min(axis=2)).T, motion[:, 2, 0]
+        if self.per_joint:
+            return peak, start
+        return np.repeat(peak, self.n_joints, axis=1), np.repeat(start, self.n_joints)
 
     def pullback(self, adjoint: StateAdjoint) -> Array:
         """The gradient with respect to x (n_variables,) of a function of the grid states whose
