@@ -71,9 +71,6 @@ class CollisionModel:
         n, n_pairs = self.robot.n_joints, len(self.pairs)
         arr = as_batch(q, "q", n)
         batch = arr.shape[:-1]
-        if not (grad or points):  # the distances alone: the samples-innermost kernel
-            none = np.empty((1, 1, n)), np.empty((1, 1, 2, 3))
-            return self.pair_distances(arr.reshape(-1, n).T).T, *none, batch
         flat = kernel_array(arr.reshape(-1, n))
         count = len(flat)
         dist = np.empty((count, n_pairs))
@@ -169,10 +166,13 @@ class CollisionModel:
     def distances(self, q: ArrayLike, gradient: bool = True) -> tuple[Array, Array | None]:
         """Signed distances d (..., P), m, of every pair for configurations q (..., n), rad or
         m, and (if ``gradient``) d(d)/dq (..., P, n), m/rad; else None."""
-        dist, g, _, batch = self._run(q, gradient, False)
         n_pairs, n = len(self.pairs), self.robot.n_joints
-        grad = g.reshape(*batch, n_pairs, n) if gradient else None
-        return dist.reshape(*batch, n_pairs), grad
+        if not gradient:  # the distances alone: the samples-innermost kernel
+            arr = as_batch(q, "q", n)
+            dist = self.pair_distances(arr.reshape(-1, n).T).T
+            return dist.reshape(*arr.shape[:-1], n_pairs), None
+        dist, g, _, batch = self._run(q, True, False)
+        return dist.reshape(*batch, n_pairs), g.reshape(*batch, n_pairs, n)
 
     def witness_points(self, q: ArrayLike) -> tuple[Array, Array]:
         """Signed distances d (..., P), m, and the witness points (..., P, 2, 3), m, base frame:
