@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit
 
 from excite._jit import EXACT as _JIT
-from excite.dynamics._kernels import _sincos
+from excite.dynamics._kernels import axis_rotation, next_frame
 
 SELF, FLOOR, BOX = 0, 1, 2
 _TINY = 1e-18  # squared length below which a segment is a point
@@ -201,13 +201,10 @@ def _frames(place_r, place_p, axes, prismatic, q, rot, pos, zax):  # type: ignor
         if prismatic[i]:
             m = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
         else:
-            s, co = np.sin(q[i]), np.cos(q[i])
-            v = 1.0 - co
-            m = (
-                (co + v * x * x, v * x * y - s * z, v * x * z + s * y),
-                (v * x * y + s * z, co + v * y * y, v * y * z - s * x),
-                (v * x * z - s * y, v * y * z + s * x, co + v * z * z),
+            m00, m01, m02, m10, m11, m12, m20, m21, m22 = axis_rotation(
+                x, y, z, np.sin(q[i]), np.cos(q[i])
             )
+            m = ((m00, m01, m02), (m10, m11, m12), (m20, m21, m22))
         for r in range(3):
             pos[i + 1, r] = pos[i, r] + (
                 rot[i, r, 0] * place_p[i, 0]
@@ -382,9 +379,9 @@ def _ends_block(frame_index, frame, cap_a, cap_b, rot, pos, m, ends):  # type: i
 @njit(**_JIT)
 def _capsule_ends_block(place_r, place_p, axes, prismatic, q, start, m, frame, cap_a, cap_b, ends):  # type: ignore[no-untyped-def]
     """The capsules' ends (C, 2, 3, :m), base frame, at the configurations q[:, start : start +
-    m] (q (n, T)): forward kinematics one frame at a time, each step a loop over the block that
-    reads one array and writes another, all but q allocated here (so that LLVM knows they do
-    not overlap, and vectorises)."""
+    m] (q (n, T)): forward kinematics one frame at a time (``next_frame``) in work arrays
+    allocated here, joint positions copied in too (so that LLVM knows they do not overlap, and
+    vectorises)."""
     n = q.shape[0]
     rot, tmp, pos = np.empty((3, 3, m)), np.empty((3, 3, m)), np.empty((3, m))
     angle = np.empty(m)
@@ -397,36 +394,9 @@ def _capsule_ends_block(place_r, place_p, axes, prismatic, q, start, m, frame, c
                 rot[r, c, j] = one
     _ends_block(0, frame, cap_a, cap_b, rot, pos, m, ends)
     for i in range(n):
-        ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
-        pp0, pp1, pp2 = place_p[i, 0], place_p[i, 1], place_p[i, 2]
-        for r in range(3):
-            for j in range(m):
-                pos[r, j] += rot[r, 0, j] * pp0 + rot[r, 1, j] * pp1 + rot[r, 2, j] * pp2
-            for c in range(3):
-                pr0, pr1, pr2 = place_r[i, 0, c], place_r[i, 1, c], place_r[i, 2, c]
-                for j in range(m):
-                    tmp[r, c, j] = rot[r, 0, j] * pr0 + rot[r, 1, j] * pr1 + rot[r, 2, j] * pr2
-        if prismatic[i]:
-            for r in range(3):
-                for j in range(m):
-                    t0, t1, t2 = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
-                    rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = t0, t1, t2
-                    pos[r, j] += (t0 * ax0 + t1 * ax1 + t2 * ax2) * q[i, start + j]
-        else:
-            for j in range(m):
-                angle[j] = q[i, start + j]
-            for j in range(m):
-                s, co = _sincos(angle[j])
-                v = 1.0 - co
-                m00, m11, m22 = co + v * ax0 * ax0, co + v * ax1 * ax1, co + v * ax2 * ax2
-                m01, m10 = v * ax0 * ax1 - s * ax2, v * ax0 * ax1 + s * ax2
-                m02, m20 = v * ax0 * ax2 + s * ax1, v * ax0 * ax2 - s * ax1
-                m12, m21 = v * ax1 * ax2 - s * ax0, v * ax1 * ax2 + s * ax0
-                for r in range(3):
-                    t0, t1, t2 = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
-                    rot[r, 0, j] = t0 * m00 + t1 * m10 + t2 * m20
-                    rot[r, 1, j] = t0 * m01 + t1 * m11 + t2 * m21
-                    rot[r, 2, j] = t0 * m02 + t1 * m12 + t2 * m22
+        for j in range(m):
+            angle[j] = q[i, start + j]
+        next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, pos, m)
         _ends_block(i + 1, frame, cap_a, cap_b, rot, pos, m, ends)
 
 

@@ -135,6 +135,50 @@ def _inertia_mul(w, k, j, x0, x1, x2, x3, x4, x5):  # type: ignore[no-untyped-de
     )
 
 
+@njit(inline="always", **_JIT)
+def axis_rotation(x, y, z, s, c):  # type: ignore[no-untyped-def]
+    """The rotation by the angle of sine s and cosine c about the unit axis (x, y, z)
+    (Rodrigues), row by row: (m00, m01, m02, m10, m11, m12, m20, m21, m22)."""
+    v = 1.0 - c
+    return (
+        c + v * x * x, v * x * y - s * z, v * x * z + s * y,
+        v * x * y + s * z, c + v * y * y, v * y * z - s * x,
+        v * x * z - s * y, v * y * z + s * x, c + v * z * z,
+    )  # fmt: skip
+
+
+@njit(inline="always", **_JIT)
+def next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, pos, m):  # type: ignore[no-untyped-def]
+    """Frame i's pose rot (3, 3, :m), pos (3, :m), base frame, moved on to frame i + 1 at
+    joint i's positions angle (:m), in place (tmp (3, 3, :m): work). Every loop runs over the
+    samples and reads one array while it writes another: inlined into a kernel whose arrays are
+    its own, it vectorises."""
+    ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
+    pp0, pp1, pp2 = place_p[i, 0], place_p[i, 1], place_p[i, 2]
+    for r in range(3):
+        for j in range(m):
+            pos[r, j] += rot[r, 0, j] * pp0 + rot[r, 1, j] * pp1 + rot[r, 2, j] * pp2
+        for c in range(3):
+            pr0, pr1, pr2 = place_r[i, 0, c], place_r[i, 1, c], place_r[i, 2, c]
+            for j in range(m):
+                tmp[r, c, j] = rot[r, 0, j] * pr0 + rot[r, 1, j] * pr1 + rot[r, 2, j] * pr2
+    if prismatic[i]:
+        for r in range(3):
+            for j in range(m):
+                t0, t1, t2 = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
+                rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = t0, t1, t2
+                pos[r, j] += (t0 * ax0 + t1 * ax1 + t2 * ax2) * angle[j]
+    else:
+        for j in range(m):
+            s, cq = _sincos(angle[j])
+            m00, m01, m02, m10, m11, m12, m20, m21, m22 = axis_rotation(ax0, ax1, ax2, s, cq)
+            for r in range(3):
+                a_, b_, c_ = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
+                rot[r, 0, j] = a_ * m00 + b_ * m10 + c_ * m20
+                rot[r, 1, j] = a_ * m01 + b_ * m11 + c_ * m21
+                rot[r, 2, j] = a_ * m02 + b_ * m12 + c_ * m22
+
+
 @njit(**_JIT)
 def _frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyped-def]
     """Forward kinematics for states q (n, N): the last frame's rotation (3, 3, N) and origin
@@ -148,34 +192,8 @@ def _frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyped-de
     for r in range(3):
         rot[r, r, :] = 1.0
     for i in range(n):
-        pp0, pp1, pp2 = place_p[i, 0], place_p[i, 1], place_p[i, 2]
+        next_frame(place_r, place_p, axes, prismatic, i, q[i], rot, tmp, pos, ns)
         ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
-        for r in range(3):
-            for j in range(ns):
-                pos[r, j] += rot[r, 0, j] * pp0 + rot[r, 1, j] * pp1 + rot[r, 2, j] * pp2
-            for c in range(3):
-                pr0, pr1, pr2 = place_r[i, 0, c], place_r[i, 1, c], place_r[i, 2, c]
-                for j in range(ns):
-                    tmp[r, c, j] = rot[r, 0, j] * pr0 + rot[r, 1, j] * pr1 + rot[r, 2, j] * pr2
-        if prismatic[i]:
-            for r in range(3):
-                for j in range(ns):
-                    t0, t1, t2 = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
-                    rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = t0, t1, t2
-                    pos[r, j] += (t0 * ax0 + t1 * ax1 + t2 * ax2) * q[i, j]
-        else:
-            for j in range(ns):
-                s, cq = _sincos(q[i, j])
-                t = 1.0 - cq
-                m00, m11, m22 = cq + t * ax0 * ax0, cq + t * ax1 * ax1, cq + t * ax2 * ax2
-                m01, m10 = t * ax0 * ax1 - s * ax2, t * ax0 * ax1 + s * ax2
-                m02, m20 = t * ax0 * ax2 + s * ax1, t * ax0 * ax2 - s * ax1
-                m12, m21 = t * ax1 * ax2 - s * ax0, t * ax1 * ax2 + s * ax0
-                for r in range(3):
-                    a_, b_, c_ = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
-                    rot[r, 0, j] = a_ * m00 + b_ * m10 + c_ * m20
-                    rot[r, 1, j] = a_ * m01 + b_ * m11 + c_ * m21
-                    rot[r, 2, j] = a_ * m02 + b_ * m12 + c_ * m22
         for r in range(3):
             for j in range(ns):
                 frame_pos[i, r, j] = pos[r, j]

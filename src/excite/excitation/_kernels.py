@@ -11,6 +11,7 @@ from excite._jit import FAST as _JIT
 from excite.dynamics._kernels import (
     _crm,
     _sincos,
+    axis_rotation,
     payload_regressor_kernel,
     regressor_at_state,
     regressor_vjp_at_state,
@@ -236,11 +237,7 @@ def _link_frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyp
                 pos[i, r, j] = place_p[i, r]
         for j in range(ns):
             s, cq = _sincos(q[i, j])
-            t = 1.0 - cq
-            m00, m11, m22 = cq + t * ax0 * ax0, cq + t * ax1 * ax1, cq + t * ax2 * ax2
-            m01, m10 = t * ax0 * ax1 - s * ax2, t * ax0 * ax1 + s * ax2
-            m02, m20 = t * ax0 * ax2 + s * ax1, t * ax0 * ax2 - s * ax1
-            m12, m21 = t * ax1 * ax2 - s * ax0, t * ax1 * ax2 + s * ax0
+            m00, m01, m02, m10, m11, m12, m20, m21, m22 = axis_rotation(ax0, ax1, ax2, s, cq)
             for r in range(3):
                 a_, b_, c_ = place_r[i, r, 0], place_r[i, r, 1], place_r[i, r, 2]
                 rot[i, r, 0, j] = a_ * m00 + b_ * m10 + c_ * m20
