@@ -104,7 +104,7 @@ class CollisionModel:
         intervals = np.empty(dist.shape[1], dtype=np.bool_)
         least, bound = interval_bounds_kernel(
             kernel_array(dist), kernel_array(speed), kernel_array(accel), float(step),
-            self._rate_bounds, float(margin), pairs, intervals,
+            self.rate_bounds, float(margin), pairs, intervals,
         )  # fmt: skip
         return least, bound, pairs, intervals
 
@@ -130,10 +130,6 @@ class CollisionModel:
         return CollisionModel(
             self.robot, self.environment, names, (*a[:8], *chosen, *a[11:]), self.never_clear
         )
-
-    @cached_property
-    def _rate_bounds(self) -> Array:
-        return kernel_array(self.rate_bounds)
 
     @cached_property
     def rate_bounds(self) -> Array:
