@@ -24,7 +24,14 @@ from excite.estimation import (
 )
 from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
 from excite.estimation.estimators import LeastSquares, solve
-from excite.estimation.noise import ArrayRows, TorqueNoise, estimate_noise_aware, weighted_system
+from excite.estimation.noise import (
+    FIT_ITERATIONS,
+    FIT_TOLERANCE,
+    ArrayRows,
+    TorqueNoise,
+    estimate_noise_aware,
+    weighted_system,
+)
 from excite.exceptions import InvalidValueError
 from excite.rigid_body import InertialParameters, consistency_violations
 
@@ -111,6 +118,23 @@ def test_fitted_noise_model_beats_unweighted_and_nears_the_true_model(ur5e, traj
     print("inertia about the COM, median %:", med)
     assert med["fitted"] < 0.5 * med["plain"]
     assert med["fitted"] < 1.6 * med["true"]
+
+
+def test_fgls_refits_until_the_noise_model_settles(ur5e, trajectory):
+    """The default stops once a re-fit moves no joint's sigma by more than FIT_TOLERANCE: one
+    more re-fit from there changes little, and the estimate is that of a long fixed loop."""
+    rows = _rows(ur5e, trajectory, 25.0, np.random.default_rng(5))
+    est, model = estimate_noise_aware(rows, "lmi")
+    long, long_model = estimate_noise_aware(rows, "lmi", iterations=30)
+    scale = np.abs(rows.scale).mean(axis=0)[None, :]
+    np.testing.assert_allclose(model.sigma(scale), long_model.sigma(scale), rtol=3 * FIT_TOLERANCE)
+    np.testing.assert_allclose(est.phi, long.phi, rtol=0.05, atol=1e-4)
+    counts = []
+    for limit in range(1, 12):
+        _, m = estimate_noise_aware(rows, "lmi", iterations=limit)
+        counts.append(m.sigma(scale).tobytes())
+    assert model.sigma(scale).tobytes() == counts[-1]  # the default stopped before 11
+    assert 2 <= counts.index(counts[-1]) + 1 < FIT_ITERATIONS  # the re-fits it made
 
 
 @pytest.mark.slow

@@ -37,6 +37,8 @@ Array = NDArray[np.float64]
 MEAN_ABS = float(np.sqrt(2.0 / np.pi))  # E|e| / sigma for a Gaussian e
 FLOOR = 1e-3  # sigma is kept above this fraction of the joint's mean sigma
 BLOCK = 16384  # samples per block of regressor rows
+FIT_TOLERANCE = 1e-2  # FGLS stops once no joint's fitted sigma (at its mean scale) moves more
+FIT_ITERATIONS = 10  # ... or after this many re-fits
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,6 +146,12 @@ def _nonnegative_line(
         return swrr - 2 * a * swr - 2 * b * swsr + a * a * sw + 2 * a * b * sws + b * b * swss
 
     return min(only_a, only_b, key=cost)
+
+
+def _settled(previous: TorqueNoise, model: TorqueNoise, mean: Array) -> bool:
+    """No joint's sigma at its mean torque scale moved by more than FIT_TOLERANCE."""
+    before, after = (m.sigma(mean[None, :], mean)[0] for m in (previous, model))
+    return bool(np.all(np.abs(after - before) <= FIT_TOLERANCE * before))
 
 
 class RegressorRows(Protocol):
@@ -258,14 +266,16 @@ def estimate_noise_aware(
     rows: RegressorRows,
     method: Method = "lmi",
     noise: TorqueNoise | None = None,
-    iterations: int = 3,
+    iterations: int = FIT_ITERATIONS,
     ellipsoid: tuple[ArrayLike, ArrayLike] | None = None,
     com_box: tuple[ArrayLike, ArrayLike] | None = None,
     weighted: bool = True,
 ) -> tuple[PayloadEstimate, TorqueNoise | None]:
     """FGLS: the estimate with rows weighted by 1/sigma^2 of ``noise``, or of a noise model
-    fitted from the residuals (``iterations`` re-fits, the method's constraints in the loop)
-    when ``noise`` is None. ``weighted=False``: plain (unweighted) least squares.
+    fitted from the residuals when ``noise`` is None: re-fitted, the method's constraints in the
+    loop, until no joint's sigma at its mean torque scale moves by more than
+    :data:`FIT_TOLERANCE` (relative), at most ``iterations`` times (100 samples take 4-6, 2000
+    take 3). ``weighted=False``: plain (unweighted) least squares.
 
     Returns the estimate (residual_rms unweighted, N m) and the noise model used.
     """
@@ -284,6 +294,7 @@ def estimate_noise_aware(
     else:
         model = None
         for _ in range(iterations):
+            previous = model
             system = weighted_system(rows, model, mean=mean, x=x)
             est = solve(system, method, ellipsoid, com_box, uncertainty=False)
             x = np.concatenate([est.phi, est.extra])
@@ -294,6 +305,8 @@ def estimate_noise_aware(
                 for samples, res in _residual_blocks(rows, x, None, BLOCK)
             )
             model = TorqueNoise.fit_blocks(pairs, mean, model)
+            if previous is not None and _settled(previous, model, mean):
+                break
     est = solve(weighted_system(rows, model, mean=mean, x=x), method, ellipsoid, com_box)
     rms = residual_rms(rows, np.concatenate([est.phi, est.extra]))
     return replace(est, residual_rms=rms), model
