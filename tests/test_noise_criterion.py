@@ -97,6 +97,24 @@ def test_value_is_minus_log_det_of_the_weighted_scaled_regressor(ur5e, planned):
     assert abs(plain.value(planned) - expected) > 1.0
 
 
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+def test_a_batch_is_scored_in_one_call_as_each_alone(ur5e, planned, per_joint):
+    """values() of a batch (one compiled call, or the SVD route for a poorly excited row) equals
+    value() of each row bitwise, and numpy's SVD of the weighted, scaled Y_L to 1e-10."""
+    objective = ExcitationObjective(ur5e, Q0, per_joint=per_joint, criterion="noise")
+    rng = np.random.default_rng(3)
+    x = planned if not per_joint else np.repeat(planned.reshape(2, -1), 6, axis=0).ravel()
+    batch = np.stack([x, 0.9 * x, x + 0.02 * rng.standard_normal(x.size), 0.1 * x])
+    values = objective.values(batch)
+    assert [objective.value(row) for row in batch] == values.tolist()
+    for row, value in zip(batch, values, strict=True):
+        y = objective.regressor(row) * objective.weights(row)[:, None] * objective.weighting.scale
+        sv = np.linalg.svd(y, compute_uv=False)
+        assert value == pytest.approx(-2.0 * np.sum(np.log(sv)), rel=1e-10)
+    lam = objective._weighted_eigenvalues(batch)
+    assert lam[-1, -1] < 1e-7 * lam[-1, 0] < lam[0, -1]  # the last row took the SVD route
+
+
 def test_nominal_payload_and_floor_follow_the_robot(ur5e):
     weighting = NoiseWeighting.for_model(ur5e)
     assert weighting.payload[9] == pytest.approx(0.5 * ur5e.rated_payload)

@@ -133,6 +133,27 @@ def objective_eigenvalues_kernel(
     return out
 
 
+@njit(**_JIT)
+def weighted_eigenvalues_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, floor_sq,
+    relative, xs, gather, basis, q0, scale,
+):  # type: ignore[no-untyped-def]  # fmt: skip
+    """criterion 'noise' for each row of xs (c, n_variables): the eigenvalues (c, 10),
+    descending, of (D W Y)(D W Y)^T, W the row weights 1/sqrt(floor_sq + (relative tau')^2) of
+    the arm's torques tau' carrying payload_phi (1, 10) (excite.excitation.weighting)."""
+    out = np.empty((xs.shape[0], 10))
+    for c in range(xs.shape[0]):
+        x = xs[c].copy()
+        q, dq, ddq = fourier_states(x, gather, basis, q0)
+        y = payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+        tau = arm_torques_kernel(
+            place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
+        )[0]
+        w = 1.0 / np.sqrt(floor_sq + (relative * tau) ** 2)
+        out[c] = eigh10(_gram(y * w, scale))[0]
+    return out
+
+
 # -- joint torques of the arm with payload variants (Featherstone's RNEA) and their adjoint ------
 
 

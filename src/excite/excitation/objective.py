@@ -260,6 +260,11 @@ class ExcitationObjective:
         (m, n_variables) for the eigenvalues kernel."""
         return (*self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale)
 
+    def _weighted_eigenvalues(self, xs: Array) -> Array:
+        """Criterion 'noise': the weighted Gram's eigenvalues (c, 10) for xs (c, n_variables)."""
+        assert self._rows is not None
+        return self._rows.eigenvalues(xs, self._gather, self._basis_t, self.q0, self._scale)
+
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq (n, N) at the samples."""
         return fourier_states(x, self._gather, self._basis_t, self.q0)  # type: ignore[no-any-return]
@@ -297,8 +302,11 @@ class ExcitationObjective:
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
         xv = self._check(x)
-        if self._plain:  # the Gram route, if well conditioned
-            lam = _finite(_kernels.objective_kernel(*self._args(xv))[1], xv)
+        if self.prior is None:  # the Gram route, if well conditioned
+            if self._rows is None:
+                lam = _finite(_kernels.objective_kernel(*self._args(xv))[1], xv)
+            else:
+                lam = _finite(self._weighted_eigenvalues(xv[None])[0], xv)
             if lam[-1] > _GRAM_MIN * lam[0]:
                 return float(_criterion_value(self._function, np.sqrt(lam)))
         fw = self._evaluate(xv)
@@ -312,9 +320,12 @@ class ExcitationObjective:
             raise ShapeError(
                 f"xs must be finite with shape (m, {self.n_variables}), got {np.shape(xs)}"
             )
-        if not self._plain:
+        if self.prior is not None:
             return np.array([self.value(row) for row in x])
-        lam = _finite(_kernels.objective_eigenvalues_kernel(*self._args(x)), x)
+        if self._rows is None:
+            lam = _finite(_kernels.objective_eigenvalues_kernel(*self._args(x)), x)
+        else:
+            lam = _finite(self._weighted_eigenvalues(x), x)
         gram = lam[:, -1] > _GRAM_MIN * lam[:, 0]
         out = np.empty(len(x))
         out[gram] = _criterion_value(self._function, np.sqrt(lam[gram]))
@@ -387,4 +398,5 @@ def warm() -> None:
     warm_torque()
     weighted = ExcitationObjective(model, np.zeros(model.n_joints), criterion="noise")
     weighted.value(x)
+    weighted.values(np.stack([x, 2 * x]))
     weighted.value_and_grad(x)

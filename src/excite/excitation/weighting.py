@@ -87,6 +87,14 @@ class RowWeights:
         w = 1.0 / np.sqrt(sigma_sq)
         return w, -self.weighting.relative * b_tau * w / sigma_sq
 
+    def eigenvalues(self, xs: Array, gather: Array, basis: Array, q0: Array, scale: Array) -> Array:
+        """The eigenvalues (c, 10), descending, of the Gram of the weighted Y_L with columns
+        scaled by ``scale`` (10,), for each row of solver variables xs (c, n_variables) of an
+        objective's ``gather``, ``basis`` and ``q0``: one compiled call for a batch."""
+        return _kernels.weighted_eigenvalues_kernel(  # type: ignore[no-any-return]
+            *self._args, self._floor_sq, self.weighting.relative, xs, gather, basis, q0, scale
+        )
+
     def pull_back(
         self, q: Array, dq: Array, ddq: Array, tau_bar: Array
     ) -> tuple[Array, Array, Array]:
