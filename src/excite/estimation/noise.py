@@ -294,7 +294,7 @@ def estimate_noise_aware(
     else:
         model = None
         for _ in range(iterations):
-            previous = model
+            previous: TorqueNoise | None = model
             system = weighted_system(rows, model, mean=mean, x=x)
             est = solve(system, method, ellipsoid, com_box, uncertainty=False)
             x = np.concatenate([est.phi, est.extra])
