@@ -148,6 +148,18 @@ def _nonnegative_line(
     return min(only_a, only_b, key=cost)
 
 
+def _neg_log_likelihood(rows: RegressorRows, x: Array, noise: TorqueNoise, mean: Array) -> float:
+    """-log of the Gaussian likelihood of estimate x (p,) under the noise model, up to a
+    constant: sum of log sigma + (tau_L - Y x)^2 / (2 sigma^2) over all rows."""
+    n = rows.tau.shape[1]
+    total = 0.0
+    for samples in _slices(rows, BLOCK):
+        sigma = noise.sigma(rows.torque_scale(samples, x), mean)
+        res = rows.tau[samples] - (rows.regressor(samples) @ x).reshape(-1, n)
+        total += float(np.sum(np.log(sigma) + 0.5 * (res / sigma) ** 2))
+    return total
+
+
 def _settled(previous: TorqueNoise, model: TorqueNoise, mean: Array) -> bool:
     """No joint's sigma at its mean torque scale moved by more than FIT_TOLERANCE."""
     before, after = (m.sigma(mean[None, :], mean)[0] for m in (previous, model))
@@ -293,6 +305,7 @@ def estimate_noise_aware(
             mean = mean_scale(rows, x=x)
     else:
         model = None
+        tried = []  # (-log likelihood, noise model, x, mean) of the iterates
         for _ in range(iterations):
             previous: TorqueNoise | None = model
             system = weighted_system(rows, model, mean=mean, x=x)
@@ -300,6 +313,8 @@ def estimate_noise_aware(
             x = np.concatenate([est.phi, est.extra])
             if est.extra.size:
                 mean = mean_scale(rows, x=x)
+            if model is not None:
+                tried.append((_neg_log_likelihood(rows, x, model, mean), model, x, mean))
             pairs = (
                 (res, rows.torque_scale(samples, x))
                 for samples, res in _residual_blocks(rows, x, None, BLOCK)
@@ -307,6 +322,9 @@ def estimate_noise_aware(
             model = TorqueNoise.fit_blocks(pairs, mean, model)
             if previous is not None and _settled(previous, model, mean):
                 break
+        else:  # not settled (a misfit model can make the re-fits cycle): the likeliest iterate
+            if tried:
+                _, model, x, mean = min(tried, key=lambda t: t[0])
     est = solve(weighted_system(rows, model, mean=mean, x=x), method, ellipsoid, com_box)
     rms = residual_rms(rows, np.concatenate([est.phi, est.extra]))
     return replace(est, residual_rms=rms), model
