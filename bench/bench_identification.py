@@ -4,11 +4,13 @@ planner's trajectories, and the design criteria against each other on the same e
 UR5e, the 2 kg box of 0.10 x 0.08 x 0.12 m with its COM at (10, -20, 60) mm, paper noise (1 %
 of |tau'| per sample and joint on the measured torque). 40 starts (``--quick``: 4) drawn by the
 shipped planner (``Planner.random_start``, seed below: where the arm can rest under the safety
-defaults, in the model's training region). From each q0 three trajectories:
+defaults, in the model's training region). From each q0 four trajectories:
 
 - planned: ``Planner.load().plan(q0)`` (the shipped model, no budget);
-- paper: ``design(model, q0, starts=2, rng=i)``, the paper's criterion (eq. 8);
-- noise: the same with ``criterion="noise"`` (excite.excitation.weighting).
+- paper: ``design(model, q0, starts=2, rng=i, per_joint=True)``, the paper's criterion (eq. 8)
+  with one amplitude set per joint;
+- noise: the same with ``criterion="noise"`` (excite.excitation.weighting);
+- shared: the paper's criterion with Table I's amplitudes shared by all joints.
 
 Each is measured at Table I's 100 samples at 25 Hz and at 500 Hz over the same 4 s (2000
 samples, q, dq and ddq given), 5 noise draws each (the same generator seeds for the three
@@ -71,6 +73,7 @@ LOG_Q0, LOG_DRAWS, LOG_RATE = 10, 3, 500.0
 FRICTION = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
 FLAG = "do not fit the model"  # the model check's warning
 UPPER = np.triu_indices(3)  # the 6 entries of a symmetric 3 x 3
+DESIGNS = {"paper": ("paper", True), "noise": ("noise", True), "shared": ("paper", False)}
 
 
 def coverage(model, trajectories: list, draws: int, seed: int) -> dict:
@@ -178,20 +181,20 @@ def main() -> int:
     planner = Planner.load(robot=model)
     rng = np.random.default_rng(SEED)
     q0s = [planner.random_start(rng) for _ in range(n_q0)]
-    kinds = ("planned", "paper", "noise")
+    kinds = ("planned", *DESIGNS)
     found = {k: {r: [] for r in RATES} for k in kinds}
     solve_s: list[float] = []
     impossible = 0
-    design_s = {"paper": [], "noise": []}
+    design_s: dict[str, list[float]] = {k: [] for k in DESIGNS}
     planned: list = []
     for i, q0 in enumerate(q0s):
         trajectories = {"planned": planner.plan(q0)}
-        for criterion in ("paper", "noise"):
+        for kind, (criterion, per_joint) in DESIGNS.items():
             t0 = time.perf_counter()
-            trajectories[criterion] = design(
-                model, q0, starts=2, rng=i, criterion=criterion
+            trajectories[kind] = design(
+                model, q0, starts=2, rng=i, criterion=criterion, per_joint=per_joint
             ).trajectory
-            design_s[criterion].append(time.perf_counter() - t0)
+            design_s[kind].append(time.perf_counter() - t0)
         for kind, trajectory in trajectories.items():
             for name, rate in RATES.items():
                 rows, times, bad = errors(model, trajectory, rate, 1000 + i)

@@ -344,15 +344,16 @@ def logs(r: dict[str, Any]) -> dict[str, str]:
 IDENTIFICATION_HEAD = "trajectories | samples | paper metric | mass | COM | inertia about the COM"
 IDENTIFICATION_KINDS = {
     "planned": "planned (shipped model)",
-    "paper": "designed, paper criterion (eq. 8)",
-    "noise": "designed, criterion 'noise'",
+    "paper": "designed, paper criterion (eq. 8), per joint",
+    "noise": "designed, criterion 'noise', per joint",
+    "shared": "designed, paper criterion, shared amplitudes (Table I)",
 }
 
 
 def identification(r: dict[str, Any]) -> dict[str, str]:
     rows = [IDENTIFICATION_HEAD]
     for kind, label in IDENTIFICATION_KINDS.items():
-        for rate, e in r["errors"][kind].items():
+        for rate, e in r["errors"].get(kind, {}).items():
             cells = [
                 f"{g(e[m]['median'], 3)}{unit} (p90 {g(e[m]['p90'], 3)})"
                 for m, unit in (
@@ -387,8 +388,9 @@ def identification(r: dict[str, Any]) -> dict[str, str]:
         + f"\n\nMedians (p90) over {r['n_q0']} q0 x {r['draws']} draws. Criterion 'noise' "
         "against the paper's, median over q0 of the ratio of their median errors: "
         + "; ".join(lines)
-        + f". Design time per q0 (2 starts), median: paper {g(d['paper']['median'], 3)} s, "
-        f"noise {g(d['noise']['median'], 3)} s. The 95 % intervals held the truth in "
+        + ". Design time per q0 (2 starts), median: "
+        + ", ".join(f"{k} {g(v['median'], 3)} s" for k, v in d.items())
+        + ". The 95 % intervals held the truth in "
         f"{cover['mass']['n']} planned 25 Hz estimates: {covered}.\n\nFrom logs (medians):\n\n"
         + table("\n".join(log_rows))
     }

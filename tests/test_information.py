@@ -95,6 +95,10 @@ def test_runs_estimated_together_know_more_and_give_the_prior(tmp_path, ur5e, tr
         100 / info["samples"] * info["residual_rms"] ** 2 * np.linalg.inv(one.estimate.covariance)
     )
     np.testing.assert_allclose(prior_information(one, 100, ur5e), expected, rtol=1e-8)
+    weighted = prior_information(
+        one, 100, ur5e, weighted=True
+    )  # criterion 'noise': (N'/N) Sigma^-1
+    np.testing.assert_allclose(weighted, expected / info["residual_rms"] ** 2, rtol=1e-8)
     path = tmp_path / "est.json"
     path.write_text(json.dumps(one.to_dict()))
     np.testing.assert_allclose(prior_information(path, 100), expected, rtol=1e-8)

@@ -779,6 +779,8 @@ def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
     assert default_planner.robot.name == "ur5e"
     assert default_planner.robot.content_hash == ur5e.content_hash
     assert default_planner.metadata.kind in KINDS
+    solver = default_planner.metadata.dataset.solver  # designed for identification (its README)
+    assert solver.per_joint and solver.criterion == "noise"
     ok = rest_check(ur5e)  # the shipped model avoids collisions: starts clear of them
     for q0 in [q for q in np.vstack([q0_inside(60, seed=21), q0_outside(40, seed=22)]) if ok(q)]:
         traj = default_planner.plan(q0)
@@ -788,7 +790,9 @@ def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
         x = default_planner.predict(q0)
         assert (
             constraint_violation(
-                Amplitudes.from_vector(x, 3), default_planner.spec, joint_bounds(ur5e, q0, Limits())
+                default_planner.feasible.amplitudes(x),
+                default_planner.spec,
+                joint_bounds(ur5e, q0, Limits()),
             )
             <= TOL
         )
@@ -979,11 +983,14 @@ def test_cli_plan_default_model_and_budget(capsys):
     assert (
         constraint_violation(amplitudes, TrajectorySpec(), joint_bounds(ur5e, q0, Limits())) <= TOL
     )
-    # the f reported is the f of the amplitudes reported, and no worse than the plain prediction
+    # the f reported is the f of the amplitudes reported (under the model's criterion), and no
+    # worse than the plain prediction
+    planner = Planner.load()
     assert info["f"] == pytest.approx(
-        ExcitationObjective(ur5e, q0).report(amplitudes.vector).f, rel=1e-9
+        planner.problem(q0).objective.report(amplitudes.vector).f, rel=1e-9
     )
-    assert info["f"] <= Planner.load().plan(q0).f * (1 + 1e-9)
+    plain = planner.plan(q0).f
+    assert info["f"] <= plain + 1e-9 * abs(plain)
 
 
 def test_cli_evaluate(capsys, model_files, data_path):

@@ -135,9 +135,29 @@ def test_noise_design_improves_its_criterion_over_the_paper_design(ur5e):
     assert noise.f < objective.value(paper.amplitudes.vector) - 0.01
 
 
-def test_noise_criterion_refuses_a_prior(ur5e):
-    with pytest.raises(InvalidValueError, match="criterion 'noise' does not take"):
-        ExcitationObjective(ur5e, Q0, criterion="noise").with_prior(np.eye(10))
+def test_a_prior_adds_to_the_weighted_information_with_its_gradient(ur5e, planned):
+    """With the information of runs made (in the weighted units), f is -log det of the weighted,
+    scaled Gram plus the scaled prior; its gradient matches central differences."""
+    objective = ExcitationObjective(ur5e, Q0, criterion="noise")
+    y = objective.regressor(planned) * objective.weights(planned)[:, None]
+    rng = np.random.default_rng(4)
+    root = rng.standard_normal((10, 10)) * 0.3
+    prior = (y.T @ y) * 0.2 + root @ root.T * np.abs(y.T @ y).max() * 1e-6
+    combined = objective.with_prior(prior)
+    scale = objective.weighting.scale
+    expected = -np.linalg.slogdet(scale[:, None] * (y.T @ y + prior) * scale)[1]
+    assert combined.value(planned) == pytest.approx(expected, rel=1e-9)
+    assert combined.value(planned) < objective.value(planned)  # more information
+    f, grad = combined.value_and_grad(planned)
+    assert f == pytest.approx(expected, rel=1e-9)
+    step = 1e-6
+    numeric = [
+        (combined.value(planned + step * e) - combined.value(planned - step * e)) / (2 * step)
+        for e in np.eye(planned.size)
+    ]
+    np.testing.assert_allclose(grad, numeric, rtol=1e-5, atol=1e-6 * np.abs(grad).max())
+    with pytest.raises(InvalidValueError, match="symmetric"):
+        objective.with_prior(prior + np.triu(np.ones((10, 10)), 1))
 
 
 def test_cli_design_with_the_noise_criterion(capsys):

@@ -134,8 +134,9 @@ def cmd_design(args: argparse.Namespace) -> int:
     q0 = need(args.q0, "design needs --q0 with one value per joint")
     spec = TrajectorySpec(n_harmonics=args.harmonics)
     limits = limits_of(args)
-    prior = _prior(args, model, spec.n_samples)
-    result = design(model, q0, spec, limits, solver_settings(args), args.seed, prior=prior)
+    settings = solver_settings(args)
+    prior = _prior(args, model, spec.n_samples, settings.criterion)
+    result = design(model, q0, spec, limits, settings, args.seed, prior=prior)
     if result.torque_note:
         print(f"excite design: note: {result.torque_note}", file=sys.stderr)
     if args.json:
@@ -275,7 +276,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if planner.torque_note:
         print(f"excite plan: note: {planner.torque_note}", file=sys.stderr)
     q0 = need(args.q0, "plan needs --q0 with one value per joint")
-    prior = _prior(args, planner.robot, planner.spec.n_samples)
+    criterion = planner.metadata.dataset.solver.criterion
+    prior = _prior(args, planner.robot, planner.spec.n_samples, criterion)
     budget = AFTER_BUDGET_MS if prior is not None and args.budget_ms is None else args.budget_ms
     traj = planner.plan(q0, budget_ms=budget, refine_outside=args.refine_outside, prior=prior)
     robot = planner.robot
@@ -356,13 +358,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _prior(args: argparse.Namespace, model: Any, samples: int) -> Any:
-    """The information of the runs behind ``--after`` on a design grid of ``samples``, or None."""
+def _prior(args: argparse.Namespace, model: Any, samples: int, criterion: str) -> Any:
+    """The information of the runs behind ``--after`` on a design grid of ``samples``, in the
+    units of ``criterion``, or None."""
     if not args.after:
         return None
     from excite.estimation import prior_information
 
-    return prior_information(args.after, samples, model)
+    return prior_information(args.after, samples, model, weighted=criterion == "noise")
 
 
 @command(estimate_options)

@@ -9,6 +9,8 @@ design criterion (Y_L^T Y_L on the grid) the runs made are therefore worth
     prior = (N' / N) sigma^2 Sigma^-1,
 
 and the next trajectory is designed for the combined information Y_L^T Y_L + prior
+(criterion 'noise', whose Y_L is already weighted by 1/sigma of the expected noise, takes
+prior = (N' / N) Sigma^-1: ``weighted=True``)
 (:meth:`excite.excitation.ExcitationObjective.with_prior`): it excites what the runs made left
 uncertain. Estimating from all the logs together (``estimate_from_logs([first, second])``) then
 gives the combined estimate.
@@ -35,10 +37,12 @@ def prior_information(
     estimate: LogEstimate | Mapping[str, Any] | str | Path,
     samples: int,
     robot: RobotModel | None = None,
+    weighted: bool = False,
 ) -> Array:
     """The information (10, 10) about phi of the runs behind ``estimate``, in the units of
     Y_L^T Y_L over ``samples`` samples of the next trajectory's design grid (see the module
-    docstring).
+    docstring); ``weighted``: in those of criterion 'noise' (Y_L rows divided by the noise's
+    sigma), for a design under that criterion.
 
     estimate: a LogEstimate, its ``to_dict()``, or the path of that JSON (``excite estimate
     --json``). robot: when given, the estimate must have been made with it.
@@ -79,7 +83,8 @@ def prior_information(
         information = np.linalg.inv(0.5 * (covariance + covariance.T))
     except np.linalg.LinAlgError:
         raise EstimationError("the estimate's covariance is singular") from None
-    return np.asarray(samples / count * rms**2 * 0.5 * (information + information.T), dtype=float)
+    units = 1.0 if weighted else rms**2  # the rows' noise: 1 once weighted by 1/sigma
+    return np.asarray(samples / count * units * 0.5 * (information + information.T), dtype=float)
 
 
 def _info(estimate: LogEstimate | Mapping[str, Any] | str | Path) -> Mapping[str, Any]:

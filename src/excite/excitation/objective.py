@@ -181,18 +181,14 @@ class ExcitationObjective:
     def with_prior(self, information: ArrayLike | None) -> ExcitationObjective:
         """The same objective for the next run after runs already made: the criterion of the
         combined information Y_L^T Y_L + ``information`` (10, 10, symmetric positive
-        semidefinite, phi order, in the units of Y_L^T Y_L on this objective's samples; see
-        :func:`excite.estimation.prior_information`). None: no prior."""
+        semidefinite, phi order, in the units of Y_L^T Y_L on this objective's samples, of the
+        row-weighted Y_L for criterion 'noise'; see :func:`excite.estimation.prior_information`).
+        None: no prior."""
         other = object.__new__(ExcitationObjective)
         other.__dict__.update(self.__dict__)
         if information is None:
             other.prior = None
             return other
-        if self.weighting is not None:
-            raise InvalidValueError(
-                "criterion 'noise' does not take the information of earlier runs yet "
-                "(its units are the noise-weighted ones); use criterion 'logdet' with a prior"
-            )
         prior = np.array(information, dtype=float)
         if prior.shape != (10, 10) or not np.all(np.isfinite(prior)):
             raise ShapeError(
