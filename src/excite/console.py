@@ -191,7 +191,7 @@ def print_plan(
     ``Limits.safety`` of the planner's limits)."""
     console.print(
         f"[bold]{robot}[/bold] q0 = {fmt(traj.q0, 4)}: "
-        f"f = {traj.f:.6g} in {traj.elapsed_s * 1e3:.3f} ms ({traj.method})"
+        f"{traj.f_label} in {traj.elapsed_s * 1e3:.3f} ms ({traj.method})"
     )
     if not traj.in_training_region:
         console.print(

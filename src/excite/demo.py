@@ -71,7 +71,7 @@ def run_demo(
                 traj,
                 bounds,
                 out / "trajectory.png",
-                f"{planner.robot.name}: planned in {latency * 1e6:.0f} us, f = {traj.f:.4g}",
+                f"{planner.robot.name}: planned in {latency * 1e6:.0f} us, {traj.f_label}",
                 planner.robot.joint_names,
                 robot=planner.robot,
                 payload=payload,

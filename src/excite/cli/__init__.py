@@ -289,12 +289,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.plot:
         from excite.plots import plot_trajectory
 
-        title = f"{robot.name}: f = {traj.f:.4g} ({traj.method})"
+        title = f"{robot.name}: {traj.f_label} ({traj.method})"
         plot_trajectory(
             traj, planner.feasible.bounds(q0), args.plot, title, robot.joint_names, robot=robot
         )
     if args.view:
-        title = f"{robot.name}: f = {traj.f:.4g} ({traj.method})"
+        title = f"{robot.name}: {traj.f_label} ({traj.method})"
         _write_view(args.view, robot, traj, planner.limits, title)
     if args.json:
         print(dumps({"robot": robot.name, **traj.to_dict()}, indent=2))

@@ -89,6 +89,17 @@ class PlannedTrajectory(FourierTrajectory):
             return None if self.check is None else self.check.clearance
         return self._problem.check(self.amplitudes.vector, exact=True).clearance
 
+    @property
+    def criterion(self) -> str:
+        """The criterion f is of ('paper': eq. 8; see :class:`ExcitationObjective`)."""
+        return "paper" if self._objective is None else str(self._objective.criterion)
+
+    @property
+    def f_label(self) -> str:
+        """'f = ...', naming the criterion unless it is the paper's (eq. 8)."""
+        text = f"f = {self.f:.6g}"
+        return text if self.criterion == "paper" else f"{text} (criterion '{self.criterion}')"
+
     @cached_property
     def f(self) -> float:
         """Criterion value (eq. 8) of this trajectory, exact SVD."""
@@ -101,6 +112,7 @@ class PlannedTrajectory(FourierTrajectory):
         return {
             "q0": self.q0.tolist(),
             "f": self.f,
+            "criterion": self.criterion,
             "method": self.method,
             "in_training_region": self.in_training_region,
             "latency_ms": self.elapsed_s * 1e3,
