@@ -139,8 +139,8 @@ def weighted_eigenvalues_kernel(
     relative, xs, gather, basis, q0, scale,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
     """criterion 'noise' for each row of xs (c, n_variables): the eigenvalues (c, 10),
-    descending, of (D W Y)(D W Y)^T, W the row weights 1/sqrt(floor_sq + (relative tau')^2) of
-    the arm's torques tau' carrying payload_phi (1, 10) (excite.excitation.weighting)."""
+    descending, of (D W Y)(D W Y)^T, W the row weights (row_weights) of the arm's torques tau'
+    carrying payload_phi (1, 10) (excite.excitation.weighting)."""
     out = np.empty((xs.shape[0], 10))
     for c in range(xs.shape[0]):
         x = xs[c].copy()
@@ -149,9 +149,18 @@ def weighted_eigenvalues_kernel(
         tau = arm_torques_kernel(
             place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
         )[0]
-        w = 1.0 / np.sqrt(floor_sq + (relative * tau) ** 2)
-        out[c] = eigh10(_gram(y * w, scale))[0]
+        out[c] = eigh10(_gram(y * row_weights(tau, floor_sq, relative)[0], scale))[0]
     return out
+
+
+@njit(**EXACT)  # exact: the same bits inlined into a kernel or called from Python
+def row_weights(tau, floor_sq, relative):  # type: ignore[no-untyped-def]
+    """Criterion 'noise''s row weights w = 1/sigma and dw/dtau' (n, N) at the arm's torques tau'
+    (n, N): sigma = sqrt(floor_sq + (relative tau')^2), floor_sq (n, 1)."""
+    b_tau = relative * tau
+    sigma_sq = floor_sq + b_tau * b_tau
+    w = 1.0 / np.sqrt(sigma_sq)
+    return w, -relative * b_tau * w / sigma_sq
 
 
 # -- joint torques of the arm with payload variants (Featherstone's RNEA) and their adjoint ------

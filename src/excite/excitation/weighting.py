@@ -82,10 +82,7 @@ class RowWeights:
     def weights(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, Array]:
         """w (n, N) at states (n, N) each, and dw/dtau' (n, N)."""
         tau = _kernels.arm_torques_kernel(*self._args, q, dq, ddq)[0]
-        b_tau = self.weighting.relative * tau
-        sigma_sq = self._floor_sq + b_tau * b_tau
-        w = 1.0 / np.sqrt(sigma_sq)
-        return w, -self.weighting.relative * b_tau * w / sigma_sq
+        return _kernels.row_weights(tau, self._floor_sq, self.weighting.relative)  # type: ignore[no-any-return]
 
     def eigenvalues(self, xs: Array, gather: Array, basis: Array, q0: Array, scale: Array) -> Array:
         """The eigenvalues (c, 10), descending, of the Gram of the weighted Y_L with columns
