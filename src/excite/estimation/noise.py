@@ -148,16 +148,18 @@ def _nonnegative_line(
     return min(only_a, only_b, key=cost)
 
 
-def _neg_log_likelihood(rows: RegressorRows, x: Array, noise: TorqueNoise, mean: Array) -> float:
-    """-log of the Gaussian likelihood of estimate x (p,) under the noise model, up to a
-    constant: sum of log sigma + (tau_L - Y x)^2 / (2 sigma^2) over all rows."""
-    n = rows.tau.shape[1]
-    total = 0.0
-    for samples in _slices(rows, BLOCK):
-        sigma = noise.sigma(rows.torque_scale(samples, x), mean)
-        res = rows.tau[samples] - (rows.regressor(samples) @ x).reshape(-1, n)
-        total += float(np.sum(np.log(sigma) + 0.5 * (res / sigma) ** 2))
-    return total
+def _scored_pairs(
+    rows: RegressorRows, x: Array, noise: TorqueNoise | None, mean: Array, cost: list[float]
+) -> Iterator[tuple[Array, Array]]:
+    """(tau_L - Y x, torque scale) block by block, for a re-fit of the noise model; on the way,
+    adds to ``cost`` -log of the Gaussian likelihood of x under ``noise`` (if given), up to a
+    constant: the sum of log sigma + residual^2 / (2 sigma^2) over all rows."""
+    for samples, res in _residual_blocks(rows, x, None, BLOCK):
+        scale = rows.torque_scale(samples, x)
+        if noise is not None:
+            sigma = noise.sigma(scale, mean)
+            cost[0] += float(np.sum(np.log(sigma) + 0.5 * (res / sigma) ** 2))
+        yield res, scale
 
 
 def _settled(previous: TorqueNoise, model: TorqueNoise, mean: Array) -> bool:
@@ -313,13 +315,11 @@ def estimate_noise_aware(
             x = np.concatenate([est.phi, est.extra])
             if est.extra.size:
                 mean = mean_scale(rows, x=x)
+            cost = [0.0]  # -log likelihood of (x, model), from the re-fit's residual pass
+            refit = TorqueNoise.fit_blocks(_scored_pairs(rows, x, model, mean, cost), mean, model)
             if model is not None:
-                tried.append((_neg_log_likelihood(rows, x, model, mean), model, x, mean))
-            pairs = (
-                (res, rows.torque_scale(samples, x))
-                for samples, res in _residual_blocks(rows, x, None, BLOCK)
-            )
-            model = TorqueNoise.fit_blocks(pairs, mean, model)
+                tried.append((cost[0], model, x, mean))
+            model = refit
             if previous is not None and _settled(previous, model, mean):
                 break
         else:  # not settled (a misfit model can make the re-fits cycle): the likeliest iterate
