@@ -54,6 +54,12 @@ def _check_weights_against_pinocchio(model, q0, x) -> None:
     tau = np.array([pin.rnea(pm, data, *s) for s in zip(q, dq, ddq, strict=True)])  # (N, n)
     sigma = np.sqrt(weighting.floor**2 + (RELATIVE_NOISE * tau) ** 2)
     np.testing.assert_allclose(objective.weights(x), (1.0 / sigma).ravel(), rtol=1e-9)
+    # and a batch scored in one compiled call: f of numpy's SVD of that weighted Y_L
+    y = objective.regressor(x) * (1.0 / sigma).ravel()[:, None] * weighting.scale
+    sv = np.linalg.svd(y, compute_uv=False)
+    values = objective.values(np.stack([x, 0.5 * x]))
+    assert values[0] == objective.value(x)
+    assert values[0] == pytest.approx(-2.0 * np.sum(np.log(sv)), rel=1e-8)
 
 
 def _random_design(model, seed: int) -> tuple[np.ndarray, np.ndarray]:
