@@ -17,6 +17,7 @@ import subprocess
 import sys
 from typing import Any
 
+import llvmlite.binding as llvm
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -25,6 +26,15 @@ from numpy.typing import ArrayLike, NDArray
 FAST = {"cache": True, "fastmath": True, "error_model": "numpy", "nogil": True}
 EXACT = {"cache": True, "error_model": "numpy", "nogil": True}
 _CHILD = "EXCITE_KERNEL_WARMUP"
+# LLVM's loop vectoriser gives up on a loop that needs more than 8 run-time checks that its
+# arrays do not overlap, one per pair of rows read and written: a kernel's sample loop over
+# (6, N) twists reads and writes dozens of rows, so the RNEA's loops stayed scalar. Allowing up
+# to 1024 checks (a few hundred instructions before a loop of 100-2000 samples) vectorises them:
+# 1.3-1.5x on the torque kernels, the same results to the bit where the loops have no sums.
+# Set before any kernel compiles, in every process (the warm-up child imports this module).
+MEMORY_CHECKS = 1024
+for _option in ("runtime-memory-check-threshold", "vectorize-memory-check-threshold"):
+    llvm.set_option("excite", f"-{_option}={MEMORY_CHECKS}")
 _warmed: set[str] = set()  # kernel modules this process has warmed (or is warming)
 
 

@@ -279,34 +279,42 @@ def _link_frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyp
 @njit(**_JIT)
 def _link_motion(rot, pos, subspace, a0_lin, dq, ddq):  # type: ignore[no-untyped-def]
     """Twists v and spatial accelerations a (n, 6, N) of every link in its own frame, gravity
-    as a base acceleration [0, a0_lin] (RNEA forward pass); subspace: S_i (n, 6)."""
+    as a base acceleration [0, a0_lin] (RNEA forward pass); subspace: S_i (n, 6). Each link's
+    sample loop writes work arrays of its own, apart from the parent's it reads: it vectorises."""
     n, ns = dq.shape
     v = np.empty((n, 6, ns))
     a = np.empty((n, 6, ns))
     vp = np.zeros((6, ns))
     ap = np.zeros((6, ns))
     for r in range(3):
-        ap[3 + r, :] = a0_lin[r]
+        for j in range(ns):
+            ap[3 + r, j] = a0_lin[r]
     for i in range(n):
         s0, s1, s2, s3, s4, s5 = _row(subspace, i)
         r, p = rot[i], pos[i]
-        for j in range(ns):
-            d, dd = dq[i, j], ddq[i, j]
+        vi = np.empty((6, ns))
+        ai = np.empty((6, ns))
+        for j in range(ns):  # v_i = X_i v_{i-1} + S_i dq_i
+            d = dq[i, j]
             x = _to_child(r, p, j, vp[0, j], vp[1, j], vp[2, j], vp[3, j], vp[4, j], vp[5, j])
+            vi[0, j], vi[1, j], vi[2, j] = x[0] + s0 * d, x[1] + s1 * d, x[2] + s2 * d
+            vi[3, j], vi[4, j], vi[5, j] = x[3] + s3 * d, x[4] + s4 * d, x[5] + s5 * d
+        for j in range(ns):  # a_i = X_i a_{i-1} + S_i ddq_i + crm(v_i) S_i dq_i
+            d, dd = dq[i, j], ddq[i, j]
             y = _to_child(r, p, j, ap[0, j], ap[1, j], ap[2, j], ap[3, j], ap[4, j], ap[5, j])
-            v0, v1, v2 = x[0] + s0 * d, x[1] + s1 * d, x[2] + s2 * d
-            v3, v4, v5 = x[3] + s3 * d, x[4] + s4 * d, x[5] + s5 * d
+            v0, v1, v2, v3, v4, v5 = _col(vi, j)
             c = _crm(v0, v1, v2, v3, v4, v5, s0 * d, s1 * d, s2 * d, s3 * d, s4 * d, s5 * d)
-            v[i, 0, j], v[i, 1, j], v[i, 2, j] = v0, v1, v2
-            v[i, 3, j], v[i, 4, j], v[i, 5, j] = v3, v4, v5
-            a[i, 0, j] = y[0] + s0 * dd + c[0]
-            a[i, 1, j] = y[1] + s1 * dd + c[1]
-            a[i, 2, j] = y[2] + s2 * dd + c[2]
-            a[i, 3, j] = y[3] + s3 * dd + c[3]
-            a[i, 4, j] = y[4] + s4 * dd + c[4]
-            a[i, 5, j] = y[5] + s5 * dd + c[5]
-        vp = v[i]
-        ap = a[i]
+            ai[0, j] = y[0] + s0 * dd + c[0]
+            ai[1, j] = y[1] + s1 * dd + c[1]
+            ai[2, j] = y[2] + s2 * dd + c[2]
+            ai[3, j] = y[3] + s3 * dd + c[3]
+            ai[4, j] = y[4] + s4 * dd + c[4]
+            ai[5, j] = y[5] + s5 * dd + c[5]
+        for r_ in range(6):
+            for j in range(ns):
+                v[i, r_, j] = vi[r_, j]
+                a[i, r_, j] = ai[r_, j]
+        vp, ap = vi, ai
     return v, a
 
 
