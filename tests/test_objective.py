@@ -10,6 +10,7 @@ import pytest
 from excite.dynamics import payload_regressor
 from excite.exceptions import InvalidValueError, ShapeError
 from excite.excitation import CRITERIA, ExcitationObjective
+from excite.excitation.friction import SMOOTHING as FRICTION_SMOOTHING
 from excite.excitation.objective import RANK_TOL
 from excite.robot import load_robot
 from excite.trajectory import (
@@ -105,8 +106,9 @@ def test_gradient_matches_finite_differences(name, per_joint, criterion, scaled)
             assert np.all(np.isfinite(g))
             assert f == pytest.approx(rep.f, rel=1e-6)
             # reference: differences of the exact-SVD value (report), which has no Gram noise;
-            # 'noise' weights peak where a torque crosses zero: a finer step
-            step = 1e-5 if criterion == "noise" else 1e-4
+            # 'noise' weights peak where a torque crosses zero, and 'friction''s Coulomb column
+            # turns where a velocity does: a finer step
+            step = 1e-5 if criterion in ("noise", "friction") else 1e-4
             ref = central_difference(lambda v, o=obj: o.report(v).f, x, step)
             assert_grad_close(g, ref)
             n_checked += 1
@@ -183,8 +185,8 @@ def test_gradient_accurate_at_very_ill_conditioned_point():
 @pytest.mark.parametrize("name", ["ur5e", "puma560"])
 @pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
 # 'noise' weights rows over ~3 decades: its matrix is rarely in the Gram route's regime
-# (its value against an SVD is in test_noise_criterion.py)
-@pytest.mark.parametrize("criterion", [c for c in CRITERIA if c != "noise"])
+# (its value against an SVD is in test_noise_criterion.py); 'friction' always takes an SVD
+@pytest.mark.parametrize("criterion", [c for c in CRITERIA if c not in ("noise", "friction")])
 def test_value_equals_report_away_from_the_gram_switch(name, per_joint, criterion, rng):
     """Well conditioned (Gram route) and cond >= 1e5 (SVD route): value == report().f."""
     model = robot(name)
@@ -349,21 +351,33 @@ def test_report_values_match_the_svd(criterion, rng):
     obj = ExcitationObjective(model, q0, SPEC, criterion=criterion, column_scale=COLUMN_SCALE)
     x = feasible_x("ur5e", q0, False, rng)
     matrix = obj.regressor(x) * COLUMN_SCALE
-    if criterion == "noise":
+    if criterion in ("noise", "friction"):
         matrix = matrix * obj.weights(x)[:, None] * obj.weighting.scale
     sv = np.linalg.svd(matrix, compute_uv=False)
+    rtol = 1e-12
+    if criterion == "friction":  # phi's information left: the inverse of its covariance block
+        dq = obj._states(x)[1]  # (n, N); rows of Y_L sample-major
+        columns = np.zeros((matrix.shape[0], 12))
+        for i in range(6):
+            columns[i::6, 2 * i] = dq[i]
+            columns[i::6, 2 * i + 1] = np.tanh(dq[i] / FRICTION_SMOOTHING)
+        full = np.hstack([matrix, columns * obj.weights(x)[:, None]])
+        covariance = np.linalg.inv(full.T @ full)[:10, :10]
+        sv = np.sqrt(np.linalg.eigvalsh(np.linalg.inv(covariance)))[::-1]
+        rtol = 1e-8  # through two inverses
     rep = obj.report(x)
     expected = {
         "paper": sv[0] / sv[-1] + 1 / sv[-1],
         "cond": sv[0] / sv[-1],
         "logdet": -2 * np.sum(np.log(sv)),
         "noise": -2 * np.sum(np.log(sv)),
+        "friction": -2 * np.sum(np.log(sv)),
     }[criterion]
     assert rep.status == "ok"
-    assert rep.f == pytest.approx(expected, rel=1e-12)
-    assert rep.cond == pytest.approx(sv[0] / sv[-1], rel=1e-12)
-    assert rep.sigma_min == pytest.approx(sv[-1], rel=1e-12)
-    assert rep.sigma_max == pytest.approx(sv[0], rel=1e-12)
+    assert rep.f == pytest.approx(expected, rel=rtol)
+    assert rep.cond == pytest.approx(sv[0] / sv[-1], rel=rtol)
+    assert rep.sigma_min == pytest.approx(sv[-1], rel=rtol)
+    assert rep.sigma_max == pytest.approx(sv[0], rel=rtol)
     # column scaling changes the value (the option is not ignored)
     plain = ExcitationObjective(model, q0, SPEC, criterion=criterion)
     assert abs(plain.value(x) - obj.value(x)) > 1e-6 * abs(obj.value(x))

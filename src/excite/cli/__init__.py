@@ -365,7 +365,9 @@ def _prior(args: argparse.Namespace, model: Any, samples: int, criterion: str) -
         return None
     from excite.estimation import prior_information
 
-    return prior_information(args.after, samples, model, weighted=criterion == "noise")
+    return prior_information(
+        args.after, samples, model, weighted=criterion in ("noise", "friction")
+    )
 
 
 @command(estimate_options)

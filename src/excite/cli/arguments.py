@@ -206,7 +206,7 @@ def add_q0(p: argparse.ArgumentParser, robot: bool = False) -> None:
         add_robot(p)
 
 
-CRITERIA = ("paper", "cond", "logdet", "noise")
+CRITERIA = ("paper", "cond", "logdet", "noise", "friction")
 
 
 def add_solver(p: argparse.ArgumentParser) -> None:
@@ -218,7 +218,9 @@ def add_solver(p: argparse.ArgumentParser) -> None:
         choices=CRITERIA,  # excite.excitation.CRITERIA (not imported: ~1 s of start-up)
         help="paper: cond + 1/sigma_min of Y_L (eq. 8); cond; logdet: -log det Y_L^T Y_L; "
         "noise: -log det of Y_L weighted by the expected torque noise (1 %% of |tau'|) and "
-        "scaled to a nominal payload, as the noise-aware estimator sees it (about 2x slower)",
+        "scaled to a nominal payload, as the noise-aware estimator sees it (about 2x slower); "
+        "friction: the same for an estimate that identifies joint friction too "
+        "(estimate --friction)",
     )
     p.add_argument("--seed", type=int, default=0)
 

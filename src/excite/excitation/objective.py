@@ -20,18 +20,21 @@ from excite._jit import ensure_warm, kernel_array
 from excite.dynamics.regressor import kernel_arrays
 from excite.exceptions import InvalidValueError, ShapeError
 from excite.excitation import _kernels
+from excite.excitation.friction import FrictionColumns
 from excite.excitation.weighting import NoiseWeighting, RowWeights
 from excite.robot.model import RobotModel
 from excite.trajectory._kernels import fourier_states
 from excite.trajectory.fourier import Amplitudes, TrajectorySpec
 
 Array = NDArray[np.float64]
-Criterion = Literal["paper", "cond", "logdet", "noise"]
-CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet", "noise")
+Criterion = Literal["paper", "cond", "logdet", "noise", "friction"]
+CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet", "noise", "friction")
+WEIGHTED = ("noise", "friction")  # the criteria of the noise-weighted Y_L
 # 'noise' is this function of the singular values of the noise-weighted, column-scaled Y_L
 # (excite.excitation.weighting): D-optimality of the weighted estimator's information (eq. 8 and
 # A-optimality of the same matrix predicted no smaller errors; bench/bench_identification.py
-# measures it against eq. 8).
+# measures it against eq. 8). 'friction' is the same of the information left about phi when each
+# joint's friction is estimated with it (excite.excitation.friction).
 NOISE_FUNCTION = "logdet"
 # Below this ratio sigma_min/sigma_max the Gram route (eigenvalues of Y^T Y) loses more than
 # ~1e-9 relative accuracy: use an SVD of Y instead (and U diag(F') V^T for the gradient).
@@ -91,11 +94,12 @@ def _finite(lam: Array, x: Array) -> Array:
 
 @dataclass(frozen=True, eq=False)
 class _Forward:
-    """One evaluation at x: Y (10, n, N) (row-weighted for 'noise'), the singular values
-    (descending), right singular vectors (10, 10) and, from the SVD route only, left singular
-    vectors (n N, 10) of the (scaled) Y_L, whether it is rank deficient; the kernel's forward
-    pass for the reverse one (``keep_state``) and, for 'noise', the states (q, dq, ddq) with the
-    row weights w and dw/dtau' (n, N)."""
+    """One evaluation at x: Y (10, n, N) (row-weighted for 'noise' and 'friction'), the singular
+    values (descending), right singular vectors (10, 10) and, from the SVD route only, left
+    singular vectors (n N, 10) of the (scaled) Y_L, whether it is rank deficient; the kernel's
+    forward pass for the reverse one (``keep_state``), for the weighted criteria the states
+    (q, dq, ddq) with the row weights w and dw/dtau' (n, N), and for 'friction' the friction
+    columns (the singular values are then the square roots of eig(S))."""
 
     y: Array
     sv: Array
@@ -104,6 +108,7 @@ class _Forward:
     deficient: bool
     state: tuple[Array, ...] | None = None
     rows: tuple[tuple[Array, Array, Array], Array, Array] | None = None
+    friction: FrictionColumns | None = None
 
 
 class ExcitationObjective:
@@ -111,8 +116,10 @@ class ExcitationObjective:
 
     model: the robot. q0: start configuration q(0), shape (n,), rad (eq. 9). per_joint: one
     amplitude set per joint (x has 2nK entries) instead of shared ones (2K). criterion: 'paper'
-    (eq. 8), 'cond', 'logdet' (-log det Y^T Y, D-optimality) or 'noise' (-log det of the
-    noise-weighted, column-scaled Y_L the estimator sees: :mod:`excite.excitation.weighting`).
+    (eq. 8), 'cond', 'logdet' (-log det Y^T Y, D-optimality), 'noise' (-log det of the
+    noise-weighted, column-scaled Y_L the estimator sees: :mod:`excite.excitation.weighting`) or
+    'friction' (the same for an estimate that identifies joint friction too:
+    :mod:`excite.excitation.friction`).
     column_scale: optional (10,) weights applied to Y_L's columns first (the paper's footnote
     1). With a ``prior`` (see :meth:`with_prior`) the criterion is taken of
     sqrt(eig(Y^T Y + prior)) instead of the singular values of Y_L.
@@ -136,7 +143,7 @@ class ExcitationObjective:
             raise ShapeError(f"q0 must have shape ({model.n_joints},), got {self.q0.shape}")
         self.per_joint = per_joint
         self.criterion = criterion
-        self._function = NOISE_FUNCTION if criterion == "noise" else criterion  # of the sv
+        self._function = NOISE_FUNCTION if criterion in WEIGHTED else criterion  # of the sv
         self._function_code = _FUNCTIONS.index(self._function)
         self.column_scale = None if column_scale is None else np.asarray(column_scale, dtype=float)
         if self.column_scale is not None and self.column_scale.shape != (10,):
@@ -145,7 +152,8 @@ class ExcitationObjective:
         ensure_warm("excite.excitation.objective", _kernels.objective_kernel)
         self._kernel_args = kernel_arrays(model)
         self._scale = np.ones(10) if self.column_scale is None else self.column_scale
-        self.weighting = NoiseWeighting.for_model(model) if criterion == "noise" else None
+        self.weighting = NoiseWeighting.for_model(model) if criterion in WEIGHTED else None
+        self._friction = criterion == "friction"
         self._rows = None if self.weighting is None else RowWeights(model, self.weighting)
         if self.weighting is not None:
             self._scale = self._scale * self.weighting.scale
@@ -227,24 +235,41 @@ class ExcitationObjective:
             y, lam = _kernels.objective_kernel(*args)
             vec = None
         _finite(lam, x)
+        friction = None
         if self._rows is not None:
             states = self._states(x)
             w, dw = self._rows.weights(*states)
             rows = (states, w, dw)
             y = y * w
-            flat = y.reshape(10, -1) * self._scale[:, None]
-            lam, vec = np.linalg.eigh(flat @ flat.T)
-            lam, vec = lam[::-1], vec[:, ::-1]
+            if self._friction:
+                friction = FrictionColumns.at(w, states[1])
+                if self.prior is None:  # the singular values of P Y: S = (P Y)^T (P Y)
+                    z = friction.projected(y * self._scale[:, None, None]).reshape(-1, 10)
+                    u, sv, vt = np.linalg.svd(z, full_matrices=False)
+                    deficient = bool(sv[-1] <= RANK_TOL * sv[0])
+                    return _Forward(y, sv, vt.T, u, deficient, state, rows, friction)
+            else:
+                lam, vec = np.linalg.eigh(self._information(y, None))
+                lam, vec = lam[::-1], vec[:, ::-1]
         if self.prior is not None:  # the combined information: never rank deficient
-            flat = y.reshape(10, -1) * self._scale[:, None]
-            lam, vec = np.linalg.eigh(flat @ flat.T + self.prior)
+            lam, vec = np.linalg.eigh(self._information(y, friction) + self.prior)
             lam, vec = np.maximum(lam[::-1], 1e-300), vec[:, ::-1]
-            return _Forward(y, np.sqrt(lam), vec, None, False, state, rows)
+            return _Forward(y, np.sqrt(lam), vec, None, False, state, rows, friction)
         if lam[-1] > _GRAM_MIN * lam[0]:
             return _Forward(y, np.sqrt(lam), vec, None, False, state, rows)
         flat = y.reshape(10, -1) * self._scale[:, None]
         u, sv, vt = np.linalg.svd(flat.T, full_matrices=False)
         return _Forward(y, sv, vt.T, u, bool(sv[-1] <= RANK_TOL * sv[0]), state, rows)
+
+    def _information(self, y: Array, friction: FrictionColumns | None) -> Array:
+        """The information (10, 10) about phi (scaled columns) of Y as y (10, n, N): its Gram, or
+        for criterion 'friction' what is left of it with friction estimated too."""
+        scaled = y * self._scale[:, None, None]
+        if friction is not None:
+            z = friction.projected(scaled).reshape(-1, 10)
+            return np.asarray(z.T @ z)
+        flat = scaled.reshape(10, -1)
+        return np.asarray(flat @ flat.T)
 
     @property
     def _plain(self) -> bool:
@@ -281,6 +306,17 @@ class ExcitationObjective:
     def report(self, x: ArrayLike) -> ObjectiveReport:
         """f, cond, sigma_min, sigma_max from an exact SVD of the (scaled, weighted) Y_L
         (slower; for results)."""
+        if self._friction:
+            fw = self._evaluate(self._check(x))
+            sv = fw.sv
+            if fw.deficient:
+                return ObjectiveReport(
+                    np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient"
+                )
+            f = _criterion_value(self._function, sv)
+            return ObjectiveReport(
+                float(f), float(sv[0] / sv[-1]), float(sv[-1]), float(sv[0]), "ok"
+            )
         y = self.regressor(x) * self._scale
         weights = self.weights(x)
         if weights is not None:
@@ -298,7 +334,7 @@ class ExcitationObjective:
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
         xv = self._check(x)
-        if self.prior is None:  # the Gram route, if well conditioned
+        if self.prior is None and not self._friction:  # the Gram route, if well conditioned
             if self._rows is None:
                 lam = _finite(_kernels.objective_kernel(*self._args(xv))[1], xv)
             else:
@@ -316,7 +352,7 @@ class ExcitationObjective:
             raise ShapeError(
                 f"xs must be finite with shape (m, {self.n_variables}), got {np.shape(xs)}"
             )
-        if self.prior is not None:
+        if self.prior is not None or self._friction:
             return np.array([self.value(row) for row in x])
         if self._rows is None:
             lam = _finite(_kernels.objective_eigenvalues_kernel(*self._args(x)), x)
@@ -352,6 +388,8 @@ class ExcitationObjective:
             weight = (self._scale[:, None] * ((vec * dsv) @ left.T)).reshape(y.shape)
         if fw.rows is None:
             bars = _kernels.objective_vjp_state_kernel(fw.state, weight)
+        elif fw.friction is not None:
+            bars = self._friction_bars(fw)
         else:
             bars = self._weighted_bars(fw, weight)
         grad_coef = sum(
@@ -364,15 +402,36 @@ class ExcitationObjective:
             grad = grad_coef.sum(axis=0)
         return float(f), grad
 
-    def _weighted_bars(self, fw: _Forward, weight: Array) -> tuple[Array, ...]:
-        """dF/d(q, dq, ddq) (n, N each) for criterion 'noise', from dF/d(w Y) = ``weight``
-        (10, n, N) at the forward pass ``fw``: through Y itself and through the weights w(tau')."""
+    def _weighted_bars(
+        self, fw: _Forward, weight: Array, w_bar: Array | None = None
+    ) -> tuple[Array, ...]:
+        """dF/d(q, dq, ddq) (n, N each) for the weighted criteria, from dF/d(w Y) = ``weight``
+        (10, n, N) at the forward pass ``fw``: through Y itself and through the weights w(tau')
+        (plus ``w_bar`` (n, N), dF/dw through other terms)."""
         assert self._rows is not None and fw.rows is not None
         states, w, dw = fw.rows
         bars = _kernels.objective_vjp_state_kernel(fw.state, kernel_array(weight * w))
-        w_bar = np.einsum("cjt,cjt->jt", weight, fw.y) / w  # sum_c weight * Y
+        through_y = np.einsum("cjt,cjt->jt", weight, fw.y) / w  # sum_c weight * Y
+        w_bar = through_y if w_bar is None else through_y + w_bar
         through_w = self._rows.pull_back(*states, w_bar * dw)
         return tuple(a + b for a, b in zip(bars, through_w, strict=True))
+
+    def _friction_bars(self, fw: _Forward) -> tuple[Array, ...]:
+        """dF/d(q, dq, ddq) (n, N each) for criterion 'friction' at the forward pass ``fw``:
+        through Y, the weights and the friction columns (functions of w and dq)."""
+        assert fw.friction is not None and fw.rows is not None and fw.vec is not None
+        columns, w, vec, sv = fw.friction, fw.rows[1], fw.vec, fw.sv
+        scaled = fw.y * self._scale[:, None, None]
+        if fw.left is not None:  # Z S^-1 = U diag(1/s) V^T
+            z_inverse = ((fw.left / sv) @ vec.T).reshape(*w.shape, 10)
+        else:  # with a prior: Z (S + prior)^-1
+            z_inverse = columns.projected(scaled) @ ((vec / sv**2) @ vec.T)
+        grad_y, grad_a = columns.gradients(scaled, z_inverse)
+        weight = grad_y * self._scale[:, None, None]  # dF/d(w Y), Y unscaled
+        w_bar = np.einsum("itk,itk->it", grad_a, columns.a) / w  # A = w a(dq)
+        q_bar, dq_bar, ddq_bar = self._weighted_bars(fw, weight, w_bar)
+        dq_bar = dq_bar + np.einsum("itk,itk->it", grad_a, columns.slope) * w
+        return q_bar, dq_bar, ddq_bar
 
 
 def warm() -> None:

@@ -23,7 +23,7 @@ from scipy.optimize import minimize
 from excite._threads import on_one_blas_thread, one_blas_thread
 from excite._validation import as_rng
 from excite.exceptions import BudgetExhausted, InvalidValueError
-from excite.excitation.objective import CRITERIA, Criterion
+from excite.excitation.objective import CRITERIA, WEIGHTED, Criterion
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, build_problem
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits, PeakMotion, peak_motion
@@ -220,7 +220,7 @@ def design(
     )
     if not starts:
         raise InvalidValueError("initial must hold at least one start")
-    if settings.criterion == "noise":  # a rougher landscape: from the paper criterion's optima
+    if settings.criterion in WEIGHTED:  # a rougher landscape: from the paper criterion's optima
         paper = problem.with_criterion("paper")
         starts = [_solve_from(paper, start, settings)[1] for start in starts]
     runs = [_solve_from(problem, start, settings) for start in starts]
