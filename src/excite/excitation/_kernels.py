@@ -153,6 +153,65 @@ def weighted_eigenvalues_kernel(
     return out
 
 
+@njit(**_JIT)
+def friction_eigenvalues_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, floor_sq,
+    relative, smoothing, xs, gather, basis, q0, scale,
+):  # type: ignore[no-untyped-def]  # fmt: skip
+    """criterion 'friction' for each row of xs (c, n_variables): the eigenvalues (c, 10),
+    descending, of S = (D P W Y)(D P W Y)^T, weighted_eigenvalues_kernel's matrix with each
+    joint's friction columns w dq, w tanh(dq / smoothing) projected out of its rows
+    (excite.excitation.friction)."""
+    out = np.empty((xs.shape[0], 10))
+    for c in range(xs.shape[0]):
+        x = xs[c].copy()
+        q, dq, ddq = fourier_states(x, gather, basis, q0)
+        y = payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+        tau = arm_torques_kernel(
+            place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
+        )[0]
+        w = row_weights(tau, floor_sq, relative)[0]
+        out[c] = eigh10(_gram(_without_friction(y * w, w, dq, smoothing), scale))[0]
+    return out
+
+
+@njit(**_JIT)
+def _without_friction(y, w, dq, smoothing):  # type: ignore[no-untyped-def]
+    """P_i y (10, n, N) for each joint i's rows: y less its least-squares fit by the friction
+    columns a = (w dq, w tanh(dq / smoothing)) (N, 2) of those rows; a column pair of rank 1
+    or 0 is handled as the pseudo-inverse does."""
+    _, n, ns = y.shape
+    out = np.empty_like(y)
+    a0 = np.empty(ns)
+    a1 = np.empty(ns)
+    for i in range(n):
+        for j in range(ns):
+            a0[j] = w[i, j] * dq[i, j]
+            a1[j] = w[i, j] * np.tanh(dq[i, j] / smoothing)
+        g00, g01, g11 = 0.0, 0.0, 0.0
+        for j in range(ns):
+            g00 += a0[j] * a0[j]
+            g01 += a0[j] * a1[j]
+            g11 += a1[j] * a1[j]
+        det = g00 * g11 - g01 * g01
+        trace = g00 + g11
+        if det > 1e-12 * g00 * g11:  # (A^T A)^-1
+            c00, c01, c11 = g11 / det, -g01 / det, g00 / det
+        elif trace > 0.0:  # rank 1: pinv(G) = G / trace(G)^2
+            c00, c01, c11 = g00 / trace**2, g01 / trace**2, g11 / trace**2
+        else:
+            c00, c01, c11 = 0.0, 0.0, 0.0
+        for r in range(10):
+            b0, b1 = 0.0, 0.0
+            for j in range(ns):
+                b0 += a0[j] * y[r, i, j]
+                b1 += a1[j] * y[r, i, j]
+            k0, k1 = c00 * b0 + c01 * b1, c01 * b0 + c11 * b1
+            for j in range(ns):
+                out[r, i, j] = y[r, i, j] - a0[j] * k0 - a1[j] * k1
+    return out
+
+
 @njit(**EXACT)  # exact: the same bits inlined into a kernel or called from Python
 def row_weights(tau, floor_sq, relative):  # type: ignore[no-untyped-def]
     """Criterion 'noise''s row weights w = 1/sigma and dw/dtau' (n, N) at the arm's torques tau'

@@ -20,7 +20,7 @@ from excite._jit import ensure_warm, kernel_array
 from excite.dynamics.regressor import kernel_arrays
 from excite.exceptions import InvalidValueError, ShapeError
 from excite.excitation import _kernels
-from excite.excitation.friction import FrictionColumns
+from excite.excitation.friction import SMOOTHING, FrictionColumns
 from excite.excitation.weighting import NoiseWeighting, RowWeights
 from excite.robot.model import RobotModel
 from excite.trajectory._kernels import fourier_states
@@ -282,9 +282,13 @@ class ExcitationObjective:
         return (*self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale)
 
     def _weighted_eigenvalues(self, xs: Array) -> Array:
-        """Criterion 'noise': the weighted Gram's eigenvalues (c, 10) for xs (c, n_variables)."""
+        """The weighted criteria: the eigenvalues (c, 10) of the weighted Gram (for 'friction',
+        of S) for xs (c, n_variables)."""
         assert self._rows is not None
-        return self._rows.eigenvalues(xs, self._gather, self._basis_t, self.q0, self._scale)
+        smoothing = SMOOTHING if self._friction else None
+        return self._rows.eigenvalues(
+            xs, self._gather, self._basis_t, self.q0, self._scale, smoothing
+        )
 
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq (n, N) at the samples."""
@@ -334,7 +338,7 @@ class ExcitationObjective:
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
         xv = self._check(x)
-        if self.prior is None and not self._friction:  # the Gram route, if well conditioned
+        if self.prior is None:  # the Gram route, if well conditioned
             if self._rows is None:
                 lam = _finite(_kernels.objective_kernel(*self._args(xv))[1], xv)
             else:
@@ -352,7 +356,7 @@ class ExcitationObjective:
             raise ShapeError(
                 f"xs must be finite with shape (m, {self.n_variables}), got {np.shape(xs)}"
             )
-        if self.prior is not None or self._friction:
+        if self.prior is not None:
             return np.array([self.value(row) for row in x])
         if self._rows is None:
             lam = _finite(_kernels.objective_eigenvalues_kernel(*self._args(x)), x)
@@ -455,3 +459,6 @@ def warm() -> None:
     weighted.value(x)
     weighted.values(np.stack([x, 2 * x]))
     weighted.value_and_grad(x)
+    friction = weighted.with_criterion("friction")
+    friction.value(x)
+    friction.values(np.stack([x, 2 * x]))

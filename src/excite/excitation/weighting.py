@@ -84,12 +84,26 @@ class RowWeights:
         tau = _kernels.arm_torques_kernel(*self._args, q, dq, ddq)[0]
         return _kernels.row_weights(tau, self._floor_sq, self.weighting.relative)  # type: ignore[no-any-return]
 
-    def eigenvalues(self, xs: Array, gather: Array, basis: Array, q0: Array, scale: Array) -> Array:
+    def eigenvalues(
+        self,
+        xs: Array,
+        gather: Array,
+        basis: Array,
+        q0: Array,
+        scale: Array,
+        friction_smoothing: float | None = None,
+    ) -> Array:
         """The eigenvalues (c, 10), descending, of the Gram of the weighted Y_L with columns
         scaled by ``scale`` (10,), for each row of solver variables xs (c, n_variables) of an
-        objective's ``gather``, ``basis`` and ``q0``: one compiled call for a batch."""
+        objective's ``gather``, ``basis`` and ``q0``: one compiled call for a batch. With a
+        ``friction_smoothing`` (rad/s), of criterion 'friction''s S instead."""
+        weights = (self._floor_sq, self.weighting.relative)
+        if friction_smoothing is not None:
+            return _kernels.friction_eigenvalues_kernel(  # type: ignore[no-any-return]
+                *self._args, *weights, friction_smoothing, xs, gather, basis, q0, scale
+            )
         return _kernels.weighted_eigenvalues_kernel(  # type: ignore[no-any-return]
-            *self._args, self._floor_sq, self.weighting.relative, xs, gather, basis, q0, scale
+            *self._args, *weights, xs, gather, basis, q0, scale
         )
 
     def pull_back(

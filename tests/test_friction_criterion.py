@@ -1,0 +1,179 @@
+"""The 'friction' design criterion: criterion 'noise' for an estimate that identifies joint
+friction too (issue 13). Its value against the inverse of the full information's covariance
+block, a batch against each row alone, a joint at rest, a prior, designs (what they lose to
+--friction, by Cramer-Rao) and the CLI. The gradient is in test_objective.py."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from excite import design
+from excite.cli import main
+from excite.excitation import ExcitationObjective, build_problem
+from excite.excitation.friction import SMOOTHING
+from excite.robot import load_robot
+from excite.trajectory import Limits
+
+Q0 = np.array([0.2, -0.8, 0.6, -0.4, 0.3, 0.1])
+LIMITS = Limits(collisions=False)
+
+
+@pytest.fixture(scope="module")
+def ur5e():
+    return load_robot("ur5e")
+
+
+@pytest.fixture(scope="module")
+def planned(ur5e):
+    """x of a per-joint 'noise' design (the motion of a real design, not a random one)."""
+    result = design(ur5e, Q0, starts=1, rng=0, limits=LIMITS, per_joint=True, criterion="noise")
+    return result.amplitudes.vector
+
+
+def weighted_blocks(objective: ExcitationObjective, x: np.ndarray):
+    """The weighted, scaled Y_L (N n, 10) and its friction columns (N n, 2 n), rows as in
+    ``regressor``: joint i's columns dq_i and tanh(dq_i / SMOOTHING) in joint i's rows."""
+    w = objective.weights(x)
+    y = objective.regressor(x) * w[:, None] * objective.weighting.scale
+    velocity = objective._states(x)[1]  # (n, N)
+    n = velocity.shape[0]
+    columns = np.zeros((y.shape[0], 2 * n))
+    for i in range(n):
+        columns[i::n, 2 * i] = velocity[i]
+        columns[i::n, 2 * i + 1] = np.tanh(velocity[i] / SMOOTHING)
+    return y, columns * w[:, None]
+
+
+def marginal_information(y: np.ndarray, friction: np.ndarray) -> np.ndarray:
+    """phi's information with friction estimated too: the inverse of phi's block of the inverse
+    of the full information (dropping friction columns that are zero: a joint at rest)."""
+    friction = friction[:, np.abs(friction).max(axis=0) > 0]
+    full = np.hstack([y, friction])
+    return np.linalg.inv(np.linalg.inv(full.T @ full)[:10, :10])
+
+
+def expected_value(objective: ExcitationObjective, x: np.ndarray) -> float:
+    return -np.linalg.slogdet(marginal_information(*weighted_blocks(objective, x)))[1]
+
+
+def test_value_is_minus_log_det_of_phis_marginal_information(ur5e, planned):
+    objective = ExcitationObjective(ur5e, Q0, per_joint=True, criterion="friction")
+    expected = expected_value(objective, planned)
+    assert objective.value(planned) == pytest.approx(expected, rel=1e-9)
+    assert objective.report(planned).f == pytest.approx(expected, rel=1e-9)
+    assert objective.value_and_grad(planned)[0] == pytest.approx(expected, rel=1e-9)
+    # less than criterion 'noise''s information (friction takes some), not the same
+    noise = ExcitationObjective(ur5e, Q0, per_joint=True, criterion="noise")
+    assert objective.value(planned) > noise.value(planned) + 0.1
+
+
+def _check_batch(model, q0: np.ndarray, x: np.ndarray) -> None:
+    """values() of a batch (one compiled call) equals value() of each row bitwise, and the
+    marginal information's value to 1e-8."""
+    objective = ExcitationObjective(model, q0, per_joint=True, criterion="friction")
+    rng = np.random.default_rng(5)
+    batch = np.stack([x, 0.8 * x, x + 0.01 * rng.standard_normal(x.size) * np.abs(x).max()])
+    values = objective.values(batch)
+    assert [objective.value(row) for row in batch] == values.tolist()
+    for row, value in zip(batch, values, strict=True):
+        assert value == pytest.approx(expected_value(objective, row), rel=1e-8)
+
+
+def _random_design(model, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """q0 in the middle of the joint ranges and a random feasible per-joint x there."""
+    low, high = np.asarray(model.q_min, float), np.asarray(model.q_max, float)
+    bounded = np.isfinite(low) & np.isfinite(high)
+    q0 = np.zeros(model.n_joints)
+    q0[bounded] = 0.5 * (low[bounded] + high[bounded])
+    problem = build_problem(
+        model, q0, limits=Limits(collisions=False, torque_limits=False), per_joint=True
+    )
+    return q0, problem.random_start(np.random.default_rng(seed)).vector
+
+
+def test_a_batch_is_scored_in_one_call_as_each_alone(ur5e, planned):
+    _check_batch(ur5e, Q0, planned)
+
+
+@pytest.mark.parametrize("name", ["ur5e", "puma560"])
+def test_a_batch_on_every_builtin_robot(name):
+    model = load_robot(name)
+    _check_batch(model, *_random_design(model, 3))
+
+
+def test_a_batch_on_urdf_arms(arm):
+    model = arm.load()
+    _check_batch(model, *_random_design(model, 4))
+
+
+def test_a_joint_at_rest_has_no_friction_to_take_out(ur5e, planned):
+    """A joint that does not move has no friction columns: its rows count as for 'noise', in
+    the compiled batch and in numpy alike."""
+    objective = ExcitationObjective(ur5e, Q0, per_joint=True, criterion="friction")
+    x = planned.copy()
+    k = objective.spec.n_harmonics
+    for offset in (0, 6 * k):  # A and B of joint 6
+        x[offset + 5 * k : offset + 6 * k] = 0.0
+    velocity = objective._states(x)[1]
+    assert np.abs(velocity[5]).max() == 0.0
+    expected = expected_value(objective, x)
+    assert objective.value(x) == pytest.approx(expected, rel=1e-8)
+    assert objective.report(x).f == pytest.approx(expected, rel=1e-8)
+    assert np.all(np.isfinite(objective.value_and_grad(x)[1]))
+
+
+def test_a_prior_adds_to_the_marginal_information_with_its_gradient(ur5e, planned):
+    objective = ExcitationObjective(ur5e, Q0, per_joint=True, criterion="friction")
+    y, friction = weighted_blocks(objective, planned)
+    information = marginal_information(y, friction)
+    scale = objective.weighting.scale
+    prior = 0.3 * information / np.outer(scale, scale)  # in the weighted, unscaled units
+    combined = objective.with_prior(prior)
+    expected = -np.linalg.slogdet(information * 1.3)[1]
+    f, grad = combined.value_and_grad(planned)
+    assert f == pytest.approx(expected, rel=1e-8)
+    assert combined.value(planned) == pytest.approx(expected, rel=1e-8)
+    step = 1e-6
+    rng = np.random.default_rng(2)
+    for direction in rng.standard_normal((3, planned.size)):
+        ahead = combined.value(planned + step * direction)
+        numeric = (ahead - combined.value(planned - step * direction)) / (2 * step)
+        assert grad @ direction == pytest.approx(numeric, rel=1e-5)
+
+
+def cramer_rao_loss(model, q0: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Per phi entry, the Cramer-Rao standard deviation with friction estimated over the one
+    without (the noise model of criterion 'noise')."""
+    objective = ExcitationObjective(model, q0, per_joint=True, criterion="noise")
+    y, friction = weighted_blocks(objective, x)
+    with_friction = np.diag(np.linalg.inv(marginal_information(y, friction)))
+    return np.sqrt(with_friction / np.diag(np.linalg.inv(y.T @ y)))
+
+
+def test_a_friction_design_loses_less_to_estimating_friction(ur5e):
+    """What the criterion is for: designed for it, phi's standard deviations grow less when
+    friction is estimated with it than for a 'noise' design (the worst entry, at two starts)."""
+    for q0 in (Q0, np.array([-0.3, -1.2, 1.1, -0.9, -0.4, 0.5])):
+        losses = {}
+        for criterion in ("noise", "friction"):
+            result = design(
+                ur5e, q0, starts=2, rng=1, limits=LIMITS, per_joint=True, criterion=criterion
+            )
+            assert result.status == "ok" and result.check.ok
+            losses[criterion] = cramer_rao_loss(ur5e, q0, result.amplitudes.vector)
+        assert losses["friction"].max() < 0.8 * losses["noise"].max()
+        assert np.median(losses["friction"]) < 1.3
+
+
+def test_cli_design_with_the_friction_criterion(capsys):
+    q0 = ",".join(str(v) for v in Q0)
+    code = main(
+        ["design", "--q0", q0, "--starts", "1", "--per-joint", "--criterion", "friction",
+         "--no-collisions", "--json"]
+    )  # fmt: skip
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "ok" and np.isfinite(out["f"]) and out["f"] < 0
