@@ -4,12 +4,13 @@ planner's trajectories, and the design criteria against each other on the same e
 UR5e, the 2 kg box of 0.10 x 0.08 x 0.12 m with its COM at (10, -20, 60) mm, paper noise (1 %
 of |tau'| per sample and joint on the measured torque). 40 starts (``--quick``: 4) drawn by the
 shipped planner (``Planner.random_start``, seed below: where the arm can rest under the safety
-defaults, in the model's training region). From each q0 four trajectories:
+defaults, in the model's training region). From each q0 five trajectories:
 
 - planned: ``Planner.load().plan(q0)`` (the shipped model, no budget);
 - paper: ``design(model, q0, starts=2, rng=i, per_joint=True)``, the paper's criterion (eq. 8)
   with one amplitude set per joint;
 - noise: the same with ``criterion="noise"`` (excite.excitation.weighting);
+- friction: the same with ``criterion="friction"`` (excite.excitation.friction);
 - shared: the paper's criterion with Table I's amplitudes shared by all joints.
 
 Each is measured at Table I's 100 samples at 25 Hz and at 500 Hz over the same 4 s (2000
@@ -73,7 +74,12 @@ LOG_Q0, LOG_DRAWS, LOG_RATE = 10, 3, 500.0
 FRICTION = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
 FLAG = "do not fit the model"  # the model check's warning
 UPPER = np.triu_indices(3)  # the 6 entries of a symmetric 3 x 3
-DESIGNS = {"paper": ("paper", True), "noise": ("noise", True), "shared": ("paper", False)}
+DESIGNS = {
+    "paper": ("paper", True),
+    "noise": ("noise", True),
+    "friction": ("friction", True),
+    "shared": ("paper", False),
+}
 
 
 def coverage(model, trajectories: list, draws: int, seed: int) -> dict:

@@ -346,6 +346,7 @@ IDENTIFICATION_KINDS = {
     "planned": "planned (shipped model)",
     "paper": "designed, paper criterion (eq. 8), per joint",
     "noise": "designed, criterion 'noise', per joint",
+    "friction": "designed, criterion 'friction', per joint",
     "shared": "designed, paper criterion, shared amplitudes (Table I)",
 }
 
