@@ -781,9 +781,9 @@ def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
     assert default_planner.robot.content_hash == ur5e.content_hash
     assert default_planner.metadata.kind in KINDS
     solver = default_planner.metadata.dataset.solver  # designed for identification (its README)
-    assert solver.per_joint and solver.criterion == "noise"
+    assert solver.per_joint and solver.criterion == "friction"
     label = default_planner.plan(default_planner.random_start(0)).f_label  # f < 0: say what
-    assert label.startswith("f = -") and label.endswith("(criterion 'noise')")
+    assert label.startswith("f = -") and label.endswith("(criterion 'friction')")
     ok = rest_check(ur5e)  # the shipped model avoids collisions: starts clear of them
     for q0 in [q for q in np.vstack([q0_inside(60, seed=21), q0_outside(40, seed=22)]) if ok(q)]:
         traj = default_planner.plan(q0)
@@ -977,7 +977,7 @@ def test_cli_plan_default_model_and_budget(capsys):
     code, text, err = run_cli(capsys, "plan --q0 0.1,-2.0,0.3,0,0.2,0 --budget-ms 5 --json")
     assert code == 0, err
     info = json.loads(text)
-    assert info["in_training_region"] is False and info["criterion"] == "noise"
+    assert info["in_training_region"] is False and info["criterion"] == "friction"
     assert "correction steps" in info["method"]
     q0 = np.array([0.1, -2.0, 0.3, 0.0, 0.2, 0.0])
     assert info["q0"] == q0.tolist()

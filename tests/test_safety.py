@@ -280,7 +280,7 @@ def test_the_budgeted_correction_keeps_the_torque_limits(ur5e):
     for q0 in restable_q0(ur5e, 6, seed=52, limits=planner.limits):
         plain, refined = planner.plan(q0), planner.plan(q0, budget_ms=30)
         assert_safe(ur5e, refined, planner.limits, refined.torque_ratio)
-        assert refined.f <= plain.f + 1e-9 * abs(plain.f)  # f < 0 under criterion 'noise'
+        assert refined.f <= plain.f + 1e-9 * abs(plain.f)  # f < 0 under criterion 'friction'
 
 
 def test_a_start_where_the_arm_cannot_rest_is_refused(ur5e):
