@@ -421,9 +421,13 @@ def headline(docs: dict[str, dict[str, Any]]) -> str:
     n_all = sum(len(docs[n]["targets"]) for n in NAMES)
     commits = ", ".join(sorted({str(docs[n]["commit"])[:7] for n in NAMES}))
     dates = sorted(docs[n]["date"][:10] for n in NAMES)
+    cpus: dict[str, list[str]] = {}  # the VM's CPU changed between runs: say which ran where
+    for n in NAMES:
+        cpus.setdefault(docs[n]["machine"]["cpu"], []).append(n)
+    machines = "; ".join(f"{cpu} ({', '.join(names)})" for cpu, names in cpus.items())
     return (
         table(text)
-        + f"\n\n{docs[NAMES[0]]['machine']['cpu']}, {dates[0]} to {dates[-1]}, commit {commits}. "
+        + f"\n\n{machines}; {dates[0]} to {dates[-1]}, commit {commits}. "
         + f"Targets: {n_all - len(missed)} of {n_all} met"
         + ("; not met:\n\n" + "\n".join(missed) if missed else ".")
         + "\n"
