@@ -364,10 +364,9 @@ def _prior(args: argparse.Namespace, model: Any, samples: int, criterion: str) -
     if not args.after:
         return None
     from excite.estimation import prior_information
+    from excite.excitation.objective import WEIGHTED
 
-    return prior_information(
-        args.after, samples, model, weighted=criterion in ("noise", "friction")
-    )
+    return prior_information(args.after, samples, model, weighted=criterion in WEIGHTED)
 
 
 @command(estimate_options)

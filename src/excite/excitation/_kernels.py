@@ -136,32 +136,14 @@ def objective_eigenvalues_kernel(
 @njit(**_JIT)
 def weighted_eigenvalues_kernel(
     place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, floor_sq,
-    relative, xs, gather, basis, q0, scale,
-):  # type: ignore[no-untyped-def]  # fmt: skip
-    """criterion 'noise' for each row of xs (c, n_variables): the eigenvalues (c, 10),
-    descending, of (D W Y)(D W Y)^T, W the row weights (row_weights) of the arm's torques tau'
-    carrying payload_phi (1, 10) (excite.excitation.weighting)."""
-    out = np.empty((xs.shape[0], 10))
-    for c in range(xs.shape[0]):
-        x = xs[c].copy()
-        q, dq, ddq = fourier_states(x, gather, basis, q0)
-        y = payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
-        tau = arm_torques_kernel(
-            place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
-        )[0]
-        out[c] = eigh10(_gram(y * row_weights(tau, floor_sq, relative)[0], scale))[0]
-    return out
-
-
-@njit(**_JIT)
-def friction_eigenvalues_kernel(
-    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, floor_sq,
     relative, smoothing, xs, gather, basis, q0, scale,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
-    """criterion 'friction' for each row of xs (c, n_variables): the eigenvalues (c, 10),
-    descending, of S = (D P W Y)(D P W Y)^T, weighted_eigenvalues_kernel's matrix with each
-    joint's friction columns w dq, w tanh(dq / smoothing) projected out of its rows
-    (excite.excitation.friction)."""
+    """The weighted criteria for each row of xs (c, n_variables): the eigenvalues (c, 10),
+    descending, of (D W Y)(D W Y)^T, W the row weights (row_weights) of the arm's torques tau'
+    carrying payload_phi (1, 10) (criterion 'noise', excite.excitation.weighting); with a
+    ``smoothing`` > 0 (rad/s), of S = (D P W Y)(D P W Y)^T, each joint's friction columns
+    w dq, w tanh(dq / smoothing) projected out of its rows (criterion 'friction',
+    excite.excitation.friction)."""
     out = np.empty((xs.shape[0], 10))
     for c in range(xs.shape[0]):
         x = xs[c].copy()
@@ -171,7 +153,10 @@ def friction_eigenvalues_kernel(
             place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
         )[0]
         w = row_weights(tau, floor_sq, relative)[0]
-        out[c] = eigh10(_gram(_without_friction(y * w, w, dq, smoothing), scale))[0]
+        y = y * w
+        if smoothing > 0.0:
+            y = _without_friction(y, w, dq, smoothing)
+        out[c] = eigh10(_gram(y, scale))[0]
     return out
 
 

@@ -285,7 +285,7 @@ class ExcitationObjective:
         """The weighted criteria: the eigenvalues (c, 10) of the weighted Gram (for 'friction',
         of S) for xs (c, n_variables)."""
         assert self._rows is not None
-        smoothing = SMOOTHING if self._friction else None
+        smoothing = SMOOTHING if self._friction else 0.0
         return self._rows.eigenvalues(
             xs, self._gather, self._basis_t, self.q0, self._scale, smoothing
         )
@@ -310,26 +310,18 @@ class ExcitationObjective:
     def report(self, x: ArrayLike) -> ObjectiveReport:
         """f, cond, sigma_min, sigma_max from an exact SVD of the (scaled, weighted) Y_L
         (slower; for results)."""
-        if self._friction:
-            fw = self._evaluate(self._check(x))
-            sv = fw.sv
-            if fw.deficient:
-                return ObjectiveReport(
-                    np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient"
-                )
-            f = _criterion_value(self._function, sv)
-            return ObjectiveReport(
-                float(f), float(sv[0] / sv[-1]), float(sv[-1]), float(sv[0]), "ok"
-            )
-        y = self.regressor(x) * self._scale
-        weights = self.weights(x)
-        if weights is not None:
-            y = y * weights[:, None]
-        if self.prior is None:
-            sv = np.asarray(np.linalg.svd(y, compute_uv=False), dtype=float)
+        if self._friction:  # S's singular values: the forward pass's own (exact) ones
+            sv = self._evaluate(self._check(x)).sv
         else:
-            lam = np.linalg.eigvalsh(y.T @ y + self.prior)[::-1]
-            sv = np.sqrt(np.maximum(lam, 0.0))
+            y = self.regressor(x) * self._scale
+            weights = self.weights(x)
+            if weights is not None:
+                y = y * weights[:, None]
+            if self.prior is None:
+                sv = np.asarray(np.linalg.svd(y, compute_uv=False), dtype=float)
+            else:
+                lam = np.linalg.eigvalsh(y.T @ y + self.prior)[::-1]
+                sv = np.sqrt(np.maximum(lam, 0.0))
         if sv[0] == 0 or sv[-1] <= RANK_TOL * sv[0]:
             return ObjectiveReport(np.inf, np.inf, float(sv[-1]), float(sv[0]), "rank_deficient")
         f = _criterion_value(self._function, sv)

@@ -91,20 +91,16 @@ class RowWeights:
         basis: Array,
         q0: Array,
         scale: Array,
-        friction_smoothing: float | None = None,
+        friction_smoothing: float = 0.0,
     ) -> Array:
         """The eigenvalues (c, 10), descending, of the Gram of the weighted Y_L with columns
         scaled by ``scale`` (10,), for each row of solver variables xs (c, n_variables) of an
         objective's ``gather``, ``basis`` and ``q0``: one compiled call for a batch. With a
-        ``friction_smoothing`` (rad/s), of criterion 'friction''s S instead."""
-        weights = (self._floor_sq, self.weighting.relative)
-        if friction_smoothing is not None:
-            return _kernels.friction_eigenvalues_kernel(  # type: ignore[no-any-return]
-                *self._args, *weights, friction_smoothing, xs, gather, basis, q0, scale
-            )
+        ``friction_smoothing`` > 0 (rad/s), of criterion 'friction''s S instead."""
         return _kernels.weighted_eigenvalues_kernel(  # type: ignore[no-any-return]
-            *self._args, *weights, xs, gather, basis, q0, scale
-        )
+            *self._args, self._floor_sq, self.weighting.relative, float(friction_smoothing),
+            xs, gather, basis, q0, scale,
+        )  # fmt: skip
 
     def pull_back(
         self, q: Array, dq: Array, ddq: Array, tau_bar: Array
