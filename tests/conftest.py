@@ -275,3 +275,45 @@ def collision_free_draw(model: Any, draw: Any, limits: Any = None) -> np.ndarray
         if ok(q0):
             return q0
     raise AssertionError("no collision-free start in 1000 draws")
+
+
+def mid_range_design(
+    model: Any, seed: int, per_joint: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """q0 in the middle of the joint ranges and a random feasible x there (no collision or torque
+    limits), for criterion checks on any robot."""
+    from excite.excitation import build_problem
+    from excite.trajectory import Limits
+
+    low, high = np.asarray(model.q_min, float), np.asarray(model.q_max, float)
+    bounded = np.isfinite(low) & np.isfinite(high)
+    q0 = np.zeros(model.n_joints)
+    q0[bounded] = 0.5 * (low[bounded] + high[bounded])
+    limits = Limits(collisions=False, torque_limits=False)
+    problem = build_problem(model, q0, limits=limits, per_joint=per_joint)
+    return q0, problem.random_start(np.random.default_rng(seed)).vector
+
+
+def friction_blocks(objective: Any, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """An independent reference for criterion 'friction': the weighted, scaled Y_L (N n, 10) of
+    a weighted objective at x and its friction columns (N n, 2 n), rows as in ``regressor``:
+    joint i's columns dq_i and tanh(dq_i / SMOOTHING), weighted, in joint i's rows."""
+    from excite.excitation.friction import SMOOTHING
+
+    w = objective.weights(x)
+    y = objective.regressor(x) * w[:, None] * objective.weighting.scale
+    velocity = objective._states(x)[1]  # (n, N)
+    n = velocity.shape[0]
+    columns = np.zeros((y.shape[0], 2 * n))
+    for i in range(n):
+        columns[i::n, 2 * i] = velocity[i]
+        columns[i::n, 2 * i + 1] = np.tanh(velocity[i] / SMOOTHING)
+    return y, columns * w[:, None]
+
+
+def marginal_information(y: np.ndarray, friction: np.ndarray) -> np.ndarray:
+    """phi's information with friction estimated too: the inverse of phi's block of the inverse
+    of the full information (dropping friction columns that are zero: a joint at rest)."""
+    friction = friction[:, np.abs(friction).max(axis=0) > 0]
+    full = np.hstack([y, friction])
+    return np.asarray(np.linalg.inv(np.linalg.inv(full.T @ full)[:10, :10]))

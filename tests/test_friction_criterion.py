@@ -10,10 +10,10 @@ import json
 import numpy as np
 import pytest
 
+from conftest import friction_blocks, marginal_information, mid_range_design
 from excite import design
 from excite.cli import main
-from excite.excitation import ExcitationObjective, build_problem
-from excite.excitation.friction import SMOOTHING
+from excite.excitation import ExcitationObjective
 from excite.robot import load_robot
 from excite.trajectory import Limits
 
@@ -33,30 +33,8 @@ def planned(ur5e):
     return result.amplitudes.vector
 
 
-def weighted_blocks(objective: ExcitationObjective, x: np.ndarray):
-    """The weighted, scaled Y_L (N n, 10) and its friction columns (N n, 2 n), rows as in
-    ``regressor``: joint i's columns dq_i and tanh(dq_i / SMOOTHING) in joint i's rows."""
-    w = objective.weights(x)
-    y = objective.regressor(x) * w[:, None] * objective.weighting.scale
-    velocity = objective._states(x)[1]  # (n, N)
-    n = velocity.shape[0]
-    columns = np.zeros((y.shape[0], 2 * n))
-    for i in range(n):
-        columns[i::n, 2 * i] = velocity[i]
-        columns[i::n, 2 * i + 1] = np.tanh(velocity[i] / SMOOTHING)
-    return y, columns * w[:, None]
-
-
-def marginal_information(y: np.ndarray, friction: np.ndarray) -> np.ndarray:
-    """phi's information with friction estimated too: the inverse of phi's block of the inverse
-    of the full information (dropping friction columns that are zero: a joint at rest)."""
-    friction = friction[:, np.abs(friction).max(axis=0) > 0]
-    full = np.hstack([y, friction])
-    return np.linalg.inv(np.linalg.inv(full.T @ full)[:10, :10])
-
-
 def expected_value(objective: ExcitationObjective, x: np.ndarray) -> float:
-    return -np.linalg.slogdet(marginal_information(*weighted_blocks(objective, x)))[1]
+    return -np.linalg.slogdet(marginal_information(*friction_blocks(objective, x)))[1]
 
 
 def test_value_is_minus_log_det_of_phis_marginal_information(ur5e, planned):
@@ -82,18 +60,6 @@ def _check_batch(model, q0: np.ndarray, x: np.ndarray) -> None:
         assert value == pytest.approx(expected_value(objective, row), rel=1e-8)
 
 
-def _random_design(model, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """q0 in the middle of the joint ranges and a random feasible per-joint x there."""
-    low, high = np.asarray(model.q_min, float), np.asarray(model.q_max, float)
-    bounded = np.isfinite(low) & np.isfinite(high)
-    q0 = np.zeros(model.n_joints)
-    q0[bounded] = 0.5 * (low[bounded] + high[bounded])
-    problem = build_problem(
-        model, q0, limits=Limits(collisions=False, torque_limits=False), per_joint=True
-    )
-    return q0, problem.random_start(np.random.default_rng(seed)).vector
-
-
 def test_a_batch_is_scored_in_one_call_as_each_alone(ur5e, planned):
     _check_batch(ur5e, Q0, planned)
 
@@ -101,12 +67,12 @@ def test_a_batch_is_scored_in_one_call_as_each_alone(ur5e, planned):
 @pytest.mark.parametrize("name", ["ur5e", "puma560"])
 def test_a_batch_on_every_builtin_robot(name):
     model = load_robot(name)
-    _check_batch(model, *_random_design(model, 3))
+    _check_batch(model, *mid_range_design(model, 3, per_joint=True))
 
 
 def test_a_batch_on_urdf_arms(arm):
     model = arm.load()
-    _check_batch(model, *_random_design(model, 4))
+    _check_batch(model, *mid_range_design(model, 4, per_joint=True))
 
 
 def test_a_joint_at_rest_has_no_friction_to_take_out(ur5e, planned):
@@ -127,7 +93,7 @@ def test_a_joint_at_rest_has_no_friction_to_take_out(ur5e, planned):
 
 def test_a_prior_adds_to_the_marginal_information_with_its_gradient(ur5e, planned):
     objective = ExcitationObjective(ur5e, Q0, per_joint=True, criterion="friction")
-    y, friction = weighted_blocks(objective, planned)
+    y, friction = friction_blocks(objective, planned)
     information = marginal_information(y, friction)
     scale = objective.weighting.scale
     prior = 0.3 * information / np.outer(scale, scale)  # in the weighted, unscaled units
@@ -148,7 +114,7 @@ def cramer_rao_loss(model, q0: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Per phi entry, the Cramer-Rao standard deviation with friction estimated over the one
     without (the noise model of criterion 'noise')."""
     objective = ExcitationObjective(model, q0, per_joint=True, criterion="noise")
-    y, friction = weighted_blocks(objective, x)
+    y, friction = friction_blocks(objective, x)
     with_friction = np.diag(np.linalg.inv(marginal_information(y, friction)))
     return np.sqrt(with_friction / np.diag(np.linalg.inv(y.T @ y)))
 

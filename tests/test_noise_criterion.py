@@ -9,11 +9,12 @@ import json
 import numpy as np
 import pytest
 
+from conftest import mid_range_design
 from excite import design
 from excite.cli import main
 from excite.cli.arguments import CRITERIA as CLI_CRITERIA
 from excite.exceptions import InvalidValueError
-from excite.excitation import CRITERIA, ExcitationObjective, build_problem
+from excite.excitation import CRITERIA, ExcitationObjective
 from excite.excitation.weighting import FLOOR_UNLIMITED, RELATIVE_NOISE, NoiseWeighting
 from excite.robot import load_robot
 from excite.testing import pinocchio_inertia, to_pinocchio
@@ -62,16 +63,6 @@ def _check_weights_against_pinocchio(model, q0, x) -> None:
     assert values[0] == pytest.approx(-2.0 * np.sum(np.log(sv)), rel=1e-8)
 
 
-def _random_design(model, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """q0 in the middle of the joint ranges and a random feasible x there."""
-    low, high = np.asarray(model.q_min, float), np.asarray(model.q_max, float)
-    bounded = np.isfinite(low) & np.isfinite(high)
-    q0 = np.zeros(model.n_joints)
-    q0[bounded] = 0.5 * (low[bounded] + high[bounded])
-    problem = build_problem(model, q0, limits=Limits(collisions=False, torque_limits=False))
-    return q0, problem.random_start(np.random.default_rng(seed)).vector
-
-
 def test_weights_are_one_over_the_expected_noise_of_pinocchios_torques(ur5e, planned):
     _check_weights_against_pinocchio(ur5e, Q0, planned)
     # the wrist's samples weigh far more than the shoulder's (the reason for the criterion)
@@ -82,12 +73,12 @@ def test_weights_are_one_over_the_expected_noise_of_pinocchios_torques(ur5e, pla
 @pytest.mark.parametrize("name", ["ur5e", "puma560"])
 def test_weights_match_pinocchio_on_every_builtin_robot(name):
     model = load_robot(name)  # puma560: no effort limits, no rated payload
-    _check_weights_against_pinocchio(model, *_random_design(model, 3))
+    _check_weights_against_pinocchio(model, *mid_range_design(model, 3))
 
 
 def test_weights_match_pinocchio_on_urdf_arms(arm):
     model = arm.load()
-    _check_weights_against_pinocchio(model, *_random_design(model, 4))
+    _check_weights_against_pinocchio(model, *mid_range_design(model, 4))
 
 
 def test_value_is_minus_log_det_of_the_weighted_scaled_regressor(ur5e, planned):

@@ -7,10 +7,10 @@ from functools import cache
 import numpy as np
 import pytest
 
+from conftest import friction_blocks, marginal_information
 from excite.dynamics import payload_regressor
 from excite.exceptions import InvalidValueError, ShapeError
 from excite.excitation import CRITERIA, ExcitationObjective
-from excite.excitation.friction import SMOOTHING as FRICTION_SMOOTHING
 from excite.excitation.objective import RANK_TOL
 from excite.robot import load_robot
 from excite.trajectory import (
@@ -356,14 +356,8 @@ def test_report_values_match_the_svd(criterion, rng):
     sv = np.linalg.svd(matrix, compute_uv=False)
     rtol = 1e-12
     if criterion == "friction":  # phi's information left: the inverse of its covariance block
-        dq = obj._states(x)[1]  # (n, N); rows of Y_L sample-major
-        columns = np.zeros((matrix.shape[0], 12))
-        for i in range(6):
-            columns[i::6, 2 * i] = dq[i]
-            columns[i::6, 2 * i + 1] = np.tanh(dq[i] / FRICTION_SMOOTHING)
-        full = np.hstack([matrix, columns * obj.weights(x)[:, None]])
-        covariance = np.linalg.inv(full.T @ full)[:10, :10]
-        sv = np.sqrt(np.linalg.eigvalsh(np.linalg.inv(covariance)))[::-1]
+        _, friction = friction_blocks(obj, x)  # the columns; phi's are matrix, column-scaled too
+        sv = np.sqrt(np.linalg.eigvalsh(marginal_information(matrix, friction)))[::-1]
         rtol = 1e-8  # through two inverses
     rep = obj.report(x)
     expected = {
