@@ -1,14 +1,15 @@
 """The objective's own 10 x 10 symmetric eigensolver against LAPACK (numpy), on the matrices
 the objective meets (Gram matrices of graded columns, up to the SVD route's threshold) and on
 the hard cases of the method: repeated, zero and negative eigenvalues, an already diagonal or
-tridiagonal matrix."""
+tridiagonal matrix. And its accurate squared singular values of a tall 10-column matrix, for
+the Gram's that are too ill-conditioned, against LAPACK's SVD."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from excite.excitation._eigh import eigh10
+from excite.excitation._eigh import eigh10, singular_values_squared10
 
 
 def gram(rng: np.random.Generator, decades: float, mix: bool) -> np.ndarray:
@@ -73,3 +74,41 @@ def test_a_matrix_with_nan_ends_and_reports_nan():
     g[3, 4] = g[4, 3] = np.nan
     lam, _ = eigh10(g)
     assert np.isnan(lam).any()
+
+
+def tall(rng: np.random.Generator, cond: float) -> np.ndarray:
+    """A random (600, 10) matrix with singular values from 1 down to 1/cond, mixed columns."""
+    u, _ = np.linalg.qr(rng.normal(size=(600, 10)))
+    v, _ = np.linalg.qr(rng.normal(size=(10, 10)))
+    return (u * np.logspace(0, -np.log10(cond), 10)) @ v.T
+
+
+@pytest.mark.parametrize("cond", [1.0, 1e4, 1e8, 1e11])
+def test_accurate_singular_values_match_lapack_where_the_gram_loses_them(cond):
+    """Absolute error a few ulp of sigma_max at any conditioning (the Gram's eigenvalues lose
+    sigma_max / sigma_min times more): in the objective's layout, rows (10, n, N), columns
+    scaled."""
+    rng = np.random.default_rng(int(np.log10(cond)))
+    z = tall(rng, cond)
+    scale = rng.uniform(0.5, 2.0, 10)
+    y = np.ascontiguousarray(z.T).reshape(10, 6, 100)
+    got = np.sqrt(singular_values_squared10(y, scale))
+    expected = np.linalg.svd(z * scale, compute_uv=False)
+    assert np.all(np.diff(got) <= 0), "not descending"
+    assert np.max(np.abs(got - expected)) <= 1e-14 * expected[0]
+    if cond >= 1e8:  # the Gram route would be off by far more in sigma_min
+        gram_min = np.sqrt(max(np.linalg.eigvalsh((z * scale).T @ (z * scale))[0], 0.0))
+        assert abs(got[-1] - expected[-1]) < 0.01 * abs(gram_min - expected[-1])
+
+
+def test_accurate_singular_values_of_rank_deficient_and_short_matrices():
+    rng = np.random.default_rng(5)
+    y = rng.normal(size=(10, 6, 100))
+    y[3] = 0.0  # a parameter no row sees
+    got = singular_values_squared10(y, np.ones(10))
+    assert got[-1] == 0.0 and got[-2] > 1.0
+    short = rng.normal(size=(10, 1, 4))  # fewer rows than columns: rank 4
+    got = singular_values_squared10(short, np.ones(10))
+    expected = np.linalg.svd(short.reshape(10, 4).T, compute_uv=False) ** 2
+    np.testing.assert_allclose(got[:4], expected, rtol=1e-12)
+    assert np.all(got[4:] <= 1e-28 * got[0])

@@ -96,8 +96,9 @@ def test_value_is_minus_log_det_of_the_weighted_scaled_regressor(ur5e, planned):
 
 @pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
 def test_a_batch_is_scored_in_one_call_as_each_alone(ur5e, planned, per_joint):
-    """values() of a batch (one compiled call, or the SVD route for a poorly excited row) equals
-    value() of each row bitwise, and numpy's SVD of the weighted, scaled Y_L to 1e-10."""
+    """values() of a batch (one compiled call, the Gram's eigenvalues or, for a poorly excited
+    row, the accurate singular values) equals value() of each row bitwise, and numpy's SVD of
+    the weighted, scaled Y_L to 1e-10."""
     objective = ExcitationObjective(ur5e, Q0, per_joint=per_joint, criterion="noise")
     rng = np.random.default_rng(3)
     x = planned if not per_joint else np.repeat(planned.reshape(2, -1), 6, axis=0).ravel()
@@ -108,8 +109,9 @@ def test_a_batch_is_scored_in_one_call_as_each_alone(ur5e, planned, per_joint):
         y = objective.regressor(row) * objective.weights(row)[:, None] * objective.weighting.scale
         sv = np.linalg.svd(y, compute_uv=False)
         assert value == pytest.approx(-2.0 * np.sum(np.log(sv)), rel=1e-10)
-    lam = objective._weighted_eigenvalues(batch)
-    assert lam[-1, -1] < 1e-7 * lam[-1, 0] < lam[0, -1]  # the last row took the SVD route
+    lam, accurate = objective._eigenvalues(batch)
+    assert accurate.tolist() == [False, False, False, True]  # the last row: the accurate route
+    assert lam[-1, -1] < 1e-7 * lam[-1, 0] < lam[0, -1]
 
 
 def test_nominal_payload_and_floor_follow_the_robot(ur5e):

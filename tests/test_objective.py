@@ -162,10 +162,12 @@ def test_values_of_a_batch_equal_value_row_by_row(per_joint, criterion, rng):
     assert np.isinf(expected[-1]) and np.all(np.isfinite(expected[:-1]))
 
 
-def test_values_takes_the_svd_route_for_a_very_ill_conditioned_row():
+def test_values_takes_the_accurate_route_for_a_very_ill_conditioned_row():
+    """Still one compiled call: that row's singular values from QR, not the Gram."""
     obj, x_ill = _very_ill_conditioned_point()
     x_ok = feasible_x("puma560", obj.q0, False, np.random.default_rng(1))
     batch = np.array([x_ok, x_ill, x_ok])
+    assert obj._eigenvalues(batch)[1].tolist() == [False, True, False]
     np.testing.assert_array_equal(obj.values(batch), [obj.value(x) for x in batch])
     np.testing.assert_allclose(obj.values(x_ill[None])[0], obj.report(x_ill).f, rtol=1e-9)
 

@@ -1,4 +1,5 @@
-"""Compiled eigen-decomposition of a symmetric 10 x 10 matrix (the objective's Gram matrix).
+"""Compiled eigen-decomposition of a symmetric 10 x 10 matrix (the objective's Gram matrix), and
+the accurate squared singular values of a tall matrix of 10 columns (the objective's Y_L).
 
 Householder tridiagonalisation, then implicit QR steps with Wilkinson shifts (Golub & Van Loan,
 Matrix Computations, 8.3). Written for the fixed size, so that its loops have known trip counts:
@@ -141,3 +142,65 @@ def _qr_steps(d, e, q):  # type: ignore[no-untyped-def]
                 qk, qk1 = q[i, k], q[i, k + 1]
                 q[i, k] = c * qk + s * qk1
                 q[i, k + 1] = c * qk1 - s * qk
+
+
+@njit(**EXACT)  # the same bits inlined into a kernel or called from Python
+def singular_values_squared10(y, scale):  # type: ignore[no-untyped-def]
+    """The squared singular values (10,), descending, of the M x 10 matrix whose columns are
+    the rows of y (10, ...) times ``scale`` (10,): the eigenvalues of its Gram, but accurate
+    to a few ulp of the largest singular value (the Gram's eigenvalues lose sigma_max /
+    sigma_min times more). Householder QR of the columns (Golub & Van Loan, 5.2), then
+    one-sided Jacobi on R (8.6.3)."""
+    a = y.reshape(_N, -1) * scale.reshape(_N, 1)  # a copy: row k is column k
+    m = a.shape[1]
+    r = np.zeros((_N, _N))  # row j: column j of R
+    for k in range(min(_N, m)):
+        norm2 = 0.0
+        for t in range(k, m):
+            norm2 += a[k, t] * a[k, t]
+        if norm2 == 0.0:
+            continue  # R[k, k] = 0 and the reflection is the identity
+        x0 = a[k, k]
+        alpha = -np.sqrt(norm2) if x0 >= 0.0 else np.sqrt(norm2)
+        v = a[k, k:].copy()  # H = I - beta v v^T (a copy: the row loops below vectorise)
+        v[0] -= alpha
+        beta = 1.0 / (norm2 - alpha * x0)
+        r[k, k] = alpha
+        for j in range(k + 1, _N):
+            row = a[j, k:]
+            acc = 0.0
+            for t in range(m - k):
+                acc += v[t] * row[t]
+            acc *= beta
+            for t in range(m - k):
+                row[t] -= acc * v[t]
+            r[j, k] = row[0]
+    for _ in range(_MAX_STEPS):  # sweeps of one-sided Jacobi rotations on R's columns
+        rotated = False
+        for p in range(_N - 1):
+            for q in range(p + 1, _N):
+                alpha, beta, gamma = 0.0, 0.0, 0.0
+                for i in range(_N):
+                    alpha += r[p, i] * r[p, i]
+                    beta += r[q, i] * r[q, i]
+                    gamma += r[p, i] * r[q, i]
+                if abs(gamma) <= _EPS * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(_N):
+                    rp, rq = r[p, i], r[q, i]
+                    r[p, i] = c * rp - s * rq
+                    r[q, i] = s * rp + c * rq
+        if not rotated:
+            break
+    out = np.empty(_N)
+    for j in range(_N):
+        acc = 0.0
+        for i in range(_N):
+            acc += r[j, i] * r[j, i]
+        out[j] = acc
+    return -np.sort(-out)

@@ -17,7 +17,7 @@ from excite.dynamics._kernels import (
     regressor_vjp_at_state,
     tip_state,
 )
-from excite.excitation._eigh import eigh10
+from excite.excitation._eigh import eigh10, singular_values_squared10
 from excite.trajectory._kernels import fourier_states
 
 
@@ -120,31 +120,38 @@ def objective_gradient_kernel(
 
 @njit(**_JIT)
 def objective_eigenvalues_kernel(
-    place_r, place_p, axes, prismatic, a0_lin, xs, gather, basis, q0, scale
+    place_r, place_p, axes, prismatic, a0_lin, xs, gather, basis, q0, scale, gram_min
 ):  # type: ignore[no-untyped-def]
     """The eigenvalues (descending) of objective_kernel for each row of xs (c, n_variables):
-    (c, 10). One call for a batch of candidates."""
+    (c, 10), and (c,) where they are the accurate squared singular values instead (the Gram's
+    lambda_min / lambda_max below ``gram_min``). One call for a batch of candidates."""
     out = np.empty((xs.shape[0], 10))
+    accurate = np.zeros(xs.shape[0], dtype=np.bool_)
     for c in range(xs.shape[0]):
         x = xs[c].copy()  # the 1-d C array type objective_kernel is compiled for
-        out[c] = objective_kernel(
+        y, out[c] = objective_kernel(
             place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale
-        )[1]
-    return out
+        )
+        if not out[c, 9] > gram_min * out[c, 0]:
+            out[c] = singular_values_squared10(y, scale)
+            accurate[c] = True
+    return out, accurate
 
 
 @njit(**_JIT)
 def weighted_eigenvalues_kernel(
     place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, floor_sq,
-    relative, smoothing, xs, gather, basis, q0, scale,
+    relative, smoothing, xs, gather, basis, q0, scale, gram_min,
 ):  # type: ignore[no-untyped-def]  # fmt: skip
     """The weighted criteria for each row of xs (c, n_variables): the eigenvalues (c, 10),
     descending, of (D W Y)(D W Y)^T, W the row weights (row_weights) of the arm's torques tau'
     carrying payload_phi (1, 10) (criterion 'noise', excite.excitation.weighting); with a
     ``smoothing`` > 0 (rad/s), of S = (D P W Y)(D P W Y)^T, each joint's friction columns
     w dq, w tanh(dq / smoothing) projected out of its rows (criterion 'friction',
-    excite.excitation.friction)."""
+    excite.excitation.friction). And (c,): where they are the accurate squared singular values
+    of D P W Y instead (the Gram's lambda_min / lambda_max below ``gram_min``)."""
     out = np.empty((xs.shape[0], 10))
+    accurate = np.zeros(xs.shape[0], dtype=np.bool_)
     for c in range(xs.shape[0]):
         x = xs[c].copy()
         q, dq, ddq = fourier_states(x, gather, basis, q0)
@@ -157,7 +164,10 @@ def weighted_eigenvalues_kernel(
         if smoothing > 0.0:
             y = _without_friction(y, w, dq, smoothing)
         out[c] = eigh10(_gram(y, scale))[0]
-    return out
+        if not out[c, 9] > gram_min * out[c, 0]:
+            out[c] = singular_values_squared10(y, scale)
+            accurate[c] = True
+    return out, accurate
 
 
 @njit(**_JIT)

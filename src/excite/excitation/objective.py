@@ -281,14 +281,25 @@ class ExcitationObjective:
         (m, n_variables) for the eigenvalues kernel."""
         return (*self._kernel_args, x, self._gather, self._basis_t, self.q0, self._scale)
 
-    def _weighted_eigenvalues(self, xs: Array) -> Array:
-        """The weighted criteria: the eigenvalues (c, 10) of the weighted Gram (for 'friction',
-        of S) for xs (c, n_variables)."""
-        assert self._rows is not None
+    def _eigenvalues(self, xs: Array) -> tuple[Array, NDArray[np.bool_]]:
+        """The eigenvalues (c, 10) of the Gram (weighted criteria: of the weighted one, for
+        'friction' of S) for xs (c, n_variables) in one compiled call, and (c,) where they are
+        the accurate squared singular values instead, the Gram being too ill-conditioned."""
+        if self._rows is None:
+            return _kernels.objective_eigenvalues_kernel(*self._args(xs), _GRAM_MIN)  # type: ignore[no-any-return]
         smoothing = SMOOTHING if self._friction else 0.0
         return self._rows.eigenvalues(
-            xs, self._gather, self._basis_t, self.q0, self._scale, smoothing
+            xs, self._gather, self._basis_t, self.q0, self._scale, smoothing, _GRAM_MIN
         )
+
+    def _from_eigenvalues(self, xs: Array) -> Array:
+        """f (c,) for xs (c, n_variables) from :meth:`_eigenvalues`; inf if rank deficient."""
+        lam, accurate = self._eigenvalues(xs)
+        sv = np.sqrt(np.maximum(_finite(lam, xs), 0.0))
+        usable = ~accurate | (sv[:, -1] > RANK_TOL * sv[:, 0])
+        out = np.full(len(xs), np.inf)
+        out[usable] = _criterion_value(self._function, sv[usable])
+        return out
 
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq (n, N) at the samples."""
@@ -330,19 +341,13 @@ class ExcitationObjective:
     def value(self, x: ArrayLike) -> float:
         """f at solver variables x; inf if Y_L is rank deficient."""
         xv = self._check(x)
-        if self.prior is None:  # the Gram route, if well conditioned
-            if self._rows is None:
-                lam = _finite(_kernels.objective_kernel(*self._args(xv))[1], xv)
-            else:
-                lam = _finite(self._weighted_eigenvalues(xv[None])[0], xv)
-            if lam[-1] > _GRAM_MIN * lam[0]:
-                return float(_criterion_value(self._function, np.sqrt(lam)))
+        if self.prior is None:
+            return float(self._from_eigenvalues(xv[None])[0])
         fw = self._evaluate(xv)
         return np.inf if fw.deficient else float(_criterion_value(self._function, fw.sv))
 
     def values(self, xs: ArrayLike) -> Array:
-        """f for a batch of solver variables xs (m, n_variables): (m,), in one compiled call
-        (rows whose Y_L is too ill-conditioned for the Gram route go through :meth:`value`)."""
+        """f for a batch of solver variables xs (m, n_variables): (m,), in one compiled call."""
         x = np.array(xs, dtype=float, order="C", ndmin=2)
         if x.ndim != 2 or x.shape[1] != self.n_variables or not np.isfinite(x.sum()):
             raise ShapeError(
@@ -350,16 +355,7 @@ class ExcitationObjective:
             )
         if self.prior is not None:
             return np.array([self.value(row) for row in x])
-        if self._rows is None:
-            lam = _finite(_kernels.objective_eigenvalues_kernel(*self._args(x)), x)
-        else:
-            lam = _finite(self._weighted_eigenvalues(x), x)
-        gram = lam[:, -1] > _GRAM_MIN * lam[:, 0]
-        out = np.empty(len(x))
-        out[gram] = _criterion_value(self._function, np.sqrt(lam[gram]))
-        for i in np.flatnonzero(~gram):
-            out[i] = self.value(x[i])
-        return out
+        return self._from_eigenvalues(x)
 
     def value_and_grad(self, x: ArrayLike) -> tuple[float, Array]:
         """f and df/dx (n_variables,) at x; (inf, zeros) if Y_L is rank deficient."""

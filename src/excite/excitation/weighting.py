@@ -92,14 +92,17 @@ class RowWeights:
         q0: Array,
         scale: Array,
         friction_smoothing: float = 0.0,
-    ) -> Array:
+        gram_min: float = 0.0,
+    ) -> tuple[Array, NDArray[np.bool_]]:
         """The eigenvalues (c, 10), descending, of the Gram of the weighted Y_L with columns
         scaled by ``scale`` (10,), for each row of solver variables xs (c, n_variables) of an
         objective's ``gather``, ``basis`` and ``q0``: one compiled call for a batch. With a
-        ``friction_smoothing`` > 0 (rad/s), of criterion 'friction''s S instead."""
+        ``friction_smoothing`` > 0 (rad/s), of criterion 'friction''s S instead. And (c,):
+        where they are the accurate squared singular values of the weighted Y_L instead, as
+        the Gram's lambda_min / lambda_max is below ``gram_min``."""
         return _kernels.weighted_eigenvalues_kernel(  # type: ignore[no-any-return]
             *self._args, self._floor_sq, self.weighting.relative, float(friction_smoothing),
-            xs, gather, basis, q0, scale,
+            xs, gather, basis, q0, scale, float(gram_min),
         )  # fmt: skip
 
     def pull_back(
