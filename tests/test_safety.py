@@ -250,6 +250,32 @@ def test_plans_of_other_arms_are_safe(trained, puma560, ur10):
 
 
 @pytest.mark.slow
+def test_a_farther_neighbour_at_full_amplitude_comes_before_scaling_down(ur5e):
+    """The shipped planner from starts in its region: where none of the 8 nearest designs
+    passes the dense check, the next 24 are looked at before the nearest are scaled down. What
+    is found is safe at full amplitude and mostly excites more than the nearest scaled down
+    (what the planner returned before); with a budget it is never worse."""
+    planner = Planner.load()
+    rng = np.random.default_rng(5)
+    gains = []
+    for _ in range(200):
+        q0 = planner.random_start(rng)
+        traj = planner.plan(q0)
+        if not traj.method.startswith("best of 32 neighbours"):
+            continue
+        problem = planner.problem(q0)
+        nearest = problem.project(planner.estimator.candidates(problem.q0[planner.inputs], 8))
+        assert not any(problem.check(x, exact=True).ok for x in nearest)
+        assert traj.scaled == 1.0 and problem.check(traj.amplitudes.vector, exact=True).ok
+        assert_safe(ur5e, traj, planner.limits, traj.torque_ratio)
+        scaled_down = planner._fallback(problem, nearest, "")[0]
+        gains.append(problem.objective.value(scaled_down) - traj.f)
+        budget = planner.plan(q0, budget_ms=5)
+        assert budget.f <= traj.f + 1e-9 * abs(traj.f) and budget.check.ok
+    assert len(gains) >= 3 and np.median(gains) > 1.0, gains  # -log det: e^1 more information
+
+
+@pytest.mark.slow
 def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
     """With 10 kg declared, many of the shipped model's candidates exceed the torque limits:
     the best is dropped for the next one if that passes, else scaled down onto the limit."""

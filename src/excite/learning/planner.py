@@ -13,8 +13,9 @@ rated or declared maximum payload, and the clearance from the floor, the environ
 and the arm itself, whatever the model was trained with). The candidates are screened in one
 pass (the clearance at every 5th sample: most that fail, fail there), then checked on a grid 20
 times denser than the samples (``ExcitationProblem.check``), best first, and failing ones are
-dropped; the correction keeps the path constraints and its result is checked too. If no
-candidate passes, each is scaled down towards q0 (which keeps the equalities) as far as the
+dropped; the correction keeps the path constraints and its result is checked too. If none of
+the nearest candidates passes, the next neighbours are looked at the same way; if none of them
+passes either, each of the nearest is scaled down towards q0 (which keeps the equalities) as far as the
 screen allows, and the best of them by f is scaled further until it passes the check; a q0
 where the arm cannot even rest is refused.
 """
@@ -51,6 +52,7 @@ DEFAULT_MODEL = "ur5e-knn.excite"
 SCREEN_STRIDE = 5  # the candidates' screen: every 5th sample
 SCREEN_SLACK = 0.02  # margin the scale-down's first guess keeps at the samples (2 mm clearance)
 GUESS_STEPS = 6  # regula falsi steps of the scale-down guesses
+SCOUT = 4  # neighbours looked at, in n_candidates: with a budget, or when the nearest all fail
 START_DRAWS = 1000  # random_start: draws before giving up
 WARM_BUDGET_MS = 5.0  # the warm-up plan's budget: long enough for a correction step
 _clock = time.perf_counter  # the planner's clock, s (a module attribute: tests drive it)
@@ -310,7 +312,10 @@ class Planner:
         Candidates are screened k at a time (:meth:`ExcitationProblem.screen`: most that fail,
         fail there) and only those passing are scored. With a budget, up to 4k neighbours are
         looked at (a better basin beats more correction steps), nearest first, for at most a
-        third of the budget, and the checks stop at half of it."""
+        third of the budget, and the checks stop at half of it. If none of the nearest k passes,
+        all 4k are looked at, with or without a budget, before the nearest are scaled down: a
+        farther design at full amplitude excites more than a near one scaled down, and a budget
+        never ends worse than none."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
@@ -320,59 +325,67 @@ class Planner:
             if check.ok:
                 return x, None, method, check, 1.0
             return self._fallback(problem, x[None, :], method)
-        count = chunk * (4 if budget is not None else 1)
-        scout_until = start + (budget or 0.0) * 1e-3 / 3
+        count = chunk * (SCOUT if budget is not None else 1)
         xs = problem.project(self.estimator.candidates(features, count))
-        fs = np.full(len(xs), np.inf)  # inf: failed the screen, not scored
-        seen = 0
-        while seen < len(xs) and (seen == 0 or _clock() <= scout_until):
-            part = seen + np.flatnonzero(
-                problem.screen(xs[seen : seen + chunk], SCREEN_STRIDE) >= 0
-            )
-            if part.size:
-                fs[part] = problem.objective.values(xs[part])
-            seen += chunk
-        xs, fs = xs[:seen], fs[:seen]
-        method = f"best of {seen} neighbours"
-        check_until = None if budget is None else start + budget * 1e-3 / 2
-        found = self._first_safe(problem, xs, fs, method, check_until)
-        if found is not None:
-            return found
-        return self._fallback(problem, xs[:chunk], method)
-
-    def _first_safe(
-        self, problem: ExcitationProblem, xs: Array, fs: Array, method: str, until: float | None
-    ) -> tuple[Array, float, str, SafetyCheck, float] | None:
-        """The best candidate that passes the dense check, or None. The nearest k (the first
-        ``n_candidates`` of xs) are checked best first (by fs; inf: failed the screen), then the
-        scouted ones beyond them that score better than what passed, best first, while the
-        clock is before ``until`` (s): a budget never ends with a worse candidate than none."""
-        chunk = min(self.n_candidates, len(fs))
-        dropped = 0
-
-        def first_passing(
-            order: NDArray[np.intp], bar: float | None = None
-        ) -> tuple[int, SafetyCheck] | None:
-            """The first of ``order`` that passes; with a ``bar``, only those scoring below
-            it, while the clock is before ``until``."""
-            nonlocal dropped
-            for i in order:
-                if bar is not None and (fs[i] >= bar or (until is not None and _clock() > until)):
-                    break
-                check = problem.check(xs[i], complete=False) if np.isfinite(fs[i]) else None
-                if check is not None and check.ok:
-                    return int(i), check
-                dropped += 1
-            return None
-
-        found = first_passing(np.argsort(fs[:chunk], kind="stable"))
-        bar = np.inf if found is None else fs[found[0]]
-        found = first_passing(chunk + np.argsort(fs[chunk:], kind="stable"), bar) or found
+        fs = self._scores(problem, xs, 0, start + (budget or 0.0) * 1e-3 / 3)
+        found, dropped = self._first_passing(problem, xs, fs, np.argsort(fs[:chunk], kind="stable"))
+        if found is None:  # none of the nearest passes: all 4k neighbours, whatever the clock
+            if len(xs) == chunk:
+                xs = problem.project(self.estimator.candidates(features, SCOUT * chunk))
+            fs = np.concatenate([fs, self._scores(problem, xs, len(fs))])
+            beyond = chunk + np.argsort(fs[chunk:], kind="stable")
+            found, more = self._first_passing(problem, xs, fs, beyond)
+            dropped += more
+        elif budget is not None:  # the scouted ones scoring better, until half the budget
+            beyond = chunk + np.argsort(fs[chunk:], kind="stable")
+            until = start + budget * 1e-3 / 2
+            better, more = self._first_passing(problem, xs, fs, beyond, fs[found[0]], until)
+            found, dropped = better or found, dropped + more
         if found is None:
-            return None
+            method = f"best of {chunk} neighbours (none of {len(fs)} passed)"
+            return self._fallback(problem, xs[:chunk], method)
         i, check = found
         note = f", {dropped} unsafe dropped" if dropped else ""
-        return xs[i], float(fs[i]), method + note, check, 1.0
+        return xs[i], float(fs[i]), f"best of {len(fs)} neighbours{note}", check, 1.0
+
+    def _scores(
+        self, problem: ExcitationProblem, xs: Array, first: int, until: float | None = None
+    ) -> Array:
+        """f of candidates xs[first:] (c, n_variables), screened ``n_candidates`` at a time and
+        only those passing scored (inf: failed the screen), while the clock is before
+        ``until`` (s; None: all; the first group always): (scored,)."""
+        chunk = self.n_candidates
+        fs = np.full(len(xs) - first, np.inf)
+        seen = 0
+        while first + seen < len(xs) and (seen == 0 or until is None or _clock() <= until):
+            group = xs[first + seen : first + seen + chunk]
+            part = seen + np.flatnonzero(problem.screen(group, SCREEN_STRIDE) >= 0)
+            if part.size:
+                fs[part] = problem.objective.values(xs[first + part])
+            seen += chunk
+        return fs[:seen]
+
+    @staticmethod
+    def _first_passing(
+        problem: ExcitationProblem,
+        xs: Array,
+        fs: Array,
+        order: NDArray[np.intp],
+        bar: float = np.inf,
+        until: float | None = None,
+    ) -> tuple[tuple[int, SafetyCheck] | None, int]:
+        """The first candidate of ``order`` (indices into xs, fs; fs inf: failed the screen)
+        that passes the dense check and scores below ``bar``, while the clock is before
+        ``until`` (s): ((index, its check) or None, how many failed)."""
+        dropped = 0
+        for i in order:
+            if fs[i] >= bar or (until is not None and _clock() > until):
+                break
+            check = problem.check(xs[i], complete=False) if np.isfinite(fs[i]) else None
+            if check is not None and check.ok:
+                return (int(i), check), dropped
+            dropped += 1
+        return None, dropped
 
     def _fallback(
         self, problem: ExcitationProblem, xs: Array, method: str
