@@ -170,6 +170,9 @@ def weighted_eigenvalues_kernel(
     return out, accurate
 
 
+TANH_ONE = 20.0  # tanh(u) is exactly +-1.0 in double precision from |u| = 19.0 on: no call
+
+
 @njit(**_JIT)
 def _without_friction(y, w, dq, smoothing):  # type: ignore[no-untyped-def]
     """P_i y (10, n, N) for each joint i's rows: y less its least-squares fit by the friction
@@ -182,7 +185,8 @@ def _without_friction(y, w, dq, smoothing):  # type: ignore[no-untyped-def]
     for i in range(n):
         for j in range(ns):
             a0[j] = w[i, j] * dq[i, j]
-            a1[j] = w[i, j] * np.tanh(dq[i, j] / smoothing)
+            u = dq[i, j] / smoothing
+            a1[j] = w[i, j] * (np.tanh(u) if abs(u) < TANH_ONE else (1.0 if u > 0.0 else -1.0))
         g00, g01, g11 = 0.0, 0.0, 0.0
         for j in range(ns):
             g00 += a0[j] * a0[j]
