@@ -442,6 +442,7 @@ def warm() -> None:
     objective.value(x)
     objective.values(np.stack([x, 2 * x]))
     objective.value_and_grad(x)
+    objective.regressor(x)
     warm_torque()
     weighted = ExcitationObjective(model, np.zeros(model.n_joints), criterion="noise")
     weighted.value(x)
