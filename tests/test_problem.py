@@ -448,3 +448,31 @@ def test_torque_kernels_against_pinocchio_and_finite_differences(arm, ur5e, puma
                 minus[which][j, i] -= h
                 fd[i, j] = (loss(plus) - loss(minus)) / (2 * h)
         np.testing.assert_allclose(bar, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+
+
+def test_within_path_ends_its_search_when_told_on_a_passing_scale(ur5e, monkeypatch):
+    """refine() scales each SQP iterate into the path constraints and stops that search at its
+    deadline (the callback is not a timed evaluation): with ``stop``, the regula falsi ends
+    after the evaluations it had made, on a scale that passes and is no larger than the full
+    search's."""
+    problem = build_problem(ur5e, [0.0, -1.2, 1.0, -0.5, 0.3, 0.0])  # the safety defaults
+    x = 4.0 * problem.random_start(np.random.default_rng(4)).vector  # far outside the path
+    calls = [0]
+    soft_values = PathSet.soft_values
+
+    def counted(self, *args):
+        calls[0] += 1
+        return soft_values(self, *args)
+
+    monkeypatch.setattr(PathSet, "soft_values", counted)
+    full = problem.within_path(x)
+    full_calls, calls[0] = calls[0], 0
+    assert full_calls > 4
+    assert np.all(problem.within_path(x, stop=lambda: True) == 0.0)  # only s = 1 and s = 0 seen
+    assert calls[0] == 2
+    calls[0] = 0
+    part = problem.within_path(x, stop=lambda: calls[0] >= 4)
+    assert calls[0] == 4
+    scale = np.linalg.norm(part) / np.linalg.norm(x)
+    assert 0.0 < scale <= np.linalg.norm(full) / np.linalg.norm(x) + 1e-12
+    assert np.all(soft_values(problem.path, part, problem.q0) >= 0.0)

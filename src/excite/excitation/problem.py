@@ -230,13 +230,16 @@ class ExcitationProblem:
         x = self.feasible.project(raw.vector, self.bounds, "euclidean")
         return self.feasible.amplitudes(self.within_path(x, 0.02))
 
-    def within_path(self, x: Array, target: float = 1e-3) -> Array:
+    def within_path(
+        self, x: Array, target: float = 1e-3, stop: Callable[[], bool] | None = None
+    ) -> Array:
         """x scaled down (towards q0) until the path constraints' soft minima on the solver's
-        grid are >= 0, within ``target`` of it (regula falsi); x itself if they hold."""
+        grid are >= 0, within ``target`` of it (regula falsi); x itself if they hold. stop:
+        when it returns True, the search ends at the largest passing scale found so far."""
         if not len(self.path):
             return x
         scale = self._largest_scale(
-            lambda c: float(np.min(self.path.soft_values(c * x, self.q0))), 12, target
+            lambda c: float(np.min(self.path.soft_values(c * x, self.q0))), 12, target, stop=stop
         )
         return x * scale
 
@@ -246,12 +249,14 @@ class ExcitationProblem:
         steps: int,
         target: float = 1e-3,
         ends: tuple[float, float] | None = None,
+        stop: Callable[[], bool] | None = None,
     ) -> float:
         """A scale s in [0, 1] with margin(s) >= 0, near the largest one: 1 if margin(1) >= 0,
         else a safeguarded search for margin(s) = 0 from s = 0 (the parabola through the last
         three points where it has a root in the bracket, else the secant) until a passing s has
-        a margin below ``target`` or the bracket is 2^-steps wide (at most 2 steps evaluations);
-        0 if margin(0) < 0. ends: (margin(0), margin(1)) if known."""
+        a margin below ``target`` or the bracket is 2^-steps wide (at most 2 steps evaluations),
+        or ``stop()`` is True before a step; 0 if margin(0) < 0. ends: (margin(0), margin(1)) if
+        known."""
         low_m, high_m = ends if ends is not None else (np.nan, margin(1.0))
         if high_m >= 0.0:
             return 1.0
@@ -262,7 +267,7 @@ class ExcitationProblem:
         low, high = 0.0, 1.0
         for _ in range(2 * steps):
             width = high - low
-            if width <= 2.0**-steps:
+            if width <= 2.0**-steps or (stop is not None and stop()):
                 break
             s = _next_scale(points[-3:], low, high, low_m, high_m)
             s = min(max(s, low + 1e-3 * width), high - 1e-3 * width)

@@ -264,8 +264,9 @@ def refine(
 
     Each iterate is brought back into the constraint set (Remark 2, then scaled down into the
     path constraints on the solver's grid if it lies outside them) and the best point seen is
-    returned with its f and the number of improving iterations (f0: f at x, if known). The clock is checked before every
-    evaluation of the objective or a constraint, so the overrun is at most one of them.
+    returned with its f and the number of improving iterations (f0: f at x, if known). The clock
+    is checked before every evaluation of the objective, a constraint or a step of that scaling,
+    so the overrun is at most one of them.
     """
     if f0 is None:
         f0 = problem.objective.value(x)
@@ -294,7 +295,8 @@ def refine(
         nonlocal best_f, best_x, improved
         if clock() + cost[0] > deadline:
             raise BudgetExhausted
-        candidate = problem.within_path(problem.project(zk))  # SQP iterates may lie outside
+        # SQP iterates may lie outside: scaled in, the search ending at the deadline
+        candidate = problem.within_path(problem.project(zk), stop=lambda: clock() > deadline)
         f = problem.objective.value(candidate)
         if f < best_f:
             best_f, best_x, improved = f, candidate, improved + 1
