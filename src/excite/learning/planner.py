@@ -15,8 +15,8 @@ pass (the clearance at every 5th sample: most that fail, fail there), then check
 times denser than the samples (``ExcitationProblem.check``), best first, and failing ones are
 dropped; the correction keeps the path constraints and its result is checked too. If none of
 the nearest candidates passes, the next neighbours are looked at the same way; if none of them
-passes either, each of the nearest is scaled down towards q0 (which keeps the equalities) as far as the
-screen allows, and the best of them by f is scaled further until it passes the check; a q0
+passes either, each of the nearest is scaled down towards q0 (which keeps the equalities) as far
+as the screen allows, and the best of them by f is scaled further until it passes the check; a q0
 where the arm cannot even rest is refused.
 """
 
@@ -375,11 +375,11 @@ class Planner:
         until: float | None = None,
     ) -> tuple[tuple[int, SafetyCheck] | None, int]:
         """The first candidate of ``order`` (indices into xs, fs; fs inf: failed the screen)
-        that passes the dense check and scores below ``bar``, while the clock is before
-        ``until`` (s): ((index, its check) or None, how many failed)."""
+        that passes the dense check and, given a finite ``bar``, scores below it, while the
+        clock is before ``until`` (s): ((index, its check) or None, how many were unsafe)."""
         dropped = 0
         for i in order:
-            if fs[i] >= bar or (until is not None and _clock() > until):
+            if (bar < np.inf and fs[i] >= bar) or (until is not None and _clock() > until):
                 break
             check = problem.check(xs[i], complete=False) if np.isfinite(fs[i]) else None
             if check is not None and check.ok:
