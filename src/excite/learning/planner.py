@@ -330,8 +330,9 @@ class Planner:
         fs = self._scores(problem, xs, 0, start + (budget or 0.0) * 1e-3 / 3)
         found, dropped = self._first_passing(problem, xs, fs, np.argsort(fs[:chunk], kind="stable"))
         if found is None:  # none of the nearest passes: all 4k neighbours, whatever the clock
-            if len(xs) == chunk:
-                xs = problem.project(self.estimator.candidates(features, SCOUT * chunk))
+            if len(xs) == chunk:  # the nearest are projected already: only the next ones
+                further = self.estimator.candidates(features, SCOUT * chunk)[chunk:]
+                xs = np.vstack([xs, problem.project(further)]) if len(further) else xs
             fs = np.concatenate([fs, self._scores(problem, xs, len(fs))])
             beyond = chunk + np.argsort(fs[chunk:], kind="stable")
             found, more = self._first_passing(problem, xs, fs, beyond)
