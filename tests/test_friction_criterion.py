@@ -48,20 +48,25 @@ def test_value_is_minus_log_det_of_phis_marginal_information(ur5e, planned):
     assert objective.value(planned) > noise.value(planned) + 0.1
 
 
-def _check_batch(model, q0: np.ndarray, x: np.ndarray) -> None:
+def _check_batch(model, q0: np.ndarray, x: np.ndarray) -> np.ndarray:
     """values() of a batch (one compiled call) equals value() of each row bitwise, and the
-    marginal information's value to 1e-8."""
+    marginal information's value to 1e-8, with a poorly excited row (0.05 x) among them;
+    returns which rows took the accurate (QR) route."""
     objective = ExcitationObjective(model, q0, per_joint=True, criterion="friction")
     rng = np.random.default_rng(5)
-    batch = np.stack([x, 0.8 * x, x + 0.01 * rng.standard_normal(x.size) * np.abs(x).max()])
+    noisy = x + 0.01 * rng.standard_normal(x.size) * np.abs(x).max()
+    batch = np.stack([x, 0.8 * x, noisy, 0.05 * x])
     values = objective.values(batch)
     assert [objective.value(row) for row in batch] == values.tolist()
     for row, value in zip(batch, values, strict=True):
         assert value == pytest.approx(expected_value(objective, row), rel=1e-8)
+        assert value == pytest.approx(objective.report(row).f, rel=1e-10)  # SVD of P Y
+    return objective._eigenvalues(batch)[1]
 
 
 def test_a_batch_is_scored_in_one_call_as_each_alone(ur5e, planned):
-    _check_batch(ur5e, Q0, planned)
+    accurate = _check_batch(ur5e, Q0, planned)
+    assert accurate.tolist() == [False, False, False, True]  # the last: the accurate route
 
 
 @pytest.mark.parametrize("name", ["ur5e", "puma560"])
