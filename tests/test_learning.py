@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import scipy.spatial
 from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.estimator_checks import parametrize_with_checks
@@ -348,6 +349,33 @@ def test_knn_on_the_torus_finds_the_nearest_angles_and_survives_the_file(tmp_pat
             np.testing.assert_array_equal(model.predict_one(z - 2 * np.pi), y[order[0]])
     with pytest.raises(ValueError, match="period must be positive"):
         NearestNeighbours(period=0.0).fit(x, y)
+
+
+@pytest.mark.parametrize("period", [None, 2 * np.pi])
+def test_knn_walks_a_deep_tree_as_brute_force_does_ties_included(period):
+    """The compiled walk of the k-d tree (thousands of nodes) finds the k nearest of brute
+    force, equal distances broken by the lower index (duplicated designs), at the distances
+    of scipy's own query; a NaN input is refused, not answered."""
+    rng = np.random.default_rng(7)
+    x = rng.uniform(-4.0, 4.0, (20_000, 5))
+    x[10_000:10_040] = x[:40]  # duplicates: ties at every distance
+    y = np.arange(len(x), dtype=float)[:, None]
+    est = NearestNeighbours(k=8, period=period).fit(x, y)
+    wrapped = est._wrap(x)
+    z = np.vstack([x[:40] + rng.normal(0, 0.02, (40, 5)), rng.uniform(-7, 7, (60, 5))])
+    got = est._nearest(z, 8)
+    distances = scipy.spatial.cKDTree(wrapped, boxsize=period).query(est._wrap(z), k=8)[0]
+    for row, found, far in zip(z, got, distances, strict=True):
+        gap = np.abs(wrapped - est._wrap(row))
+        if period is not None:
+            gap = np.minimum(gap, period - gap)
+        squared = (gap**2).sum(axis=1)
+        order = np.argsort(squared, kind="stable")
+        np.testing.assert_array_equal(found, order[:8])
+        np.testing.assert_allclose(np.sqrt(squared[found]), far, rtol=1e-12)  # scipy's too
+        np.testing.assert_array_equal(est.candidates(row)[:, 0], order[:8])
+    with pytest.raises(ValueError, match="finite"):
+        est.candidates(np.full(5, np.nan))
 
 
 def test_trained_libraries_measure_joint_angles_on_the_circle(model_files):

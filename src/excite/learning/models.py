@@ -269,7 +269,8 @@ class GaussianProcess(_MultiOutput, RegressorMixin, BaseEstimator):
 
 class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
     """A library of solved designs: ``predict`` returns the nearest neighbour's amplitudes,
-    ``candidates`` the k nearest, found by a k-d tree (scipy's cKDTree: O(log M) per query).
+    ``candidates`` the k nearest, found in a k-d tree (built by scipy's cKDTree, walked by a compiled search: O(log M)
+    per query, ~2 us).
     period: None for the Euclidean distance in the inputs, or a period (e.g. 2 pi for joint
     angles, rad) in every input: the distance on the torus, so q and q + 2 pi are the same."""
 
@@ -285,12 +286,30 @@ class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
         self._index()
 
     def _index(self) -> None:
+        """Build the k-d tree (scipy's cKDTree) and keep its nodes as arrays for the compiled
+        walk (``_kernels.tree_nearest``): boxes, children, point ranges."""
         from scipy.spatial import cKDTree
 
         period = self.period
         if period is not None and not (np.isfinite(period) and period > 0):
             raise ValueError(f"period must be positive and finite, or None, got {period!r}")
-        self.tree_ = cKDTree(self._wrap(self.x_train_), boxsize=period)
+        points = kernel_array(self._wrap(self.x_train_))
+        tree = cKDTree(points, boxsize=period)
+        nodes, children = [tree.tree], []
+        for node in nodes:  # breadth first: the list grows while it is walked
+            if node.lesser is None:
+                children.append((-1, -1))
+            else:
+                children.append((len(nodes), len(nodes) + 1))
+                nodes += [node.lesser, node.greater]
+        order = np.asarray(tree.indices, dtype=np.intp)
+        ranges = np.array([(n.start_idx, n.end_idx) for n in nodes], dtype=np.intp)
+        lo, hi = np.zeros((len(nodes), points.shape[1])), np.zeros((len(nodes), points.shape[1]))
+        for j, (start, end) in enumerate(ranges):
+            if end > start:
+                inside = points[order[start:end]]
+                lo[j], hi[j] = inside.min(axis=0), inside.max(axis=0)
+        self._tree = (points, order, lo, hi, np.array(children, dtype=np.intp), ranges)
 
     def _wrap(self, x: Array) -> Array:
         """x into [0, period) in every input (the tree's torus)."""
@@ -300,9 +319,12 @@ class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
         return np.where(wrapped >= self.period, 0.0, wrapped)  # mod can round up to period
 
     def _nearest(self, z: Array, k: int) -> NDArray[np.intp]:
-        """Indices of the k nearest designs of each input z (m, d), nearest first: (m, k)."""
-        _, index = self.tree_.query(self._wrap(z), k=[*range(1, k + 1)])
-        return np.asarray(index, dtype=np.intp).reshape(len(z), k)
+        """Indices of the k <= M nearest designs of each finite input z (m, d), nearest first:
+        (m, k)."""
+        from excite.learning._kernels import tree_nearest
+
+        index = tree_nearest(*self._tree, kernel_array(self._wrap(z)), k, self.period or 0.0)
+        return np.asarray(index, dtype=np.intp)
 
     def predict_one(self, x: Array) -> Array:
         """Online path: one validated input (d,) -> the nearest design (O,)."""
@@ -313,8 +335,10 @@ class NearestNeighbours(_MultiOutput, RegressorMixin, BaseEstimator):
         if not hasattr(self, "x_train_"):
             raise NotFittedError("NearestNeighbours is not fitted yet; call fit first")
         z = np.asarray(x, dtype=float)
-        if z.shape != (self.n_features_in_,):
-            raise ValueError(f"x must have shape ({self.n_features_in_},), got {z.shape}")
+        if z.shape != (self.n_features_in_,) or not np.all(np.isfinite(z)):
+            raise ValueError(
+                f"x must be finite with shape ({self.n_features_in_},), got shape {z.shape}"
+            )
         k = min(k or self.k, len(self.x_train_))
         return self.y_train_[self._nearest(z[None, :], k)[0]]
 
