@@ -758,10 +758,13 @@ def test_plan_result_trajectory_helpers(planners):
     assert traj.criterion == "paper" and traj.f_label == f"f = {traj.f:.6g}"
 
 
-def test_budget_is_kept_on_a_clock_driven_by_the_evaluations(planners, monkeypatch):
+@pytest.mark.parametrize("check_ms", [0.0, 1.5])
+def test_budget_is_kept_on_a_clock_driven_by_the_evaluations(planners, monkeypatch, check_ms):
     """On a fake clock that moves only when f (or f and its gradient) is evaluated, 0.4 ms per
-    trajectory, plan(budget_ms=10) never ends past the budget: the planner reads the clock before
-    every evaluation. (On real clocks this machine adds its own stalls: see BENCHMARKS.md.)"""
+    trajectory, and (second case) when a trajectory is checked, 1.5 ms each, plan(budget_ms=10)
+    never ends past the budget: the planner reads the clock before every evaluation, and ends
+    the correction early enough for the check of its result. (On real clocks this machine adds
+    its own stalls: see BENCHMARKS.md.)"""
     import excite.learning.planner as planner_module
     from excite.excitation.problem import ExcitationProblem
 
@@ -769,17 +772,19 @@ def test_budget_is_kept_on_a_clock_driven_by_the_evaluations(planners, monkeypat
     cost = 0.4e-3
     monkeypatch.setattr(planner_module, "_clock", lambda: now[0])
 
-    def costly(method, per_row=False):
-        def wrapped(self, x, *args):
-            now[0] += cost * (len(x) if per_row else 1)
-            return method(self, x, *args)
+    def costly(method, per_row=False, seconds=cost):
+        def wrapped(self, x, *args, **kwargs):
+            now[0] += seconds * (len(x) if per_row else 1)
+            return method(self, x, *args, **kwargs)
 
         return wrapped
 
     monkeypatch.setattr(ExcitationObjective, "value", costly(ExcitationObjective.value))
     monkeypatch.setattr(ExcitationObjective, "values", costly(ExcitationObjective.values, True))
     monkeypatch.setattr(ExcitationProblem, "fun", costly(ExcitationProblem.fun))
-    used = []
+    check = costly(ExcitationProblem.check, seconds=check_ms * 1e-3)
+    monkeypatch.setattr(ExcitationProblem, "check", check)
+    used, steps = [], 0
     for kind, planner in planners.items():
         for q0 in q0_inside(5, seed=11):
             now[0] = 0.0
@@ -787,7 +792,8 @@ def test_budget_is_kept_on_a_clock_driven_by_the_evaluations(planners, monkeypat
             assert now[0] <= 10e-3 + 1e-12, (kind, now[0], traj.method)
             assert traj.elapsed_s == now[0]
             used.append(now[0])
-    assert max(used) >= 9e-3  # the budget was spent, not skipped
+            steps += traj.refined_steps
+    assert max(used) >= 8e-3 and steps > 0  # the budget was spent on corrections, not skipped
 
 
 def test_refine_outside_uses_a_budget(planners):

@@ -55,6 +55,9 @@ GUESS_STEPS = 6  # regula falsi steps of the scale-down guesses
 SCOUT = 4  # neighbours looked at, in n_candidates: with a budget, or when the nearest all fail
 START_DRAWS = 1000  # random_start: draws before giving up
 WARM_BUDGET_MS = 5.0  # the warm-up plan's budget: long enough for a correction step
+# The correction ends this many dense checks (their recent cost) before the budget, for the check
+# of what it returns: a budget is kept, not overrun by that check.
+CHECK_RESERVE = 1.5
 _clock = time.perf_counter  # the planner's clock, s (a module attribute: tests drive it)
 
 
@@ -174,6 +177,7 @@ class Planner:
             solver.criterion,
             solver.column_scale,
         )
+        self._check_s = 0.0  # a dense check's recent cost, s: its slowest, decaying
         self._warm()
 
     def _warm(self) -> None:
@@ -278,9 +282,10 @@ class Planner:
         x_best, f_best, method, check, scaled = self._choose(problem, start, budget)
         steps = 0
         if deadline is not None:
-            x_refined, f_refined, steps = refine(problem, x_best, f_best, deadline, _clock)
+            until = deadline - CHECK_RESERVE * self._check_s  # then the check of the result
+            x_refined, f_refined, steps = refine(problem, x_best, f_best, until, _clock)
             if steps:
-                refined_check = problem.check(x_refined)
+                refined_check = self._check(problem, x_refined, complete=True)
                 if refined_check.ok:
                     x_best, f_best, check = x_refined, f_refined, refined_check
                 else:
@@ -320,7 +325,7 @@ class Planner:
         chunk = self.n_candidates
         if chunk == 1:
             x = problem.project(self.estimator.predict_one(features))
-            check = problem.check(x)
+            check = self._check(problem, x)
             method = f"{self.metadata.kind} prediction"
             if check.ok:
                 return x, None, method, check, 1.0
@@ -366,8 +371,8 @@ class Planner:
             seen += chunk
         return fs[:seen]
 
-    @staticmethod
     def _first_passing(
+        self,
         problem: ExcitationProblem,
         xs: Array,
         fs: Array,
@@ -382,11 +387,18 @@ class Planner:
         for i in order:
             if (bar < np.inf and fs[i] >= bar) or (until is not None and _clock() > until):
                 break
-            check = problem.check(xs[i], complete=False) if np.isfinite(fs[i]) else None
+            check = self._check(problem, xs[i]) if np.isfinite(fs[i]) else None
             if check is not None and check.ok:
                 return (int(i), check), dropped
             dropped += 1
         return None, dropped
+
+    def _check(self, problem: ExcitationProblem, x: Array, complete: bool = False) -> SafetyCheck:
+        """problem.check(x), its cost kept (the slowest of the recent ones) for the budget."""
+        begin = _clock()
+        check = problem.check(x, complete=complete)
+        self._check_s = max(_clock() - begin, 0.9 * self._check_s)
+        return check
 
     def _fallback(
         self, problem: ExcitationProblem, xs: Array, method: str
