@@ -195,7 +195,11 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["dataset", "-n", "2", "--seed", "-1", "--out", "x.sqlite"], "non-negative integer seed"),
+        (["dataset", "-n", "2", "--seed", "-1", "--out", "x.sqlite"], "non-negative integer"),
+        (["design", "--q0", Q0, "--seed", "-1"], "--seed: must be a non-negative integer"),
+        (["demo", "--seed", "-1"], "--seed: must be a non-negative integer"),
+        (["reproduce", "--quick", "--seed", "1.5"], "--seed: not an integer"),
+        (["simulate", "--q0", Q0, "--seed", "-3", "--out", "s.csv"], "non-negative integer"),
         (["dataset", "-n", "2", "--starts", "0", "--out", "x.sqlite"], "starts must be"),
         (["dataset", "-n", "0", "--out", "x.sqlite"], "n must be a positive integer"),
         (["dataset", "-n", "2", "--scheduler", "nonsense", "--out", "x.sqlite"], "not a Dask"),
@@ -337,3 +341,23 @@ def test_absurd_or_zero_regressors_are_clear_errors():
             estimate_payload(y, tau, method)
         with pytest.raises(EstimationError, match="Y_L is zero"):
             estimate_payload(np.zeros((60, 10)), np.zeros(60), method)
+
+
+def test_a_negative_seed_is_a_clear_error_in_every_api_that_takes_one():
+    """numpy refuses negative seeds deep inside default_rng; the API says which argument."""
+    from excite.demo import run_demo
+    from excite.estimation.simulate import simulate_torques
+    from excite.exceptions import InvalidValueError
+    from excite.learning import Planner
+    from excite.rigid_body import InertialParameters
+    from excite.robot import load_robot
+
+    model = load_robot("ur5e")
+    states = [np.zeros((3, 6))] * 3
+    payload = InertialParameters.point_mass(1.0, [0.0, 0.0, 0.05])
+    with pytest.raises(InvalidValueError, match="non-negative integer seed"):
+        simulate_torques(model, payload, *states, rng=-1)
+    with pytest.raises(InvalidValueError, match="non-negative integer seed"):
+        Planner.load().random_start(-1)
+    with pytest.raises(InvalidValueError, match="seed must be"):
+        run_demo(seed=-1)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._validation import as_rng
 from excite.dynamics.regressor import payload_regressor
 from excite.estimation.accuracy import relative_error
 from excite.estimation.estimators import PayloadEstimate
@@ -47,7 +48,7 @@ def run_demo(
     ``planner`` (default: the shipped ur5e model), simulate the arm carrying ``payload`` with the paper's noise (1% of
     |tau'|), estimate the payload, and write two figures to ``out_dir`` if given."""
     planner = planner or Planner.load()
-    rng = np.random.default_rng(seed)
+    rng = as_rng(seed, "seed")
     if q0 is None:
         q0 = planner.random_start(rng)
     q0 = np.asarray(q0, dtype=float)

@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 from excite._files import atomic_output
 from excite._json import dumps
 from excite._provenance import machine, versions
+from excite._validation import as_rng
 from excite.dataset.generation import generate
 from excite.dataset.settings import PAPER_REGION
 from excite.dataset.store import DatasetStore
@@ -205,7 +206,7 @@ def reproduce(
     log(
         f"4/4 estimating the payload ({settings.reps} noise draws per trajectory, SDP of the paper)"
     )
-    rng = np.random.default_rng(settings.seed)
+    rng = as_rng(settings.seed, "seed")
     doubled = InertialParameters(
         2 * DEMO_PAYLOAD.mass, DEMO_PAYLOAD.com, 2 * DEMO_PAYLOAD.inertia_com
     )

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._validation import as_rng
 from excite.dynamics.inverse import inverse_dynamics
 from excite.estimation.logs import write_log
 from excite.exceptions import InvalidValueError
@@ -74,7 +75,7 @@ def simulate_torques(
 ) -> TorqueMeasurement:
     """Torques of ``model`` carrying ``payload`` (in the last joint frame) at states (N, n)."""
     noise = noise or NoiseModel()
-    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    gen = as_rng(rng)
     links = inverse_dynamics(model, q, dq, ddq)
     true = inverse_dynamics(model.with_payload(payload), q, dq, ddq)
     level = np.asarray(noise.level, dtype=float)

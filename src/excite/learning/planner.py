@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._validation import as_rng
 from excite.exceptions import (
     CollisionError,
     InfeasibleLimitsError,
@@ -229,7 +230,7 @@ class Planner:
         """A start q0 (n,), rad, uniform in the training region and redrawn (at most 1000
         times) until the arm can rest there: clear of the floor, the boxes and itself, and
         holding the payload within its torque limits."""
-        generator = np.random.default_rng(rng)
+        generator = as_rng(rng)
         low, high = self.region[:, 0], self.region[:, 1]
         for _ in range(START_DRAWS):
             q0 = generator.uniform(low, high)
