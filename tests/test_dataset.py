@@ -1001,3 +1001,57 @@ def test_a_version_2_store_is_read_and_resumed_in_its_own_layout(model, tmp_path
         assert store.count() == 3 and store.meta["format_version"] == 2
     with pytest.raises(StoreError, match="other settings"):  # the defaults are other settings
         generate(model, 3, path, rng=0, solver=SOLVER, workers=1)
+
+
+def test_the_default_region_is_the_limits_less_the_motion_and_one_turn_of_wider_ranges(model):
+    """A range above pi (limits [3.3, 6.0]) is kept whole, not cut at pi and called too narrow;
+    one wider than a turn (UR's +-2 pi, continuous joints) gives the turn nearest [-pi, pi]."""
+    q_min, q_max = model.q_min.copy(), model.q_max.copy()
+    q_min[:3], q_max[:3] = [3.3, -np.inf, 1.0], [6.0, np.inf, 9.0]
+    arm = dataclasses.replace(model, q_min=q_min, q_max=q_max)
+    box = joint_limit_region(arm, Limits())
+    bar = np.pi / 4
+    np.testing.assert_allclose(box[0], [3.3 + bar, 6.0 - bar])
+    np.testing.assert_allclose(box[1], [-np.pi, np.pi])
+    np.testing.assert_allclose(box[2], [1.0 + bar, 1.0 + bar + 2 * np.pi])  # nearest [-pi, pi]
+    np.testing.assert_allclose(box[3], [-np.pi, np.pi])  # UR's +-2 pi
+    assert np.all(box[:, 1] - box[:, 0] <= 2 * np.pi + 1e-12)
+
+
+def test_a_region_outside_the_joint_limits_or_without_room_is_refused_before_any_file(
+    model, tmp_path
+):
+    """Every q0 drawn outside a joint's limits, or where no start keeps the clearance with some
+    headroom, would fail one by one: the data set is refused up front, naming the joint or the
+    pair, and no store is made."""
+    path = tmp_path / "never.sqlite"
+    with pytest.raises(InvalidValueError, match=r"region of joint 'joint3', \[0, 5\] rad"):
+        generate(model, 2, path, region=(0.0, 5.0), solver=SOLVER, workers=1)
+    env = dataclasses.replace(Limits().environment, floor_z=0.3)  # above a level forearm
+    level = [(-0.1, 0.1)] * 6  # the arm stretched out level: the forearm always in the floor
+    with (
+        pytest.warns(UserWarning, match="not checked"),  # the upper arm can never clear it
+        pytest.raises(InvalidValueError, match="no start in the region has room to move: '"),
+    ):
+        generate(model, 2, path, limits=Limits(environment=env), region=level, solver=SOLVER)
+    assert not path.exists()
+
+
+def test_a_start_keeps_the_headroom_each_pair_can_have_in_the_region(model):
+    """The UR5e's forearm and wrist 2 are never more than ~31 mm apart: with a 25 mm clearance
+    a fixed 10 mm of headroom (35 mm) would refuse every start; half the pair's room is asked
+    instead, so starts pass, each keeping the clearance."""
+    env = dataclasses.replace(Limits().environment, clearance=0.025)
+    settings = DatasetSettings(model, TrajectorySpec(), Limits(environment=env), SOLVER, 0)
+    keep = usable_start(settings)
+    box = settings.box
+    q = np.random.default_rng(3).uniform(box[:, 0], box[:, 1], (400, 6))
+    kept = keep(q)
+    assert 0.05 < kept.mean() < 1.0
+    from excite.excitation.problem import collision_checks
+
+    checks = collision_checks(model, settings.limits)
+    distances = checks.distances(q, False)[0]
+    pair = checks.pairs.index(("forearm", "wrist_2"))
+    assert distances[:, pair].max() < 0.035  # the fixed headroom could never be met
+    assert np.all(distances[kept] >= 0.025)

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from excite._validation import as_seed
 from excite.dataset.sampling import Sampler, instance_rng, sample_q0
-from excite.dataset.settings import DatasetSettings
+from excite.dataset.settings import DatasetSettings, check_region_in_limits
 from excite.dataset.store import DatasetStore
 from excite.exceptions import ExciteError, InvalidValueError
 from excite.excitation.problem import collision_checks
@@ -38,7 +38,8 @@ from excite.trajectory.fourier import TrajectorySpec
 
 Array = NDArray[np.float64]
 DASK_CHUNK = 4  # instances per Dask task
-START_HEADROOM = 0.01  # m beyond the clearance a sampled start keeps at rest
+START_HEADROOM = 0.01  # m beyond the clearance a sampled start keeps at rest (at most)
+START_PROBES = 1000  # configurations of the start region that measure each pair's room there
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
@@ -359,13 +360,16 @@ def generate(
         sampler=sampler,
         region=region,
     )
-    client = connect(scheduler) if isinstance(scheduler, str) else scheduler  # before any file
+    if region is not None:
+        check_region_in_limits(settings.robot, settings.box)
+    keep = usable_start(settings)  # refuses a region with no room to move, before any file
+    client = connect(scheduler) if isinstance(scheduler, str) else scheduler
     try:
         db = DatasetStore.create_or_resume(store, settings, n)
         if n > int(db.meta.get("n_requested", 0)):  # a uniform data set may grow on resume
             db.set_meta("n_requested", int(n))
         try:
-            _solve_into(db, model, settings, int(n), workers, client, progress)
+            _solve_into(db, model, settings, int(n), workers, client, progress, keep)
         except BaseException:  # Ctrl-C or a worker crash: what is stored stays; release the file
             db.close()
             raise
@@ -377,17 +381,35 @@ def generate(
 
 def usable_start(settings: DatasetSettings) -> Callable[[Array], NDArray[np.bool_]] | None:
     """The start filter of a data set: q0 (m, n) -> whether every pair its limits keep apart
-    is at least the clearance plus :data:`START_HEADROOM` apart at rest there (None: collisions
-    are not checked). From a start just clear of an obstacle hardly any motion is allowed (with
-    shared amplitudes every joint moves both ways), so its design fails rank-deficient and
-    teaches a model nothing; the planner still plans from such starts."""
+    is, at rest there, the clearance plus :data:`START_HEADROOM` apart, or plus half the room
+    the pair has anywhere in the start region where that is less (None: collisions are not
+    checked). From a start just clear of an obstacle hardly any motion is allowed (with shared
+    amplitudes every joint moves both ways), so its design fails rank-deficient and teaches a
+    model nothing; the planner still plans from such starts. The room is measured on
+    :data:`START_PROBES` configurations of the region; if none of them passes, the region is
+    refused, naming the pair that blocks most often."""
     collision = collision_checks(settings.robot, settings.limits)
     if collision is None:
         return None
+    box = settings.box
+    probes = np.random.default_rng(0).uniform(box[:, 0], box[:, 1], (START_PROBES, len(box)))
+    distances = collision.distances(probes, False)[0]  # (probes, P)
+    room = distances.max(axis=0, initial=-np.inf) - collision.clearance
+    required = collision.clearance + np.clip(0.5 * room, 0.0, START_HEADROOM)
+    blocked = distances < required
+    if len(required) and blocked.any(axis=1).all():
+        p = int(np.argmax(blocked.sum(axis=0)))
+        first, second = collision.pairs[p]
+        raise InvalidValueError(
+            f"no start in the region has room to move: {first!r} and {second!r} are closer than "
+            f"{1e3 * required[p]:.3g} mm (the clearance {1e3 * collision.clearance:.3g} mm and "
+            f"some headroom) in {blocked[:, p].mean():.0%} of {START_PROBES} starts drawn there; "
+            "give a smaller clearance or payload size (--clearance, --payload-size), another "
+            "region, or no collision checks"
+        )
 
     def keep(q: Array) -> NDArray[np.bool_]:
-        least = np.min(collision.distances(q, False)[0], axis=1)
-        return np.asarray(least >= collision.clearance + START_HEADROOM)
+        return np.asarray(np.all(collision.distances(q, False)[0] >= required, axis=-1))
 
     return keep
 
@@ -400,10 +422,12 @@ def _solve_into(
     workers: int | None,
     scheduler: Any,
     progress: Callable[[Progress], None] | None,
+    keep: Callable[[Array], NDArray[np.bool_]] | None,
 ) -> None:
-    """Solve the instances of ``db`` below index n that are not done yet, writing each at once."""
+    """Solve the instances of ``db`` below index n that are not done yet, writing each at once;
+    keep: the start filter (:func:`usable_start`)."""
     box = settings.box
-    q0 = sample_q0(n, box[:, 0], box[:, 1], settings.seed, settings.sampler, usable_start(settings))
+    q0 = sample_q0(n, box[:, 0], box[:, 1], settings.seed, settings.sampler, keep)
     done = db.done_indices()
     todo = [Task(i, q0[i], model, settings) for i in range(n) if i not in done]
     skipped = sum(1 for i in done if i < n)

@@ -41,12 +41,12 @@ def amplitude_names(n_harmonics: int, n_joints: int | None) -> tuple[str, ...]:
 
 def joint_limit_region(model: RobotModel, limits: Limits) -> Array:
     """The default start region Q, (n, 2) rad: per joint [lo + q-bar, hi - q-bar], so that every
-    sampled q0 can host the trajectory's range, intersected with [-pi, pi] (joints with wide or
-    no limits). Raises naming a joint whose range is too narrow for its q-bar."""
+    sampled q0 can host the trajectory's range; where that is wider than one turn (joints with
+    wide or no limits), the turn of it nearest [-pi, pi]. Raises naming a joint whose range is
+    too narrow for its q-bar."""
     n = model.n_joints
     q_range = np.broadcast_to(np.asarray(limits.q_range, dtype=float), (n,))
-    low = np.maximum(model.q_min + q_range, -np.pi)
-    high = np.minimum(model.q_max - q_range, np.pi)
+    low, high = model.q_min + q_range, model.q_max - q_range
     narrow = high <= low
     if narrow.any():
         i = int(np.argmax(narrow))
@@ -55,7 +55,25 @@ def joint_limit_region(model: RobotModel, limits: Limits) -> Array:
             f"{model.q_max[i]:.4g}] rad, too narrow for a motion of +-{q_range[i]:.4g} rad: give "
             "a smaller q-range (it may be one value per joint) or a start region"
         )
+    wide = high - low > 2 * np.pi
+    centre = np.clip(0.0, low + np.pi, high - np.pi)  # the turn's centre: 0 where it can be
+    low = np.where(wide, centre - np.pi, low)
+    high = np.where(wide, centre + np.pi, high)
     return np.column_stack([low, high])
+
+
+def check_region_in_limits(model: RobotModel, region: ArrayLike) -> None:
+    """Raises InvalidValueError naming the first joint whose start region (n, 2), rad, reaches
+    outside its joint limits: every q0 drawn there would be refused."""
+    box = np.asarray(region, dtype=float)
+    outside = (box[:, 0] < model.q_min) | (box[:, 1] > model.q_max)
+    if outside.any():
+        i = int(np.argmax(outside))
+        raise InvalidValueError(
+            f"the start region of joint {model.joint_names[i]!r}, [{box[i, 0]:.6g}, "
+            f"{box[i, 1]:.6g}] rad, reaches outside its limits [{model.q_min[i]:.6g}, "
+            f"{model.q_max[i]:.6g}]: give a region inside them (or none: one from the limits)"
+        )
 
 
 def as_region(region: ArrayLike, n_joints: int) -> tuple[tuple[float, float], ...]:
