@@ -3,6 +3,8 @@ drawn and labelled, and a torque row checked against pinocchio's inverse dynamic
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from excite.exceptions import ShapeError
 from excite.rigid_body import InertialParameters
 from excite.robot import load_robot
 from excite.trajectory import Amplitudes, FourierTrajectory, TrajectorySpec
-from excite.trajectory.constraints import Bounds
+from excite.trajectory.constraints import Bounds, Limits
 
 Q0 = np.array([0.1, -1.2, 1.1, -1.4, -1.5, 0.3])
 BOUND_COLOR = "#b22222"
@@ -125,6 +127,23 @@ def test_the_rated_payload_is_the_default(robot, shared, bounds, tmp_path):
     rated = InertialParameters.point_mass(5.0, [0.0, 0.0, 0.1])
     expected = _rnea(robot, *shared.at(t), rated)[:, 1]
     np.testing.assert_allclose(_curves(axes[3, 1])[1].get_ydata(), expected, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_the_torque_row_carries_the_payload_the_limits_checked(robot, shared, bounds, tmp_path):
+    """design/plan --max-payload 3 checked the torques with 3 kg at the limits' radius: the
+    plot shows those, not the rated 5 kg (nor 'none rated' on a URDF arm without a rating)."""
+    limits = Limits(max_payload=3.0, payload_radius=0.2)
+    unrated = dataclasses.replace(robot, rated_payload=np.inf)
+    for arm in (robot, unrated):
+        axes = _grid(_draw(shared, bounds, tmp_path / "t.png", robot=arm, limits=limits)[0])
+        assert "3 kg (declared)" in axes[3, 0].get_ylabel() and "0.2 m" in axes[3, 0].get_ylabel()
+        t = _curves(axes[3, 1])[0].get_xdata()
+        declared = InertialParameters.point_mass(3.0, [0.0, 0.0, 0.2])
+        expected = _rnea(arm, *shared.at(t), declared)[:, 1]
+        np.testing.assert_allclose(_curves(axes[3, 1])[1].get_ydata(), expected, atol=1e-8)
+    axes = _grid(_draw(shared, bounds, tmp_path / "t.png", robot=unrated, limits=Limits())[0])
+    assert "no payload (none rated or declared)" in axes[3, 0].get_ylabel()
 
 
 def test_limits_are_drawn_and_labelled(shared, bounds, figure):

@@ -14,7 +14,7 @@ from excite.exceptions import ShapeError
 if TYPE_CHECKING:
     from excite.rigid_body.inertia import InertialParameters
     from excite.robot.model import RobotModel
-    from excite.trajectory.constraints import Bounds
+    from excite.trajectory.constraints import Bounds, Limits
     from excite.trajectory.fourier import FourierTrajectory
 
 Array = NDArray[np.float64]
@@ -29,6 +29,7 @@ def plot_trajectory(
     *,
     robot: RobotModel | None = None,
     payload: InertialParameters | None = None,
+    limits: Limits | None = None,
 ) -> Path:
     """Write q, dq, ddq (and, given ``robot``, the joint torques) over one period to ``path``:
     one column per joint, the dense motion (20 points per sample interval) with the samples
@@ -36,7 +37,9 @@ def plot_trajectory(
 
     bounds: the right-hand sides of (14)-(16) for this q0 (None: not drawn).
     robot: the arm, for its limits and the torques tau (N m) of eq. (1) with ``payload`` (default:
-    its rated payload as a point mass 0.1 m along the tip z axis; none if it has no rating).
+    the payload mass the torque limit of ``limits`` was checked with, else the robot's rated
+    one, as a point mass on the tip z axis at ``limits.payload_radius`` (0.1 m); none if
+    neither is known).
     """
     plt = _pyplot()
 
@@ -54,7 +57,7 @@ def plot_trajectory(
     rows = _rows(trajectory, bounds, robot)
     torque_note = ""
     if robot is not None:
-        payload, torque_note = _torque_payload(robot, payload)
+        payload, torque_note = _torque_payload(robot, payload, limits)
         dense += _torques(robot, dense, payload)
         samples += _torques(robot, samples, payload)[:1]
     width, height = 2.3 * n + 1.2, 2.0 * len(rows) + 1.4
@@ -210,17 +213,24 @@ def _peak_text(tau: Array, tau_max: float) -> str:
 
 
 def _torque_payload(
-    robot: RobotModel, payload: InertialParameters | None
+    robot: RobotModel, payload: InertialParameters | None, limits: Limits | None
 ) -> tuple[InertialParameters | None, str]:
     """The payload of the torque row and its description for the row label."""
     from excite.rigid_body.inertia import InertialParameters
 
     if payload is not None:
         return payload, f"\nwith {payload.mass:g} kg payload"
-    if np.isfinite(robot.rated_payload) and robot.rated_payload > 0:
-        point = InertialParameters.point_mass(robot.rated_payload, [0.0, 0.0, 0.1])
-        return point, f"\nwith {robot.rated_payload:g} kg (rated)\nat 0.1 m on tip z"
-    return None, "\nno payload (none rated)"
+    checked = None if limits is None else limits.payload_mass(robot)
+    radius = 0.1 if limits is None else limits.payload_radius
+    if checked is not None and checked > 0:
+        mass = checked
+        how = "rated" if limits is not None and limits.max_payload is None else "declared"
+    elif np.isfinite(robot.rated_payload) and robot.rated_payload > 0:
+        mass, how = float(robot.rated_payload), "rated"
+    else:
+        return None, "\nno payload (none rated or declared)"
+    point = InertialParameters.point_mass(mass, [0.0, 0.0, radius])
+    return point, f"\nwith {mass:g} kg ({how})\nat {radius:g} m on tip z"
 
 
 def _torques(

@@ -19,7 +19,7 @@ PIN_TO_PAPER = np.array([4, 5, 7, 6, 8, 9, 1, 2, 3, 0])
 
 def pinocchio_inertia(phi: Array) -> Any:
     """``pin.Inertia`` of a paper-order phi (10,): lever c = h/m and
-    I_com = I_origin - m(|c|^2 I - c c^T)."""
+    I_com = I_origin - m(|c|^2 I - c c^T) (entries at rounding level: zero)."""
     import pinocchio as pin
 
     phi = np.asarray(phi, dtype=float)
@@ -27,6 +27,10 @@ def pinocchio_inertia(phi: Array) -> Any:
     lever = phi[6:9] / mass if mass > 0 else np.zeros(3)
     i_origin = phi[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3)
     i_com = i_origin - mass * (lever @ lever * np.eye(3) - np.outer(lever, lever))
+    # a point mass: I_com is zero up to the rounding of that difference, which pinocchio would
+    # refuse as a negative inertia
+    rounding = 1e-12 * max(1.0, float(np.abs(i_origin).max()))
+    i_com[np.abs(i_com) < rounding] = 0.0
     return pin.Inertia(mass, lever, i_com)
 
 

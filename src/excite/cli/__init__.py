@@ -149,7 +149,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         title = f"{model.name}: f = {result.f:.4g}"
         plot_trajectory(
             result.trajectory, result.problem.bounds, args.plot, title, model.joint_names,
-            robot=model,
+            robot=model, limits=limits,
         )  # fmt: skip
         print(f"wrote {args.plot}", file=sys.stderr if args.json else sys.stdout)
     if args.view:
@@ -291,8 +291,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
         title = f"{robot.name}: {traj.f_label} ({traj.method})"
         plot_trajectory(
-            traj, planner.feasible.bounds(q0), args.plot, title, robot.joint_names, robot=robot
-        )
+            traj, planner.feasible.bounds(q0), args.plot, title, robot.joint_names,
+            robot=robot, limits=planner.limits,
+        )  # fmt: skip
     if args.view:
         title = f"{robot.name}: {traj.f_label} ({traj.method})"
         _write_view(args.view, robot, traj, planner.limits, title)
