@@ -660,20 +660,22 @@ def test_dask_workers_are_restored_after_an_interrupted_run(model, dask_client, 
 @pytest.mark.parametrize(
     ("change", "key"),
     [
-        ({"solver": SolverSettings(starts=3)}, "solver"),
-        ({"rng": 1}, "seed"),
-        ({"robot": "puma560"}, "robot_hash"),
-        ({"spec": TrajectorySpec(n_harmonics=4)}, "spec"),
-        ({"limits": Limits(ddq_max=3.0)}, "limits"),
+        ({"solver": SolverSettings(starts=3)}, "solver.starts: file has 2, run has 3"),
+        ({"rng": 1}, "seed: file has 0, run has 1"),
+        ({"robot": "puma560"}, "it was made for robot 'ur5e' (hash"),
+        ({"spec": TrajectorySpec(n_harmonics=4)}, "spec.n_harmonics: file has 3, run has 4"),
+        ({"limits": Limits(ddq_max=3.0)}, "limits.ddq_max: file has 4.0, run has 3.0"),
     ],
     ids=["starts", "seed", "robot", "spec", "limits"],
 )
 def test_store_with_other_settings_is_refused(model, ref_copy, change, key):
+    """The error names each setting that differs, nested ones by their own key, with both
+    values (and for another robot what differs in it)."""
     kwargs: dict[str, Any] = {"rng": 0, "solver": SOLVER, "workers": 1, **change}
     robot = load_robot(kwargs.pop("robot")) if "robot" in kwargs else model
     with pytest.raises(StoreError, match="other settings") as err:
         generate(robot, N_REF, ref_copy, **kwargs)
-    assert key in str(err.value)
+    assert key in str(err.value), str(err.value)
     with DatasetStore.open(ref_copy) as store:  # untouched
         assert store.count() == N_REF and store.meta["seed"] == 0
 

@@ -30,11 +30,27 @@ from excite._files import atomic_output, refuse_inputs
 from excite._json import dumps, finite
 from excite.dataset.settings import DatasetSettings
 from excite.exceptions import StoreError
+from excite.robot.model import robot_mismatch
 
 Array = NDArray[np.float64]
 FORMAT = "excite-dataset"
 FORMAT_VERSION = 4
 READABLE_VERSIONS = (2, 3, 4)  # 2: without torque_ratio, 3: without min_clearance
+
+
+SHOWN_DIFFERENCES = 6  # settings named in the error of a resume with other settings
+
+
+def _differences(key: str, was: Any, now: Any) -> list[tuple[str, Any, Any]]:
+    """The leaves (dotted key, stored value, this run's) where two JSON values differ: nested
+    settings are compared key by key, so an error names ``limits.ddq_max``, not all limits."""
+    if isinstance(was, dict) and isinstance(now, dict):
+        return [
+            entry
+            for k in sorted(set(was) | set(now))
+            for entry in _differences(f"{key}.{k}", was.get(k), now.get(k))
+        ]
+    return [] if was == now else [(key, was, now)]
 
 
 @dataclass(frozen=True)
@@ -219,16 +235,22 @@ class DatasetStore:
             store = cls.open(p, writable=True)
             stored = {**store.meta, **store.settings.to_meta()}  # settings read as this version
             diffs = [
-                k
+                entry
                 for k in fingerprint_keys
-                if finite(json.loads(dumps(stored.get(k)))) != json.loads(dumps(meta.get(k)))
+                for entry in _differences(
+                    k, finite(json.loads(dumps(stored.get(k)))), json.loads(dumps(meta.get(k)))
+                )
             ]
             if diffs:
+                robot = store.settings.robot
                 store.close()
                 detail = "; ".join(
-                    f"{k}: file has {cls._short(stored.get(k))}, run has {cls._short(meta.get(k))}"
-                    for k in diffs
-                )
+                    robot_mismatch("it", robot, settings.robot) if k == "robot_hash"
+                    else f"{k}: file has {cls._short(was)}, run has {cls._short(now)}"
+                    for k, was, now in diffs[:SHOWN_DIFFERENCES]
+                )  # fmt: skip
+                if len(diffs) > SHOWN_DIFFERENCES:
+                    detail += f"; and {len(diffs) - SHOWN_DIFFERENCES} more"
                 raise StoreError(f"{p} was made with other settings ({detail}); use another --out")
             try:
                 store._lock()
