@@ -191,6 +191,63 @@ def test_a_payload_too_heavy_to_hold_at_q0_is_refused():
         design(ur5e(), q0, limits=Limits(max_payload=50.0), starts=1, rng=0)
 
 
+PLANAR = """<?xml version="1.0"?>
+<robot name="planar3">
+  <link name="base"/>
+  {links}
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.5"/><axis xyz="0 1 0"/><limit lower="-2.8" upper="2.8" effort="50" velocity="2"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/><limit lower="-2.8" upper="2.8" effort="50" velocity="2"/></joint>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/><limit lower="-2.8" upper="2.8" effort="50" velocity="2"/></joint>
+</robot>"""
+LINK = """<link name="{name}"><inertial><origin xyz="0.1 0 0"/><mass value="1.0"/>
+  <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>"""
+
+
+def test_an_arm_that_can_never_identify_ten_parameters_is_refused_up_front(tmp_path):
+    """Three parallel axes move the payload in a plane: Y_L has rank 4 whatever the motion
+    (Izz, m px, m pz, m about the axes' direction), so design and dataset say so before any
+    solve instead of failing every start."""
+    from excite.dataset import generate
+    from excite.dynamics import payload_rank
+
+    links = "\n  ".join(LINK.format(name=f"l{i}") for i in (1, 2, 3))
+    urdf = tmp_path / "planar3.urdf"
+    urdf.write_text(PLANAR.format(links=links))
+    arm = load_robot(urdf)
+    assert payload_rank(arm) == 4 and payload_rank(ur5e()) == 10
+    with pytest.raises(InvalidValueError, match="Y_L has rank 4 of 10 whatever the motion"):
+        design(arm, np.zeros(3), starts=1, rng=0)
+    with pytest.raises(InvalidValueError, match="rank 4 of 10"):
+        generate(arm, 2, tmp_path / "never.sqlite", workers=1)
+    assert not (tmp_path / "never.sqlite").exists()
+
+
+def test_a_failed_design_says_which_joint_left_no_room_to_move():
+    """A payload the arm can only just hold at q0 (99.5 % of a joint's torque limit at rest)
+    leaves no full-rank motion: the reason names that joint and its share of the limit."""
+    from excite.excitation.solver import failure_reason
+    from excite.excitation.torque import TorqueLimit
+
+    q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
+    model = ur5e()
+    ratios = []
+    for mass in (0.0, 1.0):  # the rest torque ratio is affine in the payload mass
+        problem = build_problem(model, q0, limits=Limits(max_payload=mass))
+        torque = next(c for c in problem.path.constraints if isinstance(c, TorqueLimit))
+        ratios.append(torque.worst_at_rest(q0))
+    (r0, joint, _), (r1, _, _) = ratios
+    mass = (0.995 - r0) / (r1 - r0)
+    limits = Limits(max_payload=mass)
+    result = design(model, q0, limits=limits, starts=1, rng=0)
+    reason = failure_reason(result.problem)
+    assert result.status == "failed" or result.torque_ratio > 0.99
+    assert f"joint {model.joint_names[joint]!r} already needs 99.5% of its torque limit" in reason
+    assert failure_reason(build_problem(model, q0, limits=Limits())).startswith("no start gave")
+
+
 def test_smooth_start_and_stop_by_default():
     q0 = q0_of(1)
     res = shared_result(1)

@@ -158,7 +158,9 @@ def cmd_design(args: argparse.Namespace) -> int:
         )
         print(f"wrote {args.view}", file=sys.stderr if args.json else sys.stdout)
     if result.status == "failed":
-        print("excite design: no start gave a full-rank Y_L (status failed)", file=sys.stderr)
+        from excite.excitation.solver import failure_reason
+
+        print(f"excite design: {failure_reason(result.problem)} (status failed)", file=sys.stderr)
         return 1
     return 0
 

@@ -31,7 +31,7 @@ from excite.dataset.settings import DatasetSettings, check_region_in_limits
 from excite.dataset.store import DatasetStore
 from excite.exceptions import ExciteError, InvalidValueError
 from excite.excitation.problem import collision_checks
-from excite.excitation.solver import SolverSettings, design
+from excite.excitation.solver import SolverSettings, design, require_identifiable
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits
 from excite.trajectory.fourier import TrajectorySpec
@@ -360,6 +360,7 @@ def generate(
         sampler=sampler,
         region=region,
     )
+    require_identifiable(settings.robot)
     if region is not None:
         check_region_in_limits(settings.robot, settings.box)
     keep = usable_start(settings)  # refuses a region with no room to move, before any file

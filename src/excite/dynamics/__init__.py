@@ -5,6 +5,7 @@ from excite.dynamics.kinematics import forward_kinematics, tip_jacobian
 from excite.dynamics.regressor import (
     base_parameters,
     full_regressor,
+    payload_rank,
     payload_regressor,
     payload_regressor_vjp,
 )
@@ -14,6 +15,7 @@ __all__ = [
     "forward_kinematics",
     "full_regressor",
     "inverse_dynamics",
+    "payload_rank",
     "payload_regressor",
     "payload_regressor_vjp",
     "tip_jacobian",

@@ -200,6 +200,22 @@ def base_parameters(y: ArrayLike, rtol: float = 1e-8) -> tuple[int, Array]:
     return rank, vt[:rank].T
 
 
+RANK_STATES = 64  # random states payload_rank stacks
+
+
+def payload_rank(model: RobotModel) -> int:
+    """The largest rank of Y_L any motion of ``model`` gives (at most 10), from its rows at
+    :data:`RANK_STATES` random states (the rank of generic ones): below 10, some combinations
+    of the payload's parameters never move a joint torque of this arm (e.g. a planar arm's), so
+    no trajectory identifies all ten. Columns are normalised first (their units differ)."""
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, (RANK_STATES, model.n_joints))
+    dq, ddq = rng.standard_normal((2, RANK_STATES, model.n_joints))
+    y = payload_regressor(model, q, dq, ddq)
+    norms = np.linalg.norm(y, axis=0)
+    return base_parameters(y[:, norms > 0] / norms[norms > 0], 1e-9)[0]
+
+
 def warm() -> None:
     """Load (or compile) every regressor kernel signature the package uses, in a fixed order."""
     from excite.dynamics._kernels import payload_regressor_kernel, payload_regressor_vjp_kernel

@@ -22,9 +22,11 @@ from scipy.optimize import minimize
 
 from excite._threads import on_one_blas_thread, one_blas_thread
 from excite._validation import as_rng
+from excite.dynamics.regressor import payload_rank
 from excite.exceptions import BudgetExhausted, InvalidValueError
 from excite.excitation.objective import CRITERIA, WEIGHTED, Criterion
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, build_problem
+from excite.excitation.torque import TorqueLimit
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits, PeakMotion, peak_motion
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
@@ -208,6 +210,7 @@ def design(
     """
     t_start = time.perf_counter()
     settings = SolverSettings.with_options(solver, **options)
+    require_identifiable(model)
     limits = limits or Limits()
     problem = build_problem(
         model, q0, spec, limits, settings.per_joint, settings.criterion, settings.column_scale
@@ -251,6 +254,44 @@ def design(
         torque_note=limits.torque_note(model),
         scaled=scaled,
     )
+
+
+REST_ROOM = 0.02  # a path constraint's margin at rest below which it leaves no room to move
+
+
+def require_identifiable(model: RobotModel) -> None:
+    """Raises InvalidValueError if no motion of ``model`` gives a full-rank Y_L
+    (:func:`~excite.dynamics.regressor.payload_rank` < 10): Problem 1 has no solution there."""
+    rank = payload_rank(model)
+    if rank < 10:
+        raise InvalidValueError(
+            f"robot {model.name!r}: Y_L has rank {rank} of 10 whatever the motion: its "
+            f"{model.n_joints} joints cannot tell some of the payload's parameters apart (as a "
+            "planar arm's cannot), so no trajectory identifies all ten"
+        )
+
+
+def failure_reason(problem: ExcitationProblem) -> str:
+    """Why no start of ``problem`` gave a full-rank Y_L, in one sentence: a path constraint
+    nearly used up at rest in q0 (a joint's torque, the clearance), or the motion the limits
+    leave there."""
+    q0 = problem.q0
+    for constraint in problem.path.constraints:
+        if constraint.rest_margin(q0) >= REST_ROOM:
+            continue
+        if isinstance(constraint, TorqueLimit):
+            ratio, joint, mass = constraint.worst_at_rest(q0)
+            load = f"with the {mass:g} kg payload" if mass > 0 else "without a payload"
+            return (
+                f"at rest in q0 joint {constraint.model.joint_names[joint]!r} already needs "
+                f"{ratio:.1%} of its torque limit {load}: no room to move; declare a lighter "
+                "payload (--max-payload) or start elsewhere"
+            )
+        return (
+            f"at rest in q0 the {constraint.name} constraint is nearly used up (margin "
+            f"{constraint.rest_margin(q0):.2g}): no room to move; start elsewhere"
+        )
+    return "no start gave a full-rank Y_L: the limits at this q0 leave too little motion"
 
 
 def refine(

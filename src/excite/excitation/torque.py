@@ -100,19 +100,26 @@ class TorqueLimit(PathConstraint):
             return float(np.min(self.values(*grid.states(x, q0))))
         return float(1.0 - peak)
 
-    def at_rest(self, q0: Array) -> tuple[str, int | None] | None:
+    def worst_at_rest(self, q0: Array) -> tuple[float, int, float]:
+        """At rest in q0 (n,): the largest |tau| / tau_max over the payload variants, the joint
+        (index) and the payload mass (kg) where it occurs."""
         zero = np.zeros((1, q0.size))
         tau = np.abs(self.torques(q0[None, :], zero, zero)[:, 0])  # (C, n)
         ratio = tau[:, self.limited] * self._inverse
-        if ratio.max() <= 1.0:
-            return None
         c, i = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
-        joint = int(self.limited[i])
-        mass = self.payloads[c, 9]
+        return float(ratio[c, i]), int(self.limited[i]), float(self.payloads[c, 9])
+
+    def at_rest(self, q0: Array) -> tuple[str, int | None] | None:
+        if self.limited.size == 0:
+            return None
+        ratio, joint, mass = self.worst_at_rest(q0)
+        if ratio <= 1.0:
+            return None
         load = f"the {mass:g} kg payload" if mass > 0 else "itself"
+        tau = ratio * self.model.tau_max[joint]
         return (
             f"the arm cannot hold {load} at rest in q0: joint "
-            f"{self.model.joint_names[joint]!r} needs {tau[c, joint]:.4g} N m, more than its "
+            f"{self.model.joint_names[joint]!r} needs {tau:.4g} N m, more than its "
             f"limit of {self.model.tau_max[joint]:.4g} N m",
             joint,
         )
