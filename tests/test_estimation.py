@@ -32,6 +32,7 @@ from excite.estimation import (
     payload_error,
     read_log,
     relative_error,
+    simulate_log,
     simulate_torques,
     write_log,
 )
@@ -471,18 +472,39 @@ def test_log_differentiated_spectrally_over_whole_periods(tmp_path, optimal):
 
 def test_log_differentiated_with_a_zero_phase_low_pass(tmp_path, optimal):
     """A log that is not whole periods (0.3 of one), with 1e-5 rad of encoder noise: a
-    Butterworth filtfilt and central differences, accurate away from the ends."""
+    Butterworth filtfilt and central differences, its ends (the filter's edges) left out. (A
+    log this short has a coarse spectrum and a high band edge: ddq's error is the noise let
+    through at twice that edge.)"""
     t, q, dq, ddq = optimal.resample(500.0)
     part = slice(0, int(0.3 * len(t)))
     noisy = q[part] + 1e-5 * np.random.default_rng(0).standard_normal(q[part].shape)
     log = read_log(write_log(tmp_path / "part.csv", t[part], noisy, np.zeros_like(noisy)))
-    assert log.info["differentiated"] == "butterworth"
-    inner = slice(100, -100)
-    err_dq = np.abs(log.dq[inner] - dq[part][inner]).max() / np.abs(dq).max()
-    err_ddq = np.abs(log.ddq[inner] - ddq[part][inner]).max() / np.abs(ddq).max()
+    assert log.info["differentiated"].startswith("butterworth (the first and last")
+    kept = np.searchsorted(t, log.t)  # the rows left, at their own times
+    np.testing.assert_array_equal(t[kept], log.t)
+    assert 0 < kept[0] and kept[-1] < part.stop - 1 and len(kept) >= part.stop // 2
+    err_dq = np.abs(log.dq - dq[kept]).max() / np.abs(dq).max()
+    err_ddq = np.abs(log.ddq - ddq[kept]).max() / np.abs(ddq).max()
     print(f"low-pass differentiation relative error: dq {err_dq:.2e}, ddq {err_ddq:.2e}")
     assert err_dq < 2e-3
-    assert err_ddq < 3e-2
+    assert err_ddq < 5e-2
+
+
+def test_a_position_only_log_of_part_periods_is_not_blamed_on_the_model(tmp_path, ur5e, optimal):
+    """4.5 periods of t, q, tau (no velocities): the filter's edges once bent ddq by 16 % and
+    the model check then blamed the robot model; now ddq is within 0.1 % of the truth on every
+    row kept, the check is quiet and the COM is within 0.15 mm (0.34 mm with the low-pass at
+    the band edge itself, 0.04 mm from the same rows with their velocities)."""
+    full = simulate_log(ur5e, optimal, PAYLOAD_2KG, tmp_path / "five.csv", 500.0, periods=5,
+                        noise=NoiseModel("paper", 0.01), rng=4)  # fmt: skip
+    run = read_log(full)
+    rows = slice(0, int(0.9 * len(run.t)))
+    part = write_log(tmp_path / "part.csv", run.t[rows], run.q[rows], run.tau[rows], info=run.info)
+    result = estimate_from_logs(ur5e, part)
+    kept = np.searchsorted(run.t, result.log.t)
+    assert np.abs(result.log.ddq - run.ddq[kept]).max() < 1e-3 * np.abs(run.ddq).max()
+    assert not result.warnings, result.warnings
+    assert payload_error(result.estimate.phi, PAYLOAD_2KG.to_phi()).com_mm < 0.15
 
 
 def _write_csv(path: Path, header: list[str], rows) -> Path:

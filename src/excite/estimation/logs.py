@@ -193,7 +193,11 @@ def _joint_log(p: Path, arrays: dict[str, Array], info: dict[str, str]) -> Joint
         return JointLog(p, t, q, arrays["dq"], arrays["ddq"], tau, False, info)
     step = float(dt.mean())
     del arrays  # then the raw positions are freed as soon as they are differentiated
-    q, dq, ddq, how = differentiate(q, step)
+    q, dq, ddq, how, trim = differentiate(q, step)
+    if trim:  # the low-pass's edges: left out
+        kept = slice(trim, len(t) - trim)
+        t, q, dq, ddq, tau = t[kept], q[kept], dq[kept], ddq[kept], tau[kept]
+        how += f" (the first and last {trim * step:.3g} s left out: the filter's edges)"
     return JointLog(p, t, q, dq, ddq, tau, True, {**info, "differentiated": how})
 
 

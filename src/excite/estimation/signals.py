@@ -4,7 +4,8 @@ band-limited differentiation (dq, ddq from q when a log has no velocity columns)
 A log that spans whole periods of a periodic trajectory (as excite's are) is differentiated
 in the frequency domain, which is exact for a band-limited periodic motion; any other log with a
 zero-phase Butterworth low-pass (scipy.signal.sosfiltfilt, padded over its transient) and
-central differences. The cut-off follows the motion's band edge, read from q's spectrum.
+central differences, its ends left out where the filter's transient bends ddq. The cut-off
+follows the motion's band edge, read from q's spectrum.
 """
 
 from __future__ import annotations
@@ -16,9 +17,13 @@ Array = NDArray[np.float64]
 SIGNAL_OVER_FLOOR = 100.0  # power ratio (20 dB) over the noise floor that counts as motion
 DYNAMIC_RANGE = 1e-8  # power ratio to the strongest bin below which nothing counts
 SPECTRAL_FACTOR = 3.0  # spectral cut-off / band edge of a periodic log
-# A log that is not whole periods is low-passed at its band edge itself: found through a Hann
-# window, that edge lies well above the motion's last harmonic (the window's leakage), which
-# keeps the Butterworth flat over the motion.
+# A log that is not whole periods is low-passed at twice its band edge: found through a Hann
+# window, that edge lies above the motion's last harmonic (the window's leakage), but a 4th-order
+# filtfilt at the edge itself still took ~10 % off a harmonic at 0.75 of it (1.5 % of ddq).
+BUTTERWORTH_FACTOR = 2.0
+# ... and its first and last 2 / cut-off seconds are left out (at most a quarter of the log at
+# each end): the filter's transient there bent ddq by up to 16 % of its peak (0.04 % after).
+EDGE_CUTOFFS = 2.0
 PERIODIC_TOL = 0.05  # |wrap-around jump| / largest step below which a log is periodic
 
 
@@ -62,14 +67,15 @@ def is_periodic(q: Array) -> bool:
     return bool(np.all(jump <= PERIODIC_TOL * np.maximum(steps, 1e-12)))
 
 
-def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str]:
-    """Low-passed q, dq and ddq (T, n) from positions q (T, n) sampled every ``step`` s, and
-    how ('spectral' or 'butterworth'); one joint at a time, so that the temporaries are the
-    size of one column."""
+def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str, int]:
+    """Low-passed q, dq and ddq (T, n) from positions q (T, n) sampled every ``step`` s, how
+    ('spectral', 'butterworth' or 'constant'), and how many samples at each end are not to be
+    used (the low-pass's edges; 0 for the others); one joint at a time, so that the
+    temporaries are the size of one column."""
     nyquist = 0.5 / step
     edge = band_edge(q, step)
     if edge <= 0:
-        return q.copy(), np.zeros_like(q), np.zeros_like(q), "constant"
+        return q.copy(), np.zeros_like(q), np.zeros_like(q), "constant", 0
     smooth, dq, ddq = np.empty_like(q), np.empty_like(q), np.empty_like(q)
     count = len(q)
     if is_periodic(q):
@@ -80,14 +86,15 @@ def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str]:
             smooth[:, j] = np.fft.irfft(spectrum, count)
             dq[:, j] = np.fft.irfft(1j * omega * spectrum, count)
             ddq[:, j] = np.fft.irfft(-(omega**2) * spectrum, count)
-        return smooth, dq, ddq, "spectral"
+        return smooth, dq, ddq, "spectral", 0
     from scipy.signal import butter, sosfiltfilt  # here: importing scipy.signal takes ~1 s
 
-    cutoff = min(edge, 0.8 * nyquist)
+    cutoff = min(BUTTERWORTH_FACTOR * edge, 0.8 * nyquist)
     sos = butter(4, cutoff, fs=1.0 / step, output="sos")
     pad = min(count - 1, round(3.0 / (cutoff * step)))  # the filter's transient, 3 / cut-off
     for j in range(q.shape[1]):
         smooth[:, j] = sosfiltfilt(sos, q[:, j], padlen=pad)
         dq[:, j] = np.gradient(smooth[:, j], step, edge_order=2)
         ddq[:, j] = np.gradient(dq[:, j], step, edge_order=2)
-    return smooth, dq, ddq, "butterworth"
+    trim = min(round(EDGE_CUTOFFS / (cutoff * step)), count // 4)
+    return smooth, dq, ddq, "butterworth", trim
