@@ -71,8 +71,9 @@ def test_every_command_on_a_urdf_arm(arm, tmp_path, monkeypatch, capsys):
         assert store.status_counts() == {"ok": 40}  # every instance solved
         q0 = store.arrays()["q0"][0]
         box = store.settings.box
-    assert np.all(box[:, 0] >= np.maximum(model.q_min, -np.pi) - 1e-12)  # the joint limits ...
-    assert np.all(box[:, 1] <= np.minimum(model.q_max, np.pi) + 1e-12)  # ... less the range
+    assert np.all(box[:, 0] >= model.q_min - 1e-12)  # the joint limits less the range ...
+    assert np.all(box[:, 1] <= model.q_max + 1e-12)
+    assert np.all(box[:, 1] - box[:, 0] <= 2 * np.pi + 1e-12)  # ... at most one turn of them
     for kind in ("poly", "gp", "knn"):
         run(capsys, "train", "d.sqlite", "--model", kind, "--out", f"{kind}.excite")
     (tmp_path / "arm.urdf").unlink()  # the data set and model files carry the robot

@@ -99,8 +99,12 @@ def test_load_robot_unknown_name():
 
 def test_urdf_merges_fixed_locks_and_converts(tmp_path):
     path = write_urdf(tmp_path)
-    with pytest.raises(URDFError, match="joint 'j2' branches off link 'l1'"):
-        load_urdf(path, tip_link="l1")  # moving joints below the tip must be locked
+    with pytest.raises(  # moving joints below the tip must be locked: all named at once
+        URDFError, match=r"moving joints \['j2', 'j_finger'\] branch off the chain from 'base'"
+    ) as err:
+        load_urdf(path, tip_link="l1")
+    assert "--lock-joints j2,j_finger" in str(err.value)
+    assert load_urdf(path, tip_link="l1", lock_joints=["j2", "j_finger"]).n_joints == 1
     model = load_urdf(path, lock_joints=["j_finger"])
     assert model.joint_names == ("j1", "j2")
     assert model.q_min[1] == -np.inf and model.q_max[0] == 2.0
@@ -141,6 +145,27 @@ def test_urdf_bad_inertial_or_axis(tmp_path, kwargs, match):
         load_urdf(write_urdf(tmp_path, **kwargs), lock_joints=["j_finger"])
 
 
+def test_locked_joints_are_held_where_they_can_be(tmp_path):
+    """A locked joint's position is finite and within its limits (a continuous joint: any)."""
+    path = write_urdf(tmp_path)
+    with pytest.raises(URDFError, match=r"locked joint 'j_finger' at 5 is outside its limits"):
+        load_urdf(path, lock_joints={"j_finger": 5.0})
+    with pytest.raises(URDFError, match="locked joint 'j1' must be at a finite position"):
+        load_urdf(path, lock_joints={"j1": float("nan"), "j_finger": 0.0})
+    assert load_urdf(path, tip_link="l1", lock_joints={"j2": 40.0, "j_finger": 0.0}).n_joints == 1
+
+
+def test_the_fixed_base_inertia_is_not_checked(tmp_path):
+    """The root link's inertia never enters the dynamics (a quadruped's dummy root has moments
+    that violate the triangle inequality): it is not refused."""
+    text = TWO_LINK_URDF.format(mass="2.0", ixy="0", axis="0 0 1").replace(
+        '<link name="base"/>',
+        '<link name="base"><inertial><mass value="0.001"/>'
+        '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="3e-6"/></inertial></link>',
+    )
+    assert load_urdf(write_urdf(tmp_path, text=text), lock_joints=["j_finger"]).n_joints == 2
+
+
 def test_urdf_missing_malformed_and_unknown(tmp_path):
     with pytest.raises(URDFError, match="not found"):
         load_urdf(tmp_path / "missing.urdf")
@@ -162,7 +187,7 @@ def test_urdf_non_serial_tree(tmp_path):
     path = write_urdf(tmp_path, text=text)
     with pytest.raises(URDFError, match="not a serial chain"):
         load_urdf(path)
-    with pytest.raises(URDFError, match="branches off"):
+    with pytest.raises(URDFError, match=r"moving joints \['jr'\] branch off"):
         load_urdf(path, tip_link="l")
     assert load_urdf(path, tip_link="l", lock_joints=["jr"]).joint_names == ("jl",)
 

@@ -350,7 +350,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     kind, _, text = args.noise.partition(":")
     levels = parse_floats(text) if text else [0.0]
     noise = NoiseModel(kind, levels[0] if len(levels) == 1 else levels)  # type: ignore[arg-type]
-    friction = Friction(*args.friction[:2]) if args.friction else None
+    if args.friction is not None and not 1 <= len(args.friction) <= 2:
+        raise UsageError(f"--friction takes VISCOUS[,COULOMB], got {len(args.friction)} values")
+    friction = Friction(*args.friction) if args.friction else None
     path = simulate_log(
         planner.robot, traj, payload, args.out, args.rate, args.periods, noise, friction, args.seed
     )

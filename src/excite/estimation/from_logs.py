@@ -261,6 +261,8 @@ def estimate_from_logs(
     """
     if friction not in get_args(Friction):
         raise InvalidValueError(f"friction must be one of {get_args(Friction)}, got {friction!r}")
+    if not (isinstance(q_tolerance, int | float) and np.isfinite(q_tolerance) and q_tolerance > 0):
+        raise InvalidValueError(f"q_tolerance must be a positive angle (rad), got {q_tolerance!r}")
     if validate is not None and baseline is not None:
         raise InvalidValueError("--validate predicts with the link model: drop --baseline")
     if friction != "none" and baseline is not None:

@@ -103,6 +103,17 @@ class Friction:
     coulomb: float | Array = 0.0
     smoothing: float = 0.01
 
+    def __post_init__(self) -> None:
+        for name in ("viscous", "coulomb"):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.ndim > 1 or not np.all(np.isfinite(value)) or np.any(value < 0):
+                raise InvalidValueError(
+                    f"{name} friction must be finite and >= 0 (one value, or one per joint): "
+                    f"friction below zero would push the joints, got {getattr(self, name)!r}"
+                )
+        if not (np.isfinite(self.smoothing) and self.smoothing > 0):
+            raise InvalidValueError(f"friction smoothing must be > 0 rad/s, got {self.smoothing!r}")
+
     def torque(self, dq: Array) -> Array:
         """Friction torques (..., n), N m, at velocities dq (..., n), rad/s."""
         return np.asarray(self.viscous) * dq + np.asarray(self.coulomb) * np.tanh(

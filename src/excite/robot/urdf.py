@@ -141,6 +141,16 @@ class _Tree:
         unknown = sorted(set(locked) - set(tree.joints))
         if unknown:
             raise URDFError(f"cannot lock unknown joints {unknown} in {path}")
+        for name, value in locked.items():
+            joint, limit = tree.joints[name], tree.joints[name].limit
+            if not np.isfinite(value):
+                raise URDFError(f"locked joint {name!r} must be at a finite position, got {value}")
+            if joint.type != "continuous" and limit is not None and limit.lower < limit.upper:
+                if not limit.lower <= value <= limit.upper:
+                    raise URDFError(
+                        f"locked joint {name!r} at {value:g} is outside its limits "
+                        f"[{limit.lower:g}, {limit.upper:g}]"
+                    )
         tree.children = {name: [] for name in tree.links}
         for j in robot.joints:
             if j.parent not in tree.links or j.child not in tree.links:
@@ -187,8 +197,8 @@ class _Tree:
             if len(branches) > 1:
                 names = [j.name for j in branches]
                 raise URDFError(
-                    f"not a serial chain: link {tip!r} branches into joints {names}; "
-                    "pass tip_link or lock_joints"
+                    f"not a serial chain: link {tip!r} branches into joints {names}; name the "
+                    "tip link (--tip-link) or lock the others (--lock-joints)"
                 )
             tip = branches[0].child
 
@@ -228,18 +238,27 @@ class _Tree:
             else:
                 body_of[j.child], pose[j.child] = body_of[j.parent], pose[j.parent] @ self.offset(j)
         on_chain = {base_link} | {j.child for j in chain}
+        branches = [
+            name
+            for link in on_chain
+            for j in self.children[link]
+            if j.child not in on_chain
+            for name in ([j.name] if self.moves(j) else []) + self.motion_below(j.child)
+        ]
+        if branches:
+            raise URDFError(
+                f"not a serial chain: moving joints {sorted(branches)} branch off the chain from "
+                f"{base_link!r} to {chain[-1].child!r}; lock them all (--lock-joints "
+                f"{','.join(sorted(branches))}) or choose another tip link (--tip-link)"
+            )
         phi = np.zeros((len(placements) + 1, 10))
         order = [base_link] + [j.child for j in chain]  # then the side links, breadth first
-        for link in order:
-            phi[body_of[link]] += _link_phi(self.links[link], pose[link])
+        for link in order:  # the fixed base's links (body 0) never move: left unvalidated
+            if body_of[link] > 0:
+                phi[body_of[link]] += _link_phi(self.links[link], pose[link])
             for j in self.children[link]:
                 if j.child in on_chain:
                     continue
-                if self.moves(j):
-                    raise URDFError(
-                        f"not a serial chain: joint {j.name!r} branches off link {link!r}; "
-                        "lock it or choose another tip_link"
-                    )
                 body_of[j.child], pose[j.child] = body_of[link], pose[link] @ self.offset(j)
                 order.append(j.child)
         attached = {link: (body_of[link], pose[link]) for link in order}
