@@ -200,6 +200,8 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
         (["demo", "--seed", "-1"], "--seed: must be a non-negative integer"),
         (["reproduce", "--quick", "--seed", "1.5"], "--seed: not an integer"),
         (["simulate", "--q0", Q0, "--seed", "-3", "--out", "s.csv"], "non-negative integer"),
+        (["simulate", "--q0", Q0, "--friction", "1,2,3", "--out", "s.csv"], "VISCOUS[,COULOMB]"),
+        (["simulate", "--q0", Q0, "--friction", "-1", "--out", "s.csv"], "must be finite and >= 0"),
         (["dataset", "-n", "2", "--starts", "0", "--out", "x.sqlite"], "starts must be"),
         (["dataset", "-n", "0", "--out", "x.sqlite"], "n must be a positive integer"),
         (["dataset", "-n", "2", "--scheduler", "nonsense", "--out", "x.sqlite"], "not a Dask"),
@@ -361,3 +363,14 @@ def test_a_negative_seed_is_a_clear_error_in_every_api_that_takes_one():
         Planner.load().random_start(-1)
     with pytest.raises(InvalidValueError, match="seed must be"):
         run_demo(seed=-1)
+
+
+def test_a_negative_q_tolerance_is_refused_not_blamed_on_the_baseline(tmp_path):
+    from excite.estimation import estimate_from_logs
+    from excite.exceptions import InvalidValueError
+    from excite.robot import load_robot
+
+    with pytest.raises(InvalidValueError, match="q_tolerance must be a positive angle"):
+        estimate_from_logs(
+            load_robot("ur5e"), tmp_path / "a.csv", tmp_path / "b.csv", q_tolerance=-1
+        )
