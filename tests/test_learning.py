@@ -1087,3 +1087,14 @@ def test_loading_a_planner_pays_the_first_use_costs_of_its_pipeline(default_plan
     from excite import _threads
 
     assert _threads._controller.cache_info().currsize == 1
+
+
+def test_the_training_region_takes_revolute_angles_modulo_a_turn():
+    """q and q + 2 pi pose the arm alike: a start a turn away from the region is inside it
+    (the shipped model's region is [-pi/4, pi/4] on joints 2..6)."""
+    planner = Planner.load()
+    q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
+    assert planner.in_region(q0)
+    assert planner.in_region(q0 + np.array([0, 2 * np.pi, 0, -2 * np.pi, 0, 2 * np.pi]))
+    assert not planner.in_region(q0 + np.array([0, 0, 0, 1.5, 0, 0]))
+    assert not planner.in_region(q0 + np.array([0, 0, 0, 1.5 + 2 * np.pi, 0, 0]))

@@ -243,6 +243,16 @@ class Planner:
             f"no start in the training region where the arm can rest, in {START_DRAWS} draws"
         )
 
+    def in_region(self, q0: Array) -> bool:
+        """Whether q0 (n,) lies in the training region on the model's input joints, a revolute
+        joint's angle taken modulo 2 pi (q and q + 2 pi pose the arm alike)."""
+        box = self.region[self.inputs]
+        q = q0[self.inputs]
+        offset = q - box[:, 0]
+        turn = ~self.robot.prismatic[self.inputs]
+        offset = np.where(turn, np.mod(offset, 2 * np.pi), offset)
+        return bool(np.all((offset >= 0) & (offset <= box[:, 1] - box[:, 0])))
+
     def predict(self, q0: ArrayLike) -> Array:
         """Post-processed amplitudes (solver layout) of the model's first candidate for q0,
         without evaluating f (fast path)."""
@@ -275,8 +285,7 @@ class Planner:
         if prior is not None:
             problem = problem.with_prior(prior)
         q = problem.q0
-        box = self.region[self.inputs]
-        inside = bool(np.all((q[self.inputs] >= box[:, 0]) & (q[self.inputs] <= box[:, 1])))
+        inside = self.in_region(q)
         if budget is None and refine_outside and not inside:
             budget = 20.0
         deadline = None if budget is None else start + budget * 1e-3
@@ -349,7 +358,7 @@ class Planner:
             better, more = self._first_passing(problem, xs, fs, beyond, fs[found[0]], until)
             found, dropped = better or found, dropped + more
         if found is None:
-            method = f"best of {chunk} neighbours (none of {len(fs)} passed)"
+            method = f"best of {min(chunk, len(xs))} neighbours (none of {len(fs)} passed)"
             return self._fallback(problem, xs[:chunk], method)
         i, check = found
         note = f", {dropped} unsafe dropped" if dropped else ""
