@@ -300,6 +300,16 @@ def test_a_physically_impossible_urdf_is_refused(tmp_path, capsys, kwargs, needl
     one_line_error(capsys, ["design", "--robot", str(path), "--q0", "0,0"], needle)
 
 
+def test_a_revolute_joint_without_limits_is_read_as_unlimited_with_a_warning(tmp_path):
+    from excite.robot import load_urdf
+
+    path = tmp_path / "arm.urdf"
+    path.write_text(_urdf().replace('<limit lower="-3" upper="3" velocity="2" effort="50"/>', ""))
+    with pytest.warns(UserWarning, match="revolute joint 'j1' has no <limit>"):
+        model = load_urdf(path)
+    assert np.all(np.isinf(model.q_max)) and np.all(np.isinf(model.tau_max))
+
+
 def test_a_zero_velocity_limit_is_read_as_none_with_a_warning(tmp_path):
     from excite.robot import load_urdf
 

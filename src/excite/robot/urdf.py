@@ -323,6 +323,12 @@ def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
                 "give the real ones with --dq-max (and a torque check)",
                 stacklevel=3,
             )
+        if j.type in ("revolute", "prismatic") and getattr(j, "limit", None) is None:
+            warnings.warn(
+                f"{j.type} joint {j.name!r} has no <limit>: its position, velocity and effort "
+                "are read as unlimited; give the real ones in the URDF (or --q-range, --dq-max)",
+                stacklevel=3,
+            )
     lower = [
         _limit(j, "lower", -np.inf) if b else -np.inf for j, b in zip(moving, bounded, strict=True)
     ]
