@@ -384,3 +384,18 @@ def test_a_negative_q_tolerance_is_refused_not_blamed_on_the_baseline(tmp_path):
         estimate_from_logs(
             load_robot("ur5e"), tmp_path / "a.csv", tmp_path / "b.csv", q_tolerance=-1
         )
+
+
+def test_a_log_of_another_tip_link_says_which_to_give(tmp_path, capsys):
+    """Same robot name, other hash: when the log names another payload frame, the error says
+    to give that tip link (the usual cause: --tip-link forgotten)."""
+    from excite.estimation import write_log
+
+    t = np.arange(50) * 0.01
+    q = np.zeros((50, 6))
+    info = {"robot": "ur5e", "robot_hash": "0123456789abcdef", "payload_frame": "tool0"}
+    write_log(tmp_path / "run.csv", t, q, q, info=info)
+    one_line_error(
+        capsys, ["estimate", "--log", str(tmp_path / "run.csv"), "--robot", "ur5e"],
+        "recorded with robot 'ur5e'", "give --tip-link tool0",
+    )  # fmt: skip

@@ -418,10 +418,17 @@ def _validation(
 
 def _check_robot(model: RobotModel, recorded: JointLog) -> None:
     if recorded.info.get("robot_hash", model.content_hash) != model.content_hash:
+        frame = recorded.info.get("payload_frame")
+        hint = (
+            f"; the log's payload frame is {frame!r}, this robot's {model.payload_frame!r}: "
+            f"give --tip-link {frame}"
+            if frame and frame != model.payload_frame
+            else ""
+        )
         raise RobotMismatchError(
             f"{recorded.path} was recorded with robot {recorded.info.get('robot', '?')!r} "
             f"(hash {recorded.info['robot_hash']}), not {model.name!r} "
-            f"(hash {model.content_hash}): give the robot that made the log"
+            f"(hash {model.content_hash}): give the robot that made the log{hint}"
         )
 
 
