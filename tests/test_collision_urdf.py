@@ -335,3 +335,37 @@ def test_bad_collision_elements_are_one_line_errors(tmp_path: Path, shape: str, 
     with pytest.raises(URDFError, match=message) as info:
         load_urdf(path, lock_joints=["grip"])
     assert "\n" not in str(info.value) and "'l1'" in str(info.value)
+
+
+def test_an_srdf_allows_the_pairs_moveit_never_checks(tmp_path: Path):
+    """The Panda's ready pose brings the capsules of link2 and link4 13 mm together (capsules
+    bound the meshes generously): refused as a start without its SRDF, accepted with it, whose
+    disable_collisions entries allow that pair (and every capsule of a multi-element link)."""
+    from excite.collision import check_start
+    from excite.exceptions import CollisionError, URDFError
+
+    urdf = erd_urdf("panda_description/urdf/panda.urdf")
+    srdf = urdf.parent.parent / "srdf" / "panda.srdf"
+    if not srdf.is_file():
+        pytest.skip("example-robot-data has no panda.srdf")
+    options = {
+        "tip_link": "panda_link8",
+        "lock_joints": ["panda_finger_joint1", "panda_finger_joint2"],
+    }
+    ready = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    plain = load_urdf(urdf, **options)
+    with pytest.raises(CollisionError, match="'panda_link2' and 'panda_link4'"):
+        check_start(plain, None, ready)
+    moveit = load_urdf(urdf, **options, srdf=srdf)
+    assert check_start(moveit, None, ready).distance >= 0.02
+    assert moveit.collision.allows("panda_link2", "panda_link4")
+    assert moveit.collision.allows("panda_hand", "panda_link5")
+    assert not moveit.collision.allows("panda_link1", "panda_link7")  # not in the SRDF
+    assert moveit.collision.allowed > plain.collision.allowed
+    other = tmp_path / "other.srdf"
+    other.write_text('<robot name="x"><disable_collisions link1="a" link2="panda_link1"/></robot>')
+    with pytest.raises(URDFError, match=r"names links the URDF does not have: \['a'\]"):
+        load_urdf(urdf, **options, srdf=other)
+    other.write_text("<robot")
+    with pytest.raises(URDFError, match="cannot parse SRDF"):
+        load_urdf(urdf, **options, srdf=other)

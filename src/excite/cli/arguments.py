@@ -56,6 +56,9 @@ def add_robot(p: argparse.ArgumentParser, default: str | None = "ur5e", help_: s
         metavar="NAME[=VALUE],...",
         help="URDF: joints to freeze (rad or m, default 0), e.g. gripper fingers",
     )
+    p.add_argument(
+        "--srdf", help="URDF: an SRDF whose disable_collisions pairs are not checked (MoveIt's)"
+    )
 
 
 def parse_locks(text: str) -> dict[str, float]:
@@ -75,12 +78,12 @@ def robot_of(args: argparse.Namespace, what: str = "") -> Any:
     from excite.robot import load_robot
 
     if args.robot is None:
-        if args.tip_link or args.base_link or args.lock_joints:
-            raise UsageError("--tip-link, --base-link and --lock-joints need --robot")
+        if args.tip_link or args.base_link or args.lock_joints or args.srdf:
+            raise UsageError("--tip-link, --base-link, --lock-joints and --srdf need --robot")
         if not what:
             raise UsageError("give the robot with --robot NAME|PATH.urdf")
         return None
-    return load_robot(args.robot, args.base_link, args.tip_link, args.lock_joints)
+    return load_robot(args.robot, args.base_link, args.tip_link, args.lock_joints, args.srdf)
 
 
 def parse_per_joint(text: str) -> float | list[float]:

@@ -16,18 +16,21 @@ def load_robot(
     base_link: str | None = None,
     tip_link: str | None = None,
     lock_joints: Iterable[str] | Mapping[str, float] = (),
+    srdf: str | Path | None = None,
 ) -> RobotModel:
     """A built-in robot by name (see :data:`BUILTIN_ROBOTS`) or a robot loaded from a URDF path
-    (then ``base_link``, ``tip_link`` and ``lock_joints`` are those of :func:`load_urdf`)."""
+    (then ``base_link``, ``tip_link``, ``lock_joints`` and ``srdf`` are those of
+    :func:`load_urdf`)."""
     key = str(name_or_path)
     if key.lower() in BUILTIN_ROBOTS:
-        if base_link or tip_link or lock_joints:
+        if base_link or tip_link or lock_joints or srdf:
             raise RobotModelError(
-                f"{key!r} is a built-in robot: base/tip links and locked joints apply to URDF files"
+                f"{key!r} is a built-in robot: base/tip links, locked joints and an SRDF apply "
+                "to URDF files"
             )
         return BUILTIN_ROBOTS[key.lower()]()
     if key.lower().endswith(".urdf") or Path(key).exists():
-        return load_urdf(key, base_link, tip_link, lock_joints)
+        return load_urdf(key, base_link, tip_link, lock_joints, srdf=srdf)
     raise RobotModelError(
         f"unknown robot {key!r}: use one of {sorted(BUILTIN_ROBOTS)} or a path to a .urdf file"
     )

@@ -39,6 +39,7 @@ from excite.robot.geometry import (
     rotation_from_rpy,
 )
 from excite.robot.model import RobotModel
+from excite.robot.srdf import allowed_bodies
 
 Array = NDArray[np.float64]
 _MOVING = {"revolute", "continuous", "prismatic"}
@@ -464,13 +465,16 @@ def load_urdf(
     tip_link: str | None = None,
     lock_joints: Iterable[str] | Mapping[str, float] = (),
     name: str | None = None,
+    srdf: str | Path | None = None,
 ) -> RobotModel:
     """Load the serial chain from ``base_link`` (default: the root) to ``tip_link``.
 
     ``tip_link`` defaults to the end of the only chain of moving joints; ``lock_joints`` names
     joints to freeze (at 0, or at the value a mapping gives, rad or m) and merge into their
     parent body. The model's ``collision`` holds a capsule for each ``<collision>`` element
-    of the merged links and the default allowed pairs (see the module docstring). Raises
+    of the merged links and the default allowed pairs (see the module docstring), and those
+    of an SRDF's ``disable_collisions`` entries if ``srdf`` names one
+    (:mod:`excite.robot.srdf`). Raises
     :class:`URDFError` for a missing or malformed file, a tree that is not a serial chain, an
     unknown link or joint, impossible inertial data or a malformed collision element.
     """
@@ -503,6 +507,8 @@ def load_urdf(
     allowed = default_allowed(
         capsules, np.array(placements), axes, arrays["prismatic"], arrays["q_min"], arrays["q_max"]
     )
+    if srdf is not None:
+        allowed |= allowed_bodies(srdf, tree.links, capsules)
     return RobotModel(
         name=name or robot.name or path.stem,
         joint_names=tuple(j.name for j in moving),
@@ -514,6 +520,7 @@ def load_urdf(
             "base_link": base_link,
             "tip_link": tip,
             "lock_joints": locked,
+            **({} if srdf is None else {"srdf": str(Path(srdf).resolve())}),
         },
         collision=CollisionGeometry(tuple(capsules), frozenset(allowed)),
         **arrays,
