@@ -369,3 +369,25 @@ def test_an_srdf_allows_the_pairs_moveit_never_checks(tmp_path: Path):
     other.write_text("<robot")
     with pytest.raises(URDFError, match="cannot parse SRDF"):
         load_urdf(urdf, **options, srdf=other)
+
+
+def test_a_urdf_through_a_symbolic_link_keeps_its_meshes(tmp_path: Path):
+    """package:// meshes are found from the URDF's real folder: opened through a link to its
+    robots folder, the Panda keeps every collision body (it lost all nine, silently but for a
+    warning, and collision checks went with them)."""
+    urdf = erd_urdf("panda_description/urdf/panda.urdf")
+    robots = urdf.parent.parent.parent
+    (tmp_path / "robots").symlink_to(robots, target_is_directory=True)
+    linked = tmp_path / "robots" / urdf.relative_to(robots)
+    options = {
+        "tip_link": "panda_link8",
+        "lock_joints": ["panda_finger_joint1", "panda_finger_joint2"],
+    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        through = load_urdf(linked, **options)
+    direct = load_urdf(urdf, **options)
+    assert [c.name for c in through.collision.capsules] == [
+        c.name for c in direct.collision.capsules
+    ]
+    assert len(direct.collision.capsules) >= 9

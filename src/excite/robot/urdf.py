@@ -387,8 +387,14 @@ def _mesh_points(path: Path, shape: ElementTree.Element, what: str) -> Array | s
     name = shape.get("filename")
     if not name:
         raise URDFError(f"{what}: a mesh needs a filename")
-    resolved = Path(filename_handler_magic(name, dir=str(path.parent)))
-    if not resolved.is_file():
+    # the file's real folder first: package:// is found by walking up from it, which a path
+    # through a symbolic link to the folder would not reach
+    folders = dict.fromkeys([path.resolve().parent, path.parent])
+    for folder in folders:
+        resolved = Path(filename_handler_magic(name, dir=str(folder)))
+        if resolved.is_file():
+            break
+    else:
         return f"{name} not found"
     try:
         mesh = trimesh.load(str(resolved), force="mesh")
