@@ -399,3 +399,15 @@ def test_a_log_of_another_tip_link_says_which_to_give(tmp_path, capsys):
         capsys, ["estimate", "--log", str(tmp_path / "run.csv"), "--robot", "ur5e"],
         "recorded with robot 'ur5e'", "give --tip-link tool0",
     )  # fmt: skip
+
+
+def test_a_warning_is_a_line_of_the_command_not_a_python_warning(tmp_path, capsys):
+    path = tmp_path / "arm.urdf"
+    path.write_text(_urdf().replace('<limit lower="-3" upper="3" velocity="2" effort="50"/>', ""))
+    assert main(["design", "--robot", str(path), "--q0", "0,0"]) == 2  # two joints: rank < 10
+    err = capsys.readouterr().err
+    assert "excite design: warning: revolute joint 'j1' has no <limit>" in err
+    assert "UserWarning" not in err and ".py:" not in err
+    assert (
+        err.strip().splitlines()[-1].startswith("excite design: error: robot 'arm': Y_L has rank")
+    )

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -464,6 +465,16 @@ class _Parser(argparse.ArgumentParser):
         raise ArgumentError(self.prog, message)
 
 
+def _warning_line(command: str) -> Any:
+    """A ``warnings.showwarning`` that writes ``excite COMMAND: warning: message`` to stderr
+    (no file, line or category: they name excite's code, not the user's input)."""
+
+    def show(message: Warning | str, *_: Any, **__: Any) -> None:
+        print(f"excite {command}: warning: {message}", file=sys.stderr)
+
+    return show
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import signal
     import threading
@@ -482,7 +493,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():  # a warning is a line of the command's, not Python's
+            warnings.showwarning = _warning_line(args.command)
+            return int(args.func(args))
     except ExciteError as err:
         print(f"excite {args.command}: error: {err}", file=sys.stderr)
         return EXIT_USAGE
