@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -411,3 +412,18 @@ def test_a_warning_is_a_line_of_the_command_not_a_python_warning(tmp_path, capsy
     assert (
         err.strip().splitlines()[-1].startswith("excite design: error: robot 'arm': Y_L has rank")
     )
+
+
+def test_a_start_just_past_a_limit_is_shown_with_the_digits_that_show_it():
+    from excite.exceptions import StartConfigurationError
+    from excite.robot import check_q0, load_robot
+
+    model = load_robot("ur5e")
+    q0 = np.zeros(6)
+    q0[2] = model.q_max[2] + 1e-7
+    with pytest.raises(StartConfigurationError) as err:
+        check_q0(model, q0)
+    shown = re.search(
+        r"q0\[2\] = (\S+) is outside joint 'joint3' limits \[\S+, (\S+)\]", str(err.value)
+    )
+    assert shown and float(shown[1]) > float(shown[2]), str(err.value)

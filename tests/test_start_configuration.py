@@ -42,7 +42,9 @@ def test_outside_the_limits_names_the_joint(ur5e, index, value):
     assert err.joint == ur5e.joint_names[index] == f"joint{index + 1}"
     assert err.index == index and err.value == value
     assert (err.lower, err.upper) == (ur5e.q_min[index], ur5e.q_max[index])
-    assert f"q0[{index}] = {value:.4g} is outside joint 'joint{index + 1}' limits" in str(err)
+    shown = str(err).split(" is outside")[0].removeprefix(f"q0[{index}] = ")
+    assert f" is outside joint 'joint{index + 1}' limits" in str(err)
+    assert float(shown) == pytest.approx(value, rel=1e-11)  # to the digits that show it past
 
 
 def test_outside_the_start_region_names_the_joint_and_the_region(ur5e):

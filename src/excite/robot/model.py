@@ -283,9 +283,11 @@ def check_q0(model: RobotModel, q0: ArrayLike, region: ArrayLike | None = None) 
         inside = (q >= low) & (q <= high)
         if not inside.all():
             i = int(np.argmin(inside))
-            message = (
-                f"q0[{i}] = {q[i]:.4g} is outside joint {model.joint_names[i]!r} {what} "
-                f"[{low[i]:.4g}, {high[i]:.4g}]"
+            value, lo, hi = (float(v) for v in (q[i], low[i], high[i]))
+            digits = ".4g" if f"{value:.4g}" not in (f"{lo:.4g}", f"{hi:.4g}") else ".12g"
+            message = (  # as many digits as it takes to see the value is past the bound
+                f"q0[{i}] = {value:{digits}} is outside joint {model.joint_names[i]!r} {what} "
+                f"[{lo:{digits}}, {hi:{digits}}]"
             )
             raise start_error(model, q, i, message, (low[i], high[i]))
     return q
