@@ -33,8 +33,13 @@ def seed(text: str) -> int:
 
 
 def parse_floats(text: str) -> list[float]:
+    fields = text.replace(" ", "").split(",")
+    if fields and fields[-1] == "":  # a trailing comma
+        fields.pop()
+    if "" in fields:
+        raise argparse.ArgumentTypeError(f"an empty value between commas in {text!r}")
     try:
-        return [float(v) for v in text.replace(" ", "").split(",") if v != ""]
+        return [float(v) for v in fields]
     except ValueError as err:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from err
 
