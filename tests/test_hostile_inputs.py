@@ -209,6 +209,8 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
         (["design", "--q0", Q0, "--starts", "0"], "starts must be"),
         (["design", "--q0", "0,0,0"], "shape (6,)"),
         (["design", "--q0", "0,,0.5,0,0.4,0"], "an empty value between commas"),
+        (["evaluate", "--data", "d.sqlite", "--from-index", "-5"], "must be a non-negative"),
+        (["train", "d.sqlite", "--model", "knn", "--ard", "--out", "m.excite"], "--ard applies"),
         (["design", "--q0", "0,0,9,0,0,0"], "outside joint 'joint3' limits"),
         (["design", "--q0", "nan,0,0,0,0,0"], "NaN"),
         (["plan", "--q0", Q0, "--budget-ms", "-5"], "budget_ms must be positive"),

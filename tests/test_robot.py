@@ -155,6 +155,11 @@ def test_locked_joints_are_held_where_they_can_be(tmp_path):
     assert load_urdf(path, tip_link="l1", lock_joints={"j2": 40.0, "j_finger": 0.0}).n_joints == 1
 
 
+def test_an_arm_with_every_joint_locked_says_so(tmp_path):
+    with pytest.raises(URDFError, match="no moving joints below 'base': all of them locked"):
+        load_urdf(write_urdf(tmp_path), lock_joints=["j1", "j2", "j_finger"])
+
+
 def test_the_fixed_base_inertia_is_not_checked(tmp_path):
     """The root link's inertia never enters the dynamics (a quadruped's dummy root has moments
     that violate the triangle inequality): it is not refused."""

@@ -237,7 +237,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     """learn q0 -> amplitudes from a data set"""
     from excite.learning import train
 
-    params: dict[str, Any] = {"ard": True} if args.model == "gp" and args.ard else {}
+    if args.ard and args.model != "gp":
+        raise UsageError(f"--ard applies to --model gp, not {args.model}")
+    if args.raw_targets and args.model == "knn":
+        raise UsageError("--raw-targets applies to poly and gp: knn stores the designs as they are")
+    params: dict[str, Any] = {"ard": True} if args.ard else {}
     if args.model == "knn":
         params["k"] = args.candidates
     start = time.perf_counter()

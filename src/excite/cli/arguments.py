@@ -21,8 +21,8 @@ def finite_float(text: str) -> float:
     return value
 
 
-def seed(text: str) -> int:
-    """A random seed option: a non-negative integer (numpy's seeds), refused here otherwise."""
+def non_negative_int(text: str) -> int:
+    """A seed or an index option: a non-negative integer, refused here otherwise."""
     try:
         value = int(text)
     except ValueError:
@@ -241,7 +241,7 @@ def add_solver(p: argparse.ArgumentParser) -> None:
         "friction: the same for an estimate that identifies joint friction too "
         "(estimate --friction)",
     )
-    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
 
 
 def add_method(p: argparse.ArgumentParser) -> None:
@@ -256,7 +256,7 @@ def solver_settings(args: argparse.Namespace) -> Any:
 
 def demo_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--q0", type=parse_floats, help="start configuration (default: random in Q)")
-    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     add_method(p)
     p.add_argument("--out", default="excite-demo", help="folder for the figures (excite-demo)")
     p.add_argument("--model", help="plan with this model file, for its robot (default: ur5e's)")
@@ -266,7 +266,7 @@ def demo_options(p: argparse.ArgumentParser) -> None:
 def reproduce_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="ur5e", help="built-in robot (ur5e)")
     p.add_argument("--n", type=int, default=2000, help="M, start configurations (2000)")
-    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--quick", action="store_true", help="a small run (M = 40) for a smoke test")
     p.add_argument("--data", help="reuse this data set instead of out/dataset-*.sqlite")
     p.add_argument("--workers", type=int, default=None)
@@ -361,7 +361,9 @@ def plan_options(p: argparse.ArgumentParser) -> None:
 def evaluate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", help="model file (default: the shipped ur5e model)")
     p.add_argument("--data", required=True, help="data set with the optimal designs")
-    p.add_argument("--from-index", type=int, default=0, help="test on instances with index >= N")
+    p.add_argument(
+        "--from-index", type=non_negative_int, default=0, help="test on instances with index >= N"
+    )
     p.add_argument("--budget-ms", type=finite_float, default=None)
     add_robot(p, None, "if given: must be the model's robot (the model file stores it)")
 
@@ -390,7 +392,7 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--rate", type=finite_float, default=500.0, help="log rate, Hz (500)")
     p.add_argument("--periods", type=int, default=1, help="periods of the trajectory (1)")
-    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--out", required=True, help="CSV log to write")
     add_robot(p, None, "if given: must be the model's robot (the model file stores it)")
 

@@ -50,10 +50,11 @@ def joint_limit_region(model: RobotModel, limits: Limits) -> Array:
     narrow = high <= low
     if narrow.any():
         i = int(np.argmax(narrow))
+        unit = "m" if model.prismatic[i] else "rad"
         raise InvalidValueError(
             f"joint {model.joint_names[i]!r} has range [{model.q_min[i]:.4g}, "
-            f"{model.q_max[i]:.4g}] rad, too narrow for a motion of +-{q_range[i]:.4g} rad: give "
-            "a smaller q-range (it may be one value per joint) or a start region"
+            f"{model.q_max[i]:.4g}] {unit}, too narrow for a motion of +-{q_range[i]:.4g} {unit}: "
+            "give a smaller q-range (it may be one value per joint) or a start region"
         )
     wide = high - low > 2 * np.pi
     centre = np.clip(0.0, low + np.pi, high - np.pi)  # the turn's centre: 0 where it can be

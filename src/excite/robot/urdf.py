@@ -497,7 +497,10 @@ def load_urdf(
     chain = tree.chain(base_link, tip_link or tree.end_of_motion(base_link))
     moving = [j for j in chain if tree.moves(j)]
     if not moving:
-        raise URDFError(f"no moving joints between {base_link!r} and {tip_link!r}")
+        where = (
+            f"between {base_link!r} and {chain[-1].child!r}" if chain else f"below {base_link!r}"
+        )
+        raise URDFError(f"no moving joints {where}: all of them locked or fixed")
     placements, phi, tip_pose, attached = tree.bodies(base_link, chain)
     arrays = _joint_arrays(moving)
     tip = chain[-1].child
