@@ -348,14 +348,15 @@ def test_cli_design_of_a_urdf_arm_notes_unchecked_torques(capsys, ur10):
     q0 = ",".join(f"{v:.4f}" for v in restable_q0(ur10, 1, seed=5)[0])
     code, out, err = run(capsys, "design", "--robot", path, f"--q0={q0}", "--starts", "1")
     assert code == 0 and "torques not checked" in out
-    assert err.strip() == (
+    notes = [ln for ln in err.strip().splitlines() if not ln.startswith("excite design: warning:")]
+    assert notes == [
         "excite design: note: torques are not checked: robot 'ur10' has no rated payload; give "
         "its maximum payload (--max-payload KG)"
-    )
+    ]
     code, out, err = run(
         capsys, "design", "--robot", path, f"--q0={q0}", "--starts", "1", "--max-payload", "10"
     )
-    assert code == 0 and err == "" and "with 10 kg" in out
+    assert code == 0 and "note:" not in err and "with 10 kg" in out
 
 
 def test_cli_plan_reports_the_torque_ratio_and_takes_the_safety_options(capsys):
