@@ -507,6 +507,25 @@ def test_a_position_only_log_of_part_periods_is_not_blamed_on_the_model(tmp_path
     assert payload_error(result.estimate.phi, PAYLOAD_2KG.to_phi()).com_mm < 0.15
 
 
+def test_a_position_only_log_pairs_with_a_baseline_logged_with_velocities(tmp_path, ur5e, optimal):
+    """The position-only log loses its low-pass's edges, the baseline keeps every row: the
+    two are paired on the time stamps they share, not refused for differing ones."""
+    runs = {}
+    for name, payload in (("run", PAYLOAD_2KG), ("empty", EMPTY)):
+        path = simulate_log(ur5e, optimal, payload, tmp_path / f"{name}.csv", 500.0, periods=5,
+                            noise=NoiseModel("paper", 0.01), rng=7)  # fmt: skip
+        runs[name] = read_log(path)
+    rows = slice(0, int(0.9 * len(runs["run"].t)))
+    run, empty = runs["run"], runs["empty"]
+    part = write_log(tmp_path / "q.csv", run.t[rows], run.q[rows], run.tau[rows], info=run.info)
+    base = write_log(tmp_path / "b.csv", empty.t[rows], empty.q[rows], empty.tau[rows],
+                     empty.dq[rows], empty.ddq[rows], info=empty.info)  # fmt: skip
+    result = estimate_from_logs(ur5e, part, base)
+    assert len(result.log.t) < rows.stop and result.log.t[0] > 0  # the common rows
+    error = payload_error(result.estimate.phi, PAYLOAD_2KG.to_phi())
+    assert error.mass_pct < 0.5 and error.com_mm < 1.0
+
+
 def _write_csv(path: Path, header: list[str], rows) -> Path:
     lines = [",".join(header)] + [",".join(repr(float(v)) for v in r) for r in rows]
     path.write_text("\n".join(lines) + "\n")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal, get_args
@@ -18,7 +18,7 @@ from excite.dynamics.inverse import inverse_dynamics
 from excite.dynamics.regressor import payload_regressor
 from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
 from excite.estimation.estimators import Method, PayloadEstimate
-from excite.estimation.logs import JointLog, read_log
+from excite.estimation.logs import MIN_SAMPLES, JointLog, read_log
 from excite.estimation.noise import (
     BLOCK,
     TorqueNoise,
@@ -198,6 +198,24 @@ def _in_blocks(func: Callable[[slice], Array], count: int, n: int) -> Array:
     return out
 
 
+def _common_rows(log: JointLog, baseline: JointLog) -> tuple[JointLog, JointLog]:
+    """A log and its baseline on the time stamps they share: a log without velocities loses its
+    low-pass's edges (``signals.differentiate``), so one logged with velocities and one without
+    cover different spans of the same run."""
+    if log.t.shape == baseline.t.shape:
+        return log, baseline
+    low, high = max(log.t[0], baseline.t[0]), min(log.t[-1], baseline.t[-1])
+    tol = 1e-9 * max(1.0, abs(high))
+    kept = [(r.t >= low - tol) & (r.t <= high + tol) for r in (log, baseline)]
+    if kept[0].sum() != kept[1].sum() or kept[0].sum() < MIN_SAMPLES:
+        return log, baseline  # no common grid: _load_torques says so
+
+    def rows(r: JointLog, keep: NDArray[np.bool_]) -> JointLog:
+        return replace(r, t=r.t[keep], q=r.q[keep], dq=r.dq[keep], ddq=r.ddq[keep], tau=r.tau[keep])
+
+    return rows(log, kept[0]), rows(baseline, kept[1])
+
+
 def _load_torques(
     model: RobotModel, log: JointLog, baseline: JointLog | None, q_tolerance: float
 ) -> tuple[Array, str]:
@@ -286,6 +304,8 @@ def estimate_from_logs(
             if recorded is not None:
                 _check_robot(model, recorded)
                 check_plausible(model, recorded)
+        if base is not None:
+            run, base = _common_rows(run, base)
         tau_load, source = _load_torques(model, run, base, q_tolerance)
         runs.append(run)
         bases.append(base)
