@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_rng
+from excite._validation import as_float_array, as_rng
 from excite.exceptions import (
     CollisionError,
     InfeasibleLimitsError,
@@ -243,11 +243,11 @@ class Planner:
             f"no start in the training region where the arm can rest, in {START_DRAWS} draws"
         )
 
-    def in_region(self, q0: Array) -> bool:
-        """Whether q0 (n,) lies in the training region on the model's input joints, a revolute
-        joint's angle taken modulo 2 pi (q and q + 2 pi pose the arm alike)."""
+    def in_region(self, q0: ArrayLike) -> bool:
+        """Whether q0 (n,), rad, lies in the training region on the model's input joints, a
+        revolute joint's angle taken modulo 2 pi (q and q + 2 pi pose the arm alike)."""
         box = self.region[self.inputs]
-        q = q0[self.inputs]
+        q = as_float_array(q0, "q0", (self.robot.n_joints,))[self.inputs]
         offset = q - box[:, 0]
         turn = ~self.robot.prismatic[self.inputs]
         offset = np.where(turn, np.mod(offset, 2 * np.pi), offset)
