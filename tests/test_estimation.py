@@ -803,10 +803,15 @@ def test_estimate_from_a_log_with_the_link_model(tmp_path, ur5e, run_100hz):
         plain.phi, estimate_payload(y, tau_load.ravel(), "lmi").phi, rtol=1e-6
     )
     given = estimate_from_logs(ur5e, log, noise="rel:0.01").estimate
-    sigma = 0.01 * np.abs(run.tau)
-    weights = np.maximum(sigma, 1e-3 * sigma.mean(axis=0)).ravel() ** -2  # the documented floor
-    expected = estimate_payload(y, tau_load.ravel(), "lmi", weights=weights)
-    np.testing.assert_allclose(given.phi, expected.phi, rtol=1e-5)
+
+    def weights(scale):  # 1 / sigma^2 of 1 % of the scale, with the documented floor
+        sigma = 0.01 * scale
+        return np.maximum(sigma, 1e-3 * sigma.mean(axis=0)).ravel() ** -2
+
+    first = estimate_payload(y, tau_load.ravel(), "lmi", weights=weights(np.abs(run.tau)))
+    fitted = np.abs(run.tau - tau_load + (y @ first.phi).reshape(run.tau.shape))
+    expected = estimate_payload(y, tau_load.ravel(), "lmi", weights=weights(fitted))
+    np.testing.assert_allclose(given.phi, expected.phi, rtol=1e-5)  # weights of the fitted tau
     # the fitted noise model is close to the true one, and its estimate better than unweighted
     assert np.allclose(result.noise.relative, 0.01, rtol=0.3)
     truth = PAYLOAD_2KG.to_phi()

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import excite
-from excite.dynamics import payload_regressor
+from excite.dynamics import inverse_dynamics, payload_regressor
 from excite.estimation import (
     Friction,
     NoiseModel,
@@ -205,10 +205,9 @@ def test_friction_is_estimated_with_the_payload(tmp_path, ur5e, trajectory):
     np.testing.assert_allclose(modelled.friction["viscous"], friction.viscous, rtol=0.05)
     np.testing.assert_allclose(modelled.friction["coulomb"], friction.coulomb, rtol=0.05)
     base, with_f = (payload_error(e.estimate.phi, BOX.to_phi()) for e in (clean, modelled))
-    # one draw; 12 more unknowns cost some accuracy (the 1.3x goal is measured over many draws
-    # in bench_identification.py)
-    assert with_f.mass_pct <= 2 * base.mass_pct + 0.01
-    assert with_f.com_mm <= 2 * base.com_mm + 0.01
+    # one draw; 12 more unknowns cost some accuracy (their ratio to the clean log's errors is
+    # measured over many draws in bench_identification.py)
+    assert with_f.mass_pct <= 0.1 and with_f.com_mm <= 0.05
     # the noise model scales with the rigid bodies' torque, not the friction's: the wrist's
     # samples keep their weight (with |tau'| as the scale the inertia error was 9x the clean one)
     assert with_f.inertia_com_pct <= 2 * base.inertia_com_pct + 0.05
@@ -343,16 +342,19 @@ def test_cli_noise_friction_and_validate(tmp_path, ur5e, trajectory, capsys):
 
 
 def test_the_noise_scale_leaves_out_the_estimated_friction(tmp_path, ur5e, trajectory):
-    """With friction estimated, sigma scales with the rigid bodies' torque: |tau' - friction|."""
+    """With an estimate, sigma scales with the fitted rigid bodies' torque, tau' less the
+    residual and the friction: at the true parameters, the noise-free |tau| of arm and payload
+    (the measured torque would favour the samples whose noise lowers it)."""
     from excite.estimation.from_logs import LogRows
 
     friction = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
     log = read_log(_log(tmp_path, ur5e, trajectory, "s.csv", 125.0, 3, friction=friction))
-    rows = LogRows(ur5e, log, np.zeros_like(log.tau), "viscous+coulomb")
+    load = log.tau - inverse_dynamics(ur5e, log.q, log.dq, log.ddq)
+    rows = LogRows(ur5e, log, load, "viscous+coulomb")
     x = np.concatenate([BOX.to_phi(), friction.viscous, friction.coulomb])
     every = slice(0, len(log.t))
     np.testing.assert_allclose(rows.torque_scale(every), np.abs(log.tau))
-    rigid = np.abs(log.tau - friction.torque(log.dq))
+    rigid = np.abs(inverse_dynamics(ur5e.with_payload(BOX), log.q, log.dq, log.ddq))
     np.testing.assert_allclose(rows.torque_scale(every, x), rigid, rtol=1e-9, atol=1e-9)
-    plain = LogRows(ur5e, log, np.zeros_like(log.tau))  # no friction estimated: x is ignored
-    np.testing.assert_allclose(plain.torque_scale(every, BOX.to_phi()), np.abs(log.tau))
+    plain = LogRows(ur5e, log, load)  # no friction estimated: the same rigid torque
+    np.testing.assert_allclose(plain.torque_scale(every, BOX.to_phi()), rigid, rtol=1e-9, atol=1e-9)

@@ -137,11 +137,13 @@ class LogRows:
     baseline: JointLog | None = None
 
     def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
+        """|tau'| of the run, or given an estimate x the fitted rigid-body torque there, tau' less
+        the residual and the friction, tau' - tau_L + Y_L phi: weights from the measured torque
+        favour the samples whose noise lowers |tau'| (2000 samples: the mass ~1.6 std low)."""
         tau = self.log.tau[samples]
-        if x is not None and self.friction != "none":  # the rigid bodies' torque
-            terms = self._friction_terms(self.log.dq[samples])
-            coefficients = x[10:].reshape(len(terms), -1)  # (terms, n), the columns' order
-            tau = tau - sum(t * c for t, c in zip(terms, coefficients, strict=True))
+        if x is not None:
+            fitted = (self.regressor(samples)[:, :10] @ x[:10]).reshape(tau.shape)
+            tau = tau - self.tau[samples] + fitted
         if self.baseline is None:
             return np.abs(tau)
         return np.hypot(tau, self.baseline.tau[samples])

@@ -298,13 +298,12 @@ def estimate_noise_aware(
     mean = mean_scale(rows)  # one pass over |tau|, shared by the weighted systems at this x
     if not weighted:
         model = None
-    elif noise is not None:
+    elif noise is not None:  # weights from the torque of a first estimate (and friction out)
         model = noise
-        if rows.columns > 10:  # friction: its torque is not noise
-            est = solve(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box,
-                        uncertainty=False)  # fmt: skip
-            x = np.concatenate([est.phi, est.extra])
-            mean = mean_scale(rows, x=x)
+        est = solve(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box,
+                    uncertainty=False)  # fmt: skip
+        x = np.concatenate([est.phi, est.extra])
+        mean = mean_scale(rows, x=x)
     else:
         model = None
         tried = []  # (-log likelihood, noise model, x, mean) of the iterates
@@ -313,8 +312,7 @@ def estimate_noise_aware(
             system = weighted_system(rows, model, mean=mean, x=x)
             est = solve(system, method, ellipsoid, com_box, uncertainty=False)
             x = np.concatenate([est.phi, est.extra])
-            if est.extra.size:
-                mean = mean_scale(rows, x=x)
+            mean = mean_scale(rows, x=x)
             cost = [0.0]  # -log likelihood of (x, model), from the re-fit's residual pass
             refit = TorqueNoise.fit_blocks(_scored_pairs(rows, x, model, mean, cost), mean, model)
             if model is not None:
