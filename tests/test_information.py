@@ -139,6 +139,13 @@ def test_a_prior_from_a_damaged_or_foreign_file_is_one_line(tmp_path, ur5e):
         prior_information(bad, 100)
     with pytest.raises(InvalidValueError, match="estimate file not found"):
         prior_information(tmp_path / "missing.json", 100)
+    info = {"covariance": np.eye(10).tolist(), "samples": 10, "residual_rms": 1.0}
+    bad.write_text(json.dumps({"info": {**info, "robot": "puma560"}}))
+    with pytest.raises(InvalidValueError, match="does not say which robot made it"):
+        prior_information(bad, 100, ur5e)  # a robot named but no hash: not taken on trust
+    bad.write_text(json.dumps({"info": {**info, "samples": 10.5}}))
+    with pytest.raises(InvalidValueError, match="samples must be a positive count"):
+        prior_information(bad, 100)
 
 
 @pytest.mark.slow

@@ -48,7 +48,12 @@ def prior_information(
     --json``). robot: when given, the estimate must have been made with it.
     """
     info = _info(estimate)
-    if robot is not None and info.get("robot_hash") not in (None, "", robot.content_hash):
+    if robot is not None and not info.get("robot_hash"):
+        raise InvalidValueError(
+            "the estimate does not say which robot made it (no robot_hash in its info): give "
+            "the JSON that excite estimate --json wrote"
+        )
+    if robot is not None and info["robot_hash"] != robot.content_hash:
         raise RobotMismatchError(
             f"the estimate was made with robot {info.get('robot')!r} (hash "
             f"{info.get('robot_hash')}), not {robot.name!r} (hash {robot.content_hash})"
@@ -70,6 +75,10 @@ def prior_information(
         raise InvalidValueError(f"the estimate's info has no {err}") from None
     except (TypeError, ValueError):
         raise InvalidValueError("the estimate's samples and residual_rms must be numbers") from None
+    if count != info["samples"] or count < 1:
+        raise InvalidValueError(
+            f"the estimate's samples must be a positive count, got {info['samples']!r}"
+        )
     if covariance.shape != (10, 10) or not np.all(np.isfinite(covariance)):
         raise InvalidValueError(
             f"the estimate's covariance must be finite (10, 10), got {covariance.shape}"
