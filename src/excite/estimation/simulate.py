@@ -73,7 +73,9 @@ def simulate_torques(
     noise: NoiseModel | None = None,
     rng: np.random.Generator | int | None = None,
 ) -> TorqueMeasurement:
-    """Torques of ``model`` carrying ``payload`` (in the last joint frame) at states (N, n)."""
+    """Torques of ``model`` carrying ``payload`` (in the last joint frame) at states (N, n).
+    noise: the measurement noise; None is the paper's, 1 % of |tau'| (``NoiseModel("none")``:
+    none)."""
     noise = noise or NoiseModel()
     gen = as_rng(rng)
     links = inverse_dynamics(model, q, dq, ddq)
@@ -134,8 +136,9 @@ def simulate_log(
 ) -> Path:
     """Write the log (CSV, see ``logs``) a controller would record running ``trajectory`` for
     ``periods`` periods at ``rate_hz`` with ``payload`` (in the payload frame) on ``model``:
-    t, q, dq, ddq and the measured torques tau' (noise, then friction); the robot, its hash and
-    the payload frame go in its comment lines."""
+    t, q, dq, ddq and the measured torques tau' (noise, then friction; noise None is the paper's,
+    1 % of |tau'|: ``NoiseModel("none")`` for none); the robot, its hash and the payload frame
+    go in its comment lines."""
     if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
         raise InvalidValueError(f"periods must be a positive integer, got {periods!r}")
     if not np.isfinite(rate_hz) or not 0 < rate_hz <= 10_000:
