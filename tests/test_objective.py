@@ -271,10 +271,13 @@ def test_objective_input_validation():
     obj = ExcitationObjective(model, np.zeros(6))
     assert obj.n_variables == 2 * K
     assert ExcitationObjective(model, np.zeros(6), per_joint=True).n_variables == 2 * K * 6
-    with pytest.raises(ShapeError, match=r"x must be finite with shape \(6,\)"):
+    with pytest.raises(ShapeError, match=r"x must have shape \(6,\)"):
         obj.value(np.zeros(7))
-    with pytest.raises(ShapeError, match="x must be finite"):
+    with pytest.raises(InvalidValueError, match=r"x must be finite, got NaN or inf at \[1\]"):
         obj.value_and_grad(np.array([0.1, np.nan, 0, 0, 0, 0]))
+    for bad in (np.zeros(10), -np.ones(10), np.full(10, np.inf)):
+        with pytest.raises(InvalidValueError, match="column_scale must be finite and > 0"):
+            ExcitationObjective(model, np.zeros(6), column_scale=bad)
 
 
 # --------------------------------------------------------------------------------------------

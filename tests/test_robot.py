@@ -153,6 +153,7 @@ def test_locked_joints_are_held_where_they_can_be(tmp_path):
     with pytest.raises(URDFError, match="locked joint 'j1' must be at a finite position"):
         load_urdf(path, lock_joints={"j1": float("nan"), "j_finger": 0.0})
     assert load_urdf(path, tip_link="l1", lock_joints={"j2": 40.0, "j_finger": 0.0}).n_joints == 1
+    assert load_urdf(path, lock_joints="j_finger").joint_names == ("j1", "j2")  # one name
 
 
 def test_an_arm_with_every_joint_locked_says_so(tmp_path):

@@ -148,6 +148,13 @@ class ExcitationObjective:
         self.column_scale = None if column_scale is None else np.asarray(column_scale, dtype=float)
         if self.column_scale is not None and self.column_scale.shape != (10,):
             raise ShapeError(f"column_scale must have shape (10,), got {self.column_scale.shape}")
+        if self.column_scale is not None and not (
+            np.all(np.isfinite(self.column_scale)) and np.all(self.column_scale > 0)
+        ):
+            raise InvalidValueError(
+                f"column_scale must be finite and > 0 (one weight per column), got "
+                f"{self.column_scale.tolist()}"
+            )
         self.prior: Array | None = None
         ensure_warm("excite.excitation.objective", _kernels.objective_kernel)
         self._kernel_args = kernel_arrays(model)
@@ -220,8 +227,12 @@ class ExcitationObjective:
         # A fresh, writable, C-ordered copy: the kernels then see one array type (a read-only
         # view from SLSQP would compile a second specialisation, with other rounding).
         xv = np.array(x, dtype=float, order="C")
-        if xv.shape != (self.n_variables,) or not np.isfinite(xv.sum()):
-            raise ShapeError(f"x must be finite with shape ({self.n_variables},), got {xv.shape}")
+        if xv.shape != (self.n_variables,):
+            raise ShapeError(f"x must have shape ({self.n_variables},), got {xv.shape}")
+        if not np.isfinite(xv.sum()):
+            raise InvalidValueError(
+                f"x must be finite, got NaN or inf at {np.flatnonzero(~np.isfinite(xv)).tolist()}"
+            )
         return xv
 
     def _evaluate(self, x: Array, keep_state: bool = False) -> _Forward:

@@ -486,6 +486,8 @@ def load_urdf(
     """
     path = Path(path)
     robot, collisions = _parse(path)
+    if isinstance(lock_joints, str):  # one name, not its characters
+        lock_joints = [lock_joints]
     locked = (
         dict(lock_joints) if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints, 0.0)
     )
