@@ -934,7 +934,9 @@ def test_payload_error_without_a_positive_mass_and_bad_shapes():
     negative = -true
     err = payload_error(negative, true)
     assert err.paper == pytest.approx(2.0)  # ||-phi - phi|| / ||phi||
-    assert np.isnan(err.mass_pct) and np.isnan(err.com_mm) and np.isnan(err.inertia_com_pct)
+    assert err.mass_pct == pytest.approx(200.0)  # -2 kg against 2 kg
+    assert np.isinf(err.com_mm) and np.isinf(err.inertia_com_pct)  # no COM to compare
+    assert payload_error(np.zeros(10), true).mass_pct == pytest.approx(100.0)
     with pytest.raises(ShapeError, match=r"phi_hat must have shape \(10,\)"):
         payload_error(true[:9], true)
     with pytest.raises(InvalidValueError, match="phi_true contains NaN"):

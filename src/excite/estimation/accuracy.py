@@ -20,8 +20,9 @@ from excite.rigid_body.inertia import InertialParameters
 class PayloadError:
     """Errors of an estimate: ``paper`` ||phi_hat - phi|| / ||phi|| (fraction), ``mass_pct``
     |m_hat - m| / m (%), ``com_mm`` |c_hat - c| (mm), ``inertia_com_pct`` the Frobenius norm of
-    the error of the inertia about the COM relative to the true one's (%); nan where the
-    estimate has no positive mass."""
+    the error of the inertia about the COM relative to the true one's (%); where the estimate
+    has no positive mass it has no COM: those two are inf (a median then counts it as the worst,
+    which a nan would make nan)."""
 
     paper: float
     mass_pct: float
@@ -44,7 +45,8 @@ def payload_error(phi_hat: ArrayLike, phi_true: ArrayLike) -> PayloadError:
     true = InertialParameters.from_phi(as_float_array(phi_true, "phi_true", (10,)), check=False)
     paper = relative_error(hat, true.to_phi())
     if hat[9] <= 0:
-        return PayloadError(paper, float("nan"), float("nan"), float("nan"))
+        mass_pct = 100.0 * abs(float(hat[9]) - true.mass) / true.mass
+        return PayloadError(paper, mass_pct, float("inf"), float("inf"))
     est = InertialParameters.from_phi(hat, check=False)
     return PayloadError(
         paper=paper,
