@@ -316,6 +316,17 @@ def test_a_missing_mesh_warns_and_leaves_that_link_without_a_body(tmp_path: Path
     ):
         model = load_urdf(path, lock_joints=["grip"])
     assert model.collision is not None and model.collision.names == ("l2",)
+    # the robot remembers it (model and data-set files carry it), and the safety line says so
+    from excite.console import safety_line
+    from excite.robot.model import RobotModel
+    from excite.trajectory import Limits
+
+    again = RobotModel.from_dict(model.to_dict())
+    assert again.source["bodies_not_read"] == ["l1"]
+    safety = Limits().safety(again)
+    assert safety["bodies_not_checked"] == ["l1"]
+    assert "NOT for 1 bodies without a collision body" in safety_line(safety, None, 0.03)
+    assert "bodies_not_checked" not in Limits().safety(load_robot("ur5e"))  # as it was
 
 
 @pytest.mark.parametrize(

@@ -136,6 +136,12 @@ def safety_line(
         where += f", {boxes} box{'es' if boxes != 1 else ''}" if boxes else ""
         least = "" if clearance is None else f"least distance {clearance * 1e3:.1f} mm, "
         room = f"{least}clearance {required * 1e3:.0f} mm kept ({where})"
+        missing = safety.get("bodies_not_checked") or []
+        if missing:
+            room += (
+                f", but NOT for {len(missing)} bodies without a collision body (their meshes "
+                f"could not be read): {', '.join(missing)}"
+            )
     return f"safety ({safety['setting']}): {start}, {torque}, {room}"
 
 

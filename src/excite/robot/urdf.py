@@ -443,9 +443,9 @@ def _capsules(
     path: Path,
     collisions: dict[str, list[ElementTree.Element]],
     attached: dict[str, tuple[int, Array]],
-) -> list[Capsule]:
-    """A capsule for every ``<collision>`` of the merged links, on their bodies' frames (one
-    warning for the meshes that cannot be read)."""
+) -> tuple[list[Capsule], list[str]]:
+    """A capsule for every ``<collision>`` of the merged links, on their bodies' frames, and the
+    bodies whose meshes cannot be read (one warning names them)."""
     capsules, unread = [], []
     for link, (frame, pose) in attached.items():
         elements = collisions.get(link, [])
@@ -453,16 +453,17 @@ def _capsules(
             name = link if len(elements) == 1 else f"{link}[{k}]"
             capsule = _element_capsule(path, element, name, frame, pose)
             if isinstance(capsule, str):
-                unread.append(f"{name}: {capsule}")
+                unread.append((name, capsule))
             else:
                 capsules.append(capsule)
     if unread:
         warnings.warn(
             f"URDF {path.name}: {len(unread)} collision mesh(es) could not be read, so these "
-            f"links have no collision body and are not checked: {'; '.join(unread)}",
+            "links have no collision body and are not checked: "
+            + "; ".join(f"{name}: {why}" for name, why in unread),
             stacklevel=3,
         )
-    return capsules
+    return capsules, [name for name, _ in unread]
 
 
 def load_urdf(
@@ -506,7 +507,7 @@ def load_urdf(
     placements, phi, tip_pose, attached = tree.bodies(base_link, chain)
     arrays = _joint_arrays(moving)
     tip = chain[-1].child
-    capsules = _capsules(path, collisions, attached)
+    capsules, unread = _capsules(path, collisions, attached)
     if not np.allclose(tip_pose, np.eye(4), rtol=0, atol=1e-12):
         _fold_tip(placements, arrays["axes"], phi, tip_pose, tip, moving[-1])
         rot_t = tip_pose[:3, :3].T  # last-frame bodies into the tip's frame
@@ -532,6 +533,7 @@ def load_urdf(
             "tip_link": tip,
             "lock_joints": locked,
             **({} if srdf is None else {"srdf": str(Path(srdf).resolve())}),
+            **({"bodies_not_read": unread} if unread else {}),
         },
         collision=CollisionGeometry(tuple(capsules), frozenset(allowed)),
         **arrays,

@@ -133,8 +133,10 @@ class Limits:
         """The safety settings as they apply to ``model``, JSON-able: the named setting, whether
         ddq(0) = 0, the payload mass torques are checked with (None: not checked, ``note``
         says why), its radius, the clearance kept (m; None: collisions not checked), the floor's
-        height (None: no floor), the number of boxes and the payload body's size."""
+        height (None: no floor), the number of boxes, the payload body's size and the bodies left
+        unchecked (their meshes could not be read when the robot was loaded)."""
         env = self.environment
+        unread = list(model.source.get("bodies_not_read", [])) if self.collisions else []
         return {
             "setting": self.setting,
             "smooth_start": self.zero_initial_acceleration,
@@ -145,6 +147,7 @@ class Limits:
             "boxes": len(env.boxes) if self.collisions else 0,
             "payload_size_m": self.payload_size if self.collisions else None,
             "note": self.torque_note(model),
+            **({"bodies_not_checked": unread} if unread else {}),  # meshes that were not read
         }
 
     @classmethod
