@@ -454,3 +454,12 @@ def test_design_result_to_dict_is_json_with_the_results_values(robot):
     assert data["bounds"]["dq_max"] == expected_dq
     assert (None in expected_dq) == (robot == "puma560")
     assert data["spec"] == SPEC.to_dict()
+
+
+def test_a_duration_of_part_periods_warns_that_the_trajectory_stops_in_motion():
+    """eq. (9) is periodic in 2 pi / omega_f: a duration of part periods does not end at q0."""
+    spec = TrajectorySpec(omega_f=1.0)
+    assert spec.periods == pytest.approx(4.0 / (2 * np.pi)) and not spec.whole_periods
+    assert TrajectorySpec().whole_periods and TrajectorySpec(duration=8.0).whole_periods
+    with pytest.warns(UserWarning, match="spans 0.6366 periods of omega_f: the trajectory"):
+        design(ur5e(), np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0]), spec=spec, starts=1, rng=0)

@@ -211,6 +211,13 @@ def design(
     t_start = time.perf_counter()
     settings = SolverSettings.with_options(solver, **options)
     require_identifiable(model)
+    if spec is not None and not spec.whole_periods:
+        warnings.warn(
+            f"the duration {spec.duration:g} s spans {spec.periods:.4g} periods of omega_f: the "
+            "trajectory does not end back at q0 at rest (it stops in motion); make duration a "
+            "whole number of periods 2 pi / omega_f",
+            stacklevel=3,  # the caller of design, past its one-BLAS-thread wrapper
+        )
     limits = limits or Limits()
     problem = build_problem(
         model, q0, spec, limits, settings.per_joint, settings.criterion, settings.column_scale

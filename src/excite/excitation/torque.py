@@ -88,8 +88,7 @@ class TorqueLimit(PathConstraint):
         if self.limited.size == 0:
             return 1.0
         spec = grid.spec
-        periods = spec.duration * spec.omega_f / (2 * np.pi)
-        if exact or grid.oversample == 1 or abs(periods - round(periods)) > 1e-9:
+        if exact or grid.oversample == 1 or not spec.whole_periods:
             return float(np.min(self.values(*grid.states(x, q0))))
         tau = _kernels.arm_torques_kernel(
             *self._args, self.payloads, *grid.samples.joint_states(x, q0)

@@ -44,6 +44,16 @@ class TrajectorySpec:
         object.__setattr__(self, "duration", float(self.duration))
 
     @property
+    def periods(self) -> float:
+        """How many periods 2 pi / omega_f the duration spans (Table I: one)."""
+        return self.duration * self.omega_f / (2 * np.pi)
+
+    @property
+    def whole_periods(self) -> bool:
+        """Whether the trajectory is back at q0, at rest, at t = duration (eq. 9 is periodic)."""
+        return abs(self.periods - round(self.periods)) <= 1e-9 and round(self.periods) >= 1
+
+    @property
     def times(self) -> Array:
         """Sample times t_j = j * duration / N, shape (N,), s."""
         return np.arange(self.n_samples, dtype=float) * (self.duration / self.n_samples)
