@@ -430,3 +430,19 @@ def test_a_start_just_past_a_limit_is_shown_with_the_digits_that_show_it():
         r"q0\[2\] = (\S+) is outside joint 'joint3' limits \[\S+, (\S+)\]", str(err.value)
     )
     assert shown and float(shown[1]) > float(shown[2]), str(err.value)
+
+
+def test_write_log_takes_lists_and_refuses_what_read_log_would(tmp_path):
+    from excite.estimation import read_log, write_log
+    from excite.exceptions import InvalidValueError, ShapeError
+
+    t = [0.01 * k for k in range(30)]
+    log = read_log(write_log(tmp_path / "a.csv", t, [[0.1, 0.2]] * 30, [[1.0, 2.0]] * 30))
+    assert log.q.shape == (30, 2) and log.info["differentiated"] == "constant"
+    with pytest.raises(ShapeError, match="q must have shape"):
+        write_log(tmp_path / "b.csv", t, [[0.1, 0.2]] * 29, [[1.0, 2.0]] * 30)
+    with pytest.raises(InvalidValueError, match="tau contains NaN"):
+        write_log(tmp_path / "b.csv", t, [[0.1, 0.2]] * 30, [[1.0, np.nan]] * 30)
+    with pytest.raises(InvalidValueError, match="both dq and ddq"):
+        write_log(tmp_path / "b.csv", t, [[0.1, 0.2]] * 30, [[1.0, 2.0]] * 30, dq=[[0, 0]] * 30)
+    assert not (tmp_path / "b.csv").exists()

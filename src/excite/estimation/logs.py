@@ -22,8 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from excite._files import atomic_output
+from excite._validation import as_float_array
 from excite.estimation.signals import differentiate
-from excite.exceptions import LogError
+from excite.exceptions import InvalidValueError, LogError
 
 Array = NDArray[np.float64]
 MIN_SAMPLES = 20
@@ -211,8 +212,16 @@ def write_log(
     info: dict[str, str] | None = None,
 ) -> Path:
     """Write a log in the format :func:`read_log` reads (atomically), with ``info`` as
-    ``# key: value`` lines before the header."""
+    ``# key: value`` lines before the header: t (T,), s; q, tau and optionally dq, ddq (T, n)
+    (array-likes; finite)."""
+    if (dq is None) != (ddq is None):
+        raise InvalidValueError("give both dq and ddq, or neither")
+    t = as_float_array(t, "t", (None,))
+    q = as_float_array(q, "q", (len(t), None))
     n = q.shape[1]
+    tau = as_float_array(tau, "tau", (len(t), n))
+    if dq is not None and ddq is not None:
+        dq, ddq = as_float_array(dq, "dq", (len(t), n)), as_float_array(ddq, "ddq", (len(t), n))
     cols = [t[:, None], q] + ([dq, ddq] if dq is not None and ddq is not None else []) + [tau]
     header = ["t", *(f"q{i + 1}" for i in range(n))]
     if dq is not None and ddq is not None:
