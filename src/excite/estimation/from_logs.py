@@ -136,13 +136,16 @@ class LogRows:
     friction: Friction = "none"
     baseline: JointLog | None = None
 
-    def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
+    def torque_scale(
+        self, samples: slice, x: Array | None = None, regressor: Array | None = None
+    ) -> Array:
         """|tau'| of the run, or given an estimate x the fitted rigid-body torque there, tau' less
         the residual and the friction, tau' - tau_L + Y_L phi: weights from the measured torque
         favour the samples whose noise lowers |tau'| (2000 samples: the mass ~1.6 std low)."""
         tau = self.log.tau[samples]
         if x is not None:
-            fitted = (self.regressor(samples)[:, :10] @ x[:10]).reshape(tau.shape)
+            rows = self.regressor(samples) if regressor is None else regressor
+            fitted = (rows[:, :10] @ x[:10]).reshape(tau.shape)
             tau = tau - self.tau[samples] + fitted
         if self.baseline is None:
             return np.abs(tau)

@@ -154,8 +154,8 @@ def _scored_pairs(
     """(tau_L - Y x, torque scale) block by block, for a re-fit of the noise model; on the way,
     adds to ``cost`` -log of the Gaussian likelihood of x under ``noise`` (if given), up to a
     constant: the sum of log sigma + residual^2 / (2 sigma^2) over all rows."""
-    for samples, res in _residual_blocks(rows, x, None, BLOCK):
-        scale = rows.torque_scale(samples, x)
+    for samples, res, y in _residual_blocks(rows, x, None, BLOCK):
+        scale = rows.torque_scale(samples, x, y)
         if noise is not None:
             sigma = noise.sigma(scale, mean)
             cost[0] += float(np.sum(np.log(sigma) + 0.5 * (res / sigma) ** 2))
@@ -180,9 +180,12 @@ class RegressorRows(Protocol):
     def columns(self) -> int:
         """p: the unknowns per row, phi's 10 first."""
 
-    def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
+    def torque_scale(
+        self, samples: slice, x: Array | None = None, regressor: Array | None = None
+    ) -> Array:
         """(len, n) torque scale s of the noise model at these samples, N m; x: an estimate
-        (p,) whose friction terms (the columns after phi's 10) are taken out, if any."""
+        (p,) at which the scale is the fitted torque, if the rows know it; regressor: these
+        samples' rows, if the caller has them (else they are made again)."""
         ...
 
     def regressor(self, samples: slice) -> Array:
@@ -202,7 +205,9 @@ class ArrayRows:
     def columns(self) -> int:
         return int(self.y.shape[1])
 
-    def torque_scale(self, samples: slice, x: Array | None = None) -> Array:
+    def torque_scale(
+        self, samples: slice, x: Array | None = None, regressor: Array | None = None
+    ) -> Array:
         return self.scale[samples]
 
     def regressor(self, samples: slice) -> Array:
@@ -224,15 +229,17 @@ def mean_scale(rows: RegressorRows, block: int = BLOCK, x: Array | None = None) 
 
 def _residual_blocks(
     rows: RegressorRows, x: Array, noise: TorqueNoise | None, block: int
-) -> Iterator[tuple[slice, Array]]:
-    """(samples, tau_L - Y x) block by block, divided by the noise model's sigma if given."""
+) -> Iterator[tuple[slice, Array, Array]]:
+    """(samples, tau_L - Y x, Y) block by block, the residual divided by the noise model's
+    sigma if given."""
     n = rows.tau.shape[1]
     mean = None if noise is None else mean_scale(rows, block, x)
     for samples in _slices(rows, block):
-        res = rows.tau[samples] - (rows.regressor(samples) @ x).reshape(-1, n)
+        y = rows.regressor(samples)
+        res = rows.tau[samples] - (y @ x).reshape(-1, n)
         if noise is not None:
-            res = res / noise.sigma(rows.torque_scale(samples, x), mean)
-        yield samples, res
+            res = res / noise.sigma(rows.torque_scale(samples, x, y), mean)
+        yield samples, res, y
 
 
 def residuals(
@@ -240,14 +247,14 @@ def residuals(
 ) -> Array:
     """tau_L - Y x, (T, n); whitened (divided by sigma) when ``noise`` is given."""
     out = np.empty_like(rows.tau)
-    for samples, res in _residual_blocks(rows, x, noise, block):
+    for samples, res, _ in _residual_blocks(rows, x, noise, block):
         out[samples] = res
     return out
 
 
 def residual_rms(rows: RegressorRows, x: Array, block: int = BLOCK) -> float:
     """RMS of tau_L - Y x over all rows, N m, summed block by block."""
-    total = sum(float(np.sum(res**2)) for _, res in _residual_blocks(rows, x, None, block))
+    total = sum(float(np.sum(res**2)) for _, res, _ in _residual_blocks(rows, x, None, block))
     return float(np.sqrt(total / rows.tau.size))
 
 
@@ -260,7 +267,7 @@ def weighted_system(
 ) -> LeastSquares:
     """The reduced problem of the rows whitened by the noise model's sigma (None: unweighted),
     one block of rows at a time; mean: the rows' :func:`mean_scale`, if known; x: the estimate
-    whose friction is taken out of the torque scale (see ``RegressorRows.torque_scale``)."""
+    at which the torque scale is taken (see ``RegressorRows.torque_scale``)."""
     if noise is not None and mean is None:
         mean = mean_scale(rows, block, x)
 
@@ -270,7 +277,7 @@ def weighted_system(
             if noise is None:
                 yield y, rows.tau[samples].ravel()
             else:
-                inv = (1.0 / noise.sigma(rows.torque_scale(samples, x), mean)).ravel()
+                inv = (1.0 / noise.sigma(rows.torque_scale(samples, x, y), mean)).ravel()
                 yield y * inv[:, None], rows.tau[samples].ravel() * inv
 
     return LeastSquares.from_blocks(whitened())
@@ -294,7 +301,7 @@ def estimate_noise_aware(
     Returns the estimate (residual_rms unweighted, N m) and the noise model used.
     """
     check_method(method, ellipsoid, com_box)
-    x: Array | None = None  # the estimate whose friction the torque scale leaves out
+    x: Array | None = None  # the estimate at which the torque scale is the fitted torque
     mean = mean_scale(rows)  # one pass over |tau|, shared by the weighted systems at this x
     if not weighted:
         model = None
