@@ -284,7 +284,8 @@ def failure_reason(problem: ExcitationProblem) -> str:
     leave there."""
     q0 = problem.q0
     for constraint in problem.path.constraints:
-        if constraint.rest_margin(q0) >= REST_ROOM:
+        margin = constraint.rest_margin(q0)
+        if margin >= REST_ROOM:
             continue
         if isinstance(constraint, TorqueLimit):
             ratio, joint, mass = constraint.worst_at_rest(q0)
@@ -296,7 +297,7 @@ def failure_reason(problem: ExcitationProblem) -> str:
             )
         return (
             f"at rest in q0 the {constraint.name} constraint is nearly used up (margin "
-            f"{constraint.rest_margin(q0):.2g}): no room to move; start elsewhere"
+            f"{margin:.2g}): no room to move; start elsewhere"
         )
     return "no start gave a full-rank Y_L: the limits at this q0 leave too little motion"
 
