@@ -249,6 +249,24 @@ def test_refine_improves_and_stays_feasible(start):
     assert (f_again, steps_again) == (f, steps)
 
 
+def test_refine_improves_a_negative_criterion(problems):
+    """A -log det criterion is negative: refine minimises it all the same (it had divided f by
+    f0, which turned the minimisation into a maximisation and left every plan unrefined)."""
+    from excite.excitation.solver import SolverSettings, _solve_from
+
+    problem = problems["shared"].with_criterion("logdet")
+    start = problem.random_start(np.random.default_rng(3))
+    x, f0 = start.vector, problem.objective.value(start.vector)
+    assert f0 < 0
+    best, f, steps = refine(problem, x, f0, deadline=1000.0, clock=FakeClock(1e-6))
+    # without a deadline: the design solver's local optimum from the same start
+    assert steps >= 1 and f == pytest.approx(
+        _solve_from(problem, start, SolverSettings())[0], rel=1e-4
+    )
+    assert f == pytest.approx(problem.objective.value(best), rel=1e-12)
+    assert problem.violation(problem.feasible.amplitudes(best)) <= 1e-12
+
+
 @pytest.mark.parametrize("budget", [1e-4, 1e-3, 3e-3])
 def test_refine_is_never_worse_and_keeps_its_deadline(start, budget):
     problem, x, f0 = start

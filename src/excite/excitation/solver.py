@@ -322,6 +322,7 @@ def refine(
     if not np.isfinite(f0):
         return x, f0, 0
     best_f, best_x, improved = f0, x, 0
+    scale = max(abs(f0), 1.0)  # positive: a -log det criterion's f is negative
     cost = [0.0]  # slowest evaluation so far, s
 
     def timed(fn: Callable[[Array], Any]) -> Callable[[Array], Any]:
@@ -338,7 +339,7 @@ def refine(
     @timed
     def fun(z: Array) -> tuple[float, Array]:
         f, g = problem.fun(z)
-        return f / f0, g / f0
+        return f / scale, g / scale
 
     def callback(zk: Array) -> None:
         nonlocal best_f, best_x, improved
