@@ -912,6 +912,44 @@ def test_evaluate_on_dataset_with_a_budget_is_never_worse(planners, data_path):
         evaluate_on_dataset(planner, data_path, from_index=N_DATA)
 
 
+def test_relative_f_is_a_ratio_above_one_when_worse_for_every_criterion():
+    from excite.excitation.objective import relative_f
+
+    assert relative_f(3.0, 2.0, "paper") == pytest.approx(1.5)
+    assert relative_f(2.0, 2.0, "cond") == 1.0
+    # -log det criteria are negative: the inverse D-efficiency, information per parameter
+    worse = -140.0 + 10 * np.log(1.25)
+    for criterion in ("logdet", "noise", "friction"):
+        assert relative_f(worse, -140.0, criterion) == pytest.approx(1.25)
+        assert relative_f(-141.0, -140.0, criterion) < 1.0  # better than the reference
+    np.testing.assert_allclose(relative_f([-140.0, worse], -140.0, "friction"), [1.0, 1.25])
+    with pytest.raises(InvalidValueError, match="unknown criterion 'det'"):
+        relative_f(1.0, 1.0, "det")
+
+
+@pytest.mark.slow
+def test_regressions_and_evaluation_on_a_negative_criterion(ur5e, tmp_path):
+    """A data set under criterion 'friction' (f = -log det < 0): smoothing the targets had
+    compared f with 1.005 f_best, which no design meets when f < 0 (train crashed), and
+    evaluate's ratio f / f* was below 1 for a worse plan."""
+    path = tmp_path / "friction.sqlite"
+    solver = SolverSettings(starts=1, per_joint=True, criterion="friction")
+    generate(ur5e, 8, path, 0, solver=solver, region=PAPER_REGION, workers=1, limits=LIMITS).close()
+    for kind in ("poly", "gp"):
+        train(path, kind=kind, out=tmp_path / f"{kind}.excite")
+        planner = Planner.load(tmp_path / f"{kind}.excite")
+        assert np.all(np.isfinite(evaluate_on_dataset(planner, path).ratio))
+    train(path, kind="knn", out=tmp_path / "knn.excite")
+    library = Planner.load(tmp_path / "knn.excite")
+    result = evaluate_on_dataset(library, path)
+    assert np.all(result.ratio > 0.9) and np.all(result.ratio < 1.5)
+    with DatasetStore.open(path) as store:
+        rows = store.arrays()
+    same = library.with_limits(dataclasses.replace(library.limits, collisions=False))
+    f = np.array([same.plan(q0).f for q0 in rows["q0"]])
+    np.testing.assert_allclose(result.ratio, np.exp((f - rows["f"]) / 10), rtol=1e-12)
+
+
 def test_evaluate_on_a_data_set_of_another_robot_is_refused(planners, puma560, tmp_path):
     path = tmp_path / "puma560.sqlite"
     generate(puma560, 3, path, 0, solver=SolverSettings(starts=1), workers=1).close()

@@ -323,8 +323,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     planner = Planner.load(args.model, robot_of(args, "the model file"))
     s = evaluate_on_dataset(planner, args.data, args.from_index, args.budget_ms).summary()
     print(f"{planner.metadata.kind} model on {s['n']} test designs of {args.data}:")
+    criterion = planner.metadata.dataset.solver.criterion
+    what = (
+        "f(planned)/f(optimal)"
+        if criterion in ("paper", "cond")
+        else f"information optimal/planned per parameter, exp((f - f*) / 10), criterion {criterion!r}"
+    )
     print(
-        f"  f(planned)/f(optimal): median {s['ratio_median']:.4f}, p90 {s['ratio_p90']:.4f}, "
+        f"  {what}: median {s['ratio_median']:.4f}, p90 {s['ratio_p90']:.4f}, "
         f"max {s['ratio_max']:.4f}"
     )
     print(f"  feasible: {s['feasible']}/{s['n']} ({100 * s['feasible'] / s['n']:.1f}%)")

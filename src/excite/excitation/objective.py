@@ -30,6 +30,8 @@ Array = NDArray[np.float64]
 Criterion = Literal["paper", "cond", "logdet", "noise", "friction"]
 CRITERIA: tuple[str, ...] = ("paper", "cond", "logdet", "noise", "friction")
 WEIGHTED = ("noise", "friction")  # the criteria of the noise-weighted Y_L
+LOG_DET = ("logdet", *WEIGHTED)  # f = -log det: negative, compared by differences
+PARAMETERS = 10  # phi's: a -log det criterion's information is per parameter
 # 'noise' is this function of the singular values of the noise-weighted, column-scaled Y_L
 # (excite.excitation.weighting): D-optimality of the weighted estimator's information (eq. 8 and
 # A-optimality of the same matrix predicted no smaller errors; bench/bench_identification.py
@@ -52,6 +54,19 @@ class ObjectiveReport:
     sigma_min: float
     sigma_max: float
     status: str
+
+
+def relative_f(f: ArrayLike, reference: ArrayLike, criterion: str) -> Array:
+    """How much worse criterion values f are than ``reference`` (broadcast), as a ratio that is 1
+    when equal and above 1 when worse: f / reference for 'paper' and 'cond' (positive), and for
+    the -log det criteria exp((f - reference) / 10), the inverse D-efficiency (the reference's
+    information per parameter over f's; standard deviations grow by about its square root)."""
+    if criterion not in CRITERIA:
+        raise InvalidValueError(f"unknown criterion {criterion!r}; use one of {CRITERIA}")
+    f, reference = np.asarray(f, dtype=float), np.asarray(reference, dtype=float)
+    if criterion in LOG_DET:
+        return np.exp((f - reference) / PARAMETERS)
+    return f / reference
 
 
 _FUNCTIONS = ("paper", "cond", "logdet")  # the criterion functions' codes in the kernels

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from excite.dataset.store import DatasetStore
 from excite.exceptions import InvalidValueError, RobotMismatchError
+from excite.excitation.objective import relative_f
 from excite.learning.planner import Planner
 from excite.robot.model import robot_mismatch
 from excite.trajectory.constraints import is_feasible
@@ -21,7 +22,9 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class PlannerEvaluation:
-    """Per test q0: f(planned) / f(optimal) ``ratio``, wall-clock ``latency_s`` of ``plan``,
+    """Per test q0: how much worse f(planned) is than f(optimal), ``ratio`` (f / f* for the
+    paper's criterion; for a -log det criterion the inverse D-efficiency, see
+    :func:`~excite.excitation.objective.relative_f`), wall-clock ``latency_s`` of ``plan``,
     whether the trajectory is ``feasible`` ((14)-(18) and the planner's dense check, torques
     evaluated at every point of the 20x grid) and its ``torque_ratio`` there (NaN: not checked),
     each (T,)."""
@@ -67,7 +70,7 @@ def evaluate_planner(
         check = planner.problem(q).check(traj.amplitudes.vector, exact=True)
         feasible.append(is_feasible(traj, planner.feasible.bounds(q)) and check.ok)
         torque.append(np.nan if check.torque_ratio is None else check.torque_ratio)
-        ratios.append(traj.f / fo)
+        ratios.append(float(relative_f(traj.f, fo, traj.criterion)))
     return PlannerEvaluation(
         np.array(ratios), np.array(latency), np.array(feasible, dtype=bool), np.array(torque)
     )

@@ -17,7 +17,7 @@ from excite._files import refuse_inputs
 from excite.dataset.settings import DatasetSettings
 from excite.dataset.store import DatasetStore
 from excite.exceptions import ExciteError, InvalidValueError, ModelFileError, RobotMismatchError
-from excite.excitation.objective import ExcitationObjective
+from excite.excitation.objective import ExcitationObjective, relative_f
 from excite.learning.metadata import ModelMetadata
 from excite.learning.modelfile import load_model_file, save_model_file
 from excite.learning.models import MODELS, AmplitudeModel
@@ -79,7 +79,8 @@ def consistent_targets(
     them from one q0 to the next; a regressor fitted to such targets averages designs from
     different families into poor ones. Here each target is replaced by the design, among its
     own and its neighbours' (post-processed for its q0 by Remark 2), that is within
-    ``tolerance`` of the best f at that q0 and closest to the mean of the neighbours' targets.
+    ``tolerance`` of the best f at that q0 (by :func:`~excite.excitation.objective.relative_f`)
+    and closest to the mean of the neighbours' targets.
     """
     x = q0[:, inputs]
     s = settings.solver
@@ -93,7 +94,8 @@ def consistent_targets(
     for i, cands in enumerate(amplitudes[n] for n in near):
         xs = feasible.project(cands, feasible.bounds(q0[i]))
         fs = objective.with_q0(q0[i]).values(xs)
-        options.append(xs[fs <= (1.0 + tolerance) * min(fs.min(), f[i])])
+        near_best = relative_f(fs, min(fs.min(), f[i]), s.criterion) <= 1.0 + tolerance
+        options.append(xs[near_best] if near_best.any() else xs[:1])  # else its own design
     targets = amplitudes.copy()
     for _ in range(rounds):
         reference = targets.copy()
