@@ -522,6 +522,47 @@ def test_train_save_load_round_trip(kind, data_path, data, model_files, planners
         )
 
 
+@pytest.mark.slow
+def test_several_data_sets_of_one_problem_make_one_library(data_path, ur5e, tmp_path, capsys):
+    """Data sets drawn in other regions or with other seeds (e.g. on several machines) train one
+    model on all their designs, whose region is their hull; another problem is refused."""
+    other = tmp_path / "other.sqlite"
+    settings = SolverSettings(starts=2)
+    generate(
+        ur5e, 4, other, 7, solver=settings, region=(0.8, 1.2), workers=1, limits=LIMITS
+    ).close()
+    path = tmp_path / "both.excite"
+    train([data_path, other], kind="knn", out=path)
+    planner = Planner.load(path)
+    assert planner.metadata.n_train == N_DATA + 4
+    assert planner.metadata.dataset_file == f"{data_path.name} + other.sqlite"
+    np.testing.assert_array_equal(planner.region, [[-np.pi / 4, 1.2]] * 6)
+    with DatasetStore.open(other) as store:
+        rows = store.arrays()
+    near = planner.estimator.candidates(rows["q0"][0][planner.inputs], 1)[0]
+    np.testing.assert_array_equal(near, rows["amplitudes"][0])  # its designs are in the library
+    assert train([data_path], kind="knn").metadata.n_train == N_DATA  # a list of one: as one
+    with pytest.raises(InvalidValueError, match="the same data set is given twice"):
+        train([data_path, data_path])
+    with pytest.raises(InvalidValueError, match="n_train applies to one data set"):
+        train([data_path, other], n_train=10)
+    per_joint = tmp_path / "per-joint.sqlite"
+    pj = SolverSettings(starts=1, per_joint=True)
+    generate(
+        ur5e, 2, per_joint, 0, solver=pj, region=PAPER_REGION, workers=1, limits=LIMITS
+    ).close()
+    with pytest.raises(
+        InvalidValueError, match=r"per-joint.sqlite poses another problem.*per_joint"
+    ):
+        train([data_path, per_joint])
+    with pytest.raises(InvalidValueError, match="no data set"):
+        train([])
+    code, out, _ = run_cli(capsys, "train", data_path, other, "--out", tmp_path / "cli.excite")
+    assert code == 0 and f"trained knn on {N_DATA + 4} designs" in out
+    code, _, err = run_cli(capsys, "train", data_path, per_joint, "--out", tmp_path / "x.excite")
+    assert code == 2 and "poses another problem" in err and "Traceback" not in err
+
+
 def test_model_file_for_another_robot_is_refused(model_files):
     with pytest.raises(RobotMismatchError, match=r"'ur5e'.*'puma560'"):
         Planner.load(model_files["poly"], robot=load_robot("puma560"))

@@ -247,9 +247,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     smooth = False if args.raw_targets else None
     robot = robot_of(args, "the data set")
-    meta = train(
-        args.data, args.model, args.out, params, args.n_train, args.candidates, robot, smooth
-    ).metadata
+    data = args.data[0] if len(args.data) == 1 else args.data
+    trained = train(
+        data, args.model, args.out, params, args.n_train, args.candidates, robot, smooth
+    )
+    meta = trained.metadata
     print(
         f"trained {args.model} on {meta.n_train} designs of {meta.dataset.robot.name} (inputs: joints "
         f"{[i + 1 for i in meta.input_joints]}) in {time.perf_counter() - start:.1f} s -> {args.out}"

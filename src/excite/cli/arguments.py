@@ -327,7 +327,12 @@ def parse_region(text: str) -> Any:
 
 
 def train_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("data", help="data-set file (.sqlite) from 'excite dataset'")
+    p.add_argument(
+        "data",
+        nargs="+",
+        help="data-set file (.sqlite) from 'excite dataset'; several of one problem (other "
+        "regions or seeds) make one model",
+    )
     p.add_argument("--model", default="knn", choices=("poly", "gp", "knn"))
     p.add_argument("--out", required=True, help="model file to write (.excite)")
     p.add_argument("--n-train", type=int, default=None, help="train on instances with index < N")

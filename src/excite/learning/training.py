@@ -5,7 +5,8 @@ from __future__ import annotations
 import hashlib
 import json
 import warnings
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from excite.robot.model import RobotModel, robot_mismatch
 from excite.trajectory.feasible_set import FeasibleSet
 
 Array = NDArray[np.float64]
+Data = str | Path | DatasetStore
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,8 +113,51 @@ def dataset_id(store: DatasetStore, rows: int) -> str:
     return hashlib.sha256(f"{text}|{rows}".encode()).hexdigest()[:16]
 
 
+def _problem_of(settings: DatasetSettings) -> dict[str, Any]:
+    """What data sets merged into one library must share: the problem each design solves (the
+    region, seed, sampler and the solver's start count may differ)."""
+    meta = settings.to_meta()
+    solver = meta["solver"]
+    return {
+        "robot_hash": meta["robot_hash"],
+        "spec": meta["spec"],
+        "limits": meta["limits"],
+        "solver.per_joint": solver["per_joint"],
+        "solver.criterion": solver["criterion"],
+        "solver.column_scale": solver["column_scale"],
+    }
+
+
+def _merged_rows(
+    data: Sequence[Data], n_train: int | None
+) -> tuple[dict[str, Array], DatasetSettings, str, str]:
+    """The solved rows of several data sets of one problem, as one: the first's settings with
+    the hull of their regions, a content id of them all and their names joined by ' + '."""
+    if n_train is not None:
+        raise InvalidValueError("n_train applies to one data set; give each data set its size")
+    parts = [_training_rows(d, None) for d in data]
+    first = parts[0][1]
+    for _, settings, _, name in parts[1:]:
+        was, now = _problem_of(first), _problem_of(settings)
+        differ = [k for k in was if was[k] != now[k]]
+        if differ:
+            raise InvalidValueError(
+                f"{name} poses another problem than {parts[0][3]} (its {', '.join(differ)} "
+                "differ): only data sets of the same robot, trajectory, limits and criterion "
+                "make one library"
+            )
+    ids = [part[2] for part in parts]
+    if len(set(ids)) < len(ids):
+        raise InvalidValueError("the same data set is given twice")
+    rows = {k: np.concatenate([part[0][k] for part in parts]) for k in parts[0][0]}
+    boxes = np.stack([part[1].box for part in parts])
+    hull = np.column_stack([boxes[:, :, 0].min(axis=0), boxes[:, :, 1].max(axis=0)])
+    merged_id = hashlib.sha256("|".join(ids).encode()).hexdigest()[:16]
+    return rows, replace(first, region=hull), merged_id, " + ".join(part[3] for part in parts)
+
+
 def _training_rows(
-    data: str | Path | DatasetStore, n_train: int | None
+    data: Data, n_train: int | None
 ) -> tuple[dict[str, Array], DatasetSettings, str, str]:
     """The solved rows (index < n_train), the data set's settings, its content id and name."""
     store = data if isinstance(data, DatasetStore) else DatasetStore.open(data)
@@ -132,7 +177,7 @@ def _training_rows(
 
 
 def train(
-    data: str | Path | DatasetStore,
+    data: Data | Sequence[Data],
     kind: str = "knn",
     out: str | Path | None = None,
     params: dict[str, Any] | None = None,
@@ -143,6 +188,11 @@ def train(
 ) -> TrainedModel:
     """Fit model ``kind`` ('poly', 'gp', 'knn') on the first ``n_train`` solved instances (by
     index; default all) of a data set (path or open store); write a model file to ``out``.
+
+    data may also be several data sets of one problem (robot, trajectory, limits, criterion
+    and amplitude layout) drawn in other regions or with other seeds, e.g. made on several
+    machines: the model is fitted on all their designs, and its training region is the hull
+    of theirs (n_train: not with several).
 
     candidates: for 'knn', how many neighbours the planner evaluates (1: plain nearest); its
     distance is the angles' (period 2 pi) unless an input joint is prismatic or ``params``
@@ -156,9 +206,16 @@ def train(
         raise InvalidValueError(f"unknown model {kind!r}; use one of {sorted(MODELS)}")
     if isinstance(candidates, bool) or not isinstance(candidates, int) or candidates < 1:
         raise InvalidValueError(f"candidates must be a positive integer, got {candidates!r}")
+    several = isinstance(data, Sequence) and not isinstance(data, str)
+    sources = list(data) if several else [data]
+    if not sources:
+        raise InvalidValueError("no data set to train on")
     if out is not None:
-        refuse_inputs(out, data.path if isinstance(data, DatasetStore) else data)
-    rows, settings, ds_id, ds_file = _training_rows(data, n_train)
+        refuse_inputs(out, *(d.path if isinstance(d, DatasetStore) else d for d in sources))
+    if len(sources) > 1:
+        rows, settings, ds_id, ds_file = _merged_rows(sources, n_train)
+    else:
+        rows, settings, ds_id, ds_file = _training_rows(sources[0], n_train)
     model = settings.robot
     if robot is not None and robot.content_hash != model.content_hash:
         raise RobotMismatchError(robot_mismatch("the data set", model, robot))
