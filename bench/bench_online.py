@@ -5,11 +5,13 @@ Q = [-pi/4, pi/4]^6): train on idx < 1600, test on the 400 with idx >= 1600; 200
 outside Q (uniform in [-2.5, 2.5]^6, joint 3 in [-3, 3], one of joints 2-6 outside Q, redrawn
 where the arm cannot rest under the data set's limits: in collision, or over its torques). For each
 model: training time; ``evaluate_planner`` on the test q0 (f(plan) / f(stored design),
-feasibility) and outside Q (feasibility); warm latency of ``predict`` (prediction + Remark 2,
+feasibility) and outside Q (f(plan) / f* of the design solver with the data set's settings,
+8 starts; feasibility); warm latency of ``predict`` (prediction + Remark 2,
 no f) and ``plan`` over 2000 calls, five passes over the test q0, with the p99 over q0 of each
 q0's median over the passes beside the p99 of all calls (a burst of stolen time on a shared
 machine moves the one, a q0 that is slow every time the other); and ``plan(q0, budget_ms=10)``,
-after every call of which a fixed numpy workload of about 5 ms runs as a control of the machine.
+after every call of which a fixed numpy workload of about 5 ms runs as a control of the machine
+(and the calls whose correction took a step are counted).
 The design solver runs on the same test q0 (8 starts). For ours, also the first
 ``plan(q0, budget_ms=10)`` after ``Planner.load()`` in a fresh process against the same call
 warm, on 8 test q0; and ours trained on the first M = 100, 200, 400, 800, 1600 designs (f / f*
@@ -74,19 +76,21 @@ class FixedWork:
 
 class Controlled:
     """A planner for ``evaluate_planner`` that records, per call, the trajectory's own clock, the
-    thread CPU time of the call and the time of the fixed workload run after it (ms)."""
+    thread CPU time of the call and the time of the fixed workload run after it (ms), and its
+    correction steps."""
 
     def __init__(self, planner: Planner) -> None:
         self.planner, self.feasible, self.work = planner, planner.feasible, FixedWork(5.0)
         self.problem = planner.problem  # evaluate_planner checks each plan with it
-        self.calls: list[tuple[float, float, float]] = []
+        self.calls: list[tuple[float, float, float, int]] = []
 
     def plan(self, q0: np.ndarray, budget_ms: float | None = None) -> Any:
         c0 = time.thread_time()
         traj = self.planner.plan(q0, budget_ms=budget_ms)
         cpu, t0 = time.thread_time() - c0, time.perf_counter()
         self.work()
-        self.calls.append((traj.elapsed_s * 1e3, cpu * 1e3, (time.perf_counter() - t0) * 1e3))
+        work_ms = (time.perf_counter() - t0) * 1e3
+        self.calls.append((traj.elapsed_s * 1e3, cpu * 1e3, work_ms, traj.refined_steps))
         return traj
 
 
@@ -173,28 +177,29 @@ def quality_vs_size(store: Path, sizes: tuple[int, ...], test: dict) -> list[dic
     return rows
 
 
-def bench_method(name: str, store: Path, split: int, test: dict, outside: np.ndarray, calls: int):
+def bench_method(name: str, store: Path, split: int, test: dict, outside: dict, calls: int):
     """Train one model on idx < split, then every measurement of the module docstring."""
     (what, options), t0 = METHODS[name], time.perf_counter()
     train(store, out=store.with_name(f"{name}.excite"), n_train=split, **options)
     train_s, planner = time.perf_counter() - t0, Planner.load(store.with_name(f"{name}.excite"))
     plain = evaluate_planner(planner, test["q0"], test["f"])
-    out = evaluate_planner(planner, outside, np.ones(len(outside)))
+    out = evaluate_planner(planner, outside["q0"], outside["f"])
     predict, plan = (
         _common.call_times(fn, test["q0"], calls, warmup=200)
         for fn in (planner.predict, planner.plan)
     )
     control = Controlled(planner)
     budget = evaluate_planner(control, test["q0"], test["f"], budget_ms=BUDGET_MS)
-    elapsed, cpu, work = np.array(control.calls).T
+    elapsed, cpu, work, steps = np.array(control.calls).T
     return {
         "what": what,
         "train_s": train_s,
         "ratio": _common.stats(plain.ratio),
+        "ratio_outside": _common.stats(out.ratio[np.isfinite(outside["f"])]),  # solved ones
         "feasible_test": int(plain.feasible.sum()),
         "n_test": len(test["q0"]),
         "feasible_outside": int(out.feasible.sum()),
-        "n_outside": len(outside),
+        "n_outside": len(outside["q0"]),
         "n_infeasible": int(
             np.sum(~plain.feasible) + np.sum(~out.feasible) + np.sum(~budget.feasible)
         ),
@@ -208,6 +213,7 @@ def bench_method(name: str, store: Path, split: int, test: dict, outside: np.nda
             "n_cpu_over": int(np.sum(cpu > OVER * BUDGET_MS)),
             "work_max_ms": float(work.max()),
             "work_frac_over": float(np.mean(work > OVER * np.median(work))),
+            "n_corrected": int(np.sum(steps > 0)),
         },
     }
 
@@ -230,11 +236,17 @@ def main() -> int:
         keep = (rows["idx"] >= split) & (rows["idx"] < size)
         test = {k: v[keep] for k, v in rows.items()}
         robot, solver_s = load_robot("ur5e"), []
-        outside = outside_starts(robot, settings, n_outside, np.random.default_rng(2027))
+        outside = {"q0": outside_starts(robot, settings, n_outside, np.random.default_rng(2027))}
         for q0, idx in zip(test["q0"], test["idx"], strict=True):
             t0 = time.perf_counter()
             design(robot, q0, settings.spec, settings.limits, settings.solver, rng=int(idx))
             solver_s.append(time.perf_counter() - t0)
+        outside["f"] = np.array(  # f* outside Q: the same solver, seeds past the data set's
+            [
+                design(robot, q0, settings.spec, settings.limits, settings.solver, rng=size + i).f
+                for i, q0 in enumerate(outside["q0"])
+            ]
+        )
         design_s, methods = _common.stats(solver_s), {}
         sizes = tuple(m for m in (100, 200, 400, 800, 1600) if m <= split) or (split,)
         by_size = quality_vs_size(store, sizes, test)
@@ -247,7 +259,9 @@ def main() -> int:
             m["speedup_plan"] = design_s["median"] / (m["plan_us"]["p50"] * 1e-6)
             print(f"{name}: f/f* median {m['ratio']['median']:.4f}", flush=True)
     setup = {"data": str(args.data), "dataset": settings.to_meta(), "split": split, "size": size}
+    unsolved = int(np.sum(~np.isfinite(outside["f"])))  # no f* there: left out of the f ratios
     setup |= {"outside": {"high": OUTSIDE.tolist(), "n": n_outside, "seed": 2027}, "calls": calls}
+    setup["outside"]["n_unsolved"] = unsolved
     setup |= {"budget_ms": BUDGET_MS, "fixed_work_ms": 5.0, "blas_threads": 1, "methods": METHODS}
     results = {"design_s": design_s, "methods": methods, "quality_vs_size": by_size}
     return run.write(setup, results, targets(methods))
