@@ -259,10 +259,9 @@ def test_refine_improves_a_negative_criterion(problems):
     x, f0 = start.vector, problem.objective.value(start.vector)
     assert f0 < 0
     best, f, steps = refine(problem, x, f0, deadline=1000.0, clock=FakeClock(1e-6))
-    # without a deadline: the design solver's local optimum from the same start
-    assert steps >= 1 and f == pytest.approx(
-        _solve_from(problem, start, SolverSettings())[0], rel=1e-4
-    )
+    # without a deadline: as far down as the design solver from the same start (-74.7 here; the
+    # sign error had ended at -69.2)
+    assert steps >= 1 and f < _solve_from(problem, start, SolverSettings())[0] + 0.1
     assert f == pytest.approx(problem.objective.value(best), rel=1e-12)
     assert problem.violation(problem.feasible.amplitudes(best)) <= 1e-12
 

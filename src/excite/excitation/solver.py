@@ -263,6 +263,9 @@ def design(
     )
 
 
+GRADIENT_STEP = 0.05  # refine's first projected-gradient step, as a fraction of |x|
+STALL = 0.01  # refine's projected-gradient steps end once the step is this fraction of the first
+PATH_TARGET = 0.01  # how near the path constraints' boundary a scaled step may end (margin units)
 REST_ROOM = 0.02  # a path constraint's margin at rest below which it leaves no room to move
 
 
@@ -309,21 +312,88 @@ def refine(
     deadline: float,
     clock: Callable[[], float] = time.perf_counter,
 ) -> tuple[Array, float, int]:
-    """SLSQP iterations of ``problem`` from x until ``deadline`` (``clock`` seconds).
+    """Correction steps of ``problem`` from x until ``deadline`` (``clock`` seconds): the best
+    point found, its f and the number of improving steps (f0: f at x, if known).
 
-    Each iterate is brought back into the constraint set (Remark 2, then scaled down into the
-    path constraints on the solver's grid if it lies outside them) and the best point seen is
-    returned with its f and the number of improving iterations (f0: f at x, if known). The clock
-    is checked before every evaluation of the objective, a constraint or a step of that scaling,
-    so the overrun is at most one of them.
+    Projected-gradient steps come first, each one gradient, a Remark 2 projection and, where a
+    path constraint fails on the solver's grid, a scaling into it: a few of them fit in a few
+    milliseconds, where one SLSQP iteration (its line search, the path constraints' Jacobian)
+    often does not. Once they stall (the step shrunk to :data:`STALL` of the first), SLSQP
+    iterates from the best point for the time left. The clock is checked before every
+    evaluation, so the overrun is at most one of them.
     """
     if f0 is None:
         f0 = problem.objective.value(x)
     if not np.isfinite(f0):
         return x, f0, 0
+    x, f0, steps, cost = _gradient_steps(problem, x, f0, deadline, clock)
+    if clock() + 2.0 * cost > deadline:
+        return x, f0, steps
+    x, f0, more = _slsqp_steps(problem, x, f0, deadline, clock, cost)
+    return x, f0, steps + more
+
+
+def warm_refine(problem: ExcitationProblem, x: Array) -> None:
+    """Pay :func:`refine`'s first-use costs now (SciPy's SLSQP set-up, ~15 ms once per process),
+    so that a budget does not: an SLSQP run from x whose deadline has passed."""
+    _slsqp_steps(problem, x, problem.objective.value(x), -np.inf, time.perf_counter, 0.0)
+
+
+def _gradient_steps(
+    problem: ExcitationProblem,
+    x: Array,
+    f0: float,
+    deadline: float,
+    clock: Callable[[], float],
+) -> tuple[Array, float, int, float]:
+    """Steps along the gradient projected onto (17)-(18), each projected (Remark 2: onto the
+    equalities, scaled to the boundary of (14)-(16)) and scaled into the path constraints,
+    accepted if f falls (the step then grows by 1.5, else shrinks by 0.3), until the deadline
+    or a stall: (best x, its f, accepted steps, the slowest step's time in s)."""
+    eq = problem.feasible.equalities()
+    null = np.eye(x.size) - np.linalg.pinv(eq) @ eq
+    best_x, best_f, improved, cost = x, f0, 0, 0.0
+    direction, step, first = None, 0.0, 0.0
+    while True:
+        start = clock()
+        if start + cost > deadline:
+            break
+        if direction is None:
+            direction = -(null @ problem.fun(best_x)[1])
+            norm = float(np.linalg.norm(direction))
+            if not np.isfinite(norm) or norm == 0.0:
+                break
+            if first == 0.0:
+                first = step = GRADIENT_STEP * float(np.linalg.norm(best_x)) / norm
+        trial = problem.within_path(
+            problem.project(best_x + step * direction), PATH_TARGET, lambda: clock() > deadline
+        )
+        f = problem.objective.value(trial)
+        cost = max(cost, clock() - start)
+        if f < best_f:
+            best_x, best_f, improved = trial, f, improved + 1
+            step, direction = 1.5 * step, None
+        else:
+            step *= 0.3
+            if step < STALL * first:
+                break
+    return best_x, best_f, improved, cost
+
+
+def _slsqp_steps(
+    problem: ExcitationProblem,
+    x: Array,
+    f0: float,
+    deadline: float,
+    clock: Callable[[], float],
+    cost_s: float,
+) -> tuple[Array, float, int]:
+    """SLSQP iterations from x until the deadline, each iterate brought back into the
+    constraint set (Remark 2, then scaled into the path constraints): (best x, its f, the
+    improving iterations). cost_s: the slowest evaluation so far, s."""
     best_f, best_x, improved = f0, x, 0
     scale = max(abs(f0), 1.0)  # positive: a -log det criterion's f is negative
-    cost = [0.0]  # slowest evaluation so far, s
+    cost = [cost_s]  # slowest evaluation so far, s
 
     def timed(fn: Callable[[Array], Any]) -> Callable[[Array], Any]:
         def run(z: Array) -> Any:

@@ -41,7 +41,7 @@ from excite.exceptions import (
 )
 from excite.excitation.objective import ExcitationObjective
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, path_constraints
-from excite.excitation.solver import refine
+from excite.excitation.solver import refine, warm_refine
 from excite.learning.training import TrainedModel
 from excite.robot.model import RobotModel, robot_mismatch
 from excite.trajectory.constraints import Bounds, Limits
@@ -195,7 +195,8 @@ class Planner:
             q0 = self.random_start(0)
         except InfeasibleLimitsError:
             return
-        self.plan(q0, budget_ms=WARM_BUDGET_MS)
+        plan = self.plan(q0, budget_ms=WARM_BUDGET_MS)
+        warm_refine(self.problem(q0), plan.amplitudes.vector)
 
     @classmethod
     def load(
