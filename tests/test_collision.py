@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from excite.collision import Box, Environment, check_start, collision_model, min_clearance
+from excite.collision.distance import CollisionModel
 from excite.dynamics.kinematics import forward_kinematics
 from excite.exceptions import CollisionError, InvalidValueError, RobotModelError
 from excite.robot import load_robot
@@ -211,10 +212,23 @@ def test_segment_crossing_a_box_edge():
     assert abs(normal[0]) > 0.5 and abs(normal[1]) > 0.5  # diagonal: an edge direction
 
 
+def random_scene_model(model: RobotModel, boxes: tuple[Box, ...]) -> CollisionModel | None:
+    """The collision model of a random chain on a floor at z = -0.1 with ``boxes``, or None
+    where a body is through the floor or a box in every configuration (refused as such)."""
+    with warnings.catch_warnings():  # a pair that never gets clear is left out, and said so
+        warnings.simplefilter("ignore")
+        try:
+            return collision_model(model, Environment(floor_z=-0.1, boxes=boxes, clearance=0.0))
+        except InvalidValueError as err:
+            assert "placed through the arm" in str(err)
+            return None
+
+
 def test_gradients_match_finite_differences():
     """d(d)/dq of every pair kind (self, floor, box; apart and penetrating; revolute and
     prismatic joints) equals central finite differences."""
     rng = np.random.default_rng(5)
+    checked = 0
     for _ in range(10):
         caps = tuple(
             random_capsule(rng, name, frame)
@@ -224,9 +238,10 @@ def test_gradients_match_finite_differences():
         boxes = (
             Box(tuple(rng.uniform(0.2, 0.8, 3)), tuple(rng.normal(0, 0.3, 3)), (0.3, -0.2, 1.0)),
         )
-        with warnings.catch_warnings():  # a pair that never gets clear is left out, and said so
-            warnings.simplefilter("ignore")
-            cm = collision_model(model, Environment(floor_z=-0.1, boxes=boxes, clearance=0.0))
+        cm = random_scene_model(model, boxes)
+        if cm is None:
+            continue
+        checked += 1
         q = rng.normal(0.0, 1.5, (6, 4))
         dist, grad = cm.distances(q)
         assert grad is not None and grad.shape == (6, len(cm.pairs), 4)
@@ -242,6 +257,7 @@ def test_gradients_match_finite_differences():
         if ("B", "floor") in cm.pairs:
             i = cm.pairs.index(("B", "floor"))
             np.testing.assert_array_equal(grad[:, i, 1:], 0.0)
+    assert checked >= 5
 
 
 @pytest.mark.parametrize("count", [1, 127, 128, 129, 300])
@@ -251,7 +267,8 @@ def test_distances_alone_equal_the_full_kernels(count: int):
     every pair kind (capsules, spheres, floor, boxes apart and penetrating), revolute and
     prismatic joints, and batches that end inside a block."""
     rng = np.random.default_rng(11 + count)
-    for _ in range(4):
+    checked = 0
+    for _ in range(10):
         caps = tuple(
             random_capsule(rng, name, frame)
             for name, frame in zip("ABCDE", (0, 1, 2, 3, 4), strict=True)
@@ -260,9 +277,10 @@ def test_distances_alone_equal_the_full_kernels(count: int):
         boxes = (
             Box(tuple(rng.uniform(0.2, 0.8, 3)), tuple(rng.normal(0, 0.3, 3)), (0.3, -0.2, 1.0)),
         )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cm = collision_model(model, Environment(floor_z=-0.1, boxes=boxes, clearance=0.0))
+        cm = random_scene_model(model, boxes)
+        if cm is None:
+            continue
+        checked += 1
         q = rng.normal(0.0, 1.5, (count, 4))
         alone, none = cm.distances(q, gradient=False)
         full, _ = cm.distances(q, gradient=True)
@@ -271,6 +289,7 @@ def test_distances_alone_equal_the_full_kernels(count: int):
         np.testing.assert_allclose(alone, cm.witness_points(q)[0], rtol=0, atol=1e-12)
         if count > 100:
             assert np.any(full < 0) and np.any(full > 0)
+    assert checked >= 3
 
 
 def test_interval_bounds_follow_the_rate_bound(ur5e):
@@ -523,3 +542,22 @@ def test_the_shipped_model_plans_with_the_built_in_collision_bodies():
     assert [c.name for c in robot.collision.capsules] == [
         c.name for c in builtin.collision.capsules
     ]
+
+
+def test_an_environment_through_the_arm_is_refused_and_steady_pairs_are_not_checked(ur5e):
+    """A floor above the arm or a box around it cuts through a body in every configuration:
+    refused as such (it had been left unchecked, with plans reported as keeping the clearance).
+    Pairs at a constant distance (the UR5e's forearm and wrist 2 capsules, always 31.3 mm apart)
+    are not checked: no motion changes them, and they were every report's least distance."""
+    for env, what in (
+        (Environment(floor_z=2.0), "the floor cuts through"),
+        (Environment(boxes=(Box((10.0, 10.0, 10.0), (0.0, 0.0, 0.0), name="room"),)), "'room'"),
+    ):
+        with pytest.raises(InvalidValueError, match=f"{what}.*placed through the arm"):
+            collision_model(ur5e, env)
+    cm = collision_model(ur5e)
+    assert ("forearm", "wrist_2") not in cm.pairs and ("shoulder", "elbow") not in cm.pairs
+    assert cm.never_clear == ()
+    q = np.random.default_rng(3).uniform(-np.pi, np.pi, (500, 6))
+    d, _ = cm.distances(q, False)
+    assert np.all(d.max(axis=0) - d.min(axis=0) > 1e-3)  # every checked pair moves

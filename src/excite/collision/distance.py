@@ -23,13 +23,14 @@ from numpy.typing import ArrayLike, NDArray
 from excite._jit import ensure_warm, kernel_array
 from excite._validation import as_batch
 from excite.collision.environment import FLOOR, Environment
-from excite.exceptions import CollisionError
+from excite.exceptions import CollisionError, InvalidValueError
 from excite.robot.geometry import ALWAYS_NEAR, always_near_pairs
 from excite.robot.model import RobotModel, check_q0
 
 Array = NDArray[np.float64]
 _SELF, _FLOOR, _BOX = 0, 1, 2  # pair kinds, as in _kernels
-NEVER_CLEAR_SAMPLES = 2000  # random configurations that look for a floor or box pair's room
+NEVER_CLEAR_SAMPLES = 2000  # random configurations that look for a pair's room
+CONSTANT_DISTANCE = 1e-6  # m: a pair whose distance varies less over them keeps it always
 SCALE_GUARD = 0.25  # clear_scales' secant steps land at least this fraction of the bracket inside
 
 
@@ -50,8 +51,9 @@ class Clearance:
 class CollisionModel:
     """The pairs checked for ``robot`` in ``environment`` (build it with
     :func:`collision_model`). ``pairs``: (P,) pairs of body names, the robot's body first, then
-    a robot body, 'floor' or a box name. never_clear: the floor and box pairs left unchecked
-    because no configuration brings them the clearance apart (a warning names them)."""
+    a robot body, 'floor' or a box name. never_clear: the pairs left unchecked because no
+    configuration brings them the clearance apart (a warning names them); pairs at a constant
+    distance above it are left out too, silently."""
 
     robot: RobotModel
     environment: Environment
@@ -266,34 +268,53 @@ def collision_model(robot: RobotModel, environment: Environment | None = None) -
         0.5 * np.array([b.size for b in boxes], dtype=float).reshape(-1, 3),
     )
     full = CollisionModel(robot, env, tuple((p[3], p[4]) for p in pairs), arrays)
-    never = _never_clear(full)
-    if not never.any():
+    never, steady = _unchecked(full)
+    if not (never | steady).any():
         return full
     unkept = tuple(pair for pair, skip in zip(full.pairs, never, strict=True) if skip)
-    names = ", ".join(f"{a} and {'the floor' if b == FLOOR else repr(b)}" for a, b in unkept)
-    warnings.warn(
-        f"robot {robot.name!r}: not checked, as no motion in the joint ranges brings them "
-        f"{1e3 * env.clearance:.0f} mm apart (their collision bodies): {names}",
-        stacklevel=2,
-    )
-    return replace(full.subset(np.flatnonzero(~never)), never_clear=unkept)
+    if unkept:
+        names = ", ".join(f"{a} and {'the floor' if b == FLOOR else repr(b)}" for a, b in unkept)
+        warnings.warn(
+            f"robot {robot.name!r}: not checked, as no motion in the joint ranges brings them "
+            f"{1e3 * env.clearance:.0f} mm apart (their collision bodies): {names}",
+            stacklevel=2,
+        )
+    return replace(full.subset(np.flatnonzero(~(never | steady))), never_clear=unkept)
 
 
-def _never_clear(model: CollisionModel, samples: int = NEVER_CLEAR_SAMPLES) -> NDArray[np.bool_]:
-    """(P,): the floor and box pairs whose distance stays below the clearance at every one of
-    ``samples`` random configurations in the joint ranges (+-pi where a joint has none)."""
-    robot = model.robot
-    env_pair = np.array(
-        [b == FLOOR or b in {x.name for x in model.environment.boxes} for _, b in model.pairs],
-        dtype=bool,
-    )
-    if not env_pair.any():
-        return np.zeros(len(model.pairs), dtype=bool)
+def _unchecked(
+    model: CollisionModel, samples: int = NEVER_CLEAR_SAMPLES
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Which pairs (P,) to leave unchecked, from their distances at ``samples`` random
+    configurations in the joint ranges (+-pi where a joint has none): never the clearance apart
+    (a floor or box pair next to the mount, e.g. an upper arm beside the base, or a pair at a
+    constant distance below it), and the pairs at a constant distance above it (no motion
+    changes them, and they would be every report's least distance). Raises InvalidValueError
+    for a floor or box inside a body in every configuration: an environment placed through the
+    arm, which leaving the pair unchecked would silently ignore."""
+    robot, none = model.robot, np.zeros(len(model.pairs), dtype=bool)
+    if not model.pairs:
+        return none, none
     low = np.where(np.isfinite(robot.q_min), robot.q_min, -np.pi)
     high = np.where(np.isfinite(robot.q_max), robot.q_max, np.pi)
     q = np.random.default_rng(0).uniform(low, high, (samples, robot.n_joints))
     d, _ = model.distances(q, False)
-    return env_pair & (np.max(d, axis=0, initial=-np.inf) < model.clearance)
+    nearest, farthest = d.min(axis=0), d.max(axis=0)
+    boxes = {x.name for x in model.environment.boxes}
+    env_pair = np.array([b == FLOOR or b in boxes for _, b in model.pairs], dtype=bool)
+    inside = env_pair & (farthest < 0.0)
+    if inside.any():
+        i = int(np.argmax(inside))
+        body, obstacle = model.pairs[i]
+        what = "the floor" if obstacle == FLOOR else f"box {obstacle!r}"
+        raise InvalidValueError(
+            f"{what} cuts through {body!r} in every configuration of the joint ranges (at best "
+            f"{-1e3 * farthest[i]:.0f} mm inside): the environment is placed through the arm; "
+            "check its floor height and box poses (base frame, m)"
+        )
+    constant = farthest - nearest <= CONSTANT_DISTANCE
+    never = (env_pair | constant) & (farthest < model.clearance)
+    return never, constant & ~never
 
 
 def min_clearance(robot: RobotModel, environment: Environment | None, q: ArrayLike) -> Clearance:
