@@ -200,6 +200,9 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
         (["design", "--q0", Q0, "--seed", "-1"], "--seed: must be a non-negative integer"),
         (["demo", "--seed", "-1"], "--seed: must be a non-negative integer"),
         (["reproduce", "--quick", "--seed", "1.5"], "--seed: not an integer"),
+        (["reproduce", "--n", "2", "--out", "r"], "needs n >= 3 start configurations"),
+        (["reproduce", "--quick", "--n", "3", "--out", "r"], "give --quick or --n, not both"),
+        (["reproduce", "--data", "typo.sqlite", "--out", "r"], "--data typo.sqlite: no such"),
         (["simulate", "--q0", Q0, "--seed", "-3", "--out", "s.csv"], "non-negative integer"),
         (["simulate", "--q0", Q0, "--friction", "1,2,3", "--out", "s.csv"], "VISCOUS[,COULOMB]"),
         (["simulate", "--q0", Q0, "--friction", "-1", "--out", "s.csv"], "must be finite and >= 0"),
@@ -446,3 +449,21 @@ def test_write_log_takes_lists_and_refuses_what_read_log_would(tmp_path):
     with pytest.raises(InvalidValueError, match="both dq and ddq"):
         write_log(tmp_path / "b.csv", t, [[0.1, 0.2]] * 30, [[1.0, 2.0]] * 30, dq=[[0, 0]] * 30)
     assert not (tmp_path / "b.csv").exists()
+
+
+def test_reproduce_reuses_a_data_set_without_growing_it(tmp_path, capsys):
+    """--data is reused, never grown: a set with fewer start configurations than --n is refused
+    (it had been solved on to n, changing the user's file)."""
+    from excite.dataset import PAPER_REGION, generate
+    from excite.excitation import SolverSettings
+    from excite.robot import load_robot
+    from excite.trajectory import Limits
+
+    path = tmp_path / "small.sqlite"
+    solver = SolverSettings(starts=1)
+    generate(load_robot("ur5e"), 3, path, 0, limits=Limits.paper(), solver=solver, region=PAPER_REGION,
+             workers=1).close()  # fmt: skip
+    before = path.read_bytes()
+    argv = ["reproduce", "--data", str(path), "--n", "5", "--out", str(tmp_path / "r")]
+    one_line_error(capsys, argv, "holds 3 start configurations, fewer than n = 5", "--n 3")
+    assert path.read_bytes() == before

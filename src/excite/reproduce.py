@@ -27,6 +27,7 @@ from excite._validation import as_rng
 from excite.dataset.generation import generate
 from excite.dataset.settings import PAPER_REGION
 from excite.dataset.store import DatasetStore
+from excite.exceptions import InvalidValueError
 from excite.dynamics.regressor import payload_regressor
 from excite.estimation.accuracy import relative_error
 from excite.estimation.estimators import estimate_payload
@@ -57,6 +58,14 @@ class Settings:
     train_fraction: float = 0.8
     workers: int | None = None
 
+    def __post_init__(self) -> None:
+        n_train = round(self.train_fraction * self.n)
+        if n_train < 2 or self.n - n_train < 1:
+            raise InvalidValueError(
+                f"the protocol needs n >= 3 start configurations ({self.train_fraction:.0%} to "
+                f"train on, the rest to test), got {self.n}"
+            )
+
     @classmethod
     def quick(cls, robot: str = "ur5e", seed: int = 0) -> Settings:
         return cls(robot=robot, n=40, seed=seed, starts=2, reps=2)
@@ -69,6 +78,20 @@ def _stats(values: Array) -> dict[str, float]:
         "p90": float(np.percentile(v, 90)),
         "max": float(v.max()),
     }
+
+
+def _check_reused(path: Path, n: int) -> None:
+    """A data set given to reuse must exist and hold n start configurations (its first n are
+    used; it is not grown); the settings are checked when it is opened."""
+    if not path.is_file():
+        raise InvalidValueError(f"--data {path}: no such data set (leave --data out to make one)")
+    with DatasetStore.open(path) as store:
+        held = int(store.meta.get("n_requested", 0))
+    if n > held:
+        raise InvalidValueError(
+            f"--data {path} holds {held} start configurations, fewer than n = {n}: give --n "
+            f"{held} or less (a reused data set is not grown)"
+        )
 
 
 def _train_planners(
@@ -175,6 +198,8 @@ def reproduce(
     model = load_robot(settings.robot)
     name = f"dataset-{model.name}-n{settings.n}-seed{settings.seed}.sqlite"
     store_path = Path(data) if data else out_dir / name
+    if data:
+        _check_reused(store_path, settings.n)
     log(f"1/4 solving Problem 1 for {settings.n} start configurations -> {store_path}")
     t0 = time.perf_counter()
     solver = SolverSettings(starts=settings.starts)
@@ -185,7 +210,7 @@ def reproduce(
     with DatasetStore.open(store_path) as store:
         arrays = store.arrays()
     n_train = round(settings.train_fraction * settings.n)
-    test = arrays["idx"] >= n_train
+    test = (arrays["idx"] >= n_train) & (arrays["idx"] < settings.n)  # a reused set may hold more
     q0_test, f_opt, amp_opt = arrays["q0"][test], arrays["f"][test], arrays["amplitudes"][test]
     log(
         f"    {len(arrays['idx'])} solved in {time.perf_counter() - t0:.0f} s; "

@@ -83,10 +83,12 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """the paper's Section IV protocol with its figures and a report"""
     from excite.reproduce import Settings, reproduce
 
+    if args.quick and args.n is not None:
+        raise UsageError("--quick is a run of M = 40: give --quick or --n, not both")
     settings = (
         Settings.quick(args.robot, args.seed)
         if args.quick
-        else Settings(robot=args.robot, n=args.n, seed=args.seed, workers=args.workers)
+        else Settings(robot=args.robot, n=args.n or 2000, seed=args.seed, workers=args.workers)
     )
     console = _console()
     start = time.perf_counter()

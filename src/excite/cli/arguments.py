@@ -265,7 +265,7 @@ def demo_options(p: argparse.ArgumentParser) -> None:
 
 def reproduce_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="ur5e", help="built-in robot (ur5e)")
-    p.add_argument("--n", type=int, default=2000, help="M, start configurations (2000)")
+    p.add_argument("--n", type=int, default=None, help="M, start configurations (2000)")
     p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--quick", action="store_true", help="a small run (M = 40) for a smoke test")
     p.add_argument("--data", help="reuse this data set instead of out/dataset-*.sqlite")

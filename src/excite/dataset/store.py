@@ -207,7 +207,7 @@ class DatasetStore:
             raise StoreError(
                 f"{self.path} is being written by another excite process (pid "
                 f"{holder.get('pid', '?')} on {holder.get('host', '?')}); wait for it to finish "
-                "or use another --out"
+                "or use another file"
             ) from err
         self._lock_handle = handle
         self.set_meta("writer", {"host": socket.gethostname(), "pid": os.getpid()})
@@ -251,7 +251,7 @@ class DatasetStore:
                 )  # fmt: skip
                 if len(diffs) > SHOWN_DIFFERENCES:
                     detail += f"; and {len(diffs) - SHOWN_DIFFERENCES} more"
-                raise StoreError(f"{p} was made with other settings ({detail}); use another --out")
+                raise StoreError(f"{p} was made with other settings ({detail}); use another file")
             try:
                 store._lock()
             except StoreError:
