@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite._jit import kernel_array
+from excite.exceptions import InvalidValueError
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import (
     Bounds,
@@ -54,6 +55,13 @@ class FeasibleSet:
         self._static = static_bounds(model, self.limits)
         self._weights = kernel_array(constraint_weights(self.spec).T)  # (K, 3)
         zero_acc = self.limits.zero_initial_acceleration
+        fixed, k = (3 if zero_acc else 2), self.spec.n_harmonics
+        if 2 * k <= fixed:
+            start = "q(0) = q0, dq(0) = 0" + (" and ddq(0) = 0" if zero_acc else "")
+            raise InvalidValueError(
+                f"{k} harmonic leaves no motion: {start} are {fixed} conditions on its {2 * k} "
+                "amplitudes per joint; use at least 2 harmonics (Table I: 3)"
+            )
         self._projectors = {
             m: equality_projector(self.spec, m, zero_acc) for m in ("paper", "euclidean")
         }
