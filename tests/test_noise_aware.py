@@ -67,6 +67,17 @@ def test_noise_model_text_forms():
     for bad in ("rel", "rel:x", "abs:1,2", "gauss:0.1", "rel:-0.1", "abs:0", "rel:nan"):
         with pytest.raises(InvalidValueError, match="noise"):
             TorqueNoise.parse(bad, 6)
+    # levels whose weights underflow (the estimators failed deep in numpy), a kind given twice
+    # (it was summed silently), a joint left without noise (infinite weight)
+    for bad, why in (
+        ("rel:1e300", "rel levels above 10 are not a torque noise"),
+        ("rel:0.01+abs:1e160", "abs levels above 100000 N m"),
+        ("rel:0.01+rel:0.02", "at most once each"),
+        ("abs:0,0,0,0,0,0.1", r"zero on joint\(s\) \[1, 2, 3, 4, 5\]"),
+    ):
+        with pytest.raises(InvalidValueError, match=why):
+            TorqueNoise.parse(bad, 6)
+    assert np.all(TorqueNoise.parse("rel:10+abs:1e5", 6).absolute == 1e5)  # the largest levels
 
 
 def test_noise_model_fit_recovers_a_heteroscedastic_model():

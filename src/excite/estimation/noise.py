@@ -35,6 +35,8 @@ from excite.exceptions import InvalidValueError
 
 Array = NDArray[np.float64]
 MEAN_ABS = float(np.sqrt(2.0 / np.pi))  # E|e| / sigma for a Gaussian e
+MAX_RELATIVE = 10.0  # a relative noise level above 1000 % of the torque is not a noise model
+MAX_ABSOLUTE = 1e5  # N m: nor is an absolute one above this
 FLOOR = 1e-3  # sigma is kept above this fraction of the joint's mean sigma
 BLOCK = 16384  # samples per block of regressor rows
 FIT_TOLERANCE = 1e-2  # FGLS stops once no joint's fitted sigma (at its mean scale) moves more
@@ -71,6 +73,9 @@ class TorqueNoise:
         """'rel:0.01' (1 % of the torque), 'abs:0.5' or 'abs:0.5,0.4,...' (N m per joint), or
         both joined by '+', e.g. 'rel:0.01+abs:0.05'."""
         absolute, relative = np.zeros(n_joints), np.zeros(n_joints)
+        kinds = [part.strip().partition(":")[0] for part in str(text).split("+")]
+        if len(set(kinds)) < len(kinds):
+            raise InvalidValueError(f"noise {text!r}: give rel and abs at most once each")
         for part in str(text).split("+"):
             kind, _, values = part.strip().partition(":")
             try:
@@ -84,10 +89,21 @@ class TorqueNoise:
                 )
             if not np.all(np.isfinite(numbers)) or np.any(numbers < 0):
                 raise InvalidValueError(f"noise {text!r}: levels must be finite and >= 0")
+            most, unit = (MAX_RELATIVE, "") if kind == "rel" else (MAX_ABSOLUTE, " N m")
+            if np.any(numbers > most):
+                raise InvalidValueError(
+                    f"noise {text!r}: {kind} levels above {most:g}{unit} are not a torque noise"
+                )
             target = relative if kind == "rel" else absolute
             target += numbers
         if not np.any(absolute + relative > 0):
             raise InvalidValueError(f"noise {text!r} is zero: give a positive level")
+        zero = np.flatnonzero(absolute + relative == 0)
+        if zero.size:
+            raise InvalidValueError(
+                f"noise {text!r} is zero on joint(s) {(zero + 1).tolist()}: a joint without noise "
+                "would get infinite weight; give every joint a positive level"
+            )
         return cls(absolute, relative)
 
     @classmethod
