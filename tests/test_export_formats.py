@@ -281,6 +281,17 @@ def test_bad_rates_are_refused(trajectory, tmp_path, rate):
     assert leftovers(tmp_path, set()) == []
 
 
+@pytest.mark.parametrize("rate", [1e-9, 0.1, 1.5, 7.49])
+def test_rates_too_low_to_draw_the_motion_are_refused(trajectory, tmp_path, rate):
+    """Below 10 samples per cycle of the highest harmonic (Table I: 7.5 Hz) a file is a few
+    points of the motion (0.1 Hz had written one sample at t = 0)."""
+    assert trajectory.spec.min_rate_hz == pytest.approx(7.5)
+    with pytest.raises(InvalidValueError, match="too low for this trajectory: at least 7.5 Hz"):
+        write_trajectory(trajectory, tmp_path / "t.csv", rate, NAMES)
+    assert leftovers(tmp_path, set()) == []
+    write_trajectory(trajectory, tmp_path / "t.csv", 7.5, NAMES)  # the lowest is written
+
+
 def test_too_many_samples_are_refused(tmp_path):
     long = shared(spec=TrajectorySpec(duration=200.0))
     with pytest.raises(InvalidValueError, match="gives 2000001 samples; at most 1000000") as err:

@@ -27,11 +27,11 @@ from excite._validation import as_rng
 from excite.dataset.generation import generate
 from excite.dataset.settings import PAPER_REGION
 from excite.dataset.store import DatasetStore
-from excite.exceptions import InvalidValueError
 from excite.dynamics.regressor import payload_regressor
 from excite.estimation.accuracy import relative_error
 from excite.estimation.estimators import estimate_payload
 from excite.estimation.simulate import DEMO_PAYLOAD, NoiseModel, simulate_torques
+from excite.exceptions import InvalidValueError
 from excite.excitation.solver import SolverSettings
 from excite.learning.planner import Planner
 from excite.learning.training import train

@@ -21,7 +21,7 @@ from excite.estimation.logs import write_log
 from excite.exceptions import InvalidValueError
 from excite.rigid_body.inertia import InertialParameters
 from excite.robot.model import RobotModel
-from excite.trajectory.fourier import FourierTrajectory
+from excite.trajectory.fourier import SAMPLES_PER_CYCLE, FourierTrajectory
 
 Array = NDArray[np.float64]
 # The payload of the demo, the reproduction and the benchmarks: a 2 kg box of 0.08 x 0.06 x 0.10 m
@@ -143,6 +143,12 @@ def simulate_log(
         raise InvalidValueError(f"periods must be a positive integer, got {periods!r}")
     if not np.isfinite(rate_hz) or not 0 < rate_hz <= 10_000:
         raise InvalidValueError(f"rate must be in (0, 10000] Hz, got {rate_hz}")
+    if rate_hz < trajectory.spec.min_rate_hz:
+        raise InvalidValueError(
+            f"rate {rate_hz:g} Hz is too low to log this trajectory: at least "
+            f"{trajectory.spec.min_rate_hz:g} Hz ({SAMPLES_PER_CYCLE} samples per cycle of its "
+            "highest harmonic)"
+        )
     count = round(periods * trajectory.spec.duration * rate_hz)
     t = np.arange(count) / rate_hz
     q, dq, ddq = trajectory.at(t)

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from excite._files import atomic_output
 from excite._json import dumps
 from excite.exceptions import InvalidValueError
-from excite.trajectory.fourier import FourierTrajectory
+from excite.trajectory.fourier import SAMPLES_PER_CYCLE, FourierTrajectory, TrajectorySpec
 
 Array = NDArray[np.float64]
 
@@ -92,8 +92,8 @@ def _parse_comment(line: str, path: Path) -> dict[str, Any]:
     }
 
 
-def check_rate(rate_hz: float, duration: float) -> int:
-    """Validate a controller rate for a trajectory of ``duration`` s; return the row count."""
+def check_rate(rate_hz: float, spec: TrajectorySpec) -> int:
+    """Validate a controller rate for a trajectory of ``spec``; return the row count."""
     try:
         rate = float(rate_hz)
     except (TypeError, ValueError):
@@ -102,6 +102,13 @@ def check_rate(rate_hz: float, duration: float) -> int:
         raise InvalidValueError(
             f"rate must be positive, finite and at most {MAX_RATE_HZ:g} Hz, got {rate_hz} Hz"
         )
+    if rate < spec.min_rate_hz:
+        raise InvalidValueError(
+            f"rate {rate:g} Hz is too low for this trajectory: at least {spec.min_rate_hz:g} Hz "
+            f"({SAMPLES_PER_CYCLE} samples per cycle of its highest harmonic), e.g. the "
+            "controller's own rate"
+        )
+    duration = spec.duration
     rows = int(np.floor(duration * rate + 1e-9)) + 1
     if rows > MAX_ROWS:
         raise InvalidValueError(
@@ -241,7 +248,7 @@ def write_trajectory(
         _check_label(joint, "a joint name")
     _check_label(robot, "robot")
     _check_label(payload_frame, "payload_frame")
-    check_rate(rate_hz, trajectory.spec.duration)
+    check_rate(rate_hz, trajectory.spec)
     if suffix == ".script":
         _check_script(trajectory, rate_hz)
     t, q, dq, ddq = trajectory.resample(rate_hz)

@@ -16,6 +16,7 @@ from excite._validation import as_float_array, frozen_float_array
 from excite.exceptions import InvalidValueError, ShapeError
 
 Array = NDArray[np.float64]
+SAMPLES_PER_CYCLE = 10  # of the highest harmonic: below it a sampled motion is not drawn
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,12 @@ class TrajectorySpec:
     def periods(self) -> float:
         """How many periods 2 pi / omega_f the duration spans (Table I: one)."""
         return self.duration * self.omega_f / (2 * np.pi)
+
+    @property
+    def min_rate_hz(self) -> float:
+        """The lowest rate (Hz) that still draws the motion: :data:`SAMPLES_PER_CYCLE` samples
+        per cycle of its highest harmonic, K omega_f / (2 pi) (Table I: 7.5 Hz)."""
+        return SAMPLES_PER_CYCLE * self.n_harmonics * self.omega_f / (2 * np.pi)
 
     @property
     def whole_periods(self) -> bool:
