@@ -157,8 +157,20 @@ def test_cli_plan_and_design_after_an_estimate(tmp_path, capsys, ur5e, trajector
     est.write_text(capsys.readouterr().out)
     q0 = "0.2,-0.3,0.4,0.1,-0.2,0.3"
     assert main(["plan", "--q0", q0, "--after", str(est), "--json"]) == 0
-    planned = json.loads(capsys.readouterr().out)
+    out, err = capsys.readouterr()
+    planned = json.loads(out)
     assert "correction steps" in planned["method"]  # a budget by default after an estimate
+    assert f"information of the runs behind {est} (100 samples)" in err  # said, f differs
+    assert "not comparable with a first run's" in err and "flagged" not in err
+    flagged = json.loads(est.read_text())
+    flagged["info"]["warnings"] = ["the torques do not fit the model: ...: do not trust this"]
+    distrusted = tmp_path / "flagged.json"
+    distrusted.write_text(json.dumps(flagged))
+    assert main(["plan", "--q0", q0, "--after", str(distrusted), "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: " in err and "was flagged by its model check (the torques do not fit" in err
+    assert main(["plan", "--q0", q0, "--after", str(tmp_path)]) == 2
+    assert "is a folder, not an estimate file" in capsys.readouterr().err
     code = main(
         ["design", "--q0", q0, "--after", str(est), "--starts", "2", "--no-collisions", "--json"]
     )

@@ -384,9 +384,25 @@ def _prior(args: argparse.Namespace, model: Any, samples: int, criterion: str) -
     if not args.after:
         return None
     from excite.estimation import prior_information
+    from excite.estimation.information import estimate_info
     from excite.excitation.objective import WEIGHTED
 
-    return prior_information(args.after, samples, model, weighted=criterion in WEIGHTED)
+    prior = prior_information(args.after, samples, model, weighted=criterion in WEIGHTED)
+    info = estimate_info(args.after)
+    print(
+        f"excite {args.command}: note: designed for the information of the runs behind "
+        f"{args.after} ({info.get('samples')} samples) and this one together: f is of the "
+        "combined information, not comparable with a first run's",
+        file=sys.stderr,
+    )
+    distrusted = [w for w in info.get("warnings") or [] if "do not trust" in w]
+    if distrusted:
+        warnings.warn(
+            f"{args.after} was flagged by its model check ({distrusted[0].split(':')[0]}): the "
+            "information it adds may be wrong; estimate from a run whose check passes first",
+            stacklevel=2,
+        )
+    return prior
 
 
 @command(estimate_options)

@@ -47,7 +47,7 @@ def prior_information(
     estimate: a LogEstimate, its ``to_dict()``, or the path of that JSON (``excite estimate
     --json``). robot: when given, the estimate must have been made with it.
     """
-    info = _info(estimate)
+    info = estimate_info(estimate)
     if robot is not None and not info.get("robot_hash"):
         raise InvalidValueError(
             "the estimate does not say which robot made it (no robot_hash in its info): give "
@@ -96,12 +96,14 @@ def prior_information(
     return np.asarray(samples / count * units * 0.5 * (information + information.T), dtype=float)
 
 
-def _info(estimate: LogEstimate | Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
+def estimate_info(estimate: LogEstimate | Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
     """The ``info`` block of an estimate, from the object, its dict or its JSON file."""
     if isinstance(estimate, LogEstimate):
         return dict(estimate.to_dict()["info"])
     if isinstance(estimate, (str, Path)):
         path = Path(estimate)
+        if path.is_dir():
+            raise InvalidValueError(f"{path} is a folder, not an estimate file")
         if not path.is_file():
             raise InvalidValueError(f"estimate file not found: {path}")
         try:
