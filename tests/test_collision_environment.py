@@ -50,6 +50,24 @@ def test_json_and_yaml_round_trip(tmp_path: Path):
     assert load_environment(tmp_path / "e.yml") == env
 
 
+def test_yaml_numbers_without_a_dot_and_a_json_byte_order_mark(tmp_path: Path):
+    """5e-3 is a number (PyYAML's YAML 1.1 had read it as text, refused as 'must be a number'),
+    and a JSON file saved with a UTF-8 byte-order mark loads."""
+    path = tmp_path / "sci.yaml"
+    path.write_text(
+        "clearance: 5e-3\nfloor_z: -1E-1\nboxes:\n  - {size: [1e-1, 2e-1, 3], position: [1, +2e0, 3]}\n"
+    )
+    env = load_environment(path)
+    assert env.clearance == 0.005 and env.floor_z == -0.1
+    assert env.boxes[0].size == (0.1, 0.2, 3.0) and env.boxes[0].position == (1.0, 2.0, 3.0)
+    path.write_text("boxes:\n  - {size: [1, 1, 1], name: 1e3}\n")  # a number, as in YAML 1.2
+    with pytest.raises(InvalidValueError, match="name"):
+        load_environment(path)
+    bom = tmp_path / "bom.json"
+    bom.write_bytes(b"\xef\xbb\xbf" + json.dumps({"floor_z": -0.2}).encode())
+    assert load_environment(bom) == Environment(floor_z=-0.2)
+
+
 def test_defaults_and_no_floor(tmp_path: Path):
     assert Environment() == Environment(0.0, (), 0.02)
     path = tmp_path / "none.yaml"

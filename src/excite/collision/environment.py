@@ -186,7 +186,7 @@ def load_environment(path: str | Path) -> Environment:
     if suffix not in (".json", ".yaml", ".yml"):
         raise InvalidValueError(f"an environment file must end in .json, .yaml or .yml, got {file}")
     try:
-        text = file.read_text(encoding="utf-8")
+        text = file.read_text(encoding="utf-8-sig")  # a byte-order mark is not an error
     except (OSError, UnicodeDecodeError) as err:
         reason = err.strerror if isinstance(err, OSError) and err.strerror else err
         raise InvalidValueError(f"cannot read environment file {file}: {reason}") from err
@@ -194,14 +194,31 @@ def load_environment(path: str | Path) -> Environment:
         if suffix == ".json":
             data = json.loads(text)
         else:
-            import yaml
-
-            data = yaml.safe_load(text)
+            data = _yaml_load(text)
     except (ValueError, ImportError) as err:  # json.JSONDecodeError is a ValueError
         raise InvalidValueError(f"cannot parse environment file {file}: {_one_line(err)}") from err
     except Exception as err:  # yaml.YAMLError and its many subclasses
         raise InvalidValueError(f"cannot parse environment file {file}: {_one_line(err)}") from err
     return Environment.from_dict({} if data is None else data, f"environment file {file}")
+
+
+# YAML 1.2's floats: PyYAML (YAML 1.1) reads 5e-3 or 1e300, without a dot, as text
+_YAML_FLOAT = r"^[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?$"
+
+
+def _yaml_load(text: str) -> Any:
+    """YAML's safe load, numbers such as 5e-3 read as numbers."""
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float", re.compile(_YAML_FLOAT), list("-+0123456789.")
+    )
+    return yaml.load(text, Loader=Loader)
 
 
 def _one_line(err: BaseException) -> str:
