@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -211,6 +212,14 @@ def test_urscript_moves_to_q0_then_streams_servoj(trajectory, tmp_path, rate):
     np.testing.assert_allclose([float(v) for v in pattern.match(servo[-1])[1].split(", ")], Q0)
 
 
+def test_urscript_for_an_arm_not_named_as_a_ur_warns(trajectory, tmp_path):
+    with pytest.warns(UserWarning, match="robot 'puma560' is not named as a UR arm"):
+        write_trajectory(trajectory, tmp_path / "t.script", 500.0, NAMES, robot="puma560")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write_trajectory(trajectory, tmp_path / "t.script", 500.0, NAMES, robot="UR10e")
+
+
 @pytest.mark.slow
 def test_urscript_of_a_planned_trajectory(tmp_path):
     from excite.learning import Planner
@@ -286,7 +295,7 @@ def test_rates_too_low_to_draw_the_motion_are_refused(trajectory, tmp_path, rate
     """Below 10 samples per cycle of the highest harmonic (Table I: 7.5 Hz) a file is a few
     points of the motion (0.1 Hz had written one sample at t = 0)."""
     assert trajectory.spec.min_rate_hz == pytest.approx(7.5)
-    with pytest.raises(InvalidValueError, match="too low for this trajectory: at least 7.5 Hz"):
+    with pytest.raises(InvalidValueError, match=r"too low for this trajectory: at least 7\.5 Hz"):
         write_trajectory(trajectory, tmp_path / "t.csv", rate, NAMES)
     assert leftovers(tmp_path, set()) == []
     write_trajectory(trajectory, tmp_path / "t.csv", 7.5, NAMES)  # the lowest is written

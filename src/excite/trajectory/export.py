@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -251,6 +252,12 @@ def write_trajectory(
     check_rate(rate_hz, trajectory.spec)
     if suffix == ".script":
         _check_script(trajectory, rate_hz)
+        if robot and not re.match(r"ur\d", robot.lower()):
+            warnings.warn(
+                f"a URScript (.script) trajectory runs on a UR controller, and robot {robot!r} "
+                "is not named as a UR arm: check that its joints are the UR's, in order",
+                stacklevel=2,
+            )
     t, q, dq, ddq = trajectory.resample(rate_hz)
     description = describe(robot, payload_frame, rate_hz, joint_names)
     with atomic_output(out) as tmp:
