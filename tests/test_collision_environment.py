@@ -151,3 +151,28 @@ def test_constructor_validation():
         Environment(floor_z=float("nan"))
     with pytest.raises(InvalidValueError, match="boxes must be Box objects"):
         Environment(boxes=({"size": [1, 1, 1]},))  # type: ignore[arg-type]
+
+
+def test_cli_env_file_replaces_a_models_environment_with_a_warning(tmp_path, monkeypatch):
+    """--env replaces the environment a model was trained with (its boxes go): said, not silent;
+    --floor, --no-floor and --clearance override the file's values."""
+    import argparse
+    import warnings as w
+    from dataclasses import replace
+
+    from excite.cli.arguments import safety_of
+    from excite.trajectory import Limits
+
+    path = tmp_path / "e.yaml"
+    path.write_text("floor_z: 0.1\nclearance: 0.03\n")
+    args = argparse.Namespace(
+        env=str(path), floor=-0.5, no_floor=False, clearance=None, payload_size=None,
+        paper=False, no_collisions=False, max_payload=None,
+    )  # fmt: skip
+    trained = replace(Limits(), environment=Environment(boxes=(Box((0.2, 0.2, 0.2), (1, 1, 1)),)))
+    with pytest.warns(UserWarning, match=r"replaces the one of the model \(floor z = 0.0 m, 1 box"):
+        limits = safety_of(args, trained)
+    assert limits.environment == Environment(floor_z=-0.5, clearance=0.03)  # --floor over the file
+    with w.catch_warnings():
+        w.simplefilter("error")  # the default environment has nothing to lose
+        safety_of(args, Limits())

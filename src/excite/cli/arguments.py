@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import warnings
 from typing import Any
 
 from excite.exceptions import UsageError
@@ -136,14 +137,21 @@ def add_safety(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--env",
         metavar="FILE",
-        help="environment file (.json, .yaml): floor_z, clearance and boxes (pose and size)",
+        help="environment file (.json, .yaml): floor_z, clearance and boxes (pose and size); "
+        "it replaces a model's own environment",
     )
     p.add_argument(
-        "--floor", type=finite_float, metavar="Z", help="floor height in the base frame, m (0)"
+        "--floor",
+        type=finite_float,
+        metavar="Z",
+        help="floor height in the base frame, m (0; over the --env file's)",
     )
-    p.add_argument("--no-floor", action="store_true", help="no floor plane")
+    p.add_argument("--no-floor", action="store_true", help="no floor plane (over the --env file)")
     p.add_argument(
-        "--clearance", type=finite_float, metavar="M", help="distance every body keeps, m (0.02)"
+        "--clearance",
+        type=finite_float,
+        metavar="M",
+        help="distance every body keeps, m (0.02; over the --env file's)",
     )
     p.add_argument(
         "--payload-size",
@@ -193,9 +201,15 @@ def _collision_settings(args: argparse.Namespace, limits: Any) -> dict[str, Any]
     single options over it); what is not given stays as in ``limits``."""
     from dataclasses import replace
 
-    from excite.collision import load_environment
+    from excite.collision import Environment, load_environment
 
     env = limits.environment if args.env is None else load_environment(args.env)
+    if args.env is not None and limits.environment not in (env, Environment()):
+        warnings.warn(
+            f"the environment of {args.env} replaces the one of the model (floor z = "
+            f"{limits.environment.floor_z} m, {len(limits.environment.boxes)} box(es))",
+            stacklevel=2,
+        )
     if args.no_floor:
         env = replace(env, floor_z=None)
     elif args.floor is not None:
