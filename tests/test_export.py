@@ -221,7 +221,9 @@ def test_figures_refuse_a_non_image_suffix(trajectory, tmp_path, name, figure):
     import matplotlib.pyplot as plt
 
     path = tmp_path / name
-    with pytest.raises(InvalidValueError, match=r"use a \.png, \.pdf or \.svg file name") as info:
+    with pytest.raises(
+        InvalidValueError, match=r"use a file name matplotlib writes, e\.g\. \.png, \.pdf or \.svg"
+    ) as info:
         _figures(trajectory, path)[figure]()
     assert str(path) in str(info.value)
     assert info.value.__cause__ is None and info.value.__context__ is None  # not matplotlib's
@@ -250,5 +252,7 @@ def test_cli_plot_to_a_non_image_suffix_is_one_line(tmp_path, capsys):
     assert code == 2
     assert "Traceback" not in out + err
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "use a .png, .pdf or .svg file name" in lines[0], err
+    assert (
+        len(lines) == 1 and "use a file name matplotlib writes, e.g. .png, .pdf or .svg" in lines[0]
+    ), err
     assert leftovers(tmp_path, set()) == []

@@ -455,6 +455,11 @@ def test_write_log_takes_lists_and_refuses_what_read_log_would(tmp_path):
     assert not (tmp_path / "b.csv").exists()
 
 
+def test_demo_out_that_is_a_file_is_refused_before_planning(tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")
+    one_line_error(capsys, ["demo", "--out", str(tmp_path / "afile")], "is a file: give a folder")
+
+
 def test_reproduce_reuses_a_data_set_without_growing_it(tmp_path, capsys):
     """--data is reused, never grown: a set with fewer start configurations than --n is refused
     (it had been solved on to n, changing the user's file)."""

@@ -14,6 +14,7 @@ from excite.estimation.accuracy import relative_error
 from excite.estimation.estimators import PayloadEstimate
 from excite.estimation.noise import ArrayRows, estimate_noise_aware
 from excite.estimation.simulate import DEMO_PAYLOAD, NoiseModel, simulate_torques
+from excite.exceptions import InvalidValueError
 from excite.learning.planner import PlannedTrajectory, Planner
 from excite.rigid_body.inertia import InertialParameters
 from excite.robot.model import RobotModel
@@ -47,6 +48,8 @@ def run_demo(
     where the arm can rest, :meth:`Planner.random_start`) with
     ``planner`` (default: the shipped ur5e model), simulate the arm carrying ``payload`` with the paper's noise (1% of
     |tau'|), estimate the payload, and write two figures to ``out_dir`` if given."""
+    if out_dir is not None and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise InvalidValueError(f"{out_dir} is a file: give a folder for the demo's figures")
     planner = planner or Planner.load()
     rng = as_rng(seed, "seed")
     if q0 is None:

@@ -330,7 +330,9 @@ def _save(fig: Any, path: str | Path, dpi: int) -> Path:
     plt = _pyplot()
     try:
         if fmt not in fig.canvas.get_supported_filetypes():
-            raise InvalidValueError(f"cannot draw {out}: use a .png, .pdf or .svg file name")
+            raise InvalidValueError(
+                f"cannot draw {out}: use a file name matplotlib writes, e.g. .png, .pdf or .svg"
+            )
         with atomic_output(out) as tmp:
             fig.savefig(tmp, dpi=dpi, format=fmt)
     finally:

@@ -79,10 +79,12 @@ def prior_information(
         raise InvalidValueError(
             f"the estimate's samples must be a positive count, got {info['samples']!r}"
         )
-    if covariance.shape != (10, 10) or not np.all(np.isfinite(covariance)):
+    if covariance.shape != (10, 10):
         raise InvalidValueError(
-            f"the estimate's covariance must be finite (10, 10), got {covariance.shape}"
+            f"the estimate's covariance must be (10, 10), got {covariance.shape}"
         )
+    if not np.all(np.isfinite(covariance)):
+        raise InvalidValueError("the estimate's covariance holds NaN or inf")
     if count < 1 or not np.isfinite(rms) or rms <= 0 or samples < 1:
         raise InvalidValueError(
             f"samples and residual RMS must be positive (estimate: {count}, {rms:g} N m; "
