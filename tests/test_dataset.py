@@ -1029,13 +1029,17 @@ def test_a_region_outside_the_joint_limits_or_without_room_is_refused_before_any
     path = tmp_path / "never.sqlite"
     with pytest.raises(InvalidValueError, match=r"region of joint 'joint3', \[0, 5\] rad"):
         generate(model, 2, path, region=(0.0, 5.0), solver=SOLVER, workers=1)
-    env = dataclasses.replace(Limits().environment, floor_z=0.3)  # above a level forearm
-    level = [(-0.1, 0.1)] * 6  # the arm stretched out level: the forearm always in the floor
+    env = dataclasses.replace(Limits().environment, clearance=0.15)  # the elbow 0.16 m up
+    level = [(-0.1, 0.1)] * 6  # the arm stretched out level: the elbow always near the floor
     with (
         pytest.warns(UserWarning, match="not checked"),  # the upper arm can never clear it
         pytest.raises(InvalidValueError, match="no start in the region has room to move: '"),
     ):
         generate(model, 2, path, limits=Limits(environment=env), region=level, solver=SOLVER)
+    assert not path.exists()
+    env = dataclasses.replace(Limits().environment, floor_z=0.3)  # through the upper arm
+    with pytest.raises(InvalidValueError, match="the floor cuts through 'upper_arm'"):
+        generate(model, 2, path, limits=Limits(environment=env), solver=SOLVER)
     assert not path.exists()
 
 
