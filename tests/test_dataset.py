@@ -1044,10 +1044,10 @@ def test_a_region_outside_the_joint_limits_or_without_room_is_refused_before_any
 
 
 def test_a_start_keeps_the_headroom_each_pair_can_have_in_the_region(model):
-    """The UR5e's forearm and wrist 2 are never more than ~31 mm apart: with a 25 mm clearance
-    a fixed 10 mm of headroom (35 mm) would refuse every start; half the pair's room is asked
-    instead, so starts pass, each keeping the clearance."""
-    env = dataclasses.replace(Limits().environment, clearance=0.025)
+    """The UR5e's wrist 1 and the payload sphere are never more than ~41 mm apart: with a 35 mm
+    clearance a fixed 10 mm of headroom (45 mm) would refuse every start; half the pair's room
+    is asked instead, so starts pass, each keeping the clearance."""
+    env = dataclasses.replace(Limits().environment, clearance=0.035)
     settings = DatasetSettings(model, TrajectorySpec(), Limits(environment=env), SOLVER, 0)
     keep = usable_start(settings)
     box = settings.box
@@ -1058,6 +1058,6 @@ def test_a_start_keeps_the_headroom_each_pair_can_have_in_the_region(model):
 
     checks = collision_checks(model, settings.limits)
     distances = checks.distances(q, False)[0]
-    pair = checks.pairs.index(("forearm", "wrist_2"))
-    assert distances[:, pair].max() < 0.035  # the fixed headroom could never be met
-    assert np.all(distances[kept] >= 0.025)
+    pair = checks.pairs.index(("wrist_1", "payload"))
+    assert distances[:, pair].max() < 0.045  # the fixed headroom could never be met
+    assert np.all(distances[kept] >= 0.035)

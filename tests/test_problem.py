@@ -178,7 +178,10 @@ def test_random_start_is_feasible_and_deterministic_per_seed(problems, per_joint
         assert start.per_joint == per_joint
         assert problem.violation(start) <= 1e-12
         assert np.isfinite(problem.objective.value(start.vector))  # excites: full-rank Y_L
-        assert len(problem.active(start.vector)) >= 1  # scaled onto the boundary (Remark 2)
+        # scaled onto the boundary of (14)-(16) (Remark 2), or down to within random_start's
+        # 0.02 of a path constraint's
+        path = problem.path.soft_values(start.vector, problem.q0) if len(problem.path) else [1.0]
+        assert len(problem.active(start.vector)) >= 1 or min(path) <= 0.02
 
 
 def test_at_equals_a_freshly_built_problem(ur5e):
