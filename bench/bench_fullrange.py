@@ -8,7 +8,7 @@ the design solver's with 8 starts (``rng=i``) under the planner's limits. Models
 best-of-8 library: the 600 designs in Q the model shipped before was made of (``--in-q``),
 the first M designs of the full-range data set
 
-    excite dataset --robot ur5e -n 2400 --seed 0 --per-joint --criterion friction --starts 2 \\
+    excite dataset --robot ur5e -n 4000 --seed 0 --per-joint --criterion friction --starts 2 \\
         --out data/ur5e-safe-pj-friction-full-seed0.sqlite
 
 for each M of the sizes below, and the largest of those with the 600 in Q (``excite train IN_Q
@@ -41,7 +41,7 @@ from excite.learning import Planner, evaluate_planner, train
 DATA = _common.ROOT / "data" / "ur5e-safe-pj-friction-full-seed0.sqlite"
 SEED = 2028
 PARAMETERS = 10  # phi's: the efficiency is per parameter
-SIZES = (600, 1200, 2400)
+SIZES = (1000, 2000, 4000)
 IN_Q = _common.ROOT / "data" / "ur5e-safe-pj-friction-600-seed0.sqlite"
 IN_Q_ONLY = "600 designs in Q (shipped before)"
 UNION = "full range, M = {m}, and the 600 in Q"

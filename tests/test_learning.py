@@ -38,6 +38,7 @@ from conftest import assert_feasible, rest_check
 from excite._json import dumps
 from excite.cli import main
 from excite.dataset import PAPER_REGION, DatasetStore, generate
+from excite.dataset.settings import joint_limit_region
 from excite.exceptions import (
     InfeasibleLimitsError,
     InvalidValueError,
@@ -858,13 +859,16 @@ def test_default_model_loads_and_plans_feasibly(default_planner, ur5e):
     solver = default_planner.metadata.dataset.solver  # designed for identification (its README)
     assert solver.per_joint and solver.criterion == "friction"
     label = default_planner.plan(default_planner.random_start(0)).f_label  # f < 0: say what
+    limits = default_planner.metadata.dataset.limits
+    np.testing.assert_allclose(default_planner.region, joint_limit_region(ur5e, limits))
     assert label.startswith("f = -") and label.endswith("(criterion 'friction')")
     ok = rest_check(ur5e)  # the shipped model avoids collisions: starts clear of them
     for q0 in [q for q in np.vstack([q0_inside(60, seed=21), q0_outside(40, seed=22)]) if ok(q)]:
         traj = default_planner.plan(q0)
         check_feasible(default_planner, traj, q0)
         assert np.isfinite(traj.f)
-        assert traj.in_training_region == bool(np.all(np.abs(q0[1:]) <= Q_BOX))
+        # the shipped model covers the whole usable range (joint 3 to +-(pi - q-bar))
+        assert traj.in_training_region == bool(abs(q0[2]) <= np.pi - Q_BOX)
         x = default_planner.predict(q0)
         assert (
             constraint_violation(
@@ -1087,12 +1091,13 @@ def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
 
 
 def test_cli_plan_default_model_and_budget(capsys):
-    code, text, err = run_cli(capsys, "plan --q0 0.1,-2.0,0.3,0,0.2,0 --budget-ms 5 --json")
+    # joint 3 beyond the region's 3 pi / 4 (the shipped model covers the rest of the range)
+    code, text, err = run_cli(capsys, "plan --q0 0.1,-1.5,2.45,-1,0.2,0 --budget-ms 5 --json")
     assert code == 0, err
     info = json.loads(text)
     assert info["in_training_region"] is False and info["criterion"] == "friction"
     assert "correction steps" in info["method"]
-    q0 = np.array([0.1, -2.0, 0.3, 0.0, 0.2, 0.0])
+    q0 = np.array([0.1, -1.5, 2.45, -1.0, 0.2, 0.0])
     assert info["q0"] == q0.tolist()
     amplitudes = Amplitudes(np.array(info["A"]), np.array(info["B"]))
     ur5e = load_robot("ur5e")
@@ -1170,10 +1175,11 @@ def test_loading_a_planner_pays_the_first_use_costs_of_its_pipeline(default_plan
 
 def test_the_training_region_takes_revolute_angles_modulo_a_turn():
     """q and q + 2 pi pose the arm alike: a start a turn away from the region is inside it
-    (the shipped model's region is [-pi/4, pi/4] on joints 2..6)."""
+    (the shipped model's region is [-pi, pi] on joints 2, 4, 5, 6 and [-3 pi/4, 3 pi/4] on
+    joint 3)."""
     planner = Planner.load()
     q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
     assert planner.in_region(q0)
-    assert planner.in_region(q0 + np.array([0, 2 * np.pi, 0, -2 * np.pi, 0, 2 * np.pi]))
-    assert not planner.in_region(q0 + np.array([0, 0, 0, 1.5, 0, 0]))
-    assert not planner.in_region(q0 + np.array([0, 0, 0, 1.5 + 2 * np.pi, 0, 0]))
+    assert planner.in_region(q0 + np.array([0, 2 * np.pi, 2 * np.pi, -2 * np.pi, 0, 2 * np.pi]))
+    assert not planner.in_region(q0 + np.array([0, 0, 2.2, 0, 0, 0]))
+    assert not planner.in_region(q0 + np.array([0, 0, 2.2 + 2 * np.pi, 0, 0, 0]))
