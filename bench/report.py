@@ -31,6 +31,7 @@ NAMES = (
     "bench_safety",
     "bench_coal",
     "bench_identification",
+    "bench_fullrange",
 )
 # the benchmarks the rows of the README's headline table come from (its targets line: all NAMES)
 HEADLINE_NAMES = (
@@ -87,26 +88,28 @@ SAFETY_HEAD = (
     "ratios: | status ok:"
 )
 ONLINE = """\
-method | train: | f/f* median: | p90: | max: | feasible: test, outside Q: | predict p50 / p99 (p99 of \
-query medians): | plan p50 / p99 (p99 of query medians): | speed-up vs solver (plan p50):
+method | train: | f/f* median: | p90: | max: | outside Q: f/f* median / max: | feasible: test, \
+outside Q: | predict p50 / p99 (p99 of query medians): | plan p50 / p99 (p99 of query medians): \
+| speed-up vs solver (plan p50):
 {rows}
 
 Design solver on the same q0 (8 starts): median {design_s[median]:.3f} s, p90 {design_s[p90]:.3f} s."""
 ONLINE_ROW = (
     "{what} | {train_s:.1f} s | {ratio[median]:.4f} | {ratio[p90]:.4f} | {ratio[max]:.4f} | "
+    "{ratio_outside[median]:.4f} / {ratio_outside[max]:.4f} | "
     "{feasible_test}/{n_test}, {feasible_outside}/{n_outside} | {predict_us[p50]:.0f} / "
     "{predict_us[p99]:.0f} ({predict_us[p99_medians]:.0f}) us | {plan_us[p50]:.0f} / "
     "{plan_us[p99]:.0f} ({plan_us[p99_medians]:.0f}) us | {speedup_plan:,.0f}x"
 )
 BUDGET = """\
 method | f/f* median: | p90: | max: | elapsed p50 / p99 / max: | calls over 12 ms (n; n by thread \
-CPU time): | the fixed 5 ms workload: runs over 1.2x its median (slowest): | feasible:
+CPU time): | the fixed 5 ms workload: runs over 1.2x its median (slowest): | corrected (at least one step): | feasible:
 {rows}"""
 BUDGET_ROW = (
     "{what} | {b[ratio][median]:.4f} | {b[ratio][p90]:.4f} | {b[ratio][max]:.4f} | "
     "{b[elapsed_ms][median]:.1f} / {b[elapsed_ms][p99]:.1f} / {b[elapsed_ms][max]:.0f} ms | "
     "{over:.1f} % ({b[n_over]}; {b[n_cpu_over]}) | {work:.1f} % ({b[work_max_ms]:.0f} ms) | "
-    "{b[feasible]}/{n_test}"
+    "{b[n_corrected]}/{n_test} | {b[feasible]}/{n_test}"
 )
 RATIOS = {  # configuration: (ratio, against what)
     "local pool, 2 workers": ("two_vs_one", "one worker"),
@@ -397,6 +400,35 @@ def identification(r: dict[str, Any]) -> dict[str, str]:
     }
 
 
+FULLRANGE_HEAD = (
+    "library | full range: D-efficiency, median: | p10: | min: | scaled down: | inside Q: "
+    "median: | p10: | min: | scaled down: | failing the exact check: | plan p50 / p99:"
+)
+
+
+def fullrange(r: dict[str, Any]) -> dict[str, str]:
+    rows = [FULLRANGE_HEAD]
+    for name, m in r["models"].items():
+        cells = []
+        for where in ("full", "inside"):
+            e, n = m[where]["efficiency"], m[where]["n"]
+            cells.append(
+                f"{e['median']:.3f} | {e['p10']:.3f} | {e['min']:.3f} | {m[where]['n_scaled']}/{n}"
+            )
+        unsafe = m["full"]["n_unsafe"] + m["inside"]["n_unsafe"]
+        total = m["full"]["n"] + m["inside"]["n"]
+        rows.append(
+            f"{name} | {' | '.join(cells)} | **{unsafe}**/{total} | "
+            f"{m['plan_us']['p50']:.0f} / {m['plan_us']['p99']:.0f} us"
+        )
+    s = r["solver_s"]
+    return {
+        "bench_fullrange": table("\n".join(rows))
+        + f"\n\nf*: the design solver with 8 starts, median {g(s['median'], 3)} s, p90 "
+        f"{g(s['p90'], 3)} s per start configuration."
+    }
+
+
 def headline(docs: dict[str, dict[str, Any]]) -> str:
     reg, des, dat, onl, est = (docs[n]["results"] for n in HEADLINE_NAMES)
     us, peer_us = (reg["timings"][k]["median_us"] for k in ("design_objective", "pinocchio+svd"))
@@ -437,7 +469,18 @@ def headline(docs: dict[str, dict[str, Any]]) -> str:
 RENDER = dict(
     zip(
         NAMES,
-        (regressor, design, dataset, online, estimation, logs, safety, coal, identification),
+        (
+            regressor,
+            design,
+            dataset,
+            online,
+            estimation,
+            logs,
+            safety,
+            coal,
+            identification,
+            fullrange,
+        ),
         strict=True,
     )
 )
