@@ -455,6 +455,23 @@ def test_write_log_takes_lists_and_refuses_what_read_log_would(tmp_path):
     assert not (tmp_path / "b.csv").exists()
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["design", "--q0", Q0, "--plot", "{dir}"],
+        ["plan", "--q0", Q0, "--view", "{dir}"],
+        ["simulate", "--q0", Q0, "--out", "{dir}"],
+        ["dataset", "-n", "2", "--out", "{dir}"],
+    ],
+    ids=["design-plot", "plan-view", "simulate-out", "dataset-out"],
+)
+def test_an_output_file_that_is_a_folder_is_refused_before_any_work(tmp_path, capsys, argv):
+    """Found only when writing, after the solve, it had printed the result and then failed."""
+    argv = [a.replace("{dir}", str(tmp_path)) for a in argv]
+    one_line_error(capsys, argv, "is a folder: give a file name")
+    assert list(tmp_path.iterdir()) == []  # nothing written into it
+
+
 def test_demo_out_that_is_a_file_is_refused_before_planning(tmp_path, capsys):
     (tmp_path / "afile").write_text("x")
     one_line_error(capsys, ["demo", "--out", str(tmp_path / "afile")], "is a file: give a folder")

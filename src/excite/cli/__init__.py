@@ -505,6 +505,20 @@ def _warning_line(command: str) -> Any:
     return show
 
 
+FOLDER_OUT = ("demo", "reproduce")  # the commands whose --out is a folder
+
+
+def _refuse_folder_outputs(args: argparse.Namespace) -> None:
+    """An output file given as an existing folder is refused before any work (it was found only
+    when writing, after the solve)."""
+    for name in ("out", "plot", "view"):
+        value = getattr(args, name, None)
+        if name == "out" and args.command in FOLDER_OUT:
+            continue
+        if isinstance(value, str) and Path(value).is_dir():
+            raise UsageError(f"--{name} {value} is a folder: give a file name")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import signal
     import threading
@@ -523,6 +537,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
+        _refuse_folder_outputs(args)
         with warnings.catch_warnings():  # a warning is a line of the command's, not Python's
             warnings.showwarning = _warning_line(args.command)
             return int(args.func(args))
