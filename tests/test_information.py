@@ -4,6 +4,7 @@ trajectory designed for the combined information, and estimates from several run
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -115,6 +116,10 @@ def test_runs_estimated_together_know_more_and_give_the_prior(tmp_path, ur5e, tr
         estimate_from_logs(ur5e, [])
     with pytest.raises(InvalidValueError, match="is given twice"):
         estimate_from_logs(ur5e, [log1, tmp_path / "." / "a.csv"])
+    copy = tmp_path / "copy-of-a.csv"  # the same run under another name
+    copy.write_bytes(Path(log1).read_bytes())
+    with pytest.raises(InvalidValueError, match=r"copy-of-a\.csv holds the same bytes as"):
+        estimate_from_logs(ur5e, [log1, log2, copy])
 
 
 def test_a_prior_from_a_damaged_or_foreign_file_is_one_line(tmp_path, ur5e):

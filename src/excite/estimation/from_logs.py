@@ -3,6 +3,7 @@ link model or a second log of the same trajectory without the payload (the basel
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -374,7 +375,39 @@ def _paths(given: str | Path | Sequence[str | Path], what: str) -> list[str | Pa
     twice = [str(p) for k, p in enumerate(paths) if seen[k] in seen[:k]]
     if twice:  # the same run twice would claim twice its information
         raise InvalidValueError(f"{what} {twice[0]} is given twice: each run once")
+    copy = _same_content(seen)
+    if copy is not None:
+        raise InvalidValueError(
+            f"{what} {paths[copy[1]]} holds the same bytes as {paths[copy[0]]}: a copy of one "
+            "run would claim twice its information; give each run once"
+        )
     return paths
+
+
+def _digest(path: Path, chunk: int = 1 << 20) -> bytes:
+    """SHA-256 of a file, read a megabyte at a time (a log may be hundreds of MB)."""
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        while block := handle.read(chunk):
+            digest.update(block)
+    return digest.digest()
+
+
+def _same_content(paths: list[Path]) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j, of existing files with the same content (compared by hash
+    only where the sizes are equal), or None."""
+    sizes = [p.stat().st_size if p.is_file() else -1 for p in paths]
+    digests: dict[int, bytes] = {}
+    for j, size in enumerate(sizes):
+        for i in range(j):
+            if size < 0 or sizes[i] != size:
+                continue
+            for k in (i, j):
+                if k not in digests:
+                    digests[k] = _digest(paths[k])
+            if digests[i] == digests[j]:
+                return i, j
+    return None
 
 
 def _stacked(
