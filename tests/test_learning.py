@@ -1090,6 +1090,18 @@ def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
+    """A plan scaled far down to pass the check is safe but excites little: said, beside the
+    method's 'scaled by'. (Joint 3 at 2.5 rad folds the forearm over the upper arm.)"""
+    code, text, _ = run_cli(capsys, "plan --q0 0.1,-1.0,2.5,0,0.2,0")
+    assert code == 0
+    flat = " ".join(text.split())
+    scaled = float(re.search(r"scaled by ([0-9.]+) to pass", flat)[1])
+    assert scaled < 0.5 and f"scaled down to {scaled:.2g} of the planned one" in flat
+    code, text, _ = run_cli(capsys, "plan --q0 0.1,-0.4,0.3,0,0.2,0")
+    assert code == 0 and "scaled down to" not in text
+
+
 def test_cli_plan_default_model_and_budget(capsys):
     # joint 3 beyond the region's 3 pi / 4 (the shipped model covers the rest of the range)
     code, text, err = run_cli(capsys, "plan --q0 0.1,-1.5,2.45,-1,0.2,0 --budget-ms 5 --json")

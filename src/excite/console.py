@@ -17,6 +17,9 @@ if TYPE_CHECKING:
     from excite.robot.model import RobotModel
 
 
+SMALL_MOTION = 0.5  # a plan scaled below this fraction of its motion is said to excite little
+
+
 def fmt(values: Any, precision: int = 5) -> str:
     """An array as numpy prints it, to ``precision`` digits."""
     return np.array2string(np.asarray(values), precision=precision)
@@ -203,6 +206,12 @@ def print_plan(
         console.print(
             "[yellow]q0 is outside the training region: the trajectory is feasible "
             "but may be far from optimal (use --budget-ms or --refine-outside)[/yellow]"
+        )
+    if traj.scaled < SMALL_MOTION:
+        console.print(
+            f"[yellow]the motion was scaled down to {traj.scaled:.2g} of the planned one to pass "
+            "the check: it excites the payload little; start elsewhere (further from the "
+            "floor and obstacles) or give --budget-ms[/yellow]"
         )
     console.print(f"A = {fmt(traj.amplitudes.A)}\nB = {fmt(traj.amplitudes.B)}")
     if safety is not None:
