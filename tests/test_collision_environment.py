@@ -87,6 +87,8 @@ def test_defaults_and_no_floor(tmp_path: Path):
         ('{"clearance": "big"}', "clearance must be a number"),
         ('{"floor_z": true}', "floor_z must be a number"),
         ('{"boxes": {"size": [1, 1, 1]}}', "boxes must be a list"),
+        ('{"boxes": 0}', "boxes must be a list, got 0"),
+        ('{"boxes": ""}', "boxes must be a list"),
         ('{"boxes": [{"position": [0, 0, 0]}]}', r"boxes\[0\] needs a size"),
         ('{"boxes": [{"size": [1, 0, 1]}]}', r"boxes\[0\] size \(m\) must be 3 positive numbers"),
         ('{"boxes": [{"size": [1, 1]}]}', r"boxes\[0\] size \(m\) must be 3 positive numbers"),

@@ -165,7 +165,8 @@ class Environment:
             raise InvalidValueError(
                 f"{source} has unknown keys {unknown}; expected {list(_ENV_KEYS)}"
             )
-        boxes = data.get("boxes") or []
+        boxes = data.get("boxes")
+        boxes = [] if boxes is None else boxes  # 'boxes:' with nothing after it: none
         if not isinstance(boxes, list | tuple):
             raise InvalidValueError(f"{source}: boxes must be a list, got {boxes!r}")
         try:
