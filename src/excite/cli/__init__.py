@@ -327,11 +327,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     planner = Planner.load(args.model, robot_of(args, "the model file"))
     s = evaluate_on_dataset(planner, args.data, args.from_index, args.budget_ms).summary()
     print(f"{planner.metadata.kind} model on {s['n']} test designs of {args.data}:")
+    from excite.excitation.objective import LOG_DET
+
     criterion = planner.metadata.dataset.solver.criterion
     what = (
-        "f(planned)/f(optimal)"
-        if criterion in ("paper", "cond")
-        else f"information optimal/planned per parameter, exp((f - f*) / 10), criterion {criterion!r}"
+        f"information optimal/planned per parameter, exp((f - f*) / 10), criterion {criterion!r}"
+        if criterion in LOG_DET
+        else "f(planned)/f(optimal)"
     )
     print(
         f"  {what}: median {s['ratio_median']:.4f}, p90 {s['ratio_p90']:.4f}, "
@@ -387,8 +389,8 @@ def _prior(args: argparse.Namespace, model: Any, samples: int, criterion: str) -
     from excite.estimation.information import estimate_info
     from excite.excitation.objective import WEIGHTED
 
-    prior = prior_information(args.after, samples, model, weighted=criterion in WEIGHTED)
-    info = estimate_info(args.after)
+    info = estimate_info(args.after)  # the file read once
+    prior = prior_information({"info": info}, samples, model, weighted=criterion in WEIGHTED)
     print(
         f"excite {args.command}: note: designed for the information of the runs behind "
         f"{args.after} ({info.get('samples')} samples) and this one together: f is of the "

@@ -73,11 +73,12 @@ class TorqueNoise:
         """'rel:0.01' (1 % of the torque), 'abs:0.5' or 'abs:0.5,0.4,...' (N m per joint), or
         both joined by '+', e.g. 'rel:0.01+abs:0.05'."""
         absolute, relative = np.zeros(n_joints), np.zeros(n_joints)
-        kinds = [part.strip().partition(":")[0] for part in str(text).split("+")]
-        if len(set(kinds)) < len(kinds):
-            raise InvalidValueError(f"noise {text!r}: give rel and abs at most once each")
+        seen: set[str] = set()
         for part in str(text).split("+"):
             kind, _, values = part.strip().partition(":")
+            if kind in seen:
+                raise InvalidValueError(f"noise {text!r}: give rel and abs at most once each")
+            seen.add(kind)
             try:
                 numbers = np.array([float(v) for v in values.split(",")])
             except ValueError:

@@ -350,16 +350,15 @@ def _gradient_steps(
     equalities, scaled to the boundary of (14)-(16)) and scaled into the path constraints,
     accepted if f falls (the step then grows by 1.5, else shrinks by 0.3), until the deadline
     or a stall: (best x, its f, accepted steps, the slowest step's time in s)."""
-    eq = problem.feasible.equalities()
-    null = np.eye(x.size) - np.linalg.pinv(eq) @ eq
     best_x, best_f, improved, cost = x, f0, 0, 0.0
     direction, step, first = None, 0.0, 0.0
     while True:
         start = clock()
         if start + cost > deadline:
             break
-        if direction is None:
-            direction = -(null @ problem.fun(best_x)[1])
+        if direction is None:  # the gradient's Euclidean projection onto (17)-(18), unscaled
+            gradient = problem.fun(best_x)[1]
+            direction = -problem.feasible.project(gradient, None, "euclidean")
             norm = float(np.linalg.norm(direction))
             if not np.isfinite(norm) or norm == 0.0:
                 break

@@ -137,8 +137,9 @@ def _merged_rows(
         raise InvalidValueError("n_train applies to one data set; give each data set its size")
     parts = [_training_rows(d, None) for d in data]
     first = parts[0][1]
+    was = _problem_of(first)
     for _, settings, _, name in parts[1:]:
-        was, now = _problem_of(first), _problem_of(settings)
+        now = _problem_of(settings)
         differ = [k for k in was if was[k] != now[k]]
         if differ:
             raise InvalidValueError(
