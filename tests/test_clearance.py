@@ -180,6 +180,35 @@ def test_screened_scales_keep_the_slack_and_are_near_the_largest(ur5e):
     assert not close.screened_scales(xs, 0.02 / 0.1 * 5).any()
 
 
+def test_per_joint_screened_scales_keep_the_slack_and_raise_each_joint_back(ur5e):
+    """Per-joint scales (per-joint amplitudes): each joint's motion scaled by its own factor,
+    from the uniform one upwards, the first joint first, keeping the slack at the screened
+    samples (checked by the distance kernel with gradients, not the values-only one the scales
+    use); only that joint's amplitudes change."""
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    problem = build_problem(ur5e, q0, limits=TABLE, per_joint=True)
+    xs = np.random.default_rng(5).normal(0.0, 0.3, (10, problem.n_variables))
+    uniform = problem.screened_scales(xs, 0.02, stride=5)
+    scales = problem.screened_scales(xs, 0.02, stride=5, joint_steps=3)
+    assert scales.shape == (10, 6) and np.all((scales >= 0) & (scales <= 1))
+    assert np.all(scales >= uniform[:, None])  # raised from the uniform one, never lowered
+    assert (scales.min(axis=1) < 1).any() and (scales.max(axis=1) == 1).any()
+    assert np.mean(scales) > np.mean(uniform)  # joints clear of the floor keep more motion
+    clearance = next(c for c in problem.path.constraints if isinstance(c, ClearanceLimit))
+    for x, s in zip(problem.feasible.scale_joints(xs, scales), scales, strict=True):
+        traj = problem.trajectory(problem.feasible.amplitudes(x))
+        q = traj.at(traj.spec.times[::5])[0]
+        d, _ = clearance.collision.distances(q, True)
+        assert (d.min() - 0.02) / clearance.scale >= 0.02 - 1e-9, s
+    joint = problem.feasible.scale_joints(xs[:1], np.array([[1, 0.5, 1, 1, 1, 1]]))[0]
+    moved = problem.feasible.amplitudes(joint).A, problem.feasible.amplitudes(xs[0]).A
+    np.testing.assert_array_equal(moved[0][1], 0.5 * moved[1][1])  # joint 2's amplitudes only
+    np.testing.assert_array_equal(np.delete(moved[0], 1, 0), np.delete(moved[1], 1, 0))
+    shared = build_problem(ur5e, q0, limits=TABLE)
+    with pytest.raises(InvalidValueError, match="per-joint"):
+        shared.screened_scales(xs[:, : shared.n_variables], 0.02, stride=5, joint_steps=3)
+
+
 def q0_height(model, q0) -> float:
     """The least height of the checked bodies above z = 0 at rest in q0, m."""
     checks = collision_checks(model, Limits(environment=Environment(floor_z=0.0)))

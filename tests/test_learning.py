@@ -752,8 +752,13 @@ def test_planner_is_always_feasible(kind, planners):
         assert np.isfinite(traj.f) and traj.f > 1
         if kind != "knn":  # plan = predict + Remark 2 (knn: best of 8 instead of the nearest),
             # scaled down when that fails the dense check
-            expected = planner.predict(q0) * traj.scaled
-            np.testing.assert_array_equal(expected, traj.amplitudes.vector)
+            scales = np.ones(6) if traj.joint_scales is None else traj.joint_scales
+            if planner.feasible.per_joint:  # each joint's motion by its own factor
+                expected = planner.feasible.scale_joints(planner.predict(q0), scales)
+            else:
+                assert np.all(scales == scales[0])
+                expected = planner.predict(q0) * scales[0]
+            np.testing.assert_allclose(expected, traj.amplitudes.vector, rtol=1e-12, atol=0)
             assert (traj.scaled < 1.0) == ("to pass the check" in traj.method)
         # the budget path: never worse than the plain prediction, feasible too
         f_plain = exact_f(planner, q0, traj.amplitudes.vector)
@@ -1096,8 +1101,13 @@ def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
     code, text, _ = run_cli(capsys, "plan --q0 0.1,-1.0,2.5,0,0.2,0")
     assert code == 0
     flat = " ".join(text.split())
-    scaled = float(re.search(r"scaled by ([0-9.]+) to pass", flat)[1])
-    assert scaled < 0.5 and f"scaled down to {scaled:.2g} of the planned one" in flat
+    found = re.search(r"joints? ([0-9, ]+) scaled by ([0-9., ]+) to pass", flat)
+    joints, factors = found[1].split(", "), [float(f) for f in found[2].split(", ")]
+    small = [(j, f) for j, f in zip(joints, factors, strict=True) if f < 0.5]
+    assert small and len(joints) < 6  # some joints keep their whole motion
+    names, values = ", ".join(j for j, _ in small), ", ".join(f"{f:.2g}" for _, f in small)
+    plural = "s" if len(small) > 1 else ""
+    assert f"the motion of joint{plural} {names} was scaled down to {values} of the planned" in flat
     code, text, _ = run_cli(capsys, "plan --q0 0.1,-0.4,0.3,0,0.2,0")
     assert code == 0 and "scaled down to" not in text
 

@@ -26,6 +26,7 @@ from excite.dataset import DatasetStore, generate
 from excite.exceptions import StartConfigurationError
 from excite.excitation import SolverSettings, design
 from excite.learning import Planner, train
+from excite.learning.planner import GUESS_STEPS, SCREEN_SLACK, SCREEN_STRIDE
 from excite.robot import load_robot
 from excite.trajectory import FourierTrajectory, Limits, torque_payloads
 
@@ -250,29 +251,37 @@ def test_plans_of_other_arms_are_safe(trained, puma560, ur10):
 
 
 @pytest.mark.slow
-def test_a_farther_neighbour_at_full_amplitude_comes_before_scaling_down(ur5e):
+def test_where_the_nearest_all_fail_the_better_of_a_farther_one_and_the_nearest_scaled(ur5e):
     """The shipped planner from starts in its region: where none of the 8 nearest designs
-    passes the dense check, the next 24 are looked at before the nearest are scaled down. What
-    is found is safe at full amplitude and mostly excites more than the nearest scaled down
-    (what the planner returned before); with a budget it is never worse."""
+    passes the dense check, it returns the better by f of the next 24 at full amplitude and the
+    nearest scaled down, each joint's motion by its own factor. What it returns is safe, never
+    worse than the nearest scaled down, and excites much more than scaling every joint alike
+    (what it returned before); with a budget it is never worse."""
     planner = Planner.load()
     rng = np.random.default_rng(5)
-    gains = []
+    gains, farther = [], 0
     for _ in range(200):
         q0 = planner.random_start(rng)
         traj = planner.plan(q0)
-        if not traj.method.startswith("best of 32 neighbours"):
+        if "none passed" not in traj.method and not traj.method.startswith("best of 32"):
             continue
+        farther += traj.method.startswith("best of 32")
         problem = planner.problem(q0)
         nearest = problem.project(planner.estimator.candidates(problem.q0[planner.inputs], 8))
         assert not any(problem.check(x, exact=True).ok for x in nearest)
-        assert traj.scaled == 1.0 and problem.check(traj.amplitudes.vector, exact=True).ok
+        assert problem.check(traj.amplitudes.vector, exact=True).ok
         assert_safe(ur5e, traj, planner.limits, traj.torque_ratio)
-        scaled_down = planner._fallback(problem, nearest, "")[0]
-        gains.append(problem.objective.value(scaled_down) - traj.f)
+        _, f_scaled, _, _, joint_scales = planner._fallback(problem, nearest, "")
+        assert traj.f <= f_scaled + 1e-9 * abs(f_scaled) and joint_scales.min() < 1.0
+        uniform = problem.screened_scales(nearest, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS)
+        best = np.argmin(problem.objective.values(uniform[:, None] * nearest))
+        alike = problem.make_safe(uniform[best] * nearest[best])[0]
+        gains.append(problem.objective.value(alike) - f_scaled)
         budget = planner.plan(q0, budget_ms=5)
         assert budget.f <= traj.f + 1e-9 * abs(traj.f) and budget.check.ok
-    assert len(gains) >= 3 and np.median(gains) > 1.0, gains  # -log det: e^1 more information
+    assert len(gains) >= 10 and farther >= 1, (len(gains), farther)
+    # -log det: e^5 = 150 times the information, 1.65x per parameter
+    assert np.median(gains) > 5.0 and np.mean(np.array(gains) > 0) >= 0.9, gains
 
 
 @pytest.mark.slow

@@ -207,11 +207,19 @@ def print_plan(
             "[yellow]q0 is outside the training region: the trajectory is feasible "
             "but may be far from optimal (use --budget-ms or --refine-outside)[/yellow]"
         )
-    if traj.scaled < SMALL_MOTION:
+    if traj.scaled < SMALL_MOTION and traj.joint_scales is not None:
+        scales = traj.joint_scales
+        small = [i for i, s in enumerate(scales) if s < SMALL_MOTION]
+        if np.all(scales == scales[0]):
+            which = f"the motion was scaled down to {scales[0]:.2g}"
+        else:
+            joints = ", ".join(str(i + 1) for i in small)
+            factors = ", ".join(f"{scales[i]:.2g}" for i in small)
+            which = f"the motion of joint{'s' if len(small) > 1 else ''} {joints} was scaled down to {factors}"
         console.print(
-            f"[yellow]the motion was scaled down to {traj.scaled:.2g} of the planned one to pass "
-            "the check: it excites the payload little; start elsewhere (further from the "
-            "floor and obstacles) or give --budget-ms[/yellow]"
+            f"[yellow]{which} of the planned one to pass the check: it may excite the payload "
+            "little; start elsewhere (further from the floor and obstacles) or give "
+            "--budget-ms[/yellow]"
         )
     console.print(f"A = {fmt(traj.amplitudes.A)}\nB = {fmt(traj.amplitudes.B)}")
     if safety is not None:

@@ -23,7 +23,7 @@ The distances alone (the checks, the screens, the solver's values) come from
 ``distance_values_kernel``, laid out samples innermost (q (n, T), distances (P, T)) so that its
 loops compile to SIMD code; on it build the bound between samples of the dense check
 (``interval_bounds_kernel``) and the scale search of the planner's fallback
-(``clear_scales_kernel``).
+(``clear_scales_kernel``, one scale for all joints or one per joint).
 """
 
 from __future__ import annotations
@@ -584,13 +584,15 @@ def _least_at_scales(  # type: ignore[no-untyped-def]
     frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
     q0, motion, which, scales,
 ):  # fmt: skip
-    """The least distance (m) over every pair and configuration of the motions q0 + s motion[c]
-    (motion (C, n, T)) for the candidates c = which[a] at the scales s = scales[a]: (a,)."""
+    """The least distance (m) over every pair and configuration of the motions
+    q0 + scales[a] * motion[c] (motion (C, n, T), each joint i's row times scales[a, i]) for the
+    candidates c = which[a] at the per-joint scales ``scales`` (a, n): (a,)."""
     count, n, size = which.size, motion.shape[1], motion.shape[2]
     joints = np.empty((n, count * size))
     for a in range(count):
-        c, s = which[a], scales[a]
+        c = which[a]
         for i in range(n):
+            s = scales[a, i]
             for j in range(size):
                 joints[i, a * size + j] = q0[i] + s * motion[c, i, j]
     dist = np.empty((kind.shape[0], count * size))
@@ -607,28 +609,31 @@ def _least_at_scales(  # type: ignore[no-untyped-def]
 
 
 @njit(**_JIT)
-def clear_scales_kernel(  # type: ignore[no-untyped-def]
+def _raise_scales(  # type: ignore[no-untyped-def]
     place_r, place_p, axes, prismatic,
     frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
-    q0, motion, target, steps, guard,
+    q0, motion, scales, joint, low_m, target, steps, guard,
 ):  # fmt: skip
-    """For the motions q0 + s motion[c] (motion (C, n, T), s in [0, 1]): the largest s (C,)
-    keeping every distance >= target (m) at all T configurations, by ``steps`` Illinois steps
-    from the bracket [0, 1] for all unfinished candidates at once (each trial at least
-    ``guard`` of its bracket inside it), keeping a passing end; 1 where s = 1 passes, 0 for all
-    if q0 itself does not."""
-    count = motion.shape[0]
+    """Raise each candidate's scale of joint ``joint`` (of every joint alike if ``joint`` < 0)
+    from its value in ``scales`` (C, n), a passing end whose margin (least distance - target)
+    is low_m (C,), towards 1 while every distance of q0 + scales * motion stays >= target (m):
+    ``steps`` Illinois steps on the bracket [value, 1] for all unfinished candidates at once
+    (each trial at least ``guard`` of its bracket inside it), keeping a passing end. scales and
+    low_m are updated in place."""
     args = (place_r, place_p, axes, prismatic, frame, cap_a, cap_b, radius, kind, first, second)
     env = (floor_z, box_r, box_p, box_h)
-    low, high = np.zeros(count), np.ones(count)
-    rest = _least_at_scales(*args, *env, q0, motion[:1], np.zeros(1, np.int64), np.zeros(1))
-    if rest[0] < target:
-        return low
-    low_m = np.full(count, rest[0] - target)
-    high_m = _least_at_scales(*args, *env, q0, motion, np.arange(count), np.ones(count)) - target
-    for c in range(count):
+    count = scales.shape[0]
+    column = max(joint, 0)
+    low, high = scales[:, column].copy(), np.ones(count)
+    which = np.flatnonzero(low < 1.0)
+    if which.size == 0:
+        return
+    trial_scales = _with_value(scales, which, joint, np.ones(which.size))
+    high_m = np.full(count, -np.inf)
+    high_m[which] = _least_at_scales(*args, *env, q0, motion, which, trial_scales) - target
+    for c in which:
         if high_m[c] >= 0.0:
-            low[c] = 1.0
+            low[c], low_m[c] = 1.0, high_m[c]
     kept = np.zeros(count)  # +1: the last step moved the low end, -1: the high end
     for _ in range(steps):
         which = np.flatnonzero(low < high)
@@ -640,7 +645,8 @@ def clear_scales_kernel(  # type: ignore[no-untyped-def]
             width = high[c] - low[c]
             s = low[c] + width * low_m[c] / (low_m[c] - high_m[c])
             trial[a] = min(max(s, low[c] + guard * width), high[c] - guard * width)
-        margin = _least_at_scales(*args, *env, q0, motion, which, trial) - target
+        trial_scales = _with_value(scales, which, joint, trial)
+        margin = _least_at_scales(*args, *env, q0, motion, which, trial_scales) - target
         for a in range(which.size):
             c = which[a]
             if margin[a] >= 0.0:
@@ -651,4 +657,47 @@ def clear_scales_kernel(  # type: ignore[no-untyped-def]
                 if kept[c] < 0:
                     low_m[c] *= 0.5
                 high[c], high_m[c], kept[c] = trial[a], margin[a], -1.0
-    return low
+    for c in range(count):
+        if joint < 0:
+            scales[c, :] = low[c]
+        else:
+            scales[c, joint] = low[c]
+
+
+@njit(**_JIT)
+def _with_value(scales, which, joint, values):  # type: ignore[no-untyped-def]
+    """scales[which] (a, n) with joint ``joint`` (every joint if < 0) set to values (a,)."""
+    out = scales[which].copy()
+    for a in range(which.size):
+        if joint < 0:
+            out[a, :] = values[a]
+        else:
+            out[a, joint] = values[a]
+    return out
+
+
+@njit(**_JIT)
+def clear_scales_kernel(  # type: ignore[no-untyped-def]
+    place_r, place_p, axes, prismatic,
+    frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
+    q0, motion, target, steps, joint_steps, guard,
+):  # fmt: skip
+    """For the motions q0 + s motion[c] (motion (C, n, T)): per-joint scales s (C, n) in
+    [0, 1] keeping every distance >= target (m) at all T configurations. First one scale for
+    all joints, the largest by ``steps`` Illinois steps from the bracket [0, 1]; then, if
+    ``joint_steps`` > 0, each joint's in turn (the first joint first) raised towards 1 by
+    ``joint_steps`` steps, the others held: a joint that does not bring the arm near an
+    obstacle keeps its whole motion. 1 where s = 1 passes, 0 for all if q0 itself does not."""
+    args = (place_r, place_p, axes, prismatic, frame, cap_a, cap_b, radius, kind, first, second)
+    env = (floor_z, box_r, box_p, box_h)
+    count, n = motion.shape[0], motion.shape[1]
+    scales = np.zeros((count, n))
+    rest = _least_at_scales(*args, *env, q0, motion[:1], np.zeros(1, np.int64), scales[:1])
+    if rest[0] < target:
+        return scales
+    low_m = np.full(count, rest[0] - target)
+    _raise_scales(*args, *env, q0, motion, scales, -1, low_m, target, steps, guard)
+    if joint_steps > 0:
+        for i in range(n):
+            _raise_scales(*args, *env, q0, motion, scales, i, low_m, target, joint_steps, guard)
+    return scales

@@ -110,18 +110,29 @@ class CollisionModel:
         )  # fmt: skip
         return least, bound, pairs, intervals
 
-    def clear_scales(self, q0: Array, motion: Array, target: float, steps: int) -> Array:
+    def clear_scales(
+        self, q0: Array, motion: Array, target: float, steps: int, joint_steps: int = 0
+    ) -> Array:
         """For the motions q0 (n,) + s motion[c] (motion (C, n, T), rad or m): the largest s
         (C,) in [0, 1] that keeps every distance >= target (m) at all T configurations, within
         a few per cent after 6 ``steps`` of a safeguarded regula falsi (Illinois), all
-        candidates in one compiled call; 0 for all if q0 itself does not keep it."""
+        candidates in one compiled call; 0 for all if q0 itself does not keep it. With
+        ``joint_steps`` > 0, per-joint scales (C, n) instead: from that one, each joint's raised
+        in turn (the first joint first, by that many steps) while the others are held."""
         from excite.collision._kernels import clear_scales_kernel
 
         ensure_warm("excite.collision.distance", clear_scales_kernel)
         a = self._arrays
-        return clear_scales_kernel(  # type: ignore[no-any-return]
-            *a, kernel_array(q0), kernel_array(motion), float(target), int(steps), SCALE_GUARD
+        scales = clear_scales_kernel(
+            *a,
+            kernel_array(q0),
+            kernel_array(motion),
+            float(target),
+            int(steps),
+            int(joint_steps),
+            SCALE_GUARD,
         )
+        return scales if joint_steps > 0 else scales[:, 0]  # type: ignore[no-any-return]
 
     def subset(self, pairs: ArrayLike) -> CollisionModel:
         """The same checks for the pairs with indices ``pairs`` only, in that order."""
@@ -359,4 +370,4 @@ def warm() -> None:
     distance_kernel(*model._arrays[:4], q, *model._arrays[4:], True, True, dist, grad, points)
     distance_values_kernel(*model._arrays[:4], q.T.copy(), *model._arrays[4:], dist.T.copy())
     model.interval_bounds(dist.T.copy(), q.T.copy(), np.zeros(6), 0.04, 0.02)
-    model.clear_scales(np.zeros(6), np.ones((2, 6, 3)), 0.02, 2)
+    model.clear_scales(np.zeros(6), np.ones((2, 6, 3)), 0.02, 2, 1)

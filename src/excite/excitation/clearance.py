@@ -116,14 +116,22 @@ class ClearanceLimit(PathConstraint):
         return (d.min(axis=(1, 2)) - self.margin) / self.scale
 
     def screened_scales(
-        self, grid: TimeGrid, xs: Array, q0: Array, stride: int, slack: float, steps: int
+        self,
+        grid: TimeGrid,
+        xs: Array,
+        q0: Array,
+        stride: int,
+        slack: float,
+        steps: int,
+        joint_steps: int = 0,
     ) -> Array:
         """The largest s (c,) at which s x keeps the clearance + ``slack`` (margin units) at
-        every ``stride``-th point of ``grid``, for solver variables xs (c, n_variables): one
-        compiled call (``CollisionModel.clear_scales``)."""
+        every ``stride``-th point of ``grid``, for solver variables xs (c, n_variables), or
+        per-joint scales (c, n) with ``joint_steps`` > 0: one compiled call
+        (``CollisionModel.clear_scales``)."""
         motion = grid.positions(xs, np.zeros(grid.n_joints), stride).transpose(0, 2, 1)
         target = self.margin + slack * self.scale
-        return self.collision.clear_scales(q0, motion, target, steps)
+        return self.collision.clear_scales(q0, motion, target, steps, joint_steps)
 
     def _subset(self, pairs: NDArray[np.intp]) -> CollisionModel:
         """The collision model of the pairs with indices ``pairs`` (kept for reuse)."""

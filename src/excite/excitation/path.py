@@ -136,12 +136,21 @@ class PathConstraint(ABC):
         return None
 
     def screened_scales(
-        self, grid: TimeGrid, xs: Array, q0: Array, stride: int, slack: float, steps: int
+        self,
+        grid: TimeGrid,
+        xs: Array,
+        q0: Array,
+        stride: int,
+        slack: float,
+        steps: int,
+        joint_steps: int = 0,
     ) -> Array | None:
         """For a batch of solver variables xs (c, n_variables): the largest s (c,) in [0, 1]
         at which s x keeps ``slack`` (margin units) in :meth:`screen`, within a few per cent
         (``steps`` steps of a regula falsi), 0 where q0 itself does not; None without a
-        screen."""
+        screen. joint_steps > 0: per-joint scales of each joint's motion (c, n) instead, each
+        joint's raised from that one in turn by that many steps (see
+        ``CollisionModel.clear_scales``)."""
         return None
 
     def rest_margin(self, q0: Array) -> float:
@@ -245,14 +254,23 @@ class PathSet:
         return least
 
     def screened_scales(
-        self, xs: Array, q0: Array, slack: float, stride: int = 1, steps: int = 6
+        self,
+        xs: Array,
+        q0: Array,
+        slack: float,
+        stride: int = 1,
+        steps: int = 6,
+        joint_steps: int = 0,
     ) -> Array:
         """The largest scales (c,) at which the candidates xs (c, n_variables) keep ``slack``
         in every screen (:meth:`PathConstraint.screened_scales`; the least over the
-        constraints that have one, 1 where none has)."""
-        least = np.ones(len(xs))
+        constraints that have one, 1 where none has); per-joint ones (c, n) with
+        ``joint_steps`` > 0."""
+        least = np.ones((len(xs), q0.size) if joint_steps > 0 else len(xs))
         for c in self.constraints:
-            found = c.screened_scales(self.solver_grid.samples, xs, q0, stride, slack, steps)
+            found = c.screened_scales(
+                self.solver_grid.samples, xs, q0, stride, slack, steps, joint_steps
+            )
             if found is not None:
                 least = np.minimum(least, found)
         return least

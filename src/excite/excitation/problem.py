@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite.collision.distance import CollisionModel, collision_model
-from excite.exceptions import StartConfigurationError
+from excite.exceptions import InvalidValueError, StartConfigurationError
 from excite.excitation.clearance import ClearanceLimit
 from excite.excitation.objective import Criterion, ExcitationObjective
 from excite.excitation.path import PathConstraint, PathSet
@@ -313,15 +313,19 @@ class ExcitationProblem:
         return self.path.screen(np.atleast_2d(np.asarray(xs, dtype=float)), self.q0, stride)
 
     def screened_scales(
-        self, xs: ArrayLike, slack: float, stride: int = 1, steps: int = 6
+        self, xs: ArrayLike, slack: float, stride: int = 1, steps: int = 6, joint_steps: int = 0
     ) -> Array:
         """For candidates xs (c, n_variables): the largest s (c,) in [0, 1] at which s x keeps
         ``slack`` (margin units) at every ``stride``-th sample of :meth:`screen`, within a few
         per cent (``steps`` steps of the Illinois regula falsi for all candidates at once,
         keeping a passing end): a cheap guess of what :meth:`make_safe` finds. 0 where q0
-        itself does not keep it."""
+        itself does not keep it. joint_steps > 0 (per-joint amplitudes only): per-joint scales
+        (c, n) instead, each joint's raised from that one in turn, the first joint first, by
+        that many steps (:meth:`FeasibleSet.scale_joints` applies them)."""
         x = np.atleast_2d(np.asarray(xs, dtype=float))
-        return self.path.screened_scales(x, self.q0, slack, stride, steps)
+        if joint_steps > 0 and not self.feasible.per_joint:
+            raise InvalidValueError("per-joint scales need per-joint amplitudes")
+        return self.path.screened_scales(x, self.q0, slack, stride, steps, joint_steps)
 
     def _clearance(self, minima: dict[str, float]) -> float | None:
         """The clearance (m) of the clearance constraint's margin in ``minima``, if posed."""

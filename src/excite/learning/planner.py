@@ -14,10 +14,12 @@ and the arm itself, whatever the model was trained with). The candidates are scr
 pass (the clearance at every 5th sample: most that fail, fail there), then checked on a grid 20
 times denser than the samples (``ExcitationProblem.check``), best first, and failing ones are
 dropped; the correction keeps the path constraints and its result is checked too. If none of
-the nearest candidates passes, the next neighbours are looked at the same way; if none of them
-passes either, each of the nearest is scaled down towards q0 (which keeps the equalities) as far
-as the screen allows, and the best of them by f is scaled further until it passes the check; a q0
-where the arm cannot even rest is refused.
+the nearest candidates passes, the next neighbours are looked at the same way, and each of the
+nearest is scaled down towards q0 (which keeps the equalities) as far as the screen allows, then,
+with per-joint amplitudes, each joint's motion is raised back in turn as far as the screen allows
+(a joint that does not bring the arm near the obstacle keeps its whole motion), and the best of
+them by f is scaled further until it passes the check; the better of the two by f is returned. A
+q0 where the arm cannot even rest is refused.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ DEFAULT_MODEL = "ur5e-knn.excite"
 SCREEN_STRIDE = 5  # the candidates' screen: every 5th sample
 SCREEN_SLACK = 0.02  # margin the scale-down's first guess keeps at the samples (2 mm clearance)
 GUESS_STEPS = 6  # regula falsi steps of the scale-down guesses
+JOINT_STEPS = 3  # then each joint's, raising it back (per-joint amplitudes)
 SCOUT = 4  # neighbours looked at, in n_candidates: with a budget, or when the nearest all fail
 START_DRAWS = 1000  # random_start: draws before giving up
 WARM_BUDGET_MS = 5.0  # the warm-up plan's budget: long enough for a correction step
@@ -69,8 +72,9 @@ class PlannedTrajectory(FourierTrajectory):
     in_training_region: q0 lies in the box the model was trained on. refined_steps: accepted
     correction steps. elapsed_s: planning time, the check included. method: how the amplitudes
     were obtained. check: the dense check it passed (its torque_ratio: an upper bound of max
-    |tau| / tau_max on the dense grid, None if torques are not checked). scaled: the factor the
-    best candidate was scaled down by when none passed (1: not needed).
+    |tau| / tau_max on the dense grid, None if torques are not checked). joint_scales (n,): the
+    factors each joint's motion of the best candidate was scaled down by when none passed (all 1:
+    not needed), and ``scaled`` the smallest of them.
     """
 
     in_training_region: bool = True
@@ -78,9 +82,14 @@ class PlannedTrajectory(FourierTrajectory):
     elapsed_s: float = 0.0
     method: str = ""
     check: SafetyCheck | None = field(default=None, repr=False)
-    scaled: float = 1.0
+    joint_scales: Array | None = field(default=None, repr=False)
     _objective: ExcitationObjective | None = field(default=None, repr=False)
     _problem: ExcitationProblem | None = field(default=None, repr=False)
+
+    @property
+    def scaled(self) -> float:
+        """The smallest factor a joint's motion was scaled down by to pass the check (1: none)."""
+        return 1.0 if self.joint_scales is None else float(np.min(self.joint_scales))
 
     @property
     def torque_ratio(self) -> float | None:
@@ -125,6 +134,7 @@ class PlannedTrajectory(FourierTrajectory):
             "torque_ratio": self.torque_ratio,
             "min_clearance": self.min_clearance,
             "scaled": self.scaled,
+            "joint_scales": None if self.joint_scales is None else self.joint_scales.tolist(),
             "A": self.amplitudes.A.tolist(),
             "B": self.amplitudes.B.tolist(),
         }
@@ -290,7 +300,7 @@ class Planner:
         if budget is None and refine_outside and not inside:
             budget = 20.0
         deadline = None if budget is None else start + budget * 1e-3
-        x_best, f_best, method, check, scaled = self._choose(problem, start, budget)
+        x_best, f_best, method, check, scales = self._choose(problem, start, budget)
         steps = 0
         if deadline is not None:
             until = deadline - CHECK_RESERVE * self._check_s  # then the check of the result
@@ -311,7 +321,7 @@ class Planner:
             elapsed_s=_clock() - start,
             method=method,
             check=check,
-            scaled=scaled,
+            joint_scales=scales,
             _objective=problem.objective,
             _problem=problem,
         )
@@ -321,17 +331,18 @@ class Planner:
 
     def _choose(
         self, problem: ExcitationProblem, start: float, budget: float | None
-    ) -> tuple[Array, float | None, str, SafetyCheck, float]:
+    ) -> tuple[Array, float | None, str, SafetyCheck, Array | None]:
         """Predict, post-process, screen, score, check and keep the best candidate that passes
-        the dense check: (x, f or None, method, its check, scale-down factor).
+        the dense check: (x, f or None, method, its check, per-joint scale-down factors or None).
 
         Candidates are screened k at a time (:meth:`ExcitationProblem.screen`: most that fail,
         fail there) and only those passing are scored. With a budget, up to 4k neighbours are
         looked at (a better basin beats more correction steps), nearest first, for at most a
         third of the budget, and the checks stop at half of it. If none of the nearest k passes,
-        all 4k are looked at, with or without a budget, before the nearest are scaled down: a
-        farther design at full amplitude excites more than a near one scaled down, and a budget
-        never ends worse than none."""
+        all 4k are looked at, with or without a budget, and the nearest are scaled down too
+        (:meth:`_fallback`): the better of the two by f is kept (a farther design at full
+        amplitude, or a near one with some joints' motion scaled down: either can excite more),
+        and a budget never ends worse than none."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
@@ -339,7 +350,7 @@ class Planner:
             check = self._check(problem, x)
             method = f"{self.metadata.kind} prediction"
             if check.ok:
-                return x, None, method, check, 1.0
+                return x, None, method, check, None
             return self._fallback(problem, x[None, :], method)
         count = chunk * (SCOUT if budget is not None else 1)
         xs = problem.project(self.estimator.candidates(features, count))
@@ -353,17 +364,26 @@ class Planner:
             beyond = chunk + np.argsort(fs[chunk:], kind="stable")
             found, more = self._first_passing(problem, xs, fs, beyond)
             dropped += more
+            method = f"best of {chunk} neighbours (none passed; {len(fs)} looked at)"
+            if found is None:
+                return self._fallback(problem, xs[:chunk], method)
+            try:
+                nearest = self._fallback(problem, xs[:chunk], method)
+            except InfeasibleLimitsError:  # a farther one passed: it is kept
+                nearest = None
+            if nearest is not None and nearest[1] < fs[found[0]]:
+                return nearest
         elif budget is not None:  # the scouted ones scoring better, until half the budget
             beyond = chunk + np.argsort(fs[chunk:], kind="stable")
             until = start + budget * 1e-3 / 2
             better, more = self._first_passing(problem, xs, fs, beyond, fs[found[0]], until)
             found, dropped = better or found, dropped + more
-        if found is None:
-            method = f"best of {min(chunk, len(xs))} neighbours (none of {len(fs)} passed)"
+        if found is None:  # with a budget, none of the scouted ones passed either
+            method = f"best of {chunk} neighbours (none passed; {len(fs)} looked at)"
             return self._fallback(problem, xs[:chunk], method)
         i, check = found
         note = f", {dropped} unsafe dropped" if dropped else ""
-        return xs[i], float(fs[i]), f"best of {len(fs)} neighbours{note}", check, 1.0
+        return xs[i], float(fs[i]), f"best of {len(fs)} neighbours{note}", check, None
 
     def _scores(
         self, problem: ExcitationProblem, xs: Array, first: int, until: float | None = None
@@ -413,26 +433,54 @@ class Planner:
 
     def _fallback(
         self, problem: ExcitationProblem, xs: Array, method: str
-    ) -> tuple[Array, float | None, str, SafetyCheck, float]:
+    ) -> tuple[Array, float, str, SafetyCheck, Array]:
         """No candidate passed the check: each candidate xs (c, n_variables) scaled down
         towards q0 as far as the screen keeps :data:`SCREEN_SLACK` at every
-        :data:`SCREEN_STRIDE`-th sample (if q0 itself does), the best of them by f scaled
-        further by dense checks until it passes; a q0 where the arm cannot rest, or no motion
-        at all passing, is an error."""
-        guesses = problem.screened_scales(xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS)
-        if guesses.any():
-            best = int(np.argmin(problem.objective.values(guesses[:, None] * xs)))
+        :data:`SCREEN_STRIDE`-th sample (if q0 itself does), with per-joint amplitudes each
+        joint's motion then raised back in turn as far as the screen allows, the best of them by
+        f scaled further by dense checks until it passes; a q0 where the arm cannot rest, or no
+        motion at all passing, is an error. Returns (x, f, method, its check, the per-joint
+        factors (n,))."""
+        n = self.robot.n_joints
+        if self.feasible.per_joint:
+            scales = problem.screened_scales(
+                xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS, JOINT_STEPS
+            )
+            scaled = self.feasible.scale_joints(xs, scales)
+        else:
+            uniform = problem.screened_scales(xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS)
+            scales, scaled = np.repeat(uniform[:, None], n, axis=1), uniform[:, None] * xs
+        if scales.any():
+            fs = problem.objective.values(scaled)
+            best = int(np.argmin(fs))
         else:  # q0 itself within the slack: the dense checks alone, on the first
-            best, guesses = 0, np.ones(len(xs))
-        safe, check, scale = problem.make_safe(guesses[best] * xs[best])
-        scale *= guesses[best]
-        if scale == 0.0:  # a q0 where the arm cannot rest is refused as such
+            best, scales, scaled, fs = 0, np.ones((len(xs), n)), xs, None
+        safe, check, factor = problem.make_safe(scaled[best])
+        if factor == 0.0:  # a q0 where the arm cannot rest is refused as such
             problem.at(problem.q0)
             raise InfeasibleLimitsError(
                 f"no safe trajectory from q0 = {np.round(problem.q0, 4).tolist()}: even the "
                 "smallest fraction of the planned motion fails the dense check"
             )
-        return safe, None, f"{method}, scaled by {scale:.3g} to pass the check", check, scale
+        joint_scales = factor * scales[best]
+        f = (
+            fs[best]
+            if fs is not None and factor == 1.0
+            else problem.objective.values(safe[None])[0]
+        )
+        text = f"{method}, {_scaled_text(joint_scales)}"
+        return safe, float(f), text, check, joint_scales
+
+
+def _scaled_text(joint_scales: Array) -> str:
+    """How a plan was scaled down to pass the check, e.g. 'scaled by 0.5 to pass the check' or
+    'joints 2, 3 scaled by 0.47, 0.2 to pass the check' (joints numbered from 1)."""
+    if np.all(joint_scales == joint_scales[0]):
+        return f"scaled by {joint_scales[0]:.3g} to pass the check"
+    low = np.flatnonzero(joint_scales < 1.0)
+    names = ", ".join(str(i + 1) for i in low)
+    factors = ", ".join(f"{joint_scales[i]:.3g}" for i in low)
+    return f"joint{'s' if len(low) > 1 else ''} {names} scaled by {factors} to pass the check"
 
 
 def planner_limits(trained: Limits) -> Limits:

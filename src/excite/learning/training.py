@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -208,7 +208,7 @@ def train(
     if isinstance(candidates, bool) or not isinstance(candidates, int) or candidates < 1:
         raise InvalidValueError(f"candidates must be a positive integer, got {candidates!r}")
     several = isinstance(data, Sequence) and not isinstance(data, str)
-    sources = list(data) if several else [data]
+    sources = list(cast("Sequence[Data]", data)) if several else [cast("Data", data)]
     if not sources:
         raise InvalidValueError("no data set to train on")
     if out is not None:

@@ -82,11 +82,12 @@ class FeasibleSet:
     def project(
         self,
         x: ArrayLike,
-        bounds: Bounds,
+        bounds: Bounds | None,
         method: EqualityMethod = "paper",
         allow_up: bool = True,
     ) -> Array:
-        """Remark 2 for one vector x (n_variables,) or a batch (c, n_variables)."""
+        """Remark 2 for one vector x (n_variables,) or a batch (c, n_variables); bounds None:
+        the projection onto (17)-(18) alone, unscaled."""
         xs = np.asarray(x, dtype=float)
         out = project_vectors(
             np.atleast_2d(xs),
@@ -97,6 +98,15 @@ class FeasibleSet:
             allow_up,
         )
         return out[0] if xs.ndim == 1 else out
+
+    def scale_joints(self, xs: ArrayLike, scales: ArrayLike) -> Array:
+        """Each joint's amplitudes of xs (c, n_variables) times its scale (c, n): the motion
+        q(t) - q0 of joint i times scales[:, i], which keeps (17)-(18) and, for scales in
+        [0, 1], (14)-(16). Per-joint amplitudes only."""
+        if not self.per_joint:
+            raise InvalidValueError("per-joint scales need per-joint amplitudes")
+        per_pair = np.repeat(np.asarray(scales, dtype=float), self.spec.n_harmonics, axis=-1)
+        return np.asarray(xs, dtype=float) * np.concatenate([per_pair, per_pair], axis=-1)
 
     def radii(self, x: Array) -> Array:
         """True radii sqrt(A_k^2 + B_k^2) of the amplitude pairs, (P,)."""
