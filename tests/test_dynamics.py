@@ -13,7 +13,7 @@ from excite.dynamics import (
     payload_regressor,
     payload_regressor_vjp,
 )
-from excite.exceptions import ShapeError
+from excite.exceptions import InvalidValueError, ShapeError
 from excite.rigid_body import InertialParameters
 from excite.robot import RobotModel, load_robot
 
@@ -146,3 +146,8 @@ def test_shape_errors_are_clear():
         payload_regressor(model, np.zeros((10, 5)), np.zeros((10, 5)), np.zeros((10, 5)))
     with pytest.raises(Exception, match="NaN"):
         inverse_dynamics(model, np.full(6, np.nan), np.zeros(6), np.zeros(6))
+    zero = np.zeros(6)
+    with pytest.raises(ShapeError, match=r"link_phi must have shape \(6, 10\)"):
+        inverse_dynamics(model, zero, zero, zero, link_phi=np.zeros((5, 10)))
+    with pytest.raises(InvalidValueError, match="link_phi contains NaN"):
+        inverse_dynamics(model, zero, zero, zero, link_phi=np.full((6, 10), np.nan))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_batch
+from excite._validation import as_batch, as_float_array
 from excite.dynamics.kinematics import joint_transforms
 from excite.rigid_body.spatial import cross_motion, spatial_inertia
 from excite.robot.model import RobotModel
@@ -61,7 +61,7 @@ def inverse_dynamics(
     n = model.n_joints
     q, dq, ddq = (as_batch(x, name, n) for x, name in ((q, "q"), (dq, "dq"), (ddq, "ddq")))
     q, dq, ddq = np.broadcast_arrays(q, dq, ddq)
-    phi = model.link_phi if link_phi is None else np.asarray(link_phi, dtype=float)
+    phi = model.link_phi if link_phi is None else as_float_array(link_phi, "link_phi", (n, 10))
     inertia = spatial_inertia(phi)  # (n, 6, 6)
     rot, trans = joint_transforms(model, q)
     s = motion_subspaces(model)
