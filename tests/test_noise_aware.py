@@ -164,6 +164,37 @@ def test_intervals_cover_the_truth(ur5e, trajectory):
     assert np.all(rate >= 0.85) and np.mean(rate) >= 0.9
 
 
+@pytest.mark.slow
+def test_unweighted_intervals_hold_under_noise_that_differs_by_joint(ur5e, trajectory):
+    """Unweighted least squares (``--noise none``, ``estimate_payload`` without weights) under
+    the paper's noise (1 % of each joint's torque): the heteroscedasticity-consistent intervals
+    hold the truth about 95 % of the time; chi2 (R^T R)^-1, which assumes one noise level for
+    every row, held the mass 71 % of the time."""
+    rng = np.random.default_rng(8)
+    hits, classic = [], []
+    for _ in range(150):
+        rows = _rows(ur5e, trajectory, 25.0, rng)
+        for est in (
+            estimate_noise_aware(rows, "ols", weighted=False)[0],
+            estimate_payload(rows.y, rows.tau.ravel(), "ols"),
+        ):
+            u = est.uncertainty
+            hits.append(
+                [
+                    u.mass.low <= BOX.mass <= u.mass.high,
+                    *((u.com.low <= BOX.com) & (BOX.com <= u.com.high)),
+                ]
+            )
+        system = LeastSquares.from_blocks([(rows.y, rows.tau.ravel())])
+        naive = solve(system, "ols")
+        spread = 1.96 * np.sqrt(naive.covariance[9, 9])
+        classic.append(abs(naive.phi[9] - BOX.mass) <= spread)
+    rate = np.mean(hits, axis=0)
+    print("coverage (mass, com x, y, z):", rate, "classic mass:", np.mean(classic))
+    assert np.all((rate >= 0.9) & (rate <= 0.99)), rate
+    assert np.mean(classic) < 0.85  # what it replaced
+
+
 def test_a_bootstrap_replaces_the_covariance_when_the_constraint_binds(ur5e, trajectory):
     """A point mass (pseudo-inertia on its boundary) under heavy noise: the unconstrained
     optimum is infeasible, and bootstrap=N gives the covariance of N constrained resamples."""

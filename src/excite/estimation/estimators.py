@@ -164,10 +164,11 @@ def estimate_payload(
     """Estimate phi_L from Y_L (M, 10) and tau_L (M,) (eq. 6-7).
 
     weights: (M,) row weights (1/variance); for 'wls' without weights they come from the OLS
-    residuals per joint (needs ``n_joints``). ellipsoid: (center (3,), semi-axes (3,)) m, the
-    payload's mass must lie inside ('lmi' only). com_box: (low (3,), high (3,)) m for the COM.
-    For noise-aware estimation from a log (the noise model fitted from the residuals) see
-    :func:`excite.estimation.noise.estimate_noise_aware`.
+    residuals per joint (needs ``n_joints``); unweighted, the intervals come from the
+    heteroscedasticity-consistent covariance (:func:`with_robust_covariance`). ellipsoid:
+    (center (3,), semi-axes (3,)) m, the payload's mass must lie inside ('lmi' only).
+    com_box: (low (3,), high (3,)) m for the COM. For noise-aware estimation from a log (the
+    noise model fitted from the residuals) see :func:`excite.estimation.noise.estimate_noise_aware`.
     """
     check_method(method, ellipsoid, com_box)
     ymat, rhs = check_rows(y, tau)
@@ -184,6 +185,8 @@ def estimate_payload(
     system = LeastSquares.from_blocks([(ymat * sw[:, None], rhs * sw)])
     est = solve(system, method, ellipsoid, com_box, rank_tol)
     res = rhs - ymat @ est.phi
+    if weights is None:  # no noise model: intervals that do not assume one
+        est = with_robust_covariance(est, system, [(ymat, res)])
     return replace(est, residual_rms=float(np.sqrt(np.mean(res**2))))
 
 
@@ -262,9 +265,7 @@ def solve(
     spread = None
     if uncertainty and payload is not None and covariance is not None:
         if samples is None:
-            spread = spread_from_samples(
-                phi, gaussian_samples(phi, covariance[:10, :10]), "covariance"
-            )
+            spread = _covariance_spread(phi, covariance)
         else:
             spread = spread_from_samples(phi, samples[:, :10], "bootstrap")
     return PayloadEstimate(
@@ -283,6 +284,35 @@ def solve(
         chi2=chi2,
         extra=x[10:],
     )
+
+
+def _covariance_spread(phi: Array, covariance: Array) -> PayloadUncertainty:
+    """The intervals of phi (10,) from the covariance of the unknowns (>= 10, >= 10)."""
+    return spread_from_samples(phi, gaussian_samples(phi, covariance[:10, :10]), "covariance")
+
+
+def with_robust_covariance(
+    est: PayloadEstimate, system: LeastSquares, residual_blocks: Iterable[tuple[Array, Array]]
+) -> PayloadEstimate:
+    """An unweighted estimate with the heteroscedasticity-consistent covariance (White's, HC3)
+    instead of chi2 (R^T R)^-1, which holds only when every row has the same noise: joint
+    torques' noise differs by joint and with the torque, and chi2 (R^T R)^-1 then gives the mass
+    too narrow an interval and the inertia too wide ones. residual_blocks: the rows (m_i, p) of
+    ``system`` and their residuals (m_i,) at the estimate, block by block. A bootstrap's
+    covariance, or an estimate without intervals, is returned as it is."""
+    if est.covariance is None or (
+        est.uncertainty is not None and est.uncertainty.method != "covariance"
+    ):
+        return est
+    bread = np.linalg.inv(system.r.T @ system.r)
+    meat = np.zeros_like(bread)
+    for a, e in residual_blocks:
+        leverage = np.einsum("ij,jk,ik->i", a, bread, a)
+        scaled = a * (e / (1.0 - np.minimum(leverage, 1.0 - 1e-12)))[:, None]
+        meat += scaled.T @ scaled
+    covariance = bread @ meat @ bread
+    spread = None if est.uncertainty is None else _covariance_spread(est.phi, covariance)
+    return replace(est, covariance=covariance[:10, :10], uncertainty=spread)
 
 
 def _feasible(phi: Array, method: str, ellipsoid: object | None, com_box: object | None) -> bool:

@@ -30,6 +30,7 @@ from excite.estimation.estimators import (
     PayloadEstimate,
     check_method,
     solve,
+    with_robust_covariance,
 )
 from excite.exceptions import InvalidValueError
 
@@ -313,7 +314,8 @@ def estimate_noise_aware(
     fitted from the residuals when ``noise`` is None: re-fitted, the method's constraints in the
     loop, until no joint's sigma at its mean torque scale moves by more than
     :data:`FIT_TOLERANCE` (relative), at most ``iterations`` times (100 samples take 4-6, 2000
-    take 3). ``weighted=False``: plain (unweighted) least squares.
+    take 3). ``weighted=False``: plain (unweighted) least squares, its intervals from the
+    heteroscedasticity-consistent covariance (``with_robust_covariance``).
 
     Returns the estimate (residual_rms unweighted, N m) and the noise model used.
     """
@@ -347,6 +349,10 @@ def estimate_noise_aware(
         else:  # not settled (a misfit model can make the re-fits cycle): the likeliest iterate
             if tried:
                 _, model, x, mean = min(tried, key=lambda t: t[0])
-    est = solve(weighted_system(rows, model, mean=mean, x=x), method, ellipsoid, com_box)
-    rms = residual_rms(rows, np.concatenate([est.phi, est.extra]))
-    return replace(est, residual_rms=rms), model
+    system = weighted_system(rows, model, mean=mean, x=x)
+    est = solve(system, method, ellipsoid, com_box)
+    x = np.concatenate([est.phi, est.extra])
+    if model is None:  # unweighted: intervals that do not assume equal noise on every row
+        blocks = ((y, res.ravel()) for _, res, y in _residual_blocks(rows, x, None, BLOCK))
+        est = with_robust_covariance(est, system, blocks)
+    return replace(est, residual_rms=residual_rms(rows, x)), model
