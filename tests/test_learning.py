@@ -1108,8 +1108,13 @@ def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
     names, values = ", ".join(j for j, _ in small), ", ".join(f"{f:.2g}" for _, f in small)
     plural = "s" if len(small) > 1 else ""
     assert f"the motion of joint{plural} {names} was scaled down to {values} of the planned" in flat
-    code, text, _ = run_cli(capsys, "plan --q0 0.1,-0.4,0.3,0,0.2,0")
-    assert code == 0 and "scaled down to" not in text
+    code, text, _ = run_cli(capsys, "plan --q0 0.1,-1.0,2.5,0,0.2,0 --json")
+    info = json.loads(text)
+    assert len(info["joint_scales"]) == 6 and info["scaled"] == min(info["joint_scales"])
+    assert sorted(float(f"{f:.3g}") for f in info["joint_scales"] if f < 1) == sorted(factors)
+    code, text, _ = run_cli(capsys, "plan --q0 0.1,-0.4,0.3,0,0.2,0 --json")
+    info = json.loads(text)
+    assert code == 0 and info["scaled"] == 1.0 and info["joint_scales"] is None
 
 
 def test_cli_plan_default_model_and_budget(capsys):
