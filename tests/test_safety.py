@@ -285,6 +285,30 @@ def test_where_the_nearest_all_fail_the_better_of_a_farther_one_and_the_nearest_
 
 
 @pytest.mark.slow
+def test_with_shared_amplitudes_too_the_better_of_a_farther_one_and_the_nearest_scaled(ur5e):
+    """Shared amplitudes scale every joint alike; still, where none of the 8 nearest passes and
+    a farther one does, the nearest scaled down are often better (paper criterion: f median
+    0.94 of the farther one's): the better of the two is returned."""
+    planner = Planner.load(PAPER_MODEL)
+    assert not planner.feasible.per_joint
+    ratios, rng = [], np.random.default_rng(71)
+    for _ in range(400):
+        q0 = planner.random_start(rng)
+        traj = planner.plan(q0)
+        if "none passed" not in traj.method and not traj.method.startswith("best of 32"):
+            continue
+        problem = planner.problem(q0)
+        assert problem.check(traj.amplitudes.vector, exact=True).ok
+        nearest = problem.project(planner.estimator.candidates(problem.q0[planner.inputs], 8))
+        _, f_scaled, _, _, scales = planner._fallback(problem, nearest, "")
+        assert np.all(scales == scales[0])  # every joint alike
+        assert traj.f <= f_scaled * (1 + 1e-9)
+        ratios.append(f_scaled / traj.f)
+    returned_scaled = sum(r == pytest.approx(1.0, rel=1e-9) for r in ratios)
+    assert len(ratios) >= 10 and 0 < returned_scaled < len(ratios), ratios
+
+
+@pytest.mark.slow
 def test_unsafe_candidates_are_dropped_and_a_failing_best_is_scaled_down(ur5e):
     """With 10 kg declared, many of the shipped model's candidates exceed the torque limits:
     the best is dropped for the next one if that passes, else scaled down onto the limit."""

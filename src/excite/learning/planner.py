@@ -341,8 +341,8 @@ class Planner:
         third of the budget, and the checks stop at half of it. If none of the nearest k passes,
         all 4k are looked at, with or without a budget, and the nearest are scaled down too
         (:meth:`_fallback`): the better of the two by f is kept (a farther design at full
-        amplitude, or a near one with some joints' motion scaled down: either can excite more),
-        and a budget never ends worse than none."""
+        amplitude, or a near one scaled down, per joint with per-joint amplitudes: either can
+        excite more), and a budget never ends worse than none."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
