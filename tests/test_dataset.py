@@ -35,11 +35,12 @@ from excite.dataset import (
     Progress,
     generate,
     joint_limit_region,
+    polish,
     sample_q0,
 )
 from excite.dataset.generation import Task, solve_task, usable_start
-from excite.exceptions import InvalidValueError, StoreError
-from excite.excitation import SolverSettings
+from excite.exceptions import ExciteError, InvalidValueError, StoreError
+from excite.excitation import SolverSettings, build_problem
 from excite.robot import load_robot
 from excite.trajectory import (
     Amplitudes,
@@ -1061,3 +1062,69 @@ def test_a_start_keeps_the_headroom_each_pair_can_have_in_the_region(model):
     pair = checks.pairs.index(("wrist_1", "payload"))
     assert distances[:, pair].max() < 0.045  # the fixed headroom could never be met
     assert np.all(distances[kept] >= 0.035)
+
+
+# ------------------------------------------------------------------------------ polish
+
+
+def test_polish_re_solves_each_design_from_its_neighbours_and_keeps_the_better(
+    reference, model, tmp_path
+):
+    """Every design re-solved from itself and its 3 nearest neighbours' designs: never worse,
+    some better, each still feasible and safe at its own start; the rest of each row and the
+    settings are the source's; a rerun resumes (nothing to do) and gives the same rows."""
+    path, before = reference
+    out = tmp_path / "polished.sqlite"
+    seen: list[Progress] = []
+    with polish(path, out, neighbours=3, workers=1, progress=seen.append) as store:
+        after = store.arrays(status=None)
+        assert store.meta["polished_from"] == {"source": str(path), "neighbours": 3}
+        with DatasetStore.open(path) as source:
+            assert store.settings.to_meta() == source.settings.to_meta()
+    ok = before["status"] == "ok"
+    assert ok.sum() >= 8 and seen[-1].done == seen[-1].total == ok.sum()
+    for key in ("idx", "q0", "status"):
+        np.testing.assert_array_equal(after[key], before[key])
+    assert np.all(after["f"][ok] <= before["f"][ok])
+    better = after["f"][ok] < before["f"][ok]
+    assert better.any(), after["f"][ok] - before["f"][ok]
+    same = ~better
+    np.testing.assert_array_equal(after["amplitudes"][ok][same], before["amplitudes"][ok][same])
+    settings = store.settings
+    for q0, x, f in zip(after["q0"][ok], after["amplitudes"][ok], after["f"][ok], strict=True):
+        problem = build_problem(model, q0, settings.spec, settings.limits)
+        assert problem.check(x, exact=True).ok
+        assert problem.violation(problem.feasible.amplitudes(x)) <= 1e-8
+        assert problem.objective.report(x).f == pytest.approx(f, rel=1e-9)
+    seen.clear()
+    with polish(path, out, neighbours=3, workers=1, progress=seen.append) as again:
+        assert_same_results(after, again.arrays(status=None))
+    assert seen[-1].skipped == seen[-1].total  # resumed: nothing left to solve
+
+
+def test_polish_refuses_what_it_cannot_do(reference, ref_copy, tmp_path):
+    path, _ = reference
+    with pytest.raises(InvalidValueError, match="neighbours must be a positive integer"):
+        polish(path, tmp_path / "a.sqlite", neighbours=0)
+    with pytest.raises(ExciteError, match="is also an input"):
+        polish(path, path)  # would overwrite its own source
+    with pytest.raises(StoreError, match="is not a polish"):
+        polish(path, ref_copy, workers=1)  # a data set of its own, with the same settings
+    one = tmp_path / "one.sqlite"
+    generate(load_robot("ur5e"), 1, one, rng=0, solver=SOLVER, workers=1).close()
+    with pytest.raises(InvalidValueError, match="at least 2"):
+        polish(one, tmp_path / "b.sqlite")
+
+
+def test_cli_dataset_polish(reference, tmp_path, capsys):
+    path, before = reference
+    out = tmp_path / "cli.sqlite"
+    code = main(
+        ["dataset", "polish", str(path), "--out", str(out), "--neighbours", "2", "--workers", "1"]
+    )
+    text = capsys.readouterr().out
+    assert code == 0 and "designs improved" in text, text
+    with DatasetStore.open(out) as store:
+        assert store.meta["polished_from"]["neighbours"] == 2
+        assert np.all(store.arrays()["f"] <= before["f"][before["status"] == "ok"])
+    assert main(["dataset", "polish", str(path)]) == 2  # no --out

@@ -180,6 +180,8 @@ def cmd_dataset(args: argparse.Namespace) -> int:
         )
     if args.action is None:
         return _dataset_generate(args)
+    if args.action == "polish":
+        return _dataset_polish(args, need(args.file, "dataset polish needs a FILE"))
     with DatasetStore.open(need(args.file, f"dataset {args.action} needs a FILE")) as store:
         if args.action == "export":
             print(f"wrote {store.export(need(args.to, 'dataset export needs --to OUT'))}")
@@ -231,6 +233,52 @@ def _dataset_generate(args: argparse.Namespace) -> int:
     with store:
         counts = ", ".join(f"{k} {v}" for k, v in sorted(store.status_counts().items()))
     console.print(f"done in {time.perf_counter() - start:.1f} s: {counts}")
+    return 0
+
+
+def _dataset_polish(args: argparse.Namespace, source: str) -> int:
+    import numpy as np
+
+    from excite.console import progress_bar
+    from excite.dataset import DatasetStore, polish
+
+    out = need(args.out, "dataset polish needs --out FILE.sqlite")
+    console = _console()
+    bar = progress_bar(console)
+    task = bar.add_task("polish", total=None, failed=0, rate=0.0)
+    local = f"{args.workers or 'all'} local worker(s)"
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else local
+    console.print(
+        f"{source}: each design re-solved from itself and {args.neighbours} neighbours' "
+        f"designs, {where} -> {out}"
+    )
+    start = time.perf_counter()
+
+    def show(p: Any) -> None:
+        bar.update(task, total=p.total, completed=p.done, failed=p.failed, rate=p.rate)
+
+    try:
+        with bar:
+            store = polish(
+                source, out, args.neighbours, args.workers, args.scheduler, progress=show
+            )
+    except KeyboardInterrupt:
+        done = 0
+        if Path(out).is_file():
+            with DatasetStore.open(out) as partial:
+                done = partial.count()
+        console.print(
+            f"[yellow]interrupted[/yellow]: {done} rows are safely stored in {out}; run the "
+            "same command again to resume"
+        )
+        return 130
+    with store, DatasetStore.open(source) as before:
+        old, new = before.arrays()["f"], store.arrays()["f"]
+    better = int(np.sum(new < old)) if len(old) == len(new) else 0
+    console.print(
+        f"done in {time.perf_counter() - start:.1f} s: {better} of {len(new)} designs improved, "
+        f"f median {np.median(old):.6g} -> {np.median(new):.6g}"
+    )
     return 0
 
 

@@ -309,8 +309,20 @@ def add_after(p: argparse.ArgumentParser) -> None:
 
 
 def dataset_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("action", nargs="?", choices=("info", "export"), help="inspect or export")
-    p.add_argument("file", nargs="?", help="data-set file for info/export")
+    p.add_argument(
+        "action",
+        nargs="?",
+        choices=("info", "export", "polish"),
+        help="inspect or export a data set, or polish it: re-solve each design from its "
+        "neighbours' designs into --out, keeping the better",
+    )
+    p.add_argument("file", nargs="?", help="data-set file for info/export/polish")
+    p.add_argument(
+        "--neighbours",
+        type=int,
+        default=4,
+        help="polish: neighbours' designs each design is re-solved from (4)",
+    )
     add_robot(p)
     p.add_argument("-n", type=int, default=2000, help="number of start configurations (2000)")
     p.add_argument("--out", help="SQLite store to create or resume")

@@ -30,11 +30,11 @@ from excite.dataset.sampling import Sampler, instance_rng, sample_q0
 from excite.dataset.settings import DatasetSettings, check_region_in_limits
 from excite.dataset.store import DatasetStore
 from excite.exceptions import ExciteError, InvalidValueError
-from excite.excitation.problem import collision_checks
+from excite.excitation.problem import build_problem, collision_checks
 from excite.excitation.solver import SolverSettings, design, require_identifiable
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits
-from excite.trajectory.fourier import TrajectorySpec
+from excite.trajectory.fourier import Amplitudes, TrajectorySpec
 
 Array = NDArray[np.float64]
 DASK_CHUNK = 4  # instances per Dask task
@@ -45,12 +45,14 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "N
 
 @dataclass(frozen=True)
 class Task:
-    """One instance to solve: everything a worker needs, picklable."""
+    """One instance to solve: everything a worker needs, picklable. initial: designs (solver
+    vectors) to solve from instead of random starts (``polish``), moved to q0 by the worker."""
 
     index: int
     q0: Array
     model: RobotModel
     settings: DatasetSettings
+    initial: tuple[Array, ...] | None = None
 
 
 def solve_task(task: Task) -> dict[str, Any]:
@@ -60,14 +62,20 @@ def solve_task(task: Task) -> dict[str, Any]:
     row.update({f"q0_{i + 1}": float(v) for i, v in enumerate(task.q0)})
     s = task.settings
     try:
-        result = design(
-            task.model,
-            task.q0,
-            s.spec,
-            s.limits,
-            s.solver,
-            rng=instance_rng(s.seed, task.index),
-        )
+        if task.initial is None:
+            result = design(
+                task.model,
+                task.q0,
+                s.spec,
+                s.limits,
+                s.solver,
+                rng=instance_rng(s.seed, task.index),
+            )
+        else:
+            starts = _moved_to(task.model, task.q0, s, task.initial)
+            result = design(
+                task.model, task.q0, s.spec, s.limits, s.solver, initial=starts, presolve=False
+            )
     except Exception as err:  # recorded in the store, not raised: one bad q0 must not stop a run
         if _interrupted(err):  # Ctrl-C inside a numba kernel arrives wrapped in a SystemError
             raise KeyboardInterrupt from err
@@ -85,6 +93,19 @@ def solve_task(task: Task) -> dict[str, Any]:
         time_s=time.perf_counter() - start,
     )
     return row
+
+
+def _moved_to(
+    model: RobotModel, q0: Array, settings: DatasetSettings, designs: tuple[Array, ...]
+) -> list[Amplitudes]:
+    """Designs (solver vectors, made at other starts) as starts at q0: Remark 2 (the equalities
+    at q0, scaled to the boundary of (14)-(16)), then scaled down into the path constraints."""
+    s = settings.solver
+    problem = build_problem(
+        model, q0, settings.spec, settings.limits, s.per_joint, s.criterion, s.column_scale
+    )
+    moved = [problem.within_path(problem.project(x), 0.02) for x in designs]
+    return [problem.feasible.amplitudes(x) for x in moved]
 
 
 def _interrupted(err: BaseException) -> bool:
@@ -436,6 +457,21 @@ def _solve_into(
         c for s, c in db.status_counts().items() if s != "ok" and not s.startswith("error:")
     )
     state = Progress(total=n, done=skipped, failed=failed, skipped=skipped, elapsed=0.0)
+    run_tasks(db, todo, state, workers, scheduler, progress)
+
+
+def run_tasks(
+    db: DatasetStore,
+    todo: list[Task],
+    state: Progress,
+    workers: int | None,
+    scheduler: Any,
+    progress: Callable[[Progress], None] | None,
+    keep: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
+) -> None:
+    """Solve ``todo`` on the local pool (``workers``, default all cores) or a Dask
+    ``scheduler``, writing each row at once (``keep(row)``: the row to write instead, if
+    given) and counting it in ``state``."""
     start = time.perf_counter()
     if progress:
         progress(state)
@@ -445,6 +481,7 @@ def _solve_into(
         rows = _local_results(todo, workers or os.cpu_count() or 1)
     try:
         for row in rows:
+            row = row if keep is None else keep(row)
             db.write(row)
             state.done += 1
             state.failed += row["status"] != "ok"

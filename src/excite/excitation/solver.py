@@ -195,6 +195,7 @@ def design(
     rng: np.random.Generator | int | None = None,
     initial: Sequence[Amplitudes] | None = None,
     prior: ArrayLike | None = None,
+    presolve: bool = True,
     **options: Any,
 ) -> DesignResult:
     """Solve Problem 1 for start configuration q0 (n,), rad.
@@ -202,8 +203,9 @@ def design(
     solver: the :class:`SolverSettings`; keyword ``options`` override single fields of it
     (``design(model, q0, starts=2, per_joint=True)``). rng: a Generator or seed for the random
     starts (same seed, same result). initial: explicit start amplitudes instead of random ones.
-    Criterion 'noise' solves from the paper criterion's optimum of each start (its own
-    landscape has more poor local optima), so it takes about twice as long. prior: the
+    Criterion 'noise' (and 'friction') solves from the paper criterion's optimum of each start
+    (its own landscape has more poor local optima), so it takes about twice as long;
+    ``presolve=False`` solves from the starts as they are (e.g. designs of the same criterion). prior: the
     information (10, 10) of runs already made: the next run's trajectory is then designed for
     the combined information (see :func:`excite.estimation.prior_information`).
     Returns the best design over all starts.
@@ -230,7 +232,7 @@ def design(
     )
     if not starts:
         raise InvalidValueError("initial must hold at least one start")
-    if settings.criterion in WEIGHTED:  # a rougher landscape: from the paper criterion's optima
+    if settings.criterion in WEIGHTED and presolve:  # rougher: from the paper criterion's optima
         paper = problem.with_criterion("paper")
         starts = [_solve_from(paper, start, settings)[1] for start in starts]
     runs = [_solve_from(problem, start, settings) for start in starts]
