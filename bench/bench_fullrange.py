@@ -11,15 +11,19 @@ the first M designs of the full-range data set
     excite dataset --robot ur5e -n 4000 --seed 0 --per-joint --criterion friction --starts 2 \\
         --out data/ur5e-safe-pj-friction-full-seed0.sqlite
 
-for each M of the sizes below, and the largest of those with the 600 in Q (``excite train IN_Q
-FULL``). The criterion is -log det of the information left about phi, so the quality of a plan
-is its D-efficiency against the solver's, exp((f* - f) / 10): the geometric mean over the 10
-parameters of the information kept (1: as good as the solver; the standard deviations grow by
-about 1 / sqrt of it). Per model and test set: the efficiency (median, p10, min), the plans
-scaled down to pass the check, the plans failing the exact check (``evaluate_planner``), and the
+for each M of the sizes below, the largest of those with the 600 in Q (``excite train IN_Q
+FULL``), and the same two data sets polished (``excite dataset polish``: each design re-solved
+from its own and its 4 nearest neighbours' designs, keeping the better; ``--polished``,
+``--polished-in-q``), the shipped model. The criterion is -log det of the information left
+about phi, so the quality of a plan is its D-efficiency against the solver's,
+exp((f* - f) / 10): the geometric mean over the 10 parameters of the information kept (1: as
+good as the solver; the standard deviations grow by about 1 / sqrt of it). Per model and test
+set: the efficiency (median, p10, min), the plans scaled down to pass the check, the plans
+failing the exact check (``evaluate_planner``), and the
 warm ``plan`` latency over every test start (p50, p99). One BLAS thread.
 
-    python bench/bench_fullrange.py [--data FILE] [--in-q FILE] [--quick] [--allow-dirty] [--out FILE]
+    python bench/bench_fullrange.py [--data FILE] [--in-q FILE] [--polished FILE]
+        [--polished-in-q FILE] [--quick] [--allow-dirty] [--out FILE]
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ SIZES = (1000, 2000, 4000)
 IN_Q = _common.ROOT / "data" / "ur5e-safe-pj-friction-600-seed0.sqlite"
 IN_Q_ONLY = "600 designs in Q (shipped before)"
 UNION = "full range, M = {m}, and the 600 in Q"
+POLISHED = "the same two, each design polished (shipped now)"
 STARTS = 8  # the solver's f*
 
 
@@ -53,6 +58,11 @@ def copy(source: Path, target: Path) -> None:
     plain file copy can miss the log), read only."""
     with sqlite3.connect(f"file:{source}?mode=ro", uri=True) as src, sqlite3.connect(target) as dst:
         src.backup(dst)
+
+
+def _polished(data: Path) -> Path:
+    """Where ``excite dataset polish`` writes a polish of ``data`` in run_all.sh."""
+    return data.with_name(f"{data.stem}-polished.sqlite")
 
 
 def efficiency(f: np.ndarray, f_star: np.ndarray) -> np.ndarray:
@@ -119,7 +129,11 @@ def main() -> int:
     p = _common.parser(__doc__)
     p.add_argument("--data", type=Path, default=DATA, help="the full-range data set (%(default)s)")
     p.add_argument("--in-q", type=Path, default=IN_Q, help="the data set in Q (%(default)s)")
+    p.add_argument("--polished", type=Path, help="the full-range data set polished (DATA-polished)")
+    p.add_argument("--polished-in-q", type=Path, help="the one in Q polished (IN_Q-polished)")
     args = p.parse_args()
+    args.polished = args.polished or _polished(args.data)
+    args.polished_in_q = args.polished_in_q or _polished(args.in_q)
     run = _common.Run("bench_fullrange", args, "numpy", "scipy", "numba")
     threadpool_limits(1)
     n_full, n_inside = (6, 3) if args.quick else (150, 50)
@@ -128,6 +142,9 @@ def main() -> int:
         store, in_q = Path(tmp) / args.data.name, Path(tmp) / args.in_q.name
         copy(args.data, store)
         copy(args.in_q, in_q)
+        polished = [Path(tmp) / f"polished-{k}.sqlite" for k in ("full", "in-q")]
+        for source, target in zip((args.polished, args.polished_in_q), polished, strict=True):
+            copy(source, target)
         with DatasetStore.open(store) as db:
             settings, stored = db.settings, int(np.sum(db.arrays()["status"] == "ok"))
         sizes = (min(100, stored),) if args.quick else tuple(m for m in SIZES if m <= stored)
@@ -140,6 +157,7 @@ def main() -> int:
         models = {IN_Q_ONLY: library(in_q, "in-q")}
         models |= {f"full range, M = {m}": library(store, f"full-{m}", m) for m in sizes}
         models[UNION.format(m=sizes[-1])] = library([in_q, store], "union")
+        models[POLISHED] = library(polished[::-1], "polished")
         widest = models[f"full range, M = {sizes[-1]}"]
         tests = {"full": {"q0": starts(widest, n_full, rng)}}
         tests["inside"] = {"q0": starts(models[IN_Q_ONLY], n_inside, rng)}
@@ -152,6 +170,7 @@ def main() -> int:
         results = {name: bench_model(planner, tests) for name, planner in models.items()}
     setup = {
         "data": str(args.data),
+        "polished": [str(args.polished), str(args.polished_in_q)],
         "dataset": settings.to_meta(),
         "stored": stored,
         "sizes": list(sizes),
@@ -165,21 +184,21 @@ def main() -> int:
 
 
 def targets(results: dict[str, Any], sizes: tuple[int, ...]) -> list[dict[str, Any]]:
-    """What the issue asks of plans over the full range, for the largest library."""
-    t, best = _common.target, results[UNION.format(m=sizes[-1])]
+    """What the issue asks of plans over the full range, for the shipped library."""
+    t, best = _common.target, results[POLISHED]
     unsafe = sum(r[k]["n_unsafe"] for r in results.values() for k in ("full", "inside"))
     full = best["full"]["efficiency"]
     return [
         t("plans failing the exact check (every model, both test sets)", unsafe, "==", 0),
         t(
-            "full range, the largest library (and the 600 in Q): D-efficiency median / min",
+            "full range, the shipped library (polished, with the 600 in Q): D-efficiency median / min",
             [round(full["median"], 4), round(full["min"], 4)],
             ">=",
             [0.997, 0.97],
             "the issue's f/f* <= 1.003 / 1.03 read as information kept per parameter",
         ),
         t(
-            "full range, the largest library (and the 600 in Q): plan p50 / p99 (us)",
+            "full range, the shipped library (polished, with the 600 in Q): plan p50 / p99 (us)",
             [round(best["plan_us"]["p50"]), round(best["plan_us"]["p99"])],
             "<=",
             [150, 500],

@@ -10,7 +10,8 @@
 # The data sets the benchmarks need are made first (an interrupted one is resumed): for the
 # online and estimation ones the paper's M = 2000 in Q = [-pi/4, pi/4]^6 (200 with --quick); for
 # the full-range one the shipped model's two (4000 designs over the joint range and 600 in Q, per
-# joint, criterion friction, src/excite/learning/data/README.md; 120 and 60 with --quick).
+# joint, criterion friction, src/excite/learning/data/README.md; 120 and 60 with --quick), and
+# their polished copies (excite dataset polish).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 quick=0
@@ -25,6 +26,9 @@ in_q_data=data/ur5e-safe-pj-friction-$in_q-seed0.sqlite
 ((quick)) || full_data=data/ur5e-safe-pj-friction-full-seed0.sqlite
 excite dataset --robot ur5e -n "$full" "${identify[@]}" --out "$full_data"
 excite dataset --robot ur5e -n "$in_q" --region paper "${identify[@]}" --out "$in_q_data"
+for set in "$full_data" "$in_q_data"; do  # the shipped model's: each design polished
+    excite dataset polish "$set" --out "${set%.sqlite}-polished.sqlite"
+done
 for name in regressor design safety coal dataset online estimation identification logs fullrange; do
     extra=()
     [[ $name == online || $name == estimation ]] && extra=(--data "$data")
