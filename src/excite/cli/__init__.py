@@ -171,7 +171,7 @@ def cmd_design(args: argparse.Namespace) -> int:
 @command(dataset_options)
 def cmd_dataset(args: argparse.Namespace) -> int:
     """solve Problem 1 for many q0 into a crash-safe store; 'dataset info FILE', 'dataset
-    export FILE --to OUT'"""
+    export FILE --to OUT', 'dataset polish FILE --out OUT'"""
     from excite.dataset import DatasetStore
 
     if args.action is None and args.file is not None:
