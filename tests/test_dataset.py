@@ -1128,3 +1128,6 @@ def test_cli_dataset_polish(reference, tmp_path, capsys):
         assert store.meta["polished_from"]["neighbours"] == 2
         assert np.all(store.arrays()["f"] <= before["f"][before["status"] == "ok"])
     assert main(["dataset", "polish", str(path)]) == 2  # no --out
+    bad = ["dataset", "polish", str(path), "--out", str(tmp_path / "x.sqlite"), "--neighbours", "0"]
+    assert main(bad) == 2 and "--neighbours must be a positive integer" in capsys.readouterr().err
+    assert not (tmp_path / "x.sqlite").exists()

@@ -243,6 +243,8 @@ def _dataset_polish(args: argparse.Namespace, source: str) -> int:
     from excite.dataset import DatasetStore, polish
 
     out = need(args.out, "dataset polish needs --out FILE.sqlite")
+    if args.neighbours < 1:
+        raise UsageError(f"--neighbours must be a positive integer, got {args.neighbours}")
     console = _console()
     bar = progress_bar(console)
     task = bar.add_task("polish", total=None, failed=0, rate=0.0)
