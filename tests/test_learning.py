@@ -1095,10 +1095,14 @@ def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+SCALED_Q0 = "0.03,-0.95,1.33,2.29,-2.22,0.11"  # no design passes here at full amplitude
+
+
 def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
-    """A plan scaled far down to pass the check is safe but excites little: said, beside the
-    method's 'scaled by'. (Joint 3 at 2.5 rad folds the forearm over the upper arm.)"""
-    code, text, _ = run_cli(capsys, "plan --q0 0.1,-1.0,2.5,0,0.2,0")
+    """A plan scaled far down to pass the check is safe but may excite little: said, beside the
+    method's 'scaled by', naming the joints scaled down (from this start the wrist's joints 4
+    and 5; the others keep their whole motion)."""
+    code, text, _ = run_cli(capsys, f"plan --q0 {SCALED_Q0}")
     assert code == 0
     flat = " ".join(text.split())
     found = re.search(r"joints? ([0-9, ]+) scaled by ([0-9., ]+) to pass", flat)
@@ -1108,7 +1112,7 @@ def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
     names, values = ", ".join(j for j, _ in small), ", ".join(f"{f:.2g}" for _, f in small)
     plural = "s" if len(small) > 1 else ""
     assert f"the motion of joint{plural} {names} was scaled down to {values} of the planned" in flat
-    code, text, _ = run_cli(capsys, "plan --q0 0.1,-1.0,2.5,0,0.2,0 --json")
+    code, text, _ = run_cli(capsys, f"plan --q0 {SCALED_Q0} --json")
     info = json.loads(text)
     assert len(info["joint_scales"]) == 6 and info["scaled"] == min(info["joint_scales"])
     assert sorted(float(f"{f:.3g}") for f in info["joint_scales"] if f < 1) == sorted(factors)
