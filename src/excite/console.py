@@ -208,14 +208,14 @@ def print_plan(
             "but may be far from optimal (use --budget-ms or --refine-outside)[/yellow]"
         )
     if traj.scaled < SMALL_MOTION and traj.joint_scales is not None:
+        from excite.learning.planner import joint_factors
+
         scales = traj.joint_scales
-        small = [i for i, s in enumerate(scales) if s < SMALL_MOTION]
         if np.all(scales == scales[0]):
             which = f"the motion was scaled down to {scales[0]:.2g}"
         else:
-            joints = ", ".join(str(i + 1) for i in small)
-            factors = ", ".join(f"{scales[i]:.2g}" for i in small)
-            which = f"the motion of joint{'s' if len(small) > 1 else ''} {joints} was scaled down to {factors}"
+            joints, factors = joint_factors(scales, SMALL_MOTION, 2)
+            which = f"the motion of {joints} was scaled down to {factors}"
         console.print(
             f"[yellow]{which} of the planned one to pass the check: it may excite the payload "
             "little; start elsewhere (further from the floor and obstacles) or give "

@@ -193,8 +193,7 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
 
 def _dataset_generate(args: argparse.Namespace) -> int:
-    from excite.console import progress_bar
-    from excite.dataset import DatasetStore, generate
+    from excite.dataset import generate
 
     out = need(args.out, "dataset needs --out FILE.sqlite")
     model = robot_of(args)
@@ -203,32 +202,20 @@ def _dataset_generate(args: argparse.Namespace) -> int:
     if note:
         print(f"excite dataset: note: {note}", file=sys.stderr)
     console = _console()
-    bar = progress_bar(console)
-    task = bar.add_task("solve", total=args.n, failed=0, rate=0.0)
-    local = f"{args.workers or 'all'} local worker(s)"
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else local
     console.print(
         f"{model.name}: {args.n} instances, seed {args.seed}, {args.starts} starts each, "
-        f"{where} -> {out}"
+        f"{_where(args)} -> {out}"
     )
     start = time.perf_counter()
-    try:
-        with bar:
-            store = generate(
-                model, args.n, out, args.seed, limits=limits, region=args.region,
-                solver=solver_settings(args), sampler=args.sampler, workers=args.workers,
-                scheduler=args.scheduler,
-                progress=lambda p: bar.update(task, completed=p.done, failed=p.failed, rate=p.rate),
-            )  # fmt: skip
-    except KeyboardInterrupt:
-        done = 0
-        if Path(out).is_file():
-            with DatasetStore.open(out) as partial:
-                done = partial.count()
-        console.print(
-            f"[yellow]interrupted[/yellow]: {done} of {args.n} instances are safely stored "
-            f"in {out}; run the same command again to resume"
-        )
+    store = _with_progress(
+        console, out, args.n,
+        lambda progress: generate(
+            model, args.n, out, args.seed, limits=limits, region=args.region,
+            solver=solver_settings(args), sampler=args.sampler, workers=args.workers,
+            scheduler=args.scheduler, progress=progress,
+        ),
+    )  # fmt: skip
+    if store is None:
         return 130
     with store:
         counts = ", ".join(f"{k} {v}" for k, v in sorted(store.status_counts().items()))
@@ -236,43 +223,62 @@ def _dataset_generate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _dataset_polish(args: argparse.Namespace, source: str) -> int:
-    import numpy as np
-
-    from excite.console import progress_bar
-    from excite.dataset import DatasetStore, polish
-
-    out = need(args.out, "dataset polish needs --out FILE.sqlite")
-    if args.neighbours < 1:
-        raise UsageError(f"--neighbours must be a positive integer, got {args.neighbours}")
-    console = _console()
-    bar = progress_bar(console)
-    task = bar.add_task("polish", total=None, failed=0, rate=0.0)
+def _where(args: argparse.Namespace) -> str:
+    """Where a data-set run solves: its local workers or its Dask scheduler."""
     local = f"{args.workers or 'all'} local worker(s)"
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else local
-    console.print(
-        f"{source}: each design re-solved from itself and {args.neighbours} neighbours' "
-        f"designs, {where} -> {out}"
-    )
-    start = time.perf_counter()
+    return f"Dask scheduler {args.scheduler}" if args.scheduler else local
+
+
+def _with_progress(console: Any, out: str, total: int | None, run: Callable[..., Any]) -> Any:
+    """``run(progress)`` (a data-set run writing ``out``) under a progress bar of ``total``
+    instances (None: as the run reports it); on Ctrl-C, says how many are stored and returns
+    None."""
+    from excite.console import progress_bar
+    from excite.dataset import DatasetStore
+
+    bar = progress_bar(console)
+    task = bar.add_task("solve", total=total, failed=0, rate=0.0)
 
     def show(p: Any) -> None:
         bar.update(task, total=p.total, completed=p.done, failed=p.failed, rate=p.rate)
 
     try:
         with bar:
-            store = polish(
-                source, out, args.neighbours, args.workers, args.scheduler, progress=show
-            )
+            return run(show)
     except KeyboardInterrupt:
         done = 0
         if Path(out).is_file():
             with DatasetStore.open(out) as partial:
                 done = partial.count()
+        of = "" if total is None else f" of {total}"
         console.print(
-            f"[yellow]interrupted[/yellow]: {done} rows are safely stored in {out}; run the "
-            "same command again to resume"
+            f"[yellow]interrupted[/yellow]: {done}{of} instances are safely stored in {out}; "
+            "run the same command again to resume"
         )
+        return None
+
+
+def _dataset_polish(args: argparse.Namespace, source: str) -> int:
+    import numpy as np
+
+    from excite.dataset import DatasetStore, polish
+
+    out = need(args.out, "dataset polish needs --out FILE.sqlite")
+    if args.neighbours < 1:
+        raise UsageError(f"--neighbours must be a positive integer, got {args.neighbours}")
+    console = _console()
+    console.print(
+        f"{source}: each design re-solved from itself and {args.neighbours} neighbours' "
+        f"designs, {_where(args)} -> {out}"
+    )
+    start = time.perf_counter()
+    store = _with_progress(
+        console, out, None,
+        lambda progress: polish(
+            source, out, args.neighbours, args.workers, args.scheduler, progress=progress
+        ),
+    )  # fmt: skip
+    if store is None:
         return 130
     with store, DatasetStore.open(source) as before:
         old, new = before.arrays()["f"], store.arrays()["f"]

@@ -62,20 +62,12 @@ def solve_task(task: Task) -> dict[str, Any]:
     row.update({f"q0_{i + 1}": float(v) for i, v in enumerate(task.q0)})
     s = task.settings
     try:
-        if task.initial is None:
-            result = design(
-                task.model,
-                task.q0,
-                s.spec,
-                s.limits,
-                s.solver,
-                rng=instance_rng(s.seed, task.index),
-            )
-        else:
-            starts = _moved_to(task.model, task.q0, s, task.initial)
-            result = design(
-                task.model, task.q0, s.spec, s.limits, s.solver, initial=starts, presolve=False
-            )
+        starts: dict[str, Any] = (
+            {"rng": instance_rng(s.seed, task.index)}
+            if task.initial is None
+            else {"initial": _moved_to(task.model, task.q0, s, task.initial), "presolve": False}
+        )
+        result = design(task.model, task.q0, s.spec, s.limits, s.solver, **starts)
     except Exception as err:  # recorded in the store, not raised: one bad q0 must not stop a run
         if _interrupted(err):  # Ctrl-C inside a numba kernel arrives wrapped in a SystemError
             raise KeyboardInterrupt from err
@@ -385,20 +377,32 @@ def generate(
     if region is not None:
         check_region_in_limits(settings.robot, settings.box)
     keep = usable_start(settings)  # refuses a region with no room to move, before any file
-    client = connect(scheduler) if isinstance(scheduler, str) else scheduler
-    try:
-        db = DatasetStore.create_or_resume(store, settings, n)
+    with open_run(store, settings, n, scheduler) as (db, client):
         if n > int(db.meta.get("n_requested", 0)):  # a uniform data set may grow on resume
             db.set_meta("n_requested", int(n))
+        _solve_into(db, model, settings, int(n), workers, client, progress, keep)
+    return db
+
+
+@contextmanager
+def open_run(
+    store: str | Path, settings: DatasetSettings, n_requested: int, scheduler: Any
+) -> Iterator[tuple[DatasetStore, Any]]:
+    """The store of a run, created or resumed (``DatasetStore.create_or_resume``), and the Dask
+    client of ``scheduler`` (an address is connected here and closed after). The store is left
+    open for the caller; on Ctrl-C or a worker crash it is closed (what is stored stays) and the
+    error goes on."""
+    client = connect(scheduler) if isinstance(scheduler, str) else scheduler
+    try:
+        db = DatasetStore.create_or_resume(store, settings, n_requested)
         try:
-            _solve_into(db, model, settings, int(n), workers, client, progress, keep)
-        except BaseException:  # Ctrl-C or a worker crash: what is stored stays; release the file
+            yield db, client
+        except BaseException:  # what is stored stays; release the file
             db.close()
             raise
     finally:
         if client is not scheduler:
             client.close()
-    return db
 
 
 def usable_start(settings: DatasetSettings) -> Callable[[Array], NDArray[np.bool_]] | None:

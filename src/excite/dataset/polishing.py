@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from excite._files import refuse_inputs
-from excite.dataset.generation import Progress, Task, connect, run_tasks
+from excite.dataset.generation import Progress, Task, open_run, run_tasks
 from excite.dataset.store import DatasetStore
 from excite.exceptions import InvalidValueError, StoreError
 
@@ -61,42 +61,34 @@ def polish(
             f"{source} holds {ok.size} solved design(s): polishing needs at least 2"
         )
     count = min(neighbours, ok.size - 1)
-    nearest = _neighbours(data["q0"][ok], settings.robot.prismatic, count)
     origin = {"source": str(source), "neighbours": count}
-    client = connect(scheduler) if isinstance(scheduler, str) else scheduler
-    try:
-        db = DatasetStore.create_or_resume(out, settings, requested)
-        try:
-            _check_origin(db, origin)
-            done = db.done_indices()
-            for row in rows:  # what is not polished is copied
-                if row["status"] != "ok" and int(row["idx"]) not in done:
-                    db.write(row)
-            q0, amplitudes, f = data["q0"][ok], data["amplitudes"][ok], data["f"][ok]
-            index = data["idx"][ok]
-            todo = []
-            for i in range(ok.size):
-                if int(index[i]) not in done:  # its own design first, then its neighbours'
-                    starts = (amplitudes[i], *(amplitudes[j] for j in nearest[i]))
-                    todo.append(Task(int(index[i]), q0[i], settings.robot, settings, starts))
-            by_index = {int(r["idx"]): r for r in rows}
-            before = dict(zip(index.tolist(), f.tolist(), strict=True))
+    q0, amplitudes, f = data["q0"][ok], data["amplitudes"][ok], data["f"][ok]
+    index = data["idx"][ok]
+    nearest = _neighbours(q0, settings.robot.prismatic, count)
+    by_index = {int(r["idx"]): r for r in rows}
+    before = dict(zip(index.tolist(), f.tolist(), strict=True))
 
-            def keep(row: dict[str, Any]) -> dict[str, Any]:
-                """The new row if it is better, else the original one."""
-                i = int(row["idx"])
-                better = row["status"] == "ok" and row["f"] < before[i]
-                return row if better else by_index[i]
+    def keep(row: dict[str, Any]) -> dict[str, Any]:
+        """The new row if it is better, else the original one."""
+        i = int(row["idx"])
+        better = row["status"] == "ok" and row["f"] < before[i]
+        return row if better else by_index[i]
 
-            skipped = ok.size - len(todo)
-            state = Progress(total=ok.size, done=skipped, failed=0, skipped=skipped, elapsed=0.0)
-            run_tasks(db, todo, state, workers, client, progress, keep)
-        except BaseException:  # Ctrl-C or a worker crash: what is stored stays; release the file
-            db.close()
-            raise
-    finally:
-        if client is not scheduler:
-            client.close()
+    with open_run(out, settings, requested, scheduler) as (db, client):
+        _check_origin(db, origin)
+        done = db.done_indices()
+        for row in rows:  # what is not polished is copied
+            if row["status"] != "ok" and int(row["idx"]) not in done:
+                db.write(row)
+        todo = [  # its own design first, then its neighbours'
+            Task(int(index[i]), q0[i], settings.robot, settings,
+                 (amplitudes[i], *(amplitudes[j] for j in nearest[i])))
+            for i in range(ok.size)
+            if int(index[i]) not in done
+        ]  # fmt: skip
+        skipped = ok.size - len(todo)
+        state = Progress(total=ok.size, done=skipped, failed=0, skipped=skipped, elapsed=0.0)
+        run_tasks(db, todo, state, workers, client, progress, keep)
     return db
 
 
@@ -107,9 +99,7 @@ def _neighbours(q0: Array, prismatic: NDArray[np.bool_], count: int) -> NDArray[
     points = np.hstack([np.cos(q0[:, turn]), np.sin(q0[:, turn]), q0[:, ~turn]])
     _, found = cKDTree(points).query(points, count + 1)
     found = np.asarray(found).reshape(len(q0), count + 1)
-    itself = np.arange(len(q0))[:, None]
-    others = [row[row != i][:count] for row, i in zip(found, itself[:, 0], strict=True)]
-    return np.array(others, dtype=np.intp)
+    return np.array([row[row != i][:count] for i, row in enumerate(found)], dtype=np.intp)
 
 
 def _check_origin(db: DatasetStore, origin: dict[str, Any]) -> None:

@@ -205,9 +205,9 @@ def design(
     starts (same seed, same result). initial: explicit start amplitudes instead of random ones.
     Criterion 'noise' (and 'friction') solves from the paper criterion's optimum of each start
     (its own landscape has more poor local optima), so it takes about twice as long;
-    ``presolve=False`` solves from the starts as they are (e.g. designs of the same criterion). prior: the
-    information (10, 10) of runs already made: the next run's trajectory is then designed for
-    the combined information (see :func:`excite.estimation.prior_information`).
+    ``presolve=False`` solves from the starts as they are (e.g. designs of the same criterion).
+    prior: the information (10, 10) of runs already made: the next run's trajectory is then
+    designed for the combined information (see :func:`excite.estimation.prior_information`).
     Returns the best design over all starts.
     """
     t_start = time.perf_counter()

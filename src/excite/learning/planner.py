@@ -477,10 +477,18 @@ def _scaled_text(joint_scales: Array) -> str:
     'joints 2, 3 scaled by 0.47, 0.2 to pass the check' (joints numbered from 1)."""
     if np.all(joint_scales == joint_scales[0]):
         return f"scaled by {joint_scales[0]:.3g} to pass the check"
-    low = np.flatnonzero(joint_scales < 1.0)
+    joints, factors = joint_factors(joint_scales, 1.0, 3)
+    return f"{joints} scaled by {factors} to pass the check"
+
+
+def joint_factors(joint_scales: ArrayLike, below: float, digits: int) -> tuple[str, str]:
+    """The joints whose scale-down factor is below ``below`` and those factors to ``digits``
+    significant digits, as text: e.g. ('joints 2, 3', '0.47, 0.2') (joints numbered from 1)."""
+    scales = np.asarray(joint_scales, dtype=float)
+    low = np.flatnonzero(scales < below)
     names = ", ".join(str(i + 1) for i in low)
-    factors = ", ".join(f"{joint_scales[i]:.3g}" for i in low)
-    return f"joint{'s' if len(low) > 1 else ''} {names} scaled by {factors} to pass the check"
+    factors = ", ".join(f"{scales[i]:.{digits}g}" for i in low)
+    return f"joint{'s' if len(low) > 1 else ''} {names}", factors
 
 
 def planner_limits(trained: Limits) -> Limits:
