@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import excite
 from conftest import LIMITS_BEFORE_TORQUE_CONSTRAINTS
 from excite.cli import main
 from excite.dataset import (
@@ -1131,3 +1132,28 @@ def test_cli_dataset_polish(reference, tmp_path, capsys):
     bad = ["dataset", "polish", str(path), "--out", str(tmp_path / "x.sqlite"), "--neighbours", "0"]
     assert main(bad) == 2 and "--neighbours must be a positive integer" in capsys.readouterr().err
     assert not (tmp_path / "x.sqlite").exists()
+
+
+def test_polish_neighbours_compare_angles_on_the_circle_and_prismatic_joints_as_they_are():
+    """pi - 0.01 and -pi + 0.01 rad are 0.02 rad apart; 3.13 m and -3.13 m are not."""
+    from excite.dataset.polishing import _neighbours
+
+    q0 = np.array([[0.0, np.pi - 0.01], [0.0, -np.pi + 0.01], [0.0, 2.0]])
+    revolute = _neighbours(q0, np.array([False, False]), 1)
+    assert revolute[:, 0].tolist() == [1, 0, 0]
+    prismatic = _neighbours(q0, np.array([False, True]), 1)  # joint 2 in m
+    assert prismatic[:, 0].tolist() == [2, 2, 0]
+    both = _neighbours(q0, np.array([False, False]), 2)
+    assert not np.any(both == np.arange(3)[:, None])  # never itself
+
+
+def test_a_weighted_criterion_polishes_from_its_own_designs(model):
+    """Criterion 'friction', per joint (the shipped model's): with presolve=False a design's
+    own amplitudes are solved from as they are, so the polished design is never worse (the
+    paper criterion's pre-solve would first move it to another optimum)."""
+    q0 = np.array([0.2, -0.9, 1.1, -0.4, 0.6, 0.1])
+    solver = SolverSettings(starts=1, per_joint=True, criterion="friction")
+    first = excite.design(model, q0, solver=solver, rng=0)
+    again = excite.design(model, q0, solver=solver, initial=[first.amplitudes], presolve=False)
+    assert again.f <= first.f + 1e-9 * abs(first.f)
+    assert again.iterations < first.iterations
