@@ -29,6 +29,7 @@ runs it), the planned trajectories of the first 10 q0 (``--quick``: 2), 3 draws 
 log (the reference); the same with viscous + Coulomb friction (2.0 .. 0.5 N m s/rad, 3.0 .. 1.0
 N m over the joints) estimated with ``friction="viscous+coulomb"`` (goal: every median error
 within 1.3x the clean log's) and without it (goal: flagged by the model check); the clean log
+estimated with friction too (what the 12 friction unknowns cost where there is none); the clean log
 estimated with link masses 5 % off the robot's (goal: flagged); the clean log's positions only
 (the estimator differentiates q; goal: inertia <= 3 %).
 
@@ -134,8 +135,8 @@ def from_logs(model, trajectories: list, draws: int, seed: int) -> dict:
     """Errors [paper %, mass %, COM mm, inertia %] per case, and how often the model check
     flagged each case, over the trajectories x draws."""
     heavier = dataclasses.replace(model, link_phi=model.link_phi * 1.05)
-    cases = ("clean", "friction, modelled", "friction, not modelled", "link masses +5 %",
-             "positions only")  # fmt: skip
+    cases = ("clean", "clean, friction modelled", "friction, modelled", "friction, not modelled",
+             "link masses +5 %", "positions only")  # fmt: skip
     found: dict[str, list] = {c: [] for c in cases}
     flagged = dict.fromkeys(cases, 0)
     with tempfile.TemporaryDirectory(prefix="bench_identification_") as tmp:
@@ -156,6 +157,9 @@ def from_logs(model, trajectories: list, draws: int, seed: int) -> dict:
                     warnings.simplefilter("ignore")
                     results = {
                         "clean": estimate_from_logs(model, clean),
+                        "clean, friction modelled": estimate_from_logs(
+                            model, clean, friction="viscous+coulomb"
+                        ),
                         "friction, modelled": estimate_from_logs(
                             model, rough, friction="viscous+coulomb"
                         ),
