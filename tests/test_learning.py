@@ -992,7 +992,9 @@ def test_regressions_and_evaluation_on_a_negative_criterion(ur5e, tmp_path):
     train(path, kind="knn", out=tmp_path / "knn.excite")
     library = Planner.load(tmp_path / "knn.excite")
     result = evaluate_on_dataset(library, path)
-    assert np.all(result.ratio > 0.9) and np.all(result.ratio < 1.5)
+    # its own design is a candidate at distance 0: no plan is worse (an inverted ratio, f / f*,
+    # would be above 1 for a better plan); a neighbour's design may do better than a 1-start one
+    assert np.all(result.ratio <= 1.0 + 1e-9) and np.all(result.ratio > 0.5)
     with DatasetStore.open(path) as store:
         rows = store.arrays()
     same = library.with_limits(dataclasses.replace(library.limits, collisions=False))

@@ -139,6 +139,58 @@ def objective_eigenvalues_kernel(
 
 
 @njit(**_JIT)
+def objective_values_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, xs, gather, basis, q0, scale, gram_min, function,
+    rank_tol,
+):  # type: ignore[no-untyped-def]  # fmt: skip
+    """f (c,) of the criterion ``function`` (see criterion_values) for each row of xs (c,
+    n_variables), from objective_eigenvalues_kernel (values_from_eigenvalues), and the
+    eigenvalues (c, 10): a batch of values in one call."""
+    lam, accurate = objective_eigenvalues_kernel(
+        place_r, place_p, axes, prismatic, a0_lin, xs, gather, basis, q0, scale, gram_min
+    )
+    return values_from_eigenvalues(lam, accurate, function, rank_tol), lam
+
+
+@njit(**EXACT)  # the same bits from every caller, Python's included
+def criterion_values(sv, function):  # type: ignore[no-untyped-def]
+    """The criterion ``function`` (0: 'paper', cond + 1/sigma_min; 1: 'cond'; 2: 'logdet', -2 sum
+    log sigma) of the singular values sv (c, r), each row descending: (c,)."""
+    count, r = sv.shape
+    out = np.empty(count)
+    for c in range(count):
+        s_max, s_min = sv[c, 0], sv[c, r - 1]
+        if function == 2:
+            acc = 0.0
+            for i in range(r):
+                acc += np.log(sv[c, i])
+            out[c] = -2.0 * acc
+        elif function == 1:
+            out[c] = s_max / s_min
+        else:
+            out[c] = s_max / s_min + 1.0 / s_min
+    return out
+
+
+@njit(**EXACT)
+def values_from_eigenvalues(lam, accurate, function, rank_tol):  # type: ignore[no-untyped-def]
+    """f (c,) of the criterion ``function`` from the eigenvalues lam (c, 10), descending, of the
+    eigenvalue kernels (``accurate`` (c,): they are the squared singular values, the Gram being
+    ill-conditioned), inf where those fall below rank_tol * sigma_max. (Whether lam is finite
+    is for the caller to check: called from a fastmath kernel, a test here may be folded away.)"""
+    count, r = lam.shape
+    sv = np.empty((count, r))
+    for c in range(count):
+        for i in range(r):
+            sv[c, i] = np.sqrt(max(lam[c, i], 0.0))
+    out = criterion_values(sv, function)
+    for c in range(count):
+        if accurate[c] and not sv[c, r - 1] > rank_tol * sv[c, 0]:
+            out[c] = np.inf
+    return out
+
+
+@njit(**_JIT)
 def weighted_eigenvalues_kernel(
     place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, floor_sq,
     relative, smoothing, xs, gather, basis, q0, scale, gram_min,

@@ -74,15 +74,13 @@ _FUNCTIONS = ("paper", "cond", "logdet")  # the criterion functions' codes in th
 
 def _criterion_value(name: str, sv: Array) -> Array:
     """Criterion function ``name`` ('paper', 'cond' or 'logdet') at singular values sv (..., r),
-    descending along the last axis: (...)."""
-    s_max, s_min = sv[..., 0], sv[..., -1]
-    if name == "paper":
-        return s_max / s_min + 1.0 / s_min
-    if name == "cond":
-        return s_max / s_min
-    if name == "logdet":
-        return -2.0 * np.sum(np.log(sv), axis=-1)
-    raise InvalidValueError(f"unknown criterion {name!r}; use one of {CRITERIA}")
+    descending along the last axis: (...). The compiled kernels' arithmetic, so that every
+    route gives the same bits."""
+    if name not in _FUNCTIONS:
+        raise InvalidValueError(f"unknown criterion {name!r}; use one of {CRITERIA}")
+    values = np.asarray(sv, dtype=float)
+    flat = kernel_array(values.reshape(-1, values.shape[-1]))
+    return _kernels.criterion_values(flat, _FUNCTIONS.index(name)).reshape(values.shape[:-1])  # type: ignore[no-any-return]
 
 
 def _criterion(name: str, sv: Array) -> tuple[float, Array]:
@@ -319,13 +317,17 @@ class ExcitationObjective:
         )
 
     def _from_eigenvalues(self, xs: Array) -> Array:
-        """f (c,) for xs (c, n_variables) from :meth:`_eigenvalues`; inf if rank deficient."""
-        lam, accurate = self._eigenvalues(xs)
-        sv = np.sqrt(np.maximum(_finite(lam, xs), 0.0))
-        usable = ~accurate | (sv[:, -1] > RANK_TOL * sv[:, 0])
-        out = np.full(len(xs), np.inf)
-        out[usable] = _criterion_value(self._function, sv[usable])
-        return out
+        """f (c,) for xs (c, n_variables) from :meth:`_eigenvalues`, in compiled code (the
+        plain criteria in the same call); inf if rank deficient."""
+        if self._rows is None:
+            f, lam = _kernels.objective_values_kernel(
+                *self._args(xs), _GRAM_MIN, self._function_code, RANK_TOL
+            )
+        else:
+            lam, accurate = self._eigenvalues(xs)
+            f = _kernels.values_from_eigenvalues(lam, accurate, self._function_code, RANK_TOL)
+        _finite(lam, xs)
+        return f  # type: ignore[no-any-return]
 
     def _states(self, x: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq (n, N) at the samples."""

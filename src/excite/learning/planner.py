@@ -342,7 +342,8 @@ class Planner:
         all 4k are looked at, with or without a budget, and the nearest are scaled down too
         (:meth:`_fallback`): the better of the two by f is kept (a farther design at full
         amplitude, or a near one scaled down, per joint with per-joint amplitudes: either can
-        excite more), and a budget never ends worse than none."""
+        excite more; the farther ones scoring worse than the scaled one are not checked), and a
+        budget never ends worse than none."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
@@ -361,17 +362,19 @@ class Planner:
                 further = self.estimator.candidates(features, SCOUT * chunk)[chunk:]
                 xs = np.vstack([xs, problem.project(further)]) if len(further) else xs
             fs = np.concatenate([fs, self._scores(problem, xs, len(fs))])
-            beyond = chunk + np.argsort(fs[chunk:], kind="stable")
-            found, more = self._first_passing(problem, xs, fs, beyond)
-            dropped += more
             method = f"best of {chunk} neighbours (none passed; {len(fs)} looked at)"
+            try:  # the nearest scaled down first: a farther one is checked only if it scores better
+                nearest, refused = self._fallback(problem, xs[:chunk], method), None
+            except InfeasibleLimitsError as error:  # unless a farther one passes
+                nearest, refused = None, error
+            bar = np.inf if nearest is None else nearest[1]
+            beyond = chunk + np.argsort(fs[chunk:], kind="stable")
+            found, more = self._first_passing(problem, xs, fs, beyond, bar)
+            dropped += more
             if found is None:
-                return self._fallback(problem, xs[:chunk], method)
-            try:
-                nearest = self._fallback(problem, xs[:chunk], method)
-            except InfeasibleLimitsError:  # a farther one passed: it is kept
-                nearest = None
-            if nearest is not None and nearest[1] < fs[found[0]]:
+                if refused is not None:
+                    raise refused
+                assert nearest is not None
                 return nearest
         elif budget is not None:  # the scouted ones scoring better, until half the budget
             beyond = chunk + np.argsort(fs[chunk:], kind="stable")
