@@ -18,6 +18,7 @@ import shlex
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,7 @@ import numpy as np
 
 from excite._json import dumps
 from excite._provenance import loadavg, machine, versions
+from excite.exceptions import SmallMotionWarning
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data" / "ur5e-2000-seed0.sqlite"  # made by bench/run_all.sh
@@ -66,6 +68,7 @@ class Run:
         self.command = shlex.join(["python", f"bench/{Path(sys.argv[0]).name}", *sys.argv[1:]])
         self.git = git_state()
         self._refuse(self.git[1], "has changes")
+        warnings.simplefilter("ignore", SmallMotionWarning)  # scaled plans are counted instead
         print(f"{self.command}: commit {self.git[0]}, load {self.load}", flush=True)
 
     def _refuse(self, dirty: bool, what: str) -> None:

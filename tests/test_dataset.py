@@ -265,6 +265,18 @@ def test_every_instance_is_stored_with_all_columns(model, reference):
 
 
 @pytest.mark.slow
+def test_a_finished_data_set_is_one_file_that_readers_leave_alone(reference):
+    """The writer's close folds the write-ahead log back into the file: a finished data set is
+    one file, to copy as it is, and reading it leaves no -wal or -shm file beside it."""
+    path = reference[0]
+    with DatasetStore.open(path) as store:
+        assert len(store.arrays()["idx"]) == N_REF
+    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]
+    db = sqlite3.connect(f"{path.as_uri()}?mode=ro", uri=True)
+    assert db.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    db.close()
+
+
 def test_each_instance_stores_its_worst_torque_ratio(model, reference):
     """The default limits: ddq(0) = 0 and the torques with the rated 5 kg within tau_max; the
     stored ratio is the one numpy inverse dynamics finds on the 20x grid."""

@@ -22,6 +22,7 @@ import dataclasses
 import json
 import re
 import struct
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,7 @@ from excite.exceptions import (
     ModelFileError,
     RobotMismatchError,
     ShapeError,
+    SmallMotionWarning,
 )
 from excite.excitation import ExcitationObjective, SolverSettings
 from excite.learning import (
@@ -1100,11 +1102,24 @@ def test_cli_plan_json_out_plot_and_json_output(capsys, model_files, tmp_path):
 SCALED_Q0 = "0.03,-0.95,1.33,2.29,-2.22,0.11"  # no design passes here at full amplitude
 
 
+def test_plan_warns_when_the_motion_was_scaled_down():
+    """The API says it too, as a warning a caller can filter (SmallMotionWarning); loading the
+    planner (whose warm-up plans once) and a plan at full motion say nothing."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SmallMotionWarning)
+        planner = Planner.load()
+        planner.plan(np.zeros(6) + np.array([0.0, -1.2, 1.0, -1.4, -1.5, 0.0]))
+    q0 = np.array([float(v) for v in SCALED_Q0.split(",")])
+    with pytest.warns(SmallMotionWarning, match=r"the motion of joints? [0-9, ]+ was scaled down"):
+        traj = planner.plan(q0)
+    assert traj.scaled < 0.5
+
+
 def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
     """A plan scaled far down to pass the check is safe but may excite little: said, beside the
     method's 'scaled by', naming the joints scaled down (from this start the wrist's joints 4
     and 5; the others keep their whole motion)."""
-    code, text, _ = run_cli(capsys, f"plan --q0 {SCALED_Q0}")
+    code, text, err = run_cli(capsys, f"plan --q0 {SCALED_Q0}")
     assert code == 0
     flat = " ".join(text.split())
     found = re.search(r"joints? ([0-9, ]+) scaled by ([0-9., ]+) to pass", flat)
@@ -1113,7 +1128,11 @@ def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
     assert small and len(joints) < 6  # some joints keep their whole motion
     names, values = ", ".join(j for j, _ in small), ", ".join(f"{f:.2g}" for _, f in small)
     plural = "s" if len(small) > 1 else ""
-    assert f"the motion of joint{plural} {names} was scaled down to {values} of the planned" in flat
+    said = " ".join(err.split())  # a warning: on stderr, as the command's line
+    assert (
+        f"excite plan: warning: the motion of joint{plural} {names} was scaled down to {values} of"
+        in said
+    )
     code, text, _ = run_cli(capsys, f"plan --q0 {SCALED_Q0} --json")
     info = json.loads(text)
     assert len(info["joint_scales"]) == 6 and info["scaled"] == min(info["joint_scales"])

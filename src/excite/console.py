@@ -17,9 +17,6 @@ if TYPE_CHECKING:
     from excite.robot.model import RobotModel
 
 
-SMALL_MOTION = 0.5  # a plan scaled below this fraction of its motion is said to excite little
-
-
 def fmt(values: Any, precision: int = 5) -> str:
     """An array as numpy prints it, to ``precision`` digits."""
     return np.array2string(np.asarray(values), precision=precision)
@@ -206,20 +203,6 @@ def print_plan(
         console.print(
             "[yellow]q0 is outside the training region: the trajectory is feasible "
             "but may be far from optimal (use --budget-ms or --refine-outside)[/yellow]"
-        )
-    if traj.scaled < SMALL_MOTION and traj.joint_scales is not None:
-        from excite.learning.planner import joint_factors
-
-        scales = traj.joint_scales
-        if np.all(scales == scales[0]):
-            which = f"the motion was scaled down to {scales[0]:.2g}"
-        else:
-            joints, factors = joint_factors(scales, SMALL_MOTION, 2)
-            which = f"the motion of {joints} was scaled down to {factors}"
-        console.print(
-            f"[yellow]{which} of the planned one to pass the check: it may excite the payload "
-            "little; start elsewhere (further from the floor and obstacles) or give "
-            "--budget-ms[/yellow]"
         )
     console.print(f"A = {fmt(traj.amplitudes.A)}\nB = {fmt(traj.amplitudes.B)}")
     if safety is not None:

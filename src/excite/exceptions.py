@@ -100,3 +100,8 @@ class CollisionError(InvalidValueError):
     ) -> None:
         super().__init__(message)
         self.bodies, self.distance, self.clearance = bodies, distance, clearance
+
+
+class SmallMotionWarning(UserWarning):
+    """A plan was scaled far down to pass its safety check: safe, but it may excite the payload
+    little (``PlannedTrajectory.joint_scales`` says by how much, per joint)."""

@@ -11,6 +11,7 @@ limits), not excite's safer defaults.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -31,7 +32,7 @@ from excite.dynamics.regressor import payload_regressor
 from excite.estimation.accuracy import relative_error
 from excite.estimation.estimators import estimate_payload
 from excite.estimation.simulate import DEMO_PAYLOAD, NoiseModel, simulate_torques
-from excite.exceptions import InvalidValueError
+from excite.exceptions import InvalidValueError, SmallMotionWarning
 from excite.excitation.solver import SolverSettings
 from excite.learning.planner import Planner
 from excite.learning.training import train
@@ -118,8 +119,10 @@ def _plan_all(
     for name, planner in planners.items():
         runs = []
         for q in q0_test:
-            planner.plan(q)
-            runs.append(planner.plan(q))
+            with warnings.catch_warnings():  # a scaled plan is measured here, by its f
+                warnings.simplefilter("ignore", SmallMotionWarning)
+                planner.plan(q)
+                runs.append(planner.plan(q))
         trajectories[name] = list(runs)
         times[name] = np.array([r.elapsed_s for r in runs])
         fs[name] = np.array([r.f for r in runs])

@@ -403,6 +403,15 @@ class DatasetStore:
         pq.write_table(table, path)
 
     def close(self) -> None:
+        """Close the file. The writer's close folds the write-ahead log back into it (rollback
+        journal until it is written again): the finished data set is one file, to copy as it
+        is, and readers then leave no -wal and -shm files beside it. (While another process
+        reads it, it stays in WAL mode, as consistent.)"""
+        if self._lock_handle is not None:
+            try:
+                self._db.execute("PRAGMA journal_mode=DELETE")
+            except sqlite3.OperationalError:
+                pass  # locked by a reader
         self._db.close()
         if self._lock_handle is not None:
             self._lock_handle.close()  # releases the writer's lock

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -11,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite.dataset.store import DatasetStore
-from excite.exceptions import InvalidValueError, RobotMismatchError
+from excite.exceptions import InvalidValueError, RobotMismatchError, SmallMotionWarning
 from excite.excitation.objective import relative_f
 from excite.learning.planner import Planner
 from excite.robot.model import robot_mismatch
@@ -64,9 +65,11 @@ def evaluate_planner(
     f_opt = np.asarray(f_optimal, dtype=float)
     ratios, latency, feasible, torque = [], [], [], []
     for q, fo in zip(q0s, f_opt, strict=True):
-        t0 = time.perf_counter()
-        traj = planner.plan(q, budget_ms=budget_ms)
-        latency.append(time.perf_counter() - t0)
+        with warnings.catch_warnings():  # a scaled plan is measured here, by its f
+            warnings.simplefilter("ignore", SmallMotionWarning)
+            t0 = time.perf_counter()
+            traj = planner.plan(q, budget_ms=budget_ms)
+            latency.append(time.perf_counter() - t0)
         check = planner.problem(q).check(traj.amplitudes.vector, exact=True)
         feasible.append(is_feasible(traj, planner.feasible.bounds(q)) and check.ok)
         torque.append(np.nan if check.torque_ratio is None else check.torque_ratio)

@@ -25,6 +25,7 @@ q0 where the arm cannot even rest is refused.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
@@ -39,6 +40,7 @@ from excite.exceptions import (
     InfeasibleLimitsError,
     InvalidValueError,
     RobotMismatchError,
+    SmallMotionWarning,
     StartConfigurationError,
 )
 from excite.excitation.objective import ExcitationObjective
@@ -56,6 +58,7 @@ SCREEN_STRIDE = 5  # the candidates' screen: every 5th sample
 SCREEN_SLACK = 0.02  # margin the scale-down's first guess keeps at the samples (2 mm clearance)
 GUESS_STEPS = 6  # regula falsi steps of the scale-down guesses
 JOINT_STEPS = 3  # then each joint's, raising it back (per-joint amplitudes)
+SMALL_MOTION = 0.5  # a plan scaled below this fraction of its motion is said to excite little
 SCOUT = 4  # neighbours looked at, in n_candidates: with a budget, or when the nearest all fail
 START_DRAWS = 1000  # random_start: draws before giving up
 WARM_BUDGET_MS = 5.0  # the warm-up plan's budget: long enough for a correction step
@@ -205,7 +208,9 @@ class Planner:
             q0 = self.random_start(0)
         except InfeasibleLimitsError:
             return
-        plan = self.plan(q0, budget_ms=WARM_BUDGET_MS)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", SmallMotionWarning)
+            plan = self.plan(q0, budget_ms=WARM_BUDGET_MS)
         warm_refine(self.problem(q0), plan.amplitudes.vector)
 
     @classmethod
@@ -327,6 +332,9 @@ class Planner:
         )
         if f_best is not None and np.isfinite(f_best):
             traj.__dict__["f"] = float(f_best)
+        note = small_motion_note(scales)
+        if note is not None:
+            warnings.warn(note, SmallMotionWarning, stacklevel=2)
         return traj
 
     def _choose(
@@ -482,6 +490,27 @@ def _scaled_text(joint_scales: Array) -> str:
         return f"scaled by {joint_scales[0]:.3g} to pass the check"
     joints, factors = joint_factors(joint_scales, 1.0, 3)
     return f"{joints} scaled by {factors} to pass the check"
+
+
+def small_motion_note(joint_scales: ArrayLike | None) -> str | None:
+    """What to tell the user of a plan scaled down per joint by ``joint_scales`` (n,) below
+    SMALL_MOTION of its motion (None if not): e.g. 'the motion of joints 4, 5 was scaled down
+    to 0.31, 0.2 of the planned one to pass the check: ...'."""
+    if joint_scales is None:
+        return None
+    scales = np.asarray(joint_scales, dtype=float)
+    if scales.min() >= SMALL_MOTION:
+        return None
+    if np.all(scales == scales[0]):
+        which = f"the motion was scaled down to {scales[0]:.2g}"
+    else:
+        joints, factors = joint_factors(scales, SMALL_MOTION, 2)
+        which = f"the motion of {joints} was scaled down to {factors}"
+    return (
+        f"{which} of the planned one to pass the check: it may excite the payload little; start "
+        "elsewhere (further from the floor and obstacles) or give a time budget (budget_ms, "
+        "--budget-ms)"
+    )
 
 
 def joint_factors(joint_scales: ArrayLike, below: float, digits: int) -> tuple[str, str]:
