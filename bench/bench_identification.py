@@ -28,8 +28,12 @@ From logs (``simulate_log`` at 500 Hz, one period, ``estimate_from_logs`` as ``e
 runs it), the planned trajectories of the first 10 q0 (``--quick``: 2), 3 draws each: a clean
 log (the reference); the same with viscous + Coulomb friction (2.0 .. 0.5 N m s/rad, 3.0 .. 1.0
 N m over the joints) estimated with ``friction="viscous+coulomb"`` (goal: every median error
-within 1.3x the clean log's) and without it (goal: flagged by the model check); the clean log
-estimated with friction too (what the 12 friction unknowns cost where there is none); the clean log
+within 1.3x the clean log's, informative: one way the friction columns share the payload's
+information) and without it (goal: flagged by the model check); the clean log estimated with
+friction too (what the 12 friction unknowns cost where there is none); the same runs logged as
+round trips (``simulate_log(round_trip=True)``: each period followed by the same motion
+backwards, 4000 rows), clean and with friction estimated (goal: every median error within 1.3x
+the clean round trip's) and positions only; the clean log
 estimated with link masses 5 % off the robot's (goal: flagged); the clean log's positions only
 (the estimator differentiates q; goal: inertia <= 3 %).
 
@@ -136,7 +140,8 @@ def from_logs(model, trajectories: list, draws: int, seed: int) -> dict:
     flagged each case, over the trajectories x draws."""
     heavier = dataclasses.replace(model, link_phi=model.link_phi * 1.05)
     cases = ("clean", "clean, friction modelled", "friction, modelled", "friction, not modelled",
-             "link masses +5 %", "positions only")  # fmt: skip
+             "link masses +5 %", "positions only", "round trip, clean",
+             "round trip, friction, modelled", "round trip, positions only")  # fmt: skip
     found: dict[str, list] = {c: [] for c in cases}
     flagged = dict.fromkeys(cases, 0)
     with tempfile.TemporaryDirectory(prefix="bench_identification_") as tmp:
@@ -149,6 +154,14 @@ def from_logs(model, trajectories: list, draws: int, seed: int) -> dict:
                                  noise=NOISE, friction=f, rng=seed + k)
                     for name, f in (("c", None), ("f", FRICTION))
                 )  # fmt: skip
+                trip, trip_rough = (
+                    simulate_log(model, trajectory, BOX, Path(tmp) / f"{name}{k}.csv", LOG_RATE,
+                                 noise=NOISE, friction=f, rng=seed + k, round_trip=True)
+                    for name, f in (("tc", None), ("tf", FRICTION))
+                )  # fmt: skip
+                trip_run = read_log(trip)
+                trip_q = write_log(Path(tmp) / f"tq{k}.csv", trip_run.t, trip_run.q, trip_run.tau,
+                                   info=trip_run.info)  # fmt: skip
                 run = read_log(clean)
                 only_q = write_log(Path(tmp) / f"q{k}.csv", run.t, run.q, run.tau, info=run.info)
                 anonymous = write_log(Path(tmp) / f"a{k}.csv", run.t, run.q, run.tau, run.dq,
@@ -166,6 +179,11 @@ def from_logs(model, trajectories: list, draws: int, seed: int) -> dict:
                         "friction, not modelled": estimate_from_logs(model, rough),
                         "link masses +5 %": estimate_from_logs(heavier, anonymous),
                         "positions only": estimate_from_logs(model, only_q),
+                        "round trip, clean": estimate_from_logs(model, trip),
+                        "round trip, friction, modelled": estimate_from_logs(
+                            model, trip_rough, friction="viscous+coulomb"
+                        ),
+                        "round trip, positions only": estimate_from_logs(model, trip_q),
                     }
                 for case, r in results.items():
                     e = payload_error(r.estimate.phi, BOX.to_phi())
@@ -250,11 +268,23 @@ def main() -> int:
         ),
         _common.target("physically impossible estimates", impossible, "==", 0),
         _common.target(
-            "logs with friction, --friction: mass / COM / inertia median error over the "
-            "clean log's",
-            [logs["friction, modelled"][m] / logs["clean"][m] for m in METRICS[1:]],
+            "round-trip logs with friction, --friction: mass / COM / inertia median error over "
+            "the clean round trip's",
+            [
+                logs["round trip, friction, modelled"][m] / logs["round trip, clean"][m]
+                for m in METRICS[1:]
+            ],
             "<=",
             [1.3] * 3,
+            "one way (one period) "
+            + " / ".join(
+                f"{logs['friction, modelled'][m] / logs['clean'][m]:.3g}" for m in METRICS[1:]
+            )
+            + "; the round trip over the one-way clean log's "
+            + " / ".join(
+                f"{logs['round trip, friction, modelled'][m] / logs['clean'][m]:.3g}"
+                for m in METRICS[1:]
+            ),
         ),
         _common.target(
             "flagged by the model check: friction not modelled / link masses +5 % / clean "

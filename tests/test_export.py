@@ -79,6 +79,15 @@ def test_bad_joint_names_or_rate_are_refused(trajectory, tmp_path):
     assert leftovers(tmp_path, set()) == []
 
 
+def test_a_round_trip_file_holds_the_motion_then_the_same_backwards(trajectory, tmp_path):
+    path = write_trajectory(trajectory, tmp_path / "trip.json", 100.0, NAMES, round_trip=True)
+    saved = json.loads(path.read_text())
+    q = np.array(saved["q"])
+    assert saved["round_trip"] is True and len(saved["t"]) == 2 * 400 + 1
+    np.testing.assert_allclose(q[400:][::-1], q[:401], atol=1e-12)  # back the way it came
+    np.testing.assert_allclose(np.array(saved["dq"])[800], 0.0, atol=1e-12)
+
+
 @pytest.mark.parametrize("suffix", [".csv", ".json"])
 def test_an_existing_file_is_replaced_on_success(trajectory, tmp_path, suffix):
     path = tmp_path / f"traj{suffix}"
@@ -93,7 +102,7 @@ def test_a_failed_resample_leaves_the_old_file(trajectory, tmp_path, monkeypatch
     path = tmp_path / f"traj{suffix}"
     path.write_text(OLD)
 
-    def broken(self, rate):
+    def broken(self, rate, round_trip=False):
         raise RuntimeError("resample failed")
 
     monkeypatch.setattr(FourierTrajectory, "resample", broken)

@@ -4,6 +4,7 @@ squares, uncertainty and its calibration, friction, the model checks and streami
 from __future__ import annotations
 
 import dataclasses
+import json
 import tracemalloc
 
 import numpy as np
@@ -257,6 +258,43 @@ def test_friction_is_estimated_with_the_payload(tmp_path, ur5e, trajectory):
         estimate_from_logs(ur5e, log, baseline=log, friction="viscous+coulomb")
 
 
+def test_a_round_trip_leaves_friction_none_of_the_payloads_information(ur5e, trajectory):
+    """The motion backwards passes the same states with the velocities negated: Y_L (even in dq)
+    repeats while the friction columns (odd in dq) change sign, so over a round trip they are
+    orthogonal to Y_L under any weights even in time, e.g. the noise model's 1 / (b |tau'|)."""
+    t = np.arange(2 * round(trajectory.spec.duration * 500.0)) / 500.0
+    q, dq, ddq = trajectory.round_trip_at(t)
+    y = payload_regressor(ur5e, q, dq, ddq).reshape(len(t), 6, 10)
+    tau = simulate_torques(ur5e, BOX, q, dq, ddq, NoiseModel("none")).measured
+    w = 1.0 / (0.01 * np.abs(tau) + 1e-6)  # (T, n)
+    for terms in (dq, np.tanh(dq / 0.01)):
+        cross = np.einsum("tj,tjc->jc", w**2 * terms, y)  # (n, 10): A_j^T W^2 Y_j
+        size = np.sqrt(np.einsum("tj,tj->j", w**2 * terms, terms))[:, None] * np.sqrt(
+            np.einsum("tj,tjc,tjc->jc", w**2, y, y)
+        )
+        assert np.max(np.abs(cross) / size.max(axis=1, keepdims=True)) < 1e-9
+
+
+def test_friction_estimated_from_a_round_trip_costs_the_payload_nothing(tmp_path, ur5e, trajectory):
+    """The same noise draws, a round-trip log with friction estimated with --friction against
+    the clean round trip estimated without: the same payload to a small part of its spread."""
+    friction = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
+    logs = [
+        _log(tmp_path, ur5e, trajectory, name, 500.0, 8, round_trip=True, friction=f)
+        for name, f in (("clean.csv", None), ("rough.csv", friction))
+    ]
+    assert len(read_log(logs[0]).t) == 2 * round(trajectory.spec.duration * 500.0)
+    clean = estimate_from_logs(ur5e, logs[0])
+    modelled = estimate_from_logs(ur5e, logs[1], friction="viscous+coulomb")
+    np.testing.assert_allclose(modelled.friction["viscous"], friction.viscous, rtol=0.05)
+    spread = np.sqrt(np.diag(clean.estimate.covariance))
+    assert np.max(np.abs(modelled.estimate.phi - clean.estimate.phi) / spread) < 0.2
+    one_way = _log(tmp_path, ur5e, trajectory, "one.csv", 500.0, 8, periods=2, friction=friction)
+    forward = estimate_from_logs(ur5e, one_way, friction="viscous+coulomb")  # as many rows
+    wide, narrow = (np.sqrt(np.diag(r.estimate.covariance))[:10] for r in (forward, modelled))
+    assert np.median(wide / narrow) > 1.2  # one way, the friction takes information
+
+
 def test_a_wrong_link_model_is_reported(tmp_path, ur5e, trajectory):
     """Link masses 5 % off the robot that made the log: flagged, not a confident number."""
     run = read_log(_log(tmp_path, ur5e, trajectory, "r.csv", 125.0, 7))
@@ -381,6 +419,29 @@ def test_cli_noise_friction_and_validate(tmp_path, ur5e, trajectory, capsys):
     assert main([*argv, "--noise", "rel:-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "noise 'rel:-1'" in err[0]
+
+
+def test_cli_round_trip_plan_simulate_and_estimate(tmp_path, capsys):
+    """`plan --out --round-trip` writes the motion there and back; `simulate --round-trip` logs
+    it with friction and `estimate --friction` identifies both; --round-trip alone is refused."""
+    from excite.cli import main
+
+    q0 = "0.1,-1.2,1.1,-1.3,-1.4,0.2"
+    out = tmp_path / "trip.csv"
+    assert main(["plan", "--q0", q0, "--out", str(out), "--round-trip", "--rate", "125"]) == 0
+    rows = np.loadtxt(out, delimiter=",", skiprows=2)
+    assert len(rows) == 2 * 500 + 1 and rows[-1, 0] == pytest.approx(8.0)
+    np.testing.assert_allclose(rows[500:, 1:7][::-1], rows[:501, 1:7], atol=1e-12)
+    assert main(["plan", "--q0", q0, "--round-trip"]) == 2
+    assert "give --out FILE too" in capsys.readouterr().err
+    log = tmp_path / "log.csv"
+    argv = ["simulate", "--q0", q0, "--friction", "1.0,2.0", "--round-trip", "--out", str(log)]
+    assert main(argv) == 0
+    assert "1 period(s) there and back at 500 Hz" in capsys.readouterr().out
+    assert main(["estimate", "--log", str(log), "--robot", "ur5e", "--friction", "--json"]) == 0
+    found = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(found["friction"]["viscous"], 1.0, rtol=0.1)
+    np.testing.assert_allclose(found["friction"]["coulomb"], 2.0, rtol=0.1)
 
 
 def test_the_noise_scale_leaves_out_the_estimated_friction(tmp_path, ur5e, trajectory):

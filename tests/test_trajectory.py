@@ -285,6 +285,28 @@ def test_resample_spacing_and_end(rng, ur5e, rate):
     np.testing.assert_allclose(q, traj.at(t)[0], atol=0)
 
 
+def test_reversed_is_the_motion_backwards_and_a_round_trip_is_seamless(rng, ur5e):
+    amp = project(random_amplitudes(rng, per_joint=True), SPEC, joint_bounds(ur5e, Q0, Limits()))
+    traj = FourierTrajectory(SPEC, Q0, amp)
+    back = traj.reversed()
+    t = np.linspace(0.0, SPEC.duration, 37)
+    q, dq, ddq = traj.at(SPEC.duration - t)
+    qb, dqb, ddqb = back.at(t)
+    np.testing.assert_allclose(qb, q, atol=1e-12)
+    np.testing.assert_allclose(dqb, -dq, atol=1e-12)
+    np.testing.assert_allclose(ddqb, ddq, atol=1e-12)
+    times, q, dq, ddq = traj.resample(500.0, round_trip=True)
+    assert times.shape == (4001,) and times[-1] == pytest.approx(2 * SPEC.duration, abs=1e-12)
+    np.testing.assert_allclose(q[:2000], traj.at(times[:2000])[0], atol=0)
+    np.testing.assert_allclose(q[2000:], back.at(times[2000:] - SPEC.duration)[0], atol=1e-12)
+    for x in (q, dq, ddq):  # no jump where the two meet, and back at rest in q0 at the end
+        assert np.max(np.abs(np.diff(x[1995:2005], axis=0))) <= 1.01 * np.max(
+            np.abs(np.diff(x, axis=0))
+        )
+    np.testing.assert_allclose(q[-1], Q0, atol=1e-12)
+    np.testing.assert_allclose(dq[-1], 0.0, atol=1e-12)
+
+
 @pytest.mark.parametrize("rate", [0.0, -5.0, np.nan, np.inf])
 def test_resample_rejects_bad_rate(rng, rate):
     traj = FourierTrajectory(SPEC, Q0, random_amplitudes(rng))

@@ -343,6 +343,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if planner.torque_note:
         print(f"excite plan: note: {planner.torque_note}", file=sys.stderr)
     q0 = need(args.q0, "plan needs --q0 with one value per joint")
+    if args.round_trip and not args.out:
+        raise UsageError("--round-trip is how --out writes the trajectory: give --out FILE too")
     criterion = planner.metadata.dataset.solver.criterion
     prior = _prior(args, planner.robot, planner.spec.n_samples, criterion)
     budget = AFTER_BUDGET_MS if prior is not None and args.budget_ms is None else args.budget_ms
@@ -351,7 +353,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.out:
         write_trajectory(
             traj, args.out, args.rate, robot.joint_names,
-            robot=robot.name, payload_frame=robot.payload_frame,
+            robot=robot.name, payload_frame=robot.payload_frame, round_trip=args.round_trip,
         )  # fmt: skip
     if args.plot:
         from excite.plots import plot_trajectory
@@ -427,10 +429,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError(f"--friction takes VISCOUS[,COULOMB], got {len(args.friction)} values")
     friction = Friction(*args.friction) if args.friction else None
     path = simulate_log(
-        planner.robot, traj, payload, args.out, args.rate, args.periods, noise, friction, args.seed
-    )
+        planner.robot, traj, payload, args.out, args.rate, args.periods, noise, friction,
+        args.seed, round_trip=args.round_trip,
+    )  # fmt: skip
+    trip = " there and back" if args.round_trip else ""
     print(
-        f"wrote {path}: {planner.robot.name}, {args.periods} period(s) at {args.rate:g} Hz, "
+        f"wrote {path}: {planner.robot.name}, {args.periods} period(s){trip} at {args.rate:g} Hz, "
         f"payload {payload.mass:g} kg in frame {planner.robot.payload_frame}, noise {args.noise}"
     )
     return 0

@@ -368,6 +368,12 @@ def train_options(p: argparse.ArgumentParser) -> None:
     add_robot(p, None, "if given: must be the data set's robot (the data set stores it)")
 
 
+ROUND_TRIP_HELP = (
+    "each period followed by the same motion backwards (twice as long): estimated with "
+    "--friction, friction then takes none of the payload's information"
+)
+
+
 def plan_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", help="model file (default: the shipped ur5e model)")
     add_q0(p)
@@ -381,6 +387,7 @@ def plan_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rate", type=finite_float, default=500.0, help="controller rate for --out, Hz (500)"
     )
+    p.add_argument("--round-trip", action="store_true", help=ROUND_TRIP_HELP)
     add_safety(p)
     p.add_argument("--plot", metavar="PNG", help="draw q, dq, ddq, torques with limits")
     p.add_argument("--view", metavar="HTML", help="write a 3-D view of the motion (offline HTML)")
@@ -423,6 +430,7 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--rate", type=finite_float, default=500.0, help="log rate, Hz (500)")
     p.add_argument("--periods", type=int, default=1, help="periods of the trajectory (1)")
+    p.add_argument("--round-trip", action="store_true", help=ROUND_TRIP_HELP)
     p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--out", required=True, help="CSV log to write")
     add_robot(p, None, "if given: must be the model's robot (the model file stores it)")

@@ -133,12 +133,14 @@ def simulate_log(
     noise: NoiseModel | None = None,
     friction: Friction | None = None,
     rng: np.random.Generator | int | None = None,
+    round_trip: bool = False,
 ) -> Path:
     """Write the log (CSV, see ``logs``) a controller would record running ``trajectory`` for
     ``periods`` periods at ``rate_hz`` with ``payload`` (in the payload frame) on ``model``:
     t, q, dq, ddq and the measured torques tau' (noise, then friction; noise None is the paper's,
     1 % of |tau'|: ``NoiseModel("none")`` for none); the robot, its hash and the payload frame
-    go in its comment lines."""
+    go in its comment lines. round_trip: each period followed by the same motion backwards
+    (``FourierTrajectory.round_trip_at``; twice the rows)."""
     if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
         raise InvalidValueError(f"periods must be a positive integer, got {periods!r}")
     if not np.isfinite(rate_hz) or not 0 < rate_hz <= 10_000:
@@ -149,9 +151,9 @@ def simulate_log(
             f"{trajectory.spec.min_rate_hz:g} Hz ({SAMPLES_PER_CYCLE} samples per cycle of its "
             "highest harmonic)"
         )
-    count = round(periods * trajectory.spec.duration * rate_hz)
+    count = round(periods * trajectory.spec.duration * rate_hz * (2 if round_trip else 1))
     t = np.arange(count) / rate_hz
-    q, dq, ddq = trajectory.at(t)
+    q, dq, ddq = trajectory.round_trip_at(t) if round_trip else trajectory.at(t)
     tau = simulate_torques(model, payload, q, dq, ddq, noise, rng).measured
     if friction is not None:
         tau = tau + friction.torque(dq)
@@ -160,6 +162,6 @@ def simulate_log(
         "robot_hash": model.content_hash,
         "payload_frame": model.payload_frame,
         "simulated": f"payload {payload.mass:g} kg, noise {noise or NoiseModel()}, "
-        f"friction {friction}",
+        f"friction {friction}" + (", round trip" if round_trip else ""),
     }
     return write_log(path, t, q, tau, dq, ddq, info)

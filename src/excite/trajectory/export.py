@@ -226,8 +226,11 @@ def write_trajectory(
     *,
     robot: str = "",
     payload_frame: str = "",
+    round_trip: bool = False,
 ) -> Path:
-    """Write the motion sampled at ``rate_hz`` (see ``FourierTrajectory.resample``) to ``path``.
+    """Write the motion sampled at ``rate_hz`` (see ``FourierTrajectory.resample``) to ``path``;
+    with ``round_trip``, followed by the same motion backwards (twice as long: friction then
+    takes none of the payload's information, see ``FourierTrajectory.reversed``).
 
     The format follows the suffix: ``.csv``, ``.json``, ``.yaml``/``.yml`` (ROS 2
     JointTrajectory) or ``.script`` (URScript; 6 joints, rate 500 or 125 Hz); see the module
@@ -258,7 +261,7 @@ def write_trajectory(
                 "is not named as a UR arm: check that its joints are the UR's, in order",
                 stacklevel=2,
             )
-    t, q, dq, ddq = trajectory.resample(rate_hz)
+    t, q, dq, ddq = trajectory.resample(rate_hz, round_trip)
     description = describe(robot, payload_frame, rate_hz, joint_names)
     with atomic_output(out) as tmp:
         if suffix == ".json":
@@ -277,6 +280,7 @@ def write_trajectory(
                         "A": trajectory.amplitudes.A.tolist(),
                         "B": trajectory.amplitudes.B.tolist(),
                         "omega_f": trajectory.spec.omega_f,
+                        "round_trip": round_trip,
                     }
                 )
             )

@@ -198,17 +198,43 @@ class FourierTrajectory:
             return q[0], dq[0], ddq[0]
         return q, dq, ddq
 
+    def reversed(self) -> FourierTrajectory:
+        """The same motion backwards in time, q(-t): amplitudes (-A, B) (Amplitudes.mirrored).
+        It starts and ends at rest in q0 like this one and passes the same positions with the
+        same accelerations and the velocities negated: the same clearance, limits and
+        rigid-body torques, and the same information about the payload. Friction, odd in the
+        velocity, changes sign: a log of both (:meth:`round_trip_at`) keeps the payload's
+        information whole when friction is estimated with it."""
+        return FourierTrajectory(self.spec, self.q0, self.amplitudes.mirrored())
+
+    def round_trip_at(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """q, dq, ddq (T, n) at times t (T,), s, of the round trip: this motion, then the same
+        backwards (:meth:`reversed`), repeating every twice the duration. It is as smooth as
+        the motion where the two meet (at rest in q0), so a controller runs it as one."""
+        times = as_float_array(t, "t").ravel()
+        period = self.spec.duration
+        phase = np.mod(times, 2.0 * period)
+        back = phase >= period
+        q, dq, ddq = (np.empty((times.size, self.n_joints)) for _ in range(3))
+        for rows, trajectory, shift in ((~back, self, 0.0), (back, self.reversed(), period)):
+            q[rows], dq[rows], ddq[rows] = trajectory.at(phase[rows] - shift)
+        return q, dq, ddq
+
     def samples(self) -> tuple[Array, Array, Array]:
         """States at the spec's N sample times, each (N, n)."""
         return self.at(self.spec.times)
 
-    def resample(self, rate_hz: float) -> tuple[Array, Array, Array, Array]:
+    def resample(
+        self, rate_hz: float, round_trip: bool = False
+    ) -> tuple[Array, Array, Array, Array]:
         """Times t_i = i / rate_hz <= duration (T,) and q, dq, ddq (T, n): the motion as a
         controller streams it; t = duration (back at rest in q0) is included when it falls on
-        the grid, i.e. when duration * rate_hz is a whole number."""
+        the grid, i.e. when duration * rate_hz is a whole number. round_trip: the motion and
+        then the same backwards (:meth:`round_trip_at`), t up to twice the duration."""
         if not np.isfinite(rate_hz) or rate_hz <= 0:
             raise InvalidValueError(f"rate must be positive, got {rate_hz}")
-        n = int(np.floor(self.spec.duration * rate_hz + 1e-9))
+        span = self.spec.duration * (2.0 if round_trip else 1.0)
+        n = int(np.floor(span * rate_hz + 1e-9))
         t = np.arange(n + 1) / rate_hz
-        q, dq, ddq = self.at(t)
+        q, dq, ddq = self.round_trip_at(t) if round_trip else self.at(t)
         return t, q, dq, ddq
