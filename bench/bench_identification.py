@@ -25,7 +25,7 @@ the 6 entries of the inertia about the COM) holds the truth; per quantity the me
 components, and the lowest component.
 
 From logs (``simulate_log`` at 500 Hz, one period, ``estimate_from_logs`` as ``excite estimate``
-runs it), the planned trajectories of the first 10 q0 (``--quick``: 2), 3 draws each: a clean
+runs it), the planned trajectories of the first 20 q0 (``--quick``: 2), 10 draws each: a clean
 log (the reference); the same with viscous + Coulomb friction (2.0 .. 0.5 N m s/rad, 3.0 .. 1.0
 N m over the joints) estimated with ``friction="viscous+coulomb"`` (goal: every median error
 within 1.3x the clean log's, informative: one way the friction columns share the payload's
@@ -75,7 +75,7 @@ BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
 NOISE = NoiseModel("paper", 0.01)
 METRICS = ("paper_pct", "mass_pct", "com_mm", "inertia_com_pct")
 COVERAGE_Q0, COVERAGE_DRAWS = 25, 40
-LOG_Q0, LOG_DRAWS, LOG_RATE = 10, 3, 500.0
+LOG_Q0, LOG_DRAWS, LOG_RATE = 20, 10, 500.0  # 200 logs per case: the medians
 FRICTION = Friction(viscous=np.linspace(2.0, 0.5, 6), coulomb=np.linspace(3.0, 1.0, 6))
 FLAG = "do not fit the model"  # the model check's warning
 UPPER = np.triu_indices(3)  # the 6 entries of a symmetric 3 x 3

@@ -37,6 +37,7 @@ from excite.estimation import (
     write_log,
 )
 from excite.estimation.estimators import PHI_NAMES, CompressedColumns
+from excite.estimation.signals import whole_periods
 from excite.exceptions import EstimationError, InvalidValueError, LogError, ShapeError
 from excite.rigid_body import InertialParameters, consistency_violations, pseudo_inertia
 
@@ -468,6 +469,20 @@ def test_log_differentiated_spectrally_over_whole_periods(tmp_path, optimal):
     np.testing.assert_allclose(log.q, q, atol=1e-9)
     assert np.abs(log.dq - dq).max() < 1e-6 * np.abs(dq).max()
     assert np.abs(log.ddq - ddq).max() < 1e-6 * np.abs(ddq).max()
+
+
+def test_a_round_trip_log_is_differentiated_a_half_at_a_time(tmp_path, optimal):
+    """Positions only of a round trip (the motion, then the same backwards): periodic as a
+    whole but not band-limited (its third derivative jumps where the halves meet), each half
+    is, and is differentiated alone: exact again. Three whole periods one way split too."""
+    t, q, dq, ddq = (x[:-1] for x in optimal.resample(500.0, round_trip=True))
+    log = read_log(write_log(tmp_path / "trip.csv", t, q, np.zeros_like(q)))
+    assert log.info["differentiated"] == "spectral"
+    assert np.abs(log.dq - dq).max() < 1e-6 * np.abs(dq).max()
+    assert np.abs(log.ddq - ddq).max() < 1e-6 * np.abs(ddq).max()
+    assert whole_periods(q) == 2
+    three = np.arange(3 * 2000) / 500.0
+    assert whole_periods(optimal.at(three)[0]) == 3 and whole_periods(q[:2000]) == 1
 
 
 def test_log_differentiated_with_a_zero_phase_low_pass(tmp_path, optimal):

@@ -2,7 +2,8 @@
 band-limited differentiation (dq, ddq from q when a log has no velocity columns).
 
 A log that spans whole periods of a periodic trajectory (as excite's are) is differentiated
-in the frequency domain, which is exact for a band-limited periodic motion; any other log with a
+in the frequency domain, which is exact for a band-limited periodic motion (a period at a time
+where the log is back at its start: a round trip's two halves); any other log with a
 zero-phase Butterworth low-pass (scipy.signal.sosfiltfilt, padded over its transient) and
 central differences, its ends left out where the filter's transient bends ddq. The cut-off
 follows the motion's band edge, read from q's spectrum.
@@ -25,6 +26,7 @@ BUTTERWORTH_FACTOR = 2.0
 # each end): the filter's transient there bent ddq by up to 16 % of its peak (0.04 % after).
 EDGE_CUTOFFS = 2.0
 PERIODIC_TOL = 0.05  # |wrap-around jump| / largest step below which a log is periodic
+MIN_PERIOD_SAMPLES = 16  # the fewest samples of a part of a periodic log differentiated alone
 
 
 def band_edge(q: Array, step: float) -> float:
@@ -67,6 +69,27 @@ def is_periodic(q: Array) -> bool:
     return bool(np.all(jump <= PERIODIC_TOL * np.maximum(steps, 1e-12)))
 
 
+def whole_periods(q: Array) -> int:
+    """Into how many equal parts the periodic log q (T, n) splits, each back at its first
+    sample where the next begins and itself whole periods (:func:`is_periodic`), the most
+    such parts (1: none): a round trip's two halves, which are one motion and then the same
+    backwards, each band-limited where the whole is not (its third derivative jumps where
+    they meet)."""
+    count = len(q)
+    steps = np.array([np.abs(np.diff(q[:, j])).max() for j in range(q.shape[1])])
+    tol = PERIODIC_TOL * np.maximum(steps, 1e-12)
+    for parts in range(count // MIN_PERIOD_SAMPLES, 1, -1):
+        if count % parts:
+            continue
+        size = count // parts
+        starts = q[::size]
+        if np.all(np.abs(starts - q[0]) <= tol) and all(
+            is_periodic(q[k : k + size]) for k in range(0, count, size)
+        ):
+            return parts
+    return 1
+
+
 def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str, int]:
     """Low-passed q, dq and ddq (T, n) from positions q (T, n) sampled every ``step`` s, how
     ('spectral', 'butterworth' or 'constant'), and how many samples at each end are not to be
@@ -79,13 +102,18 @@ def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str, int]
     smooth, dq, ddq = np.empty_like(q), np.empty_like(q), np.empty_like(q)
     count = len(q)
     if is_periodic(q):
-        omega = 2 * np.pi * np.fft.rfftfreq(count, step)
-        keep = omega <= 2 * np.pi * min(SPECTRAL_FACTOR * edge, nyquist)
-        for j in range(q.shape[1]):
-            spectrum = np.fft.rfft(q[:, j]) * keep
-            smooth[:, j] = np.fft.irfft(spectrum, count)
-            dq[:, j] = np.fft.irfft(1j * omega * spectrum, count)
-            ddq[:, j] = np.fft.irfft(-(omega**2) * spectrum, count)
+        size = count // whole_periods(q)
+        for start in range(0, count, size):
+            rows = slice(start, start + size)
+            part = q[rows]
+            omega = 2 * np.pi * np.fft.rfftfreq(size, step)
+            cutoff = min(SPECTRAL_FACTOR * band_edge(part, step), nyquist)
+            keep = omega <= 2 * np.pi * cutoff
+            for j in range(q.shape[1]):
+                spectrum = np.fft.rfft(part[:, j]) * keep
+                smooth[rows, j] = np.fft.irfft(spectrum, size)
+                dq[rows, j] = np.fft.irfft(1j * omega * spectrum, size)
+                ddq[rows, j] = np.fft.irfft(-(omega**2) * spectrum, size)
         return smooth, dq, ddq, "spectral", 0
     from scipy.signal import butter, sosfiltfilt  # here: importing scipy.signal takes ~1 s
 
