@@ -107,7 +107,8 @@ def differentiate(q: Array, step: float) -> tuple[Array, Array, Array, str, int]
             rows = slice(start, start + size)
             part = q[rows]
             omega = 2 * np.pi * np.fft.rfftfreq(size, step)
-            cutoff = min(SPECTRAL_FACTOR * band_edge(part, step), nyquist)
+            part_edge = edge if size == count else band_edge(part, step)
+            cutoff = min(SPECTRAL_FACTOR * part_edge, nyquist)
             keep = omega <= 2 * np.pi * cutoff
             for j in range(q.shape[1]):
                 spectrum = np.fft.rfft(part[:, j]) * keep

@@ -332,7 +332,7 @@ class Planner:
         )
         if f_best is not None and np.isfinite(f_best):
             traj.__dict__["f"] = float(f_best)
-        note = small_motion_note(scales)
+        note = _small_motion_note(scales)
         if note is not None:
             warnings.warn(note, SmallMotionWarning, stacklevel=2)
         return traj
@@ -488,11 +488,11 @@ def _scaled_text(joint_scales: Array) -> str:
     'joints 2, 3 scaled by 0.47, 0.2 to pass the check' (joints numbered from 1)."""
     if np.all(joint_scales == joint_scales[0]):
         return f"scaled by {joint_scales[0]:.3g} to pass the check"
-    joints, factors = joint_factors(joint_scales, 1.0, 3)
+    joints, factors = _joint_factors(joint_scales, 1.0, 3)
     return f"{joints} scaled by {factors} to pass the check"
 
 
-def small_motion_note(joint_scales: ArrayLike | None) -> str | None:
+def _small_motion_note(joint_scales: ArrayLike | None) -> str | None:
     """What to tell the user of a plan scaled down per joint by ``joint_scales`` (n,) below
     SMALL_MOTION of its motion (None if not): e.g. 'the motion of joints 4, 5 was scaled down
     to 0.31, 0.2 of the planned one to pass the check: ...'."""
@@ -504,7 +504,7 @@ def small_motion_note(joint_scales: ArrayLike | None) -> str | None:
     if np.all(scales == scales[0]):
         which = f"the motion was scaled down to {scales[0]:.2g}"
     else:
-        joints, factors = joint_factors(scales, SMALL_MOTION, 2)
+        joints, factors = _joint_factors(scales, SMALL_MOTION, 2)
         which = f"the motion of {joints} was scaled down to {factors}"
     return (
         f"{which} of the planned one to pass the check: it may excite the payload little; start "
@@ -513,7 +513,7 @@ def small_motion_note(joint_scales: ArrayLike | None) -> str | None:
     )
 
 
-def joint_factors(joint_scales: ArrayLike, below: float, digits: int) -> tuple[str, str]:
+def _joint_factors(joint_scales: ArrayLike, below: float, digits: int) -> tuple[str, str]:
     """The joints whose scale-down factor is below ``below`` and those factors to ``digits``
     significant digits, as text: e.g. ('joints 2, 3', '0.47, 0.2') (joints numbered from 1)."""
     scales = np.asarray(joint_scales, dtype=float)

@@ -211,13 +211,11 @@ class FourierTrajectory:
         """q, dq, ddq (T, n) at times t (T,), s, of the round trip: this motion, then the same
         backwards (:meth:`reversed`), repeating every twice the duration. It is as smooth as
         the motion where the two meet (at rest in q0), so a controller runs it as one."""
-        times = as_float_array(t, "t").ravel()
         period = self.spec.duration
-        phase = np.mod(times, 2.0 * period)
-        back = phase >= period
-        q, dq, ddq = (np.empty((times.size, self.n_joints)) for _ in range(3))
-        for rows, trajectory, shift in ((~back, self, 0.0), (back, self.reversed(), period)):
-            q[rows], dq[rows], ddq[rows] = trajectory.at(phase[rows] - shift)
+        phase = np.mod(as_float_array(t, "t").ravel(), 2.0 * period)
+        back = phase >= period  # backwards: this motion at 2 period - phase, dq negated
+        q, dq, ddq = self.at(np.where(back, 2.0 * period - phase, phase))
+        dq[back] = -dq[back]
         return q, dq, ddq
 
     def samples(self) -> tuple[Array, Array, Array]:
