@@ -107,11 +107,16 @@ def test_a_prior_adds_to_the_marginal_information_with_its_gradient(ur5e, planne
     f, grad = combined.value_and_grad(planned)
     assert f == pytest.approx(expected, rel=1e-8)
     assert combined.value(planned) == pytest.approx(expected, rel=1e-8)
-    step = 1e-6
     rng = np.random.default_rng(2)
     for direction in rng.standard_normal((3, planned.size)):
-        ahead = combined.value(planned + step * direction)
-        numeric = (ahead - combined.value(planned - step * direction)) / (2 * step)
+
+        def central(step: float, direction: np.ndarray = direction) -> float:
+            ahead = combined.value(planned + step * direction)
+            return (ahead - combined.value(planned - step * direction)) / (2 * step)
+
+        # Richardson: tanh(dq / 0.05) curves f sharply, and f's last bits (an ill-conditioned
+        # information) are noise to a step small enough to make the plain difference exact.
+        numeric = (4 * central(5e-6) - central(1e-5)) / 3
         assert grad @ direction == pytest.approx(numeric, rel=1e-5)
 
 

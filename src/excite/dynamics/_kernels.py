@@ -201,11 +201,11 @@ def _frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyped-de
     return rot, pos, frame_pos, axis_world
 
 
-@njit(**_JIT)
-def tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: ignore[no-untyped-def]
-    """J (6, n, N), g (6, N), v_n (6, N), a_n (6, N) and v_<k (n, 6, N) for states (n, N)."""
-    n, ns = q.shape
-    rot, pos, frame_pos, axis_world = _frames(place_r, place_p, axes, prismatic, q)
+@njit(inline="always", **_JIT)
+def tip_jacobian(rot, pos, frame_pos, axis_world, prismatic):  # type: ignore[no-untyped-def]
+    """J (6, n, N) of the last frame, in that frame, from _frames' last rotation (3, 3, N) and
+    origin (3, N) and every joint frame's origin and axis (n, 3, N), base frame."""
+    n, _, ns = frame_pos.shape
     jac = np.empty((6, n, ns))
     for i in range(n):
         if prismatic[i]:  # branch outside the sample loop, which then vectorises
@@ -224,6 +224,15 @@ def tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: i
                 for r in range(3):
                     jac[r, i, j] = rot[0, r, j] * w0 + rot[1, r, j] * w1 + rot[2, r, j] * w2
                     jac[3 + r, i, j] = rot[0, r, j] * l0 + rot[1, r, j] * l1 + rot[2, r, j] * l2
+    return jac
+
+
+@njit(**_JIT)
+def tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq):  # type: ignore[no-untyped-def]
+    """J (6, n, N), g (6, N), v_n (6, N), a_n (6, N) and v_<k (n, 6, N) for states (n, N)."""
+    n, ns = q.shape
+    rot, pos, frame_pos, axis_world = _frames(place_r, place_p, axes, prismatic, q)
+    jac = tip_jacobian(rot, pos, frame_pos, axis_world, prismatic)
     grav = np.zeros((6, ns))
     for r in range(3):
         for j in range(ns):

@@ -15,6 +15,7 @@ from excite.dynamics._kernels import (
     payload_regressor_kernel,
     regressor_at_state,
     regressor_vjp_at_state,
+    tip_jacobian,
     tip_state,
 )
 from excite.excitation._eigh import eigh10, singular_values_squared10
@@ -204,14 +205,15 @@ def weighted_eigenvalues_kernel(
     of D P W Y instead (the Gram's lambda_min / lambda_max below ``gram_min``)."""
     out = np.empty((xs.shape[0], 10))
     accurate = np.zeros(xs.shape[0], dtype=np.bool_)
+    n = q0.shape[0]
     for c in range(xs.shape[0]):
         x = xs[c].copy()
         q, dq, ddq = fourier_states(x, gather, basis, q0)
-        y = payload_regressor_kernel(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
-        tau = arm_torques_kernel(
-            place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
-        )[0]
-        w = row_weights(tau, floor_sq, relative)[0]
+        rot, pos = _link_frames(place_r, place_p, axes, prismatic, q)  # one pass for both:
+        v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)  # the tip's motion for Y_L,
+        wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)  # the torques for w
+        y = regressor_at_state(_tip_jacobian(rot, pos, axes, prismatic), v[n - 1], a[n - 1])
+        w = row_weights(_joint_torques(subspace, wrench)[0], floor_sq, relative)[0]
         y = y * w
         if smoothing > 0.0:
             y = _without_friction(y, w, dq, smoothing)
@@ -222,7 +224,43 @@ def weighted_eigenvalues_kernel(
     return out, accurate
 
 
-TANH_ONE = 20.0  # tanh(u) is exactly +-1.0 in double precision from |u| = 19.0 on: no call
+@njit(**_JIT)
+def _tip_jacobian(rot, pos, axes, prismatic):  # type: ignore[no-untyped-def]
+    """The last frame's Jacobian J (6, n, N), in that frame, from the link frames of
+    _link_frames (rot (n, 3, 3, N), pos (n, 3, N)): tip_state's J without a second pass of
+    sines and cosines. A joint's axis is the same in its frame before and after its motion."""
+    n, _, _, ns = rot.shape
+    world = np.zeros((3, 3, ns))  # frame i's axes in the base frame
+    tmp = np.empty((3, 3, ns))
+    origin = np.zeros((3, ns))
+    frame_pos = np.empty((n, 3, ns))
+    axis_world = np.empty((n, 3, ns))
+    for r in range(3):
+        for j in range(ns):
+            world[r, r, j] = 1.0
+    for i in range(n):
+        ri, pi = rot[i], pos[i]
+        for r in range(3):
+            for j in range(ns):
+                origin[r, j] += (
+                    world[r, 0, j] * pi[0, j] + world[r, 1, j] * pi[1, j]
+                    + world[r, 2, j] * pi[2, j]
+                )  # fmt: skip
+                frame_pos[i, r, j] = origin[r, j]
+            for c in range(3):
+                for j in range(ns):
+                    tmp[r, c, j] = (
+                        world[r, 0, j] * ri[0, c, j] + world[r, 1, j] * ri[1, c, j]
+                        + world[r, 2, j] * ri[2, c, j]
+                    )  # fmt: skip
+        ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
+        for r in range(3):
+            for j in range(ns):
+                world[r, 0, j] = tmp[r, 0, j]
+                world[r, 1, j] = tmp[r, 1, j]
+                world[r, 2, j] = tmp[r, 2, j]
+                axis_world[i, r, j] = tmp[r, 0, j] * ax0 + tmp[r, 1, j] * ax1 + tmp[r, 2, j] * ax2
+    return tip_jacobian(world, origin, frame_pos, axis_world, prismatic)
 
 
 @njit(**_JIT)
@@ -237,8 +275,8 @@ def _without_friction(y, w, dq, smoothing):  # type: ignore[no-untyped-def]
     for i in range(n):
         for j in range(ns):
             a0[j] = w[i, j] * dq[i, j]
-            u = dq[i, j] / smoothing
-            a1[j] = w[i, j] * (np.tanh(u) if abs(u) < TANH_ONE else (1.0 if u > 0.0 else -1.0))
+            e = np.exp(-2.0 * abs(dq[i, j] / smoothing))  # tanh by exp: 3x faster, in SIMD
+            a1[j] = w[i, j] * np.copysign((1.0 - e) / (1.0 + e), dq[i, j])
         g00, g01, g11 = 0.0, 0.0, 0.0
         for j in range(ns):
             g00 += a0[j] * a0[j]
