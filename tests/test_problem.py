@@ -382,6 +382,24 @@ def test_dense_check_of_the_torques_against_numpy_inverse_dynamics(ur5e, mass):
         assert exact.ddq0 <= 1e-12  # the default limits: ddq(0) = 0
 
 
+def test_the_motion_part_of_the_check_is_bounded_by_the_radii_and_exact_on_request(ur5e):
+    """The fast check bounds each joint's peak |q - q0|, |dq|, |ddq| by the left-hand sides of
+    (14)-(16) (never below the dense grid's peaks) and evaluates the grid where that bound is
+    over a limit: the verdicts of both checks agree; ddq(0) is exact either way."""
+    problem = build_problem(ur5e, Q0, per_joint=True, limits=Limits(collisions=False))
+    rng = np.random.default_rng(12)
+    for factor in (0.5, 1.0, 1.02, 1.5):
+        x = problem.random_start(rng).vector * factor
+        fast, exact = problem.check(x), problem.check(x, exact=True)
+        peaks = problem.path.check_grid.peaks(x)[0] / problem.bounds.stacked()
+        assert np.all(fast.motion >= exact.motion - 1e-15)
+        np.testing.assert_allclose(exact.motion, peaks.max(axis=1), rtol=1e-14)
+        assert fast.ddq0 == pytest.approx(exact.ddq0, abs=1e-12)
+        if not fast.motion.max() <= 1 + 1e-9:  # the grid decides
+            np.testing.assert_array_equal(fast.motion, exact.motion)
+        assert fast.ok == exact.ok or fast.torque_ratio > 1 - 5e-3
+
+
 def test_make_safe_scales_a_failing_design_down_until_it_passes(ur5e):
     limits = Limits(max_payload=9.0)
     problem = build_problem(ur5e, Q0, limits=limits)

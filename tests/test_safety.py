@@ -284,6 +284,30 @@ def test_where_the_nearest_all_fail_the_better_of_a_farther_one_and_the_nearest_
     assert np.median(gains) > 5.0 and np.mean(np.array(gains) > 0) >= 0.9, gains
 
 
+@pytest.mark.filterwarnings("ignore::excite.exceptions.SmallMotionWarning")
+def test_a_start_just_clear_of_the_floor_still_plans_a_motion(ur5e):
+    """From a start closer to the clearance than the scale-down's slack (2 mm at the screen's
+    samples) the nearest are scaled to keep half of the start's own margin instead, each joint
+    by its own factor: the returned plan is safe and excites far more than the nearest design
+    scaled down alike until it passes (what such a start got before: almost no motion)."""
+    planner = Planner.load()
+    rng = np.random.default_rng(4)
+    gains = []
+    while len(gains) < 4:
+        q0 = planner.random_start(rng)
+        problem = planner.problem(q0)
+        rest = problem.screen(np.zeros((1, problem.n_variables)))[0]
+        if not 0 < rest < SCREEN_SLACK:
+            continue
+        traj = planner.plan(q0)
+        assert problem.check(traj.amplitudes.vector, exact=True).ok
+        assert_safe(ur5e, traj, planner.limits, traj.torque_ratio)
+        nearest = problem.project(planner.estimator.candidates(problem.q0[planner.inputs], 8))
+        alike = problem.make_safe(nearest[0])[0]
+        gains.append(problem.objective.value(alike) - traj.f)
+    assert min(gains) > 0 and np.median(gains) > 5.0, gains
+
+
 @pytest.mark.slow
 def test_with_shared_amplitudes_too_the_better_of_a_farther_one_and_the_nearest_scaled(ur5e):
     """Shared amplitudes scale every joint alike; still, where none of the 8 nearest passes and

@@ -74,8 +74,9 @@ class ClearanceLimit(PathConstraint):
 
     def at_rest(self, q0: Array) -> tuple[str, int | None] | None:
         """Raises :class:`~excite.exceptions.CollisionError` naming the two bodies if q0 (n,)
-        is already closer than the clearance; None otherwise."""
-        check_start(self.collision.robot, self.collision.environment, q0)
+        is already closer than the clearance; None otherwise (one compiled call when clear)."""
+        if np.min(self.collision.pair_distances(q0[:, None]), initial=np.inf) < self.margin:
+            check_start(self.collision.robot, self.collision.environment, q0)
         return None
 
     def minimum(self, grid: TimeGrid, x: Array, q0: Array, exact: bool = False) -> float:
@@ -86,16 +87,12 @@ class ClearanceLimit(PathConstraint):
         if exact or grid.oversample == 1:
             d, _ = self.collision.distances(grid.states(x, q0)[0], False)
             return float((np.min(d) - self.margin) / self.scale)
-        c = grid.coefficients(x)  # (2K, n)
-        samples = grid.samples.basis
-        d = self.collision.pair_distances((q0 + samples[0] @ c).T)  # (P, N)
-        k = grid.spec.n_harmonics
-        harmonic = grid.spec.omega_f * np.arange(1, k + 1)
-        accel = np.asarray(harmonic**2 @ np.hypot(c[:k], c[k:]), dtype=float)  # (n,) >= |ddq|
+        q, dq, _ = grid.samples.joint_states(x, q0)  # (n, N) each
+        d = self.collision.pair_distances(q)  # (P, N)
+        accel = grid.peak_bounds(x)[2]  # (n,) >= |ddq| at every time
         step = grid.spec.duration / grid.spec.n_samples
-        speed = np.abs(samples[1] @ c).T  # (n, N)
         least, bound, pairs, intervals = self.collision.interval_bounds(
-            d, speed, accel, step, self.margin
+            d, np.abs(dq), accel, step, self.margin
         )
         if least < self.margin:  # fails at the samples already (the grid's least is lower)
             return (least - self.margin) / self.scale
@@ -103,6 +100,7 @@ class ClearanceLimit(PathConstraint):
             points = np.flatnonzero(intervals)[:, None] * grid.oversample + np.arange(
                 grid.oversample + 1
             )
+            c = grid.coefficients(x)  # (2K, n)
             q = q0 + grid.basis[0][points.ravel() % grid.t.size] @ c
             dense = self._subset(np.flatnonzero(pairs)).pair_distances(q.T)
             bound = min(bound, float(np.min(dense)))
@@ -111,9 +109,10 @@ class ClearanceLimit(PathConstraint):
     def screen(self, grid: TimeGrid, xs: Array, q0: Array, stride: int) -> Array:
         """The least margin of the clearance itself (c,) at every ``stride``-th point of
         ``grid``, for solver variables xs (c, n_variables): every candidate in one pass."""
-        q = grid.positions(xs, q0, stride)  # (c, T', n)
-        d, _ = self.collision.distances(q, False)  # (c, T', P)
-        return (d.min(axis=(1, 2)) - self.margin) / self.scale
+        q = grid.positions(xs, q0, stride)  # (c, n, T')
+        d = self.collision.pair_distances(q.transpose(1, 0, 2).reshape(q.shape[1], -1))
+        least = d.reshape(d.shape[0], len(xs), -1).min(axis=(0, 2))  # (P, c, T') -> (c,)
+        return (least - self.margin) / self.scale
 
     def screened_scales(
         self,
@@ -129,7 +128,7 @@ class ClearanceLimit(PathConstraint):
         every ``stride``-th point of ``grid``, for solver variables xs (c, n_variables), or
         per-joint scales (c, n) with ``joint_steps`` > 0: one compiled call
         (``CollisionModel.clear_scales``)."""
-        motion = grid.positions(xs, np.zeros(grid.n_joints), stride).transpose(0, 2, 1)
+        motion = grid.positions(xs, np.zeros(grid.n_joints), stride)
         target = self.margin + slack * self.scale
         return self.collision.clear_scales(q0, motion, target, steps, joint_steps)
 

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from excite._jit import kernel_array
+from excite.trajectory._kernels import fourier_states
 from excite.trajectory.fourier import TrajectorySpec
 
 Array = NDArray[np.float64]
@@ -46,6 +47,14 @@ class TimeGrid:
         self.basis = spec.basis(self.t)  # (3, T, 2K)
         self._stacked_t = kernel_array(self.basis.reshape(3 * size, -1).T)  # (2K, 3T)
         self._basis_t = kernel_array(self.basis.transpose(0, 2, 1))  # (3, 2K, T)
+        n, k = n_joints, spec.n_harmonics
+        if per_joint:  # x -> per-joint coefficients (n, 2K) [A_1..A_K, B_1..B_K] by one gather
+            index = np.arange(n)[:, None] * k + np.arange(k)
+            self._gather = np.concatenate([index, index + n * k], axis=1)
+        else:
+            self._gather = np.tile(np.arange(2 * k), (n, 1))
+        w = spec.frequencies
+        self._radius_weights = np.stack([np.ones_like(w), w, w**2])  # (3, K): 1, k w, (k w)^2
 
     @cached_property
     def samples(self) -> TimeGrid:
@@ -68,20 +77,21 @@ class TimeGrid:
 
     def positions(self, xs: Array, q0: Array, stride: int = 1) -> Array:
         """q (rad) at every ``stride``-th grid point for a batch of solver variables xs
-        (c, n_variables): (c, T / stride, n)."""
-        basis = self.basis[0][::stride]  # (T', 2K)
+        (c, n_variables), joint-major: (c, n, T / stride)."""
+        basis = self._basis_t[0][:, ::stride]  # (2K, T')
         n, k = self.n_joints, self.spec.n_harmonics
         if not self.per_joint:
-            return q0 + (xs @ basis.T)[:, :, None]
+            motion = xs @ basis  # (c, T'): every joint alike
+            return q0[:, None] + motion[:, None, :]
         coef = np.concatenate(
             [xs[:, : n * k].reshape(-1, n, k), xs[:, n * k :].reshape(-1, n, k)], 2
-        )
-        return q0 + np.einsum("tk,cnk->ctn", basis, coef)
+        )  # (c, n, 2K)
+        return q0[:, None] + coef @ basis
 
     def joint_states(self, x: Array, q0: Array) -> tuple[Array, Array, Array]:
-        """q, dq, ddq on the grid in the kernels' layout, each (n, T), C-ordered."""
-        c = self.coefficients(x).T
-        return q0[:, None] + c @ self._basis_t[0], c @ self._basis_t[1], c @ self._basis_t[2]
+        """q, dq, ddq on the grid in the kernels' layout, each (n, T), C-ordered (one compiled
+        call)."""
+        return fourier_states(kernel_array(x, float), self._gather, self._basis_t, q0)  # type: ignore[no-any-return]
 
     def peaks(self, x: Array) -> tuple[Array, Array]:
         """max over the grid of |q - q0|, |dq|, |ddq| per joint, (3, n), and ddq(0) (n,)
@@ -92,6 +102,19 @@ class TimeGrid:
         if self.per_joint:
             return peak, start
         return np.repeat(peak, self.n_joints, axis=1), np.repeat(start, self.n_joints)
+
+    def peak_bounds(self, x: Array) -> Array:
+        """Upper bounds (3, n) of max |q - q0|, |dq|, |ddq| over all times, per joint: each
+        harmonic's radius sqrt(A_k^2 + B_k^2) times 1, k w, (k w)^2, summed (the left-hand
+        sides of (14)-(16); q - q0 has no constant term, (17) being kept)."""
+        half = x.size // 2
+        radii = np.hypot(x[:half], x[half:]).reshape(-1, self.spec.n_harmonics)  # (groups, K)
+        used = self._radius_weights @ radii.T  # (3, groups)
+        return used if self.per_joint else np.repeat(used, self.n_joints, axis=1)
+
+    def start_acceleration(self, x: Array) -> Array:
+        """ddq(0) (n,), rad/s^2, exactly: -sum_k (k w)^2 B_k per joint."""
+        return self.basis[2][0] @ self.coefficients(x)
 
     def pullback(self, adjoint: StateAdjoint) -> Array:
         """The gradient with respect to x (n_variables,) of a function of the grid states whose

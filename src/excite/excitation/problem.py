@@ -50,8 +50,8 @@ class SafetyCheck:
     minima: the smallest margin of each path constraint (>= 0 required). torque_ratio: max
     |tau| / tau_max with the worst-case payload (None: torques not checked). ok: all passed.
     clearance: the least distance between the bodies kept apart, m (None: collisions not
-    checked). Path constraints evaluated with ``exact=False`` give bounds: the torque ratio
-    from above, the clearance from below.
+    checked). Checks with ``exact=False`` give bounds: the motion and the torque ratio from
+    above, the clearance from below.
     """
 
     motion: Array
@@ -284,13 +284,18 @@ class ExcitationProblem:
     def check(self, x: ArrayLike, exact: bool = False, complete: bool = True) -> SafetyCheck:
         """The dense check of solver variables x: (14)-(16) on the 20x grid, ddq(0) = 0 where
         the limits ask for it, and every path constraint there (see :class:`SafetyCheck`):
-        each evaluated at every grid point if ``exact``, else possibly bounded (the torques:
+        each evaluated at every grid point if ``exact``, else possibly bounded (the motion: by
+        the left-hand sides of (14)-(16), which bound it at every time; the torques:
         from their samples' spectrum, see ``excitation.torque``; the clearance: from its
         samples, ``excitation.clearance``). complete=False stops at the first part that fails
         (a verdict for a candidate to drop: its minima then hold the constraints evaluated)."""
         xv = np.asarray(x, dtype=float)
-        peaks, ddq_start = self.path.check_grid.peaks(xv)
-        motion = np.max(peaks / self.bounds.stacked(), axis=1)
+        grid, limit = self.path.check_grid, self.bounds.stacked()
+        motion = np.max(grid.peak_bounds(xv) / limit, axis=1)  # bounds of every time's peaks
+        ddq_start = grid.start_acceleration(xv)
+        if exact or not np.all(motion <= 1.0 + CHECK_TOL):  # the grid itself may still pass
+            peaks, ddq_start = grid.peaks(xv)
+            motion = np.max(peaks / limit, axis=1)
         ddq0 = float(np.max(np.abs(ddq_start)))
         smooth_start = ddq0 <= CHECK_TOL  # rad/s^2: the projections give ~1e-16
         ok = bool(

@@ -49,6 +49,8 @@ class TorqueLimit(PathConstraint):
         )
         self.limited = np.flatnonzero(np.isfinite(model.tau_max))
         self._inverse = 1.0 / np.asarray(model.tau_max)[self.limited]
+        self._abs_limit = np.where(np.isfinite(model.tau_max), model.tau_max, np.inf)  # (n,)
+        self._still = np.zeros((model.n_joints, 1))  # dq = ddq = 0 at rest, kernel layout
 
     def torques(self, q: Array, dq: Array, ddq: Array) -> Array:
         """Joint torques (C, T, n), N m, at states (T, n) for each payload variant."""
@@ -111,6 +113,10 @@ class TorqueLimit(PathConstraint):
     def at_rest(self, q0: Array) -> tuple[str, int | None] | None:
         if self.limited.size == 0:
             return None
+        rest, still = kernel_array(q0[:, None]), self._still
+        tau = _kernels.arm_torques_kernel(*self._args, self.payloads, rest, still, still)
+        if (np.abs(tau[:, :, 0]) <= self._abs_limit).all():
+            return None  # holds every payload variant (the common case, one compiled call)
         ratio, joint, mass = self.worst_at_rest(q0)
         if ratio <= 1.0:
             return None

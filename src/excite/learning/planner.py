@@ -56,6 +56,7 @@ Array = NDArray[np.float64]
 DEFAULT_MODEL = "ur5e-knn.excite"
 SCREEN_STRIDE = 5  # the candidates' screen: every 5th sample
 SCREEN_SLACK = 0.02  # margin the scale-down's first guess keeps at the samples (2 mm clearance)
+REST_SHARE = 0.5  # or this share of q0's own margin, where q0 is closer than that to the limit
 GUESS_STEPS = 6  # regula falsi steps of the scale-down guesses
 JOINT_STEPS = 3  # then each joint's, raising it back (per-joint amplitudes)
 SMALL_MOTION = 0.5  # a plan scaled below this fraction of its motion is said to excite little
@@ -262,12 +263,17 @@ class Planner:
     def in_region(self, q0: ArrayLike) -> bool:
         """Whether q0 (n,), rad, lies in the training region on the model's input joints, a
         revolute joint's angle taken modulo 2 pi (q and q + 2 pi pose the arm alike)."""
+        low, width, turn = self._box
+        offset = as_float_array(q0, "q0", (self.robot.n_joints,))[self.inputs] - low
+        offset[turn] %= 2 * np.pi
+        return bool(((offset >= 0) & (offset <= width)).all())
+
+    @cached_property
+    def _box(self) -> tuple[Array, Array, NDArray[np.bool_]]:
+        """The training region on the input joints: its lower corner and widths (rad or m),
+        and which of them are angles (revolute)."""
         box = self.region[self.inputs]
-        q = as_float_array(q0, "q0", (self.robot.n_joints,))[self.inputs]
-        offset = q - box[:, 0]
-        turn = ~self.robot.prismatic[self.inputs]
-        offset = np.where(turn, np.mod(offset, 2 * np.pi), offset)
-        return bool(np.all((offset >= 0) & (offset <= box[:, 1] - box[:, 0])))
+        return box[:, 0], box[:, 1] - box[:, 0], ~self.robot.prismatic[self.inputs]
 
     def predict(self, q0: ArrayLike) -> Array:
         """Post-processed amplitudes (solver layout) of the model's first candidate for q0,
@@ -447,19 +453,20 @@ class Planner:
     ) -> tuple[Array, float, str, SafetyCheck, Array]:
         """No candidate passed the check: each candidate xs (c, n_variables) scaled down
         towards q0 as far as the screen keeps :data:`SCREEN_SLACK` at every
-        :data:`SCREEN_STRIDE`-th sample (if q0 itself does), with per-joint amplitudes each
+        :data:`SCREEN_STRIDE`-th sample (or half of q0's own margin, where q0 is closer than
+        that to the clearance), with per-joint amplitudes each
         joint's motion then raised back in turn as far as the screen allows, the best of them by
         f scaled further by dense checks until it passes; a q0 where the arm cannot rest, or no
         motion at all passing, is an error. Returns (x, f, method, its check, the per-joint
         factors (n,))."""
         n = self.robot.n_joints
+        rest = float(problem.screen(np.zeros((1, xs.shape[1])))[0])  # q0's own screen margin
+        slack = min(SCREEN_SLACK, REST_SHARE * rest) if rest > 0 else SCREEN_SLACK
         if self.feasible.per_joint:
-            scales = problem.screened_scales(
-                xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS, JOINT_STEPS
-            )
+            scales = problem.screened_scales(xs, slack, SCREEN_STRIDE, GUESS_STEPS, JOINT_STEPS)
             scaled = self.feasible.scale_joints(xs, scales)
         else:
-            uniform = problem.screened_scales(xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS)
+            uniform = problem.screened_scales(xs, slack, SCREEN_STRIDE, GUESS_STEPS)
             scales, scaled = np.repeat(uniform[:, None], n, axis=1), uniform[:, None] * xs
         if scales.any():
             fs = problem.objective.values(scaled)
