@@ -454,10 +454,10 @@ class Planner:
         """No candidate passed the check: each candidate xs (c, n_variables) scaled down
         towards q0 as far as the screen keeps :data:`SCREEN_SLACK` at every
         :data:`SCREEN_STRIDE`-th sample (or half of q0's own margin, where q0 is closer than
-        that to the clearance), with per-joint amplitudes each
-        joint's motion then raised back in turn as far as the screen allows, the best of them by
-        f scaled further by dense checks until it passes; a q0 where the arm cannot rest, or no
-        motion at all passing, is an error. Returns (x, f, method, its check, the per-joint
+        that to the clearance), with per-joint amplitudes each joint's motion then raised back
+        in turn as far as the screen allows, the best of them by f scaled further by dense
+        checks until it passes; a q0 where the arm cannot rest, or no motion at all passing, is
+        an error. Returns (x, f, method, its check, the per-joint
         factors (n,))."""
         n = self.robot.n_joints
         rest = float(problem.screen(np.zeros((1, xs.shape[1])))[0])  # q0's own screen margin
@@ -471,7 +471,7 @@ class Planner:
         if scales.any():
             fs = problem.objective.values(scaled)
             best = int(np.argmin(fs))
-        else:  # q0 itself within the slack: the dense checks alone, on the first
+        else:  # q0 itself fails the screen: the dense checks alone, on the first
             best, scales, scaled, fs = 0, np.ones((len(xs), n)), xs, None
         safe, check, factor = problem.make_safe(scaled[best])
         if factor == 0.0:  # a q0 where the arm cannot rest is refused as such
