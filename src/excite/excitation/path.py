@@ -106,7 +106,7 @@ class TimeGrid:
     def peak_bounds(self, x: Array) -> Array:
         """Upper bounds (3, n) of max |q - q0|, |dq|, |ddq| over all times, per joint: each
         harmonic's radius sqrt(A_k^2 + B_k^2) times 1, k w, (k w)^2, summed (the left-hand
-        sides of (14)-(16); q - q0 has no constant term, (17) being kept)."""
+        sides of (14)-(16); q - q0 is a sum of harmonics, eq. 9)."""
         half = x.size // 2
         radii = np.hypot(x[:half], x[half:]).reshape(-1, self.spec.n_harmonics)  # (groups, K)
         used = self._radius_weights @ radii.T  # (3, groups)
