@@ -27,7 +27,6 @@ import numpy as np
 
 from excite._json import dumps
 from excite._provenance import loadavg, machine, versions
-from excite.exceptions import SmallMotionWarning
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data" / "ur5e-2000-seed0.sqlite"  # made by bench/run_all.sh
@@ -68,6 +67,10 @@ class Run:
         self.command = shlex.join(["python", f"bench/{Path(sys.argv[0]).name}", *sys.argv[1:]])
         self.git = git_state()
         self._refuse(self.git[1], "has changes")
+        # Imported here: bench_regressor's timing script imports this module into the trees of
+        # older commits too, which predate the warning.
+        from excite.exceptions import SmallMotionWarning
+
         warnings.simplefilter("ignore", SmallMotionWarning)  # scaled plans are counted instead
         print(f"{self.command}: commit {self.git[0]}, load {self.load}", flush=True)
 
