@@ -177,7 +177,12 @@ def test_screened_scales_keep_the_slack_and_are_near_the_largest(ur5e):
             assert problem.screen(min(1.0, 1.1 * s) * x, 5)[0] < 0.02
     beside = Limits(environment=Environment(floor_z=q0_height(ur5e, q0) - 0.025))
     close = build_problem(ur5e, q0, limits=beside)  # q0 itself 5 mm from the clearance
-    assert not close.screened_scales(xs, 0.02 / 0.1 * 5).any()
+    rest = close.screen(np.zeros((1, close.n_variables)))[0]
+    assert rest == pytest.approx(0.05, abs=1e-9)
+    near = close.screened_scales(xs, 0.02 / 0.1 * 5)  # a slack of 100 mm: more than q0 keeps
+    assert np.all(near > 0) and np.all(near < 1)  # then half of q0's 5 mm, not no motion at all
+    for x, s in zip(xs, near, strict=True):
+        assert close.screen(s * x, 5)[0] >= 0.5 * rest
 
 
 def test_per_joint_screened_scales_keep_the_slack_and_raise_each_joint_back(ur5e):

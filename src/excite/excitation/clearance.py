@@ -31,6 +31,7 @@ CLEARANCE_RHO = 500.0
 # The solver keeps this much more than the clearance at its samples, for the dips between them
 # that the dense check sees (which checks the clearance itself): fewer designs scaled down.
 SAMPLE_SLACK = 0.002  # m
+REST_SHARE = 0.5  # of q0's own room above the clearance: the scale-down's target where it is small
 SUBSETS_KEPT = 256  # pair subsets of the dense check kept for reuse
 WEIGHT_FLOOR = 1e-15  # relative soft-min weight below which a grid point gets no gradient
 
@@ -127,9 +128,13 @@ class ClearanceLimit(PathConstraint):
         """The largest s (c,) at which s x keeps the clearance + ``slack`` (margin units) at
         every ``stride``-th point of ``grid``, for solver variables xs (c, n_variables), or
         per-joint scales (c, n) with ``joint_steps`` > 0: one compiled call
-        (``CollisionModel.clear_scales``)."""
+        (``CollisionModel.clear_scales``). Where q0 itself keeps less than that slack, half of
+        what it keeps (:data:`REST_SHARE`): the scales are then small but not all 0."""
         motion = grid.positions(xs, np.zeros(grid.n_joints), stride)
         target = self.margin + slack * self.scale
+        rest = float(np.min(self.collision.pair_distances(q0[:, None]), initial=np.inf))
+        if self.margin < rest < target:
+            target = self.margin + REST_SHARE * (rest - self.margin)
         return self.collision.clear_scales(q0, motion, target, steps, joint_steps)
 
     def _subset(self, pairs: NDArray[np.intp]) -> CollisionModel:

@@ -402,12 +402,29 @@ def _next_scale(
     if not np.isfinite(high_m):
         return 0.5 * (low + high)
     if len(points) == 3 and all(np.isfinite(m) for _, m in points):
-        xs, ms = np.array(points).T
-        roots = np.roots(np.polyfit(xs, ms, 2))
-        inside = [r.real for r in roots if abs(r.imag) < 1e-12 and low < r.real < high]
+        inside = [r for r in _parabola_roots(points) if low < r < high]
         if inside:
-            return float(min(inside))
+            return min(inside)
     return low - low_m * (high - low) / (high_m - low_m)
+
+
+def _parabola_roots(points: list[tuple[float, float]]) -> list[float]:
+    """The real roots of the parabola through three points (s, m) (Newton's divided
+    differences, then the quadratic formula in its cancellation-free form); [] if two share an
+    s or it has none."""
+    (x0, m0), (x1, m1), (x2, m2) = points
+    if x0 == x1 or x1 == x2 or x0 == x2:
+        return []
+    d01, d12 = (m1 - m0) / (x1 - x0), (m2 - m1) / (x2 - x1)
+    a = (d12 - d01) / (x2 - x0)
+    b, c = d01 - a * (x0 + x1), m0 - d01 * x0 + a * x0 * x1  # m(s) = a s^2 + b s + c
+    if a == 0.0:
+        return [] if b == 0.0 else [-c / b]
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return []
+    q = -0.5 * (b + np.copysign(np.sqrt(disc), b))
+    return [q / a] if q == 0.0 else [q / a, c / q]
 
 
 def build_problem(

@@ -56,11 +56,14 @@ Array = NDArray[np.float64]
 DEFAULT_MODEL = "ur5e-knn.excite"
 SCREEN_STRIDE = 5  # the candidates' screen: every 5th sample
 SCREEN_SLACK = 0.02  # margin the scale-down's first guess keeps at the samples (2 mm clearance)
-REST_SHARE = 0.5  # or this share of q0's own margin, where q0 is closer than that to the limit
 GUESS_STEPS = 6  # regula falsi steps of the scale-down guesses
 JOINT_STEPS = 3  # then each joint's, raising it back (per-joint amplitudes)
 SMALL_MOTION = 0.5  # a plan scaled below this fraction of its motion is said to excite little
 SCOUT = 4  # neighbours looked at, in n_candidates: with a budget, or when the nearest all fail
+# Farther candidates checked at most, where the nearest scaled down set the bar: the one
+# returned was the first better than that in 15 of 15 such plans (two models, 800 starts), and
+# each failing check costs about a quarter of a millisecond.
+FARTHER_TRIES = 2
 START_DRAWS = 1000  # random_start: draws before giving up
 WARM_BUDGET_MS = 5.0  # the warm-up plan's budget: long enough for a correction step
 # The correction ends this many dense checks (their recent cost) before the budget, for the check
@@ -356,8 +359,8 @@ class Planner:
         all 4k are looked at, with or without a budget, and the nearest are scaled down too
         (:meth:`_fallback`): the better of the two by f is kept (a farther design at full
         amplitude, or a near one scaled down, per joint with per-joint amplitudes: either can
-        excite more; the farther ones scoring worse than the scaled one are not checked), and a
-        budget never ends worse than none."""
+        excite more; the farther ones scoring worse than the scaled one are not checked, and at
+        most :data:`FARTHER_TRIES` better ones), and a budget never ends worse than none."""
         features = problem.q0[self.inputs]
         chunk = self.n_candidates
         if chunk == 1:
@@ -383,7 +386,8 @@ class Planner:
                 nearest, refused = None, error
             bar = np.inf if nearest is None else nearest[1]
             beyond = chunk + np.argsort(fs[chunk:], kind="stable")
-            found, more = self._first_passing(problem, xs, fs, beyond, bar)
+            tries = None if nearest is None else FARTHER_TRIES
+            found, more = self._first_passing(problem, xs, fs, beyond, bar, tries=tries)
             dropped += more
             if found is None:
                 if refused is not None:
@@ -408,7 +412,7 @@ class Planner:
         """f of candidates xs[first:] (c, n_variables), screened ``n_candidates`` at a time and
         only those passing scored (inf: failed the screen), while the clock is before
         ``until`` (s; None: all; the first group always): (scored,)."""
-        chunk = self.n_candidates
+        chunk = self.n_candidates if until is not None else len(xs)  # no clock: all at once
         fs = np.full(len(xs) - first, np.inf)
         seen = 0
         while first + seen < len(xs) and (seen == 0 or until is None or _clock() <= until):
@@ -427,13 +431,17 @@ class Planner:
         order: NDArray[np.intp],
         bar: float = np.inf,
         until: float | None = None,
+        tries: int | None = None,
     ) -> tuple[tuple[int, SafetyCheck] | None, int]:
         """The first candidate of ``order`` (indices into xs, fs; fs inf: failed the screen)
         that passes the dense check and, given a finite ``bar``, scores below it, while the
-        clock is before ``until`` (s): ((index, its check) or None, how many were unsafe)."""
+        clock is before ``until`` (s) and fewer than ``tries`` (None: any number) have failed:
+        ((index, its check) or None, how many were unsafe)."""
         dropped = 0
         for i in order:
             if (bar < np.inf and fs[i] >= bar) or (until is not None and _clock() > until):
+                break
+            if tries is not None and dropped >= tries:
                 break
             check = self._check(problem, xs[i]) if np.isfinite(fs[i]) else None
             if check is not None and check.ok:
@@ -453,20 +461,20 @@ class Planner:
     ) -> tuple[Array, float, str, SafetyCheck, Array]:
         """No candidate passed the check: each candidate xs (c, n_variables) scaled down
         towards q0 as far as the screen keeps :data:`SCREEN_SLACK` at every
-        :data:`SCREEN_STRIDE`-th sample (or half of q0's own margin, where q0 is closer than
-        that to the clearance), with per-joint amplitudes each joint's motion then raised back
-        in turn as far as the screen allows, the best of them by f scaled further by dense
-        checks until it passes; a q0 where the arm cannot rest, or no motion at all passing, is
-        an error. Returns (x, f, method, its check, the per-joint
+        :data:`SCREEN_STRIDE`-th sample (or half of q0's own margin where q0 has less, see
+        ``ClearanceLimit.screened_scales``), with per-joint amplitudes each joint's motion then
+        raised back in turn as far as the screen allows, the best of them by f scaled further
+        by dense checks until it passes; a q0 where the arm cannot rest, or no motion at all
+        passing, is an error. Returns (x, f, method, its check, the per-joint
         factors (n,))."""
         n = self.robot.n_joints
-        rest = float(problem.screen(np.zeros((1, xs.shape[1])))[0])  # q0's own screen margin
-        slack = min(SCREEN_SLACK, REST_SHARE * rest) if rest > 0 else SCREEN_SLACK
         if self.feasible.per_joint:
-            scales = problem.screened_scales(xs, slack, SCREEN_STRIDE, GUESS_STEPS, JOINT_STEPS)
+            scales = problem.screened_scales(
+                xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS, JOINT_STEPS
+            )
             scaled = self.feasible.scale_joints(xs, scales)
         else:
-            uniform = problem.screened_scales(xs, slack, SCREEN_STRIDE, GUESS_STEPS)
+            uniform = problem.screened_scales(xs, SCREEN_SLACK, SCREEN_STRIDE, GUESS_STEPS)
             scales, scaled = np.repeat(uniform[:, None], n, axis=1), uniform[:, None] * xs
         if scales.any():
             fs = problem.objective.values(scaled)
