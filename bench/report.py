@@ -32,6 +32,7 @@ NAMES = (
     "bench_coal",
     "bench_identification",
     "bench_fullrange",
+    "bench_latency",
 )
 # the benchmarks the rows of the README's headline table come from (its targets line: all NAMES)
 HEADLINE_NAMES = (
@@ -429,6 +430,33 @@ def fullrange(r: dict[str, Any]) -> dict[str, str]:
     }
 
 
+LATENCY_HEAD = (
+    "library | starts: | now, p50 / p90 / p99 (us): | baseline, p50 / p90 / p99 (us): | "
+    "now / baseline, p50: | p90: | p99: | plans with the same f: | with a lower f:"
+)
+
+
+def latency(r: dict[str, Any]) -> dict[str, str]:
+    rows = [LATENCY_HEAD]
+    for name, lib in r["libraries"].items():
+        best = {
+            side: " / ".join(f"{min(x[q] for x in rs):.0f}" for q in ("median", "p90", "p99"))
+            for side, rs in lib["rounds"].items()
+        }
+        ratio = " | ".join(f"{lib['ratio'][q]:.2f}x" for q in ("median", "p90", "p99"))
+        n = lib["starts"]
+        rows.append(
+            f"{name} | {n} | {best['now']} | {best['baseline']} | {ratio} | "
+            f"{lib['same_f']}/{n} | {lib['lower_f']}/{n}"
+        )
+    return {
+        "bench_latency": table("\n".join(rows))
+        + f"\n\nBaseline: the planner at commit {r['baseline_commit']}. Each side's figures are "
+        "its best round's; the ratios are the medians over rounds of the per-round ratios. f: "
+        "the first round's plans (lower is better)."
+    }
+
+
 def headline(docs: dict[str, dict[str, Any]]) -> str:
     reg, des, dat, onl, est = (docs[n]["results"] for n in HEADLINE_NAMES)
     us, peer_us = (reg["timings"][k]["median_us"] for k in ("design_objective", "pinocchio+svd"))
@@ -480,6 +508,7 @@ RENDER = dict(
             coal,
             identification,
             fullrange,
+            latency,
         ),
         strict=True,
     )
