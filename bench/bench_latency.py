@@ -101,13 +101,16 @@ def main() -> int:
                     for q in ("median", "p90", "p99")
                 }
                 f_now, f_base = (np.array(runs[s][0]["f"]) for s in ("now", "baseline"))
-                same = int(np.sum(np.abs(f_now - f_base) <= 1e-9 * np.abs(f_base)))
+                tol = 1e-9 * np.abs(np.where(np.isfinite(f_base), f_base, 0.0))
+                close = f_now == f_base  # inf where Y_L is rank deficient: equal if both are
+                close |= np.abs(np.where(close, 0.0, f_now - f_base)) <= tol
+                same = int(np.sum(close))
                 results[name] = {
                     "starts": n,
                     "rounds": per_round,
                     "ratio": ratio,
                     "same_f": same,
-                    "lower_f": int(np.sum(f_now < f_base - 1e-9 * np.abs(f_base))),
+                    "lower_f": int(np.sum(~close & (f_now < f_base))),
                 }
                 print(
                     f"{name}: now / baseline p50 {ratio['median']:.2f}, p90 {ratio['p90']:.2f}, "
