@@ -103,7 +103,8 @@ def main() -> int:
                 f_now, f_base = (np.array(runs[s][0]["f"]) for s in ("now", "baseline"))
                 tol = 1e-9 * np.abs(np.where(np.isfinite(f_base), f_base, 0.0))
                 close = f_now == f_base  # inf where Y_L is rank deficient: equal if both are
-                close |= np.abs(np.where(close, 0.0, f_now - f_base)) <= tol
+                with np.errstate(invalid="ignore"):  # inf - inf where both are inf
+                    close |= np.abs(np.where(close, 0.0, f_now - f_base)) <= tol
                 same = int(np.sum(close))
                 results[name] = {
                     "starts": n,

@@ -61,8 +61,9 @@ JOINT_STEPS = 3  # then each joint's, raising it back (per-joint amplitudes)
 SMALL_MOTION = 0.5  # a plan scaled below this fraction of its motion is said to excite little
 SCOUT = 4  # neighbours looked at, in n_candidates: with a budget, or when the nearest all fail
 # Farther candidates checked at most, where the nearest scaled down set the bar: the one
-# returned was the first better than that in 15 of 15 such plans (two models, 800 starts), and
-# each failing check costs about a quarter of a millisecond.
+# returned was the first better than that in 15 of 16 such plans (two models, 1000 starts; the
+# 16th was the tenth checked, and 1.1 % better in f than the nearest scaled), and each failing
+# check costs about a quarter of a millisecond.
 FARTHER_TRIES = 2
 START_DRAWS = 1000  # random_start: draws before giving up
 WARM_BUDGET_MS = 5.0  # the warm-up plan's budget: long enough for a correction step
