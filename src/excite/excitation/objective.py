@@ -23,7 +23,7 @@ from excite.excitation import _kernels
 from excite.excitation.friction import SMOOTHING, FrictionColumns
 from excite.excitation.weighting import NoiseWeighting, RowWeights
 from excite.robot.model import RobotModel
-from excite.trajectory._kernels import fourier_states
+from excite.trajectory._kernels import fourier_states, state_gather
 from excite.trajectory.fourier import Amplitudes, TrajectorySpec
 
 Array = NDArray[np.float64]
@@ -180,13 +180,7 @@ class ExcitationObjective:
         self._basis_t = kernel_array(self.spec.basis().transpose(0, 2, 1))  # (3, 2K, N)
         n, k = model.n_joints, self.spec.n_harmonics
         self.n_variables = 2 * k * (n if per_joint else 1)
-        # x -> per-joint coefficients (n, 2K) [A_1..A_K, B_1..B_K] by one gather.
-        if per_joint:
-            joint, harmonic = np.meshgrid(np.arange(n), np.arange(k), indexing="ij")
-            a_idx = joint * k + harmonic
-            self._gather = np.concatenate([a_idx, a_idx + n * k], axis=1)
-        else:
-            self._gather = np.tile(np.arange(2 * k), (n, 1))
+        self._gather = state_gather(n, k, per_joint)  # x -> per-joint coefficients (n, 2K)
 
     def with_q0(self, q0: ArrayLike) -> ExcitationObjective:
         """The same objective for another start configuration q0 (n,), sharing the set-up."""

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from excite._jit import kernel_array
-from excite.trajectory._kernels import fourier_states
+from excite.trajectory._kernels import fourier_states, state_gather
 from excite.trajectory.fourier import TrajectorySpec
 
 Array = NDArray[np.float64]
@@ -47,12 +47,7 @@ class TimeGrid:
         self.basis = spec.basis(self.t)  # (3, T, 2K)
         self._stacked_t = kernel_array(self.basis.reshape(3 * size, -1).T)  # (2K, 3T)
         self._basis_t = kernel_array(self.basis.transpose(0, 2, 1))  # (3, 2K, T)
-        n, k = n_joints, spec.n_harmonics
-        if per_joint:  # x -> per-joint coefficients (n, 2K) [A_1..A_K, B_1..B_K] by one gather
-            index = np.arange(n)[:, None] * k + np.arange(k)
-            self._gather = np.concatenate([index, index + n * k], axis=1)
-        else:
-            self._gather = np.tile(np.arange(2 * k), (n, 1))
+        self._gather = state_gather(n_joints, spec.n_harmonics, per_joint)
         w = spec.frequencies
         self._radius_weights = np.stack([np.ones_like(w), w, w**2])  # (3, K): 1, k w, (k w)^2
 

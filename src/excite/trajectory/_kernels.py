@@ -10,6 +10,16 @@ from excite._jit import EXACT
 from excite._jit import FAST as _JIT
 
 
+def state_gather(n_joints: int, n_harmonics: int, per_joint: bool) -> np.ndarray:
+    """fourier_states' ``gather`` (n, 2K): the index in solver variables x of each joint's
+    coefficients [A_1..A_K, B_1..B_K] (shared amplitudes: the same row for every joint)."""
+    n, k = n_joints, n_harmonics
+    if not per_joint:
+        return np.tile(np.arange(2 * k), (n, 1))
+    index = np.arange(n)[:, None] * k + np.arange(k)
+    return np.concatenate([index, index + n * k], axis=1)
+
+
 @njit(**_JIT)
 def fourier_states(x, gather, basis, q0):  # type: ignore[no-untyped-def]
     """q, dq, ddq (n, N) of eq. (9)-(11): coefficients x[gather] (n, 2K) times basis (3, 2K, N),
