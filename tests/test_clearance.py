@@ -230,7 +230,7 @@ def test_the_solver_row_has_the_exact_gradient(ur5e):
     rng = np.random.default_rng(2)
     for _ in range(4):
         x = rng.normal(0.0, 0.05, 6)
-        _, jacobian = path.soft_values_and_jacobian(x, q0)
+        jacobian = path.soft_values_and_pullback(x, q0)[1]()
         step = 1e-6
         fd = [
             (path.soft_values(x + step * e, q0)[row] - path.soft_values(x - step * e, q0)[row])

@@ -131,12 +131,14 @@ def cramer_rao_loss(model, q0: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def test_a_friction_design_loses_less_to_estimating_friction(ur5e):
     """What the criterion is for: designed for it, phi's standard deviations grow less when
-    friction is estimated with it than for a 'noise' design (the worst entry, at two starts)."""
+    friction is estimated with it than for a 'noise' design (the worst entry). Four starts: at
+    two, which local optimum a design lands in turns on the solver's last bits (one of these
+    friction designs fell into a poorer one when the SLSQP driver changed)."""
     for q0 in (Q0, np.array([-0.3, -1.2, 1.1, -0.9, -0.4, 0.5])):
         losses = {}
         for criterion in ("noise", "friction"):
             result = design(
-                ur5e, q0, starts=2, rng=1, limits=LIMITS, per_joint=True, criterion=criterion
+                ur5e, q0, starts=4, rng=1, limits=LIMITS, per_joint=True, criterion=criterion
             )
             assert result.status == "ok" and result.check.ok
             losses[criterion] = cramer_rao_loss(ur5e, q0, result.amplitudes.vector)

@@ -11,6 +11,7 @@ check and the scale-down fallback."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -41,10 +42,25 @@ LAYOUTS = [
 ]
 
 
+def row_blocks(problem: ExcitationProblem) -> list[dict]:
+    """problem.constraints as blocks {fun, jac}: the equalities, (14)-(16), then one per path
+    constraint."""
+    meq = problem.n_equalities
+    n_ineq = problem.feasible.inequalities(problem.bounds)[0].shape[0]
+    ends = [0, meq, meq + n_ineq, *(meq + n_ineq + 1 + np.arange(len(problem.path)))]
+    return [
+        {
+            "fun": lambda x, lo=lo, hi=hi: problem.constraints(x)[lo:hi],
+            "jac": lambda x, lo=lo, hi=hi: problem.constraint_jacobian(x)[lo:hi],
+        }
+        for lo, hi in itertools.pairwise(ends)
+    ]
+
+
 def rows_of(problem: ExcitationProblem) -> tuple[dict, dict]:
-    eq, ineq, *path = problem.slsqp_constraints()
-    assert (eq["type"], ineq["type"]) == ("eq", "ineq")
-    assert len(path) == (1 if problem.feasible.limits.torque_limits else 0)
+    eq, ineq, *path = row_blocks(problem)
+    limits = problem.feasible.limits
+    assert len(path) == len(problem.path) == limits.torque_limits + limits.collisions
     return eq, ineq
 
 
@@ -89,7 +105,7 @@ def test_slsqp_rows_are_the_feasible_set_rows(problems, per_joint, limits, reque
         feasible.n_variables,
     )
     for x in points(problem, 1):
-        np.testing.assert_array_equal(eq["fun"](x), equalities @ x)
+        np.testing.assert_allclose(eq["fun"](x), equalities @ x, rtol=1e-14, atol=1e-14)
         np.testing.assert_array_equal(eq["jac"](x), equalities)
         # the smoothed radius rho = sqrt(r^2 + eps^2): within eps of the true one
         g = ineq["fun"](x)
@@ -114,7 +130,7 @@ def test_slsqp_rows_agree_with_constraint_violation(problems, per_joint, limits,
 def test_slsqp_jacobians_match_finite_differences(problems, per_joint, limits, request):
     problem = problems[request.node.callspec.id]
     eq, ineq = rows_of(problem)
-    path = problem.slsqp_constraints()[2:]
+    path = row_blocks(problem)[2:]
     for x in points(problem, 3):
         for rows in (eq, ineq, *path):
             np.testing.assert_allclose(
@@ -201,8 +217,7 @@ def test_at_equals_a_freshly_built_problem(ur5e):
     x = fresh.random_start(rng).vector
     assert moved.objective.value(x) == fresh.objective.value(x)
     np.testing.assert_array_equal(moved.fun(x)[1], fresh.fun(x)[1])
-    for a, b in zip(moved.slsqp_constraints(), fresh.slsqp_constraints(), strict=True):
-        np.testing.assert_array_equal(a["fun"](x), b["fun"](x))
+    np.testing.assert_array_equal(moved.constraints(x), fresh.constraints(x))
     np.testing.assert_array_equal(moved.project(x * 3), fresh.project(x * 3))
     assert moved.active(x) == fresh.active(x)
 
@@ -315,7 +330,7 @@ def reference_margins(model, states, limits) -> np.ndarray:
 def test_torque_row_is_the_soft_minimum_of_independent_margins(ur5e, per_joint):
     limits = Limits(max_payload=8.0, collisions=False)  # the torque row alone
     problem = build_problem(ur5e, Q0, limits=limits, per_joint=per_joint)
-    row = problem.slsqp_constraints()[2]
+    row = row_blocks(problem)[2]
     for x in points(problem, 6):
         states = problem.trajectory(problem.feasible.amplitudes(x)).samples()
         g = reference_margins(ur5e, states, limits)
@@ -346,7 +361,7 @@ def test_a_position_constraint_plugs_in_with_its_gradient(ur5e):
     path = PathSet([floor], feasible.spec, ur5e.n_joints, False)
     problem = build_problem(ur5e, Q0, limits=Limits.paper(), path=path)
     assert path.names == ("floor",)
-    row = problem.slsqp_constraints()[2]
+    row = row_blocks(problem)[2]
     for x in points(problem, 7):
         q = problem.trajectory(problem.feasible.amplitudes(x)).samples()[0]
         expected = (forward_kinematics(ur5e, q)[1][:, -1, 2] - 0.17) / 0.1

@@ -46,15 +46,19 @@ def _gram(y, scale):  # type: ignore[no-untyped-def]
 
 
 @njit(**_JIT)
-def objective_state_kernel(place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale):  # type: ignore[no-untyped-def]
-    """objective_kernel's outputs, the eigenvectors (10, 10) as columns and the forward pass
-    the gradient needs again: dq, ddq (n, N) and tip_state's J, g, v_n, a_n, v_<k, for
-    :func:`objective_vjp_state_kernel`."""
+def objective_state_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, x, gather, basis, q0, scale, function
+):  # type: ignore[no-untyped-def]
+    """objective_kernel's outputs, the eigenvectors (10, 10) as columns, the forward pass the
+    gradient needs again (dq, ddq (n, N) and tip_state's J, g, v_n, a_n, v_<k, for
+    :func:`objective_vjp_state_kernel` and :func:`objective_reverse_kernel`) and f of the
+    criterion ``function`` from the eigenvalues (values_from_eigenvalues)."""
     q, dq, ddq = fourier_states(x, gather, basis, q0)
     jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
     y = regressor_at_state(jac, v, a)
     lam, vec = eigh10(_gram(y, scale))
-    return y, lam, vec, (dq, ddq, jac, grav, v, a, v_before)
+    f = values_from_eigenvalues(lam.reshape(1, 10), np.zeros(1, dtype=np.bool_), function, 0.0)
+    return y, lam, vec, (dq, ddq, jac, grav, v, a, v_before), f[0]
 
 
 @njit(**_JIT)
@@ -80,9 +84,26 @@ def objective_gradient_kernel(
     jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
     y = regressor_at_state(jac, v, a)
     lam, vec = eigh10(_gram(y, scale))
-    grad = np.zeros(x.shape[0])
     if not lam[9] > min_ratio * lam[0]:
-        return lam, grad, False
+        return lam, np.zeros(x.shape[0]), False
+    state = (dq, ddq, jac, grav, v, a, v_before)
+    grad = _gradient_from_forward(y, lam, vec, state, gather, basis, scale, function, x.shape[0])
+    return lam, grad, True
+
+
+@njit(**_JIT)
+def objective_reverse_kernel(y, lam, vec, state, gather, basis, scale, function, n_variables):  # type: ignore[no-untyped-def]
+    """df/dx (n_variables,) from objective_state_kernel's outputs at x (its Gram well
+    conditioned): objective_gradient_kernel's reverse pass, for a forward pass made earlier."""
+    return _gradient_from_forward(y, lam, vec, state, gather, basis, scale, function, n_variables)
+
+
+@njit(inline="always", **_JIT)
+def _gradient_from_forward(y, lam, vec, state, gather, basis, scale, function, n_variables):  # type: ignore[no-untyped-def]
+    """objective_gradient_kernel's reverse pass (see there) from its forward pass: Y (10, n, N),
+    the Gram's eigenvalues and vectors, and tip_state's outputs with dq, ddq."""
+    dq, ddq, jac, grav, v, a, v_before = state
+    grad = np.zeros(n_variables)
     sv = np.sqrt(lam)
     ratio = np.zeros(10)  # F'(s) / s, of objective._criterion's derivative
     if function == 2:
@@ -116,7 +137,7 @@ def objective_gradient_kernel(
                 for j in range(ns):
                     acc += bar[i, j] * basis[d, c, j]
             grad[gather[i, c]] += acc
-    return lam, grad, True
+    return grad
 
 
 @njit(**_JIT)
@@ -671,3 +692,74 @@ def spectral_bounds_kernel(series, parts, weights, quarter):  # type: ignore[no-
         tail = max(tail, above)
         bounds[r] = peak + curvature
     return bounds, tail
+
+
+# Terms exp(-z) of the soft minimum below exp(-40) = 4e-18 of its largest (1) are skipped: most of
+# a trajectory's margins are far above the least one, and libm's exp is slow where it underflows.
+# KS moves by less than count * 4e-18 / rho, far below the solver's tolerance.
+_NEGLIGIBLE = 40.0
+
+
+@njit(**EXACT)
+def soft_min_kernel(g, rho):  # type: ignore[no-untyped-def]
+    """KS(g) = min g - log(sum exp(-rho (g - min g))) / rho of g (T, P), and its gradient
+    dKS/dg (T, P) (weights >= 0 summing to 1)."""
+    rows, cols = g.shape
+    low = np.inf
+    for t in range(rows):
+        for p in range(cols):
+            low = min(low, g[t, p])
+    weight = np.zeros((rows, cols))
+    total = 0.0
+    for t in range(rows):
+        for p in range(cols):
+            z = rho * (g[t, p] - low)
+            if z < _NEGLIGIBLE:
+                weight[t, p] = np.exp(-z)
+                total += weight[t, p]
+    for t in range(rows):
+        for p in range(cols):
+            weight[t, p] /= total
+    return low - np.log(total) / rho, weight
+
+
+@njit(**EXACT)
+def linear_rows_kernel(x, equalities, rows, rhs, eps, path):  # type: ignore[no-untyped-def]
+    """Problem 1's constraint rows at x (2p,) = [A; B]: equalities @ x (E,), then (14)-(16) as
+    rhs - rows @ rho (R,) with the smoothed radius rho_k = sqrt(A_k^2 + B_k^2 + eps^2) (rows
+    (R, p)), then the path constraints' values ``path`` (G,): (E + R + G,)."""
+    n_eq, n_rows, pairs = equalities.shape[0], rows.shape[0], rows.shape[1]
+    out = np.empty(n_eq + n_rows + path.size)
+    for r in range(n_eq):
+        acc = 0.0
+        for i in range(x.size):
+            acc += equalities[r, i] * x[i]
+        out[r] = acc
+    rho = np.empty(pairs)
+    for k in range(pairs):
+        rho[k] = np.sqrt(x[k] * x[k] + x[pairs + k] * x[pairs + k] + eps * eps)
+    for r in range(n_rows):
+        acc = 0.0
+        for k in range(pairs):
+            acc += rows[r, k] * rho[k]
+        out[n_eq + r] = rhs[r] - acc
+    for g in range(path.size):
+        out[n_eq + n_rows + g] = path[g]
+    return out
+
+
+@njit(**EXACT)
+def linear_jacobian_kernel(x, equalities, rows, eps, path):  # type: ignore[no-untyped-def]
+    """d linear_rows_kernel / dx, (E + R + G, 2p), given the path rows' gradients ``path``
+    (G, 2p)."""
+    n_eq, n_rows, pairs = equalities.shape[0], rows.shape[0], rows.shape[1]
+    out = np.empty((n_eq + n_rows + path.shape[0], x.size))
+    out[:n_eq] = equalities
+    for k in range(pairs):
+        rho = np.sqrt(x[k] * x[k] + x[pairs + k] * x[pairs + k] + eps * eps)
+        da, db = -x[k] / rho, -x[pairs + k] / rho
+        for r in range(n_rows):
+            out[n_eq + r, k] = rows[r, k] * da
+            out[n_eq + r, pairs + k] = rows[r, k] * db
+    out[n_eq + n_rows :] = path
+    return out

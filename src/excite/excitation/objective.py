@@ -10,6 +10,7 @@ little more than the value.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -248,7 +249,7 @@ class ExcitationObjective:
         args = self._args(x)
         state, rows = None, None
         if keep_state:
-            y, lam, vec, state = _kernels.objective_state_kernel(*args)
+            y, lam, vec, state, _ = _kernels.objective_state_kernel(*args, self._function_code)
         else:
             y, lam = _kernels.objective_kernel(*args)
             vec = None
@@ -389,12 +390,38 @@ class ExcitationObjective:
             if done:  # (fastmath may take a NaN for well conditioned: tested here)
                 _finite(lam, xv)
                 return float(_criterion_value(self._function, np.sqrt(lam))), grad
+        f, gradient = self._value_then_gradient(xv)
+        return f, gradient()
+
+    def value_then_gradient(self, x: ArrayLike) -> tuple[float, Callable[[], Array]]:
+        """f at x, and a function that gives df/dx (n_variables,) there from the same forward
+        pass, for a solver that needs the gradient at some of the points it evaluates only (an
+        SQP line search); (inf, zeros) if Y_L is rank deficient."""
+        xv = self._check(x)
+        if self._plain:
+            code = self._function_code
+            y, lam, vec, state, f = _kernels.objective_state_kernel(*self._args(xv), code)
+            _finite(lam, xv)
+            if lam[9] > _GRAM_MIN * lam[0]:  # the Gram route (the gradient kernel's test)
+                gather, basis, scale = self._gather, self._basis_t, self._scale
+                return float(f), lambda: _kernels.objective_reverse_kernel(
+                    y, lam, vec, state, gather, basis, scale, code, xv.size
+                )
+        return self._value_then_gradient(xv)
+
+    def _value_then_gradient(self, xv: Array) -> tuple[float, Callable[[], Array]]:
+        """value_then_gradient by the general route: the forward pass kept, the reverse one
+        through numpy (row weights, friction columns, a prior or the SVD route)."""
         fw = self._evaluate(xv, keep_state=True)
+        if fw.deficient:
+            return np.inf, lambda: np.zeros(self.n_variables)
+        f, dsv = _criterion(self._function, fw.sv)
+        return float(f), lambda: self._gradient(fw, dsv)
+
+    def _gradient(self, fw: _Forward, dsv: Array) -> Array:
+        """df/dx (n_variables,) from the forward pass ``fw`` and dF/dsigma ``dsv`` there."""
         y, sv, vec, left = fw.y, fw.sv, fw.vec, fw.left
         assert vec is not None  # the forward pass with keep_state has the vectors
-        if fw.deficient:
-            return np.inf, np.zeros(self.n_variables)
-        f, dsv = _criterion(self._function, sv)
         if left is None:  # dF/dY = Y V diag(F'/sigma) V^T, transposed to the (10, n N) layout
             weight_cols = self._scale[:, None] * ((vec * (dsv / sv)) @ vec.T) * self._scale
             weight = (weight_cols @ y.reshape(10, -1)).reshape(y.shape)
@@ -411,10 +438,8 @@ class ExcitationObjective:
         )  # (n, 2K)
         k = self.spec.n_harmonics
         if self.per_joint:
-            grad = np.concatenate([grad_coef[:, :k].ravel(), grad_coef[:, k:].ravel()])
-        else:
-            grad = grad_coef.sum(axis=0)
-        return float(f), grad
+            return np.concatenate([grad_coef[:, :k].ravel(), grad_coef[:, k:].ravel()])
+        return np.asarray(grad_coef.sum(axis=0))
 
     def _weighted_bars(
         self, fw: _Forward, weight: Array, w_bar: Array | None = None
@@ -452,6 +477,7 @@ def warm() -> None:
     """Load (or compile) every kernel signature the objective uses, and the trajectory and
     regressor kernels below it, in a fixed order (see ``excite._jit``)."""
     from excite.dynamics.regressor import warm as warm_regressor
+    from excite.excitation.path import soft_min
     from excite.excitation.torque import warm as warm_torque
     from excite.robot.builtin import ur5e
     from excite.trajectory._kernels import warm as warm_trajectory
@@ -464,8 +490,10 @@ def warm() -> None:
     objective.value(x)
     objective.values(np.stack([x, 2 * x]))
     objective.value_and_grad(x)
+    objective.value_then_gradient(x)[1]()
     objective.regressor(x)
     warm_torque()
+    soft_min(np.ones((2, 3)))
     weighted = ExcitationObjective(model, np.zeros(model.n_joints), criterion="noise")
     weighted.value(x)
     weighted.values(np.stack([x, 2 * x]))

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from excite._jit import kernel_array
+from excite.excitation._kernels import soft_min_kernel
 from excite.trajectory._kernels import fourier_states, state_gather
 from excite.trajectory.fourier import TrajectorySpec
 
@@ -214,11 +215,11 @@ class StateConstraint(PathConstraint):
 
 
 def soft_min(g: Array, rho: float = RHO) -> tuple[float, Array]:
-    """KS(g) <= min g and its gradient dKS/dg (weights >= 0 summing to 1), g of any shape."""
-    low = float(np.min(g))
-    e = np.exp(-rho * (g - low))
-    total = float(np.sum(e))
-    return low - np.log(total) / rho, e / total
+    """KS(g) <= min g and its gradient dKS/dg (weights >= 0 summing to 1), g of any shape,
+    in one compiled pass."""
+    values = kernel_array(g, float)
+    ks, weight = soft_min_kernel(values.reshape(-1, values.shape[-1] if values.ndim else 1), rho)
+    return float(ks), weight.reshape(values.shape)
 
 
 class PathSet:
@@ -248,17 +249,24 @@ class PathSet:
         states = self.solver_grid.states(x, q0)
         return np.array([soft_min(c.values(*states), c.rho)[0] for c in self.constraints])
 
-    def soft_values_and_jacobian(self, x: Array, q0: Array) -> tuple[Array, Array]:
-        """KS of each constraint (G,) and its exact gradient with respect to x, (G, n_variables)."""
+    def soft_values_and_pullback(self, x: Array, q0: Array) -> tuple[Array, Callable[[], Array]]:
+        """KS of each constraint (G,), and a function that gives their exact gradient with
+        respect to x, (G, n_variables), from the same forward pass (the costly part of it, the
+        reverse passes, only when called)."""
         grid = self.solver_grid
         states = grid.states(x, q0)
-        values, rows = [], []
+        values, weighted = [], []
         for constraint in self.constraints:
             g, vjp = constraint.values_and_vjp(*states)
             ks, weight = soft_min(g, constraint.rho)
             values.append(ks)
-            rows.append(grid.pullback(vjp(weight)))
-        return np.array(values), np.array(rows).reshape(len(rows), x.size)
+            weighted.append((vjp, weight))
+
+        def jacobian() -> Array:
+            rows = [grid.pullback(vjp(weight)) for vjp, weight in weighted]
+            return np.array(rows).reshape(len(rows), x.size)
+
+        return np.array(values), jacobian
 
     def screen(self, xs: Array, q0: Array, stride: int = 1) -> Array:
         """The least margin (c,) over the constraints that have a screen

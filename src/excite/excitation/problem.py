@@ -22,8 +22,10 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._jit import kernel_array
 from excite.collision.distance import CollisionModel, collision_model
 from excite.exceptions import InvalidValueError, StartConfigurationError
+from excite.excitation import _kernels
 from excite.excitation.clearance import ClearanceLimit
 from excite.excitation.objective import Criterion, ExcitationObjective
 from excite.excitation.path import PathConstraint, PathSet
@@ -36,6 +38,7 @@ from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectoryS
 Array = NDArray[np.float64]
 RADIUS_EPS = 1e-9  # rad, smoothing of the radius in (14)-(16)
 BIG = 1e12  # objective reported to SLSQP for a rank-deficient regressor
+_NO_ROWS = np.empty(0)  # no path constraints' values
 CHECK_TOL = 1e-9  # slack of the dense check's (14)-(16) (relative) and ddq(0) = 0 (rad/s^2)
 SCALE_STEPS = 16  # the scale-down fallback stops within 2^-16 of the largest passing scale,
 MARGIN_TARGET = 3e-3  # or at a passing one with a margin below this (0.3 % of tau_max)
@@ -172,40 +175,46 @@ class ExcitationProblem:
             return BIG, np.zeros_like(x)
         return f, g
 
-    def slsqp_constraints(self) -> list[dict[str, object]]:
-        """(17)-(18) as equalities, (14)-(16) with the smoothed radius as inequalities, and one
-        inequality per path constraint (its soft minimum over the solver's grid), if any."""
+    @property
+    def n_equalities(self) -> int:
+        """How many of :meth:`constraints` are equalities: (17)-(18), and ddq(0) = 0 if asked."""
+        return int(self._kernel_rows[0].shape[0])
+
+    def constraints(self, x: Array) -> Array:
+        """Problem 1's constraint rows at x for SLSQP, (m,): the equalities (17)-(18) (= 0, the
+        first :attr:`n_equalities`), then (14)-(16) with the smoothed radius and each path
+        constraint's soft minimum over the solver's grid (>= 0)."""
+        x = kernel_array(x, float)
+        path = self.path.soft_values(x, self.q0) if len(self.path) else _NO_ROWS
+        return self._linear_rows(x, path)
+
+    def constraint_jacobian(self, x: Array) -> Array:
+        """d :meth:`constraints` / dx, (m, n_variables)."""
+        x = kernel_array(x, float)
+        if not len(self.path):
+            return self._linear_jacobian(x, np.empty((0, x.size)))
+        return self._linear_jacobian(x, self.path.soft_values_and_pullback(x, self.q0)[1]())
+
+    def sqp(self, scale: float = 1.0) -> SQPFunctions:
+        """f / scale and :meth:`constraints` with their gradients, split for ``sqp.slsqp``."""
+        return SQPFunctions(self, scale)
+
+    def _linear_rows(self, x: Array, path: Array) -> Array:
+        """:meth:`constraints` at x, given the path constraints' values (G,)."""
+        eq, rows, rhs = self._kernel_rows
+        return _kernels.linear_rows_kernel(x, eq, rows, rhs, RADIUS_EPS, path)  # type: ignore[no-any-return]
+
+    def _linear_jacobian(self, x: Array, path: Array) -> Array:
+        """:meth:`constraint_jacobian` at x, given the path constraints' rows (G, n_variables)."""
+        eq, rows, _ = self._kernel_rows
+        return _kernels.linear_jacobian_kernel(x, eq, rows, RADIUS_EPS, path)  # type: ignore[no-any-return]
+
+    @cached_property
+    def _kernel_rows(self) -> tuple[Array, Array, Array]:
+        """The equalities (E, n_variables) and (14)-(16)'s rows (R, p) and right-hand sides
+        (R,), as the constraint kernels take them."""
         rows, rhs, _ = self._rows
-        eq = self.feasible.equalities()
-        p, eps2 = self.feasible.pairs, RADIUS_EPS**2
-
-        def ineq(x: Array) -> Array:
-            return rhs - rows @ np.sqrt(x[:p] ** 2 + x[p:] ** 2 + eps2)
-
-        def ineq_jac(x: Array) -> Array:
-            rho = np.sqrt(x[:p] ** 2 + x[p:] ** 2 + eps2)
-            return -np.hstack([rows * (x[:p] / rho), rows * (x[p:] / rho)])
-
-        out: list[dict[str, object]] = [
-            {"type": "eq", "fun": lambda x: eq @ x, "jac": lambda x: eq},
-            {"type": "ineq", "fun": ineq, "jac": ineq_jac},
-        ]
-        if len(self.path):
-            out.append({"type": "ineq", **self._path_rows()})
-        return out
-
-    def _path_rows(self) -> dict[str, object]:
-        """fun and jac of the path constraints' soft minima, sharing one evaluation per x."""
-        cache: dict[bytes, tuple[Array, Array]] = {}
-
-        def both(x: Array) -> tuple[Array, Array]:
-            key = np.asarray(x, dtype=float).tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = self.path.soft_values_and_jacobian(np.asarray(x, float), self.q0)
-            return cache[key]
-
-        return {"fun": lambda x: both(x)[0], "jac": lambda x: both(x)[1]}
+        return tuple(kernel_array(a, float) for a in (self.feasible.equalities(), rows, rhs))  # type: ignore[return-value]
 
     def path_satisfied(self, x: Array, tol: float = 1e-7) -> bool:
         """Whether every path constraint's soft minimum on the solver's grid is >= -tol."""
@@ -444,3 +453,33 @@ def build_problem(
     feasible.bounds(q0)  # the q0 errors first
     objective = ExcitationObjective(model, q0, feasible.spec, per_joint, criterion, column_scale)
     return ExcitationProblem.start_at(objective, feasible, q0, path)
+
+
+class SQPFunctions:
+    """Problem 1 as ``sqp.slsqp`` asks for it: :meth:`evaluate` gives f / scale (BIG where Y_L
+    is rank deficient) and the constraint rows at a point, keeping the forward passes;
+    :meth:`gradient` their gradients there from those passes (only at accepted points)."""
+
+    def __init__(self, problem: ExcitationProblem, scale: float) -> None:
+        self.problem, self.scale = problem, float(scale)
+        self._x: Array | None = None
+        self._objective: Callable[[], Array] = lambda: np.zeros(problem.n_variables)
+        self._path: Callable[[], Array] | None = None
+
+    def evaluate(self, x: Array) -> tuple[float, Array]:
+        problem = self.problem
+        f, self._objective = problem.objective.value_then_gradient(x)
+        path = _NO_ROWS
+        if len(problem.path):
+            path, self._path = problem.path.soft_values_and_pullback(x, problem.q0)
+        self._x = x.copy()
+        value = f / self.scale if np.isfinite(f) else BIG / self.scale
+        return value, problem._linear_rows(self._x, path)
+
+    def gradient(self, x: Array) -> tuple[Array, Array]:
+        if self._x is None or not np.array_equal(x, self._x):
+            self.evaluate(x)
+        at = self._x
+        assert at is not None
+        path = np.empty((0, at.size)) if self._path is None else self._path()
+        return self._objective() / self.scale, self.problem._linear_jacobian(at, path)

@@ -1,7 +1,8 @@
 """The multi-start solver of Problem 1 and the time-budgeted correction the planner runs.
 
-SciPy's SLSQP (Kraft 1988) solves :func:`~excite.excitation.problem.build_problem`'s instance from
-each start with the exact gradient of the objective; the inequalities use a smoothed radius (see
+SciPy's SLSQP (Kraft 1988, driven by ``excite.excitation.sqp``) solves
+:func:`~excite.excitation.problem.build_problem`'s instance from each start with the exact
+gradient of the objective; the inequalities use a smoothed radius (see
 ``problem``), the path constraints (torque limits) their soft minima. The result is projected
 once more, so that it satisfies (14)-(18) to machine precision, put on its canonical mirror
 branch (A -> -A leaves f unchanged, time reversal), and checked on the dense grid (scaled down
@@ -18,7 +19,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import minimize
 
 from excite._threads import on_one_blas_thread, one_blas_thread
 from excite._validation import as_rng
@@ -26,6 +26,7 @@ from excite.dynamics.regressor import payload_rank
 from excite.exceptions import BudgetExhausted, InvalidValueError
 from excite.excitation.objective import CRITERIA, WEIGHTED, Criterion
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, build_problem
+from excite.excitation.sqp import slsqp
 from excite.excitation.torque import TorqueLimit
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits, PeakMotion, peak_motion
@@ -167,22 +168,22 @@ def _solve_from(
     f0 = problem.objective.value(start.vector)
     if not np.isfinite(f0):
         return np.inf, start, 0, False
-    scale = max(abs(f0), 1.0)
+    functions = problem.sqp(max(abs(f0), 1.0))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        sol = minimize(
-            lambda x: tuple(v / scale for v in problem.fun(x)),
+        sol = slsqp(
+            functions.evaluate,
+            functions.gradient,
             start.vector,
-            jac=True,
-            method="SLSQP",
-            constraints=problem.slsqp_constraints(),
-            options={"maxiter": settings.max_iterations, "ftol": settings.tolerance},
+            problem.n_equalities,
+            settings.max_iterations,
+            settings.tolerance,
         )
     candidate = problem.finalise(sol.x)
     f = problem.objective.value(candidate.vector)
     if not np.isfinite(f) or f > f0 or not problem.path_satisfied(candidate.vector):
         candidate, f = start, f0
-    return f, candidate, int(sol.nit), bool(sol.status == 9)
+    return f, candidate, sol.iterations, sol.status == 9
 
 
 @on_one_blas_thread  # same bits in every process, whatever its BLAS threading
@@ -393,7 +394,7 @@ def _slsqp_steps(
     constraint set (Remark 2, then scaled into the path constraints): (best x, its f, the
     improving iterations). cost_s: the slowest evaluation so far, s."""
     best_f, best_x, improved = f0, x, 0
-    scale = max(abs(f0), 1.0)  # positive: a -log det criterion's f is negative
+    functions = problem.sqp(max(abs(f0), 1.0))  # positive: a -log det criterion's f is negative
     cost = [cost_s]  # slowest evaluation so far, s
 
     def timed(fn: Callable[[Array], Any]) -> Callable[[Array], Any]:
@@ -407,11 +408,6 @@ def _slsqp_steps(
 
         return run
 
-    @timed
-    def fun(z: Array) -> tuple[float, Array]:
-        f, g = problem.fun(z)
-        return f / scale, g / scale
-
     def callback(zk: Array) -> None:
         nonlocal best_f, best_x, improved
         if clock() + cost[0] > deadline:
@@ -422,21 +418,17 @@ def _slsqp_steps(
         if f < best_f:
             best_f, best_x, improved = f, candidate, improved + 1
 
-    constraints = [
-        {**c, "fun": timed(c["fun"]), "jac": timed(c["jac"])}  # type: ignore[arg-type]
-        for c in problem.slsqp_constraints()
-    ]
     try:
         with warnings.catch_warnings(), one_blas_thread():
             warnings.simplefilter("ignore", RuntimeWarning)
-            minimize(
-                fun,
+            slsqp(
+                timed(functions.evaluate),
+                timed(functions.gradient),
                 x,
-                jac=True,
-                method="SLSQP",
-                constraints=constraints,
-                callback=callback,
-                options={"maxiter": 100, "ftol": 1e-9},
+                problem.n_equalities,
+                100,
+                1e-9,
+                callback,
             )
     except BudgetExhausted:
         pass
