@@ -78,8 +78,9 @@ def objective_gradient_kernel(
     2: 'logdet'; of the singular values sqrt(eigenvalues)) and True; or (eigenvalues, zeros,
     False) if the smallest eigenvalue is at most min_ratio times the largest (too
     ill-conditioned for this route). With W = D V diag(F'(s)/s) V^T D the gradient of f with
-    respect to Y is W Y, pulled back through the regressor to q, dq, ddq, then to the
-    coefficients by the basis (3, 2K, N) and summed into x by ``gather`` (n, 2K)."""
+    respect to Y is W Y (two rank-one terms for 'paper' and 'cond'), pulled back through the
+    regressor to q, dq, ddq, then to the coefficients by the basis (3, 2K, N) and summed into
+    x by ``gather`` (n, 2K)."""
     q, dq, ddq = fourier_states(x, gather, basis, q0)
     jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
     y = regressor_at_state(jac, v, a)
@@ -113,21 +114,39 @@ def _gradient_from_forward(y, lam, vec, state, gather, basis, scale, function, n
         ratio[0] = 1.0 / (sv[9] * sv[0])
         top = sv[0] + 1.0 if function == 0 else sv[0]
         ratio[9] = -top / (lam[9] * sv[9])
-    w = np.empty((10, 10))
-    for r in range(10):
-        for c in range(10):
-            acc = 0.0
-            for i in range(10):
-                acc += vec[r, i] * ratio[i] * vec[c, i]
-            w[r, c] = scale[r] * acc * scale[c]
     n, ns = dq.shape
     flat = y.reshape(10, -1)
     weight = np.zeros((10, n * ns))
-    for r in range(10):
-        for c in range(10):
-            wrc = w[r, c]
+    if function == 2:  # W Y with W = D V diag(ratio) V^T D (10, 10)
+        w = np.empty((10, 10))
+        for r in range(10):
+            for c in range(10):
+                acc = 0.0
+                for i in range(10):
+                    acc += vec[r, i] * ratio[i] * vec[c, i]
+                w[r, c] = scale[r] * acc * scale[c]
+        for r in range(10):
+            for c in range(10):
+                wrc = w[r, c]
+                for j in range(n * ns):
+                    weight[r, j] += wrc * flat[c, j]
+    else:  # 'paper', 'cond': F'(s) / s is nonzero for sigma_max and sigma_min alone, and
+        # W Y = sum_i ratio_i (D v_i) (D v_i)^T Y is two rank-one terms
+        u = np.empty(10)
+        p = np.empty(n * ns)
+        for i in (0, 9):
+            for r in range(10):
+                u[r] = scale[r] * vec[r, i]
             for j in range(n * ns):
-                weight[r, j] += wrc * flat[c, j]
+                p[j] = 0.0
+            for c in range(10):
+                uc = u[c]
+                for j in range(n * ns):
+                    p[j] += uc * flat[c, j]
+            for r in range(10):
+                wr = ratio[i] * u[r]
+                for j in range(n * ns):
+                    weight[r, j] += wr * p[j]
     bars = regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, weight.reshape(10, n, ns))
     for i in range(n):
         for c in range(gather.shape[1]):
