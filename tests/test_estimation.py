@@ -193,7 +193,10 @@ def test_hard_case_tiny_payload_heavy_noise(ur5e, states, y_l):
         if seed == 0:  # the same draw: OLS impossible, LMI not
             assert consistency_violations(ols.phi, tol=1e-6) and not ols.consistent
             assert np.linalg.eigvalsh(pseudo_inertia(ols.phi))[0] < 0
-            assert np.linalg.eigvalsh(pseudo_inertia(lmi.phi))[0] >= -1e-9 * lmi.phi[9]
+            # PSD to the solver's accuracy, relative to the matrix's norm (its estimated mass
+            # can be near 0 here, far below the pseudo-inertia's largest eigenvalue)
+            eig = np.linalg.eigvalsh(pseudo_inertia(lmi.phi))
+            assert eig[0] >= -1e-9 * eig[-1]
     assert ols_bad >= N_REPS // 2
     assert lmi_bad == 0
 
