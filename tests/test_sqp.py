@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize
 
 from excite.excitation import build_problem, sqp
 from excite.excitation.objective import ExcitationObjective
@@ -19,31 +18,6 @@ SETTINGS = [
 ]
 
 
-def with_minimize(functions, x0, meq, callback=None):
-    """The same functions through scipy.optimize.minimize, each asked for apart."""
-    last = {}
-
-    def at(x):  # one evaluation per point, as the driver makes
-        if last.get("x") is None or not np.array_equal(last["x"], x):
-            last.update(x=x.copy(), value=functions.evaluate(x), gradient=None)
-        return last["value"]
-
-    def slopes(x):
-        at(x)
-        if last["gradient"] is None:
-            last["gradient"] = functions.gradient(x)
-        return last["gradient"]
-
-    constraints = [
-        {"type": "eq", "fun": lambda x: at(x)[1][:meq], "jac": lambda x: slopes(x)[1][:meq]},
-        {"type": "ineq", "fun": lambda x: at(x)[1][meq:], "jac": lambda x: slopes(x)[1][meq:]},
-    ]
-    return minimize(
-        lambda x: at(x)[0], x0, jac=lambda x: slopes(x)[0], method="SLSQP",
-        constraints=constraints, callback=callback, options={"maxiter": 200, "ftol": 1e-7},
-    )  # fmt: skip
-
-
 @pytest.mark.parametrize("per_joint, limits, criterion", SETTINGS)
 def test_driver_gives_minimize_s_iterates_to_the_bit(ur5e, per_joint, limits, criterion):
     problem = build_problem(ur5e, Q0, limits=limits, per_joint=per_joint, criterion=criterion)
@@ -53,14 +27,16 @@ def test_driver_gives_minimize_s_iterates_to_the_bit(ur5e, per_joint, limits, cr
         scale = max(abs(problem.objective.value(x0)), 1.0)
         seen_ours, seen_theirs = [], []
         meq = problem.n_equalities
-        theirs = with_minimize(problem.sqp(scale), x0, meq, seen_theirs.append)
+        reference = problem.sqp(scale)  # through scipy.optimize.minimize, each asked for apart
+        theirs = sqp._with_minimize(
+            reference.evaluate, reference.gradient, x0, meq, 200, 1e-7, seen_theirs.append
+        )
         functions = problem.sqp(scale)
         ours = sqp.slsqp(
-            functions.evaluate, functions.gradient, x0, problem.n_equalities, 200, 1e-7,
-            seen_ours.append,
-        )  # fmt: skip
+            functions.evaluate, functions.gradient, x0, meq, 200, 1e-7, seen_ours.append
+        )
         np.testing.assert_array_equal(ours.x, theirs.x)
-        assert ours.f == theirs.fun and ours.iterations == theirs.nit > 2
+        assert ours.f == theirs.f and ours.iterations == theirs.iterations > 2
         assert ours.status == theirs.status
         np.testing.assert_array_equal(np.array(seen_ours), np.array(seen_theirs))
 

@@ -246,6 +246,8 @@ class PathSet:
 
     def soft_values(self, x: Array, q0: Array) -> Array:
         """KS of each constraint on the solver grid, (G,): >= 0 means satisfied there."""
+        if not self.constraints:
+            return np.empty(0)
         states = self.solver_grid.states(x, q0)
         return np.array([soft_min(c.values(*states), c.rho)[0] for c in self.constraints])
 
@@ -253,6 +255,8 @@ class PathSet:
         """KS of each constraint (G,), and a function that gives their exact gradient with
         respect to x, (G, n_variables), from the same forward pass (the costly part of it, the
         reverse passes, only when called)."""
+        if not self.constraints:
+            return np.empty(0), lambda: np.empty((0, x.size))
         grid = self.solver_grid
         states = grid.states(x, q0)
         values, weighted = [], []

@@ -38,7 +38,6 @@ from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectoryS
 Array = NDArray[np.float64]
 RADIUS_EPS = 1e-9  # rad, smoothing of the radius in (14)-(16)
 BIG = 1e12  # objective reported to SLSQP for a rank-deficient regressor
-_NO_ROWS = np.empty(0)  # no path constraints' values
 CHECK_TOL = 1e-9  # slack of the dense check's (14)-(16) (relative) and ddq(0) = 0 (rad/s^2)
 SCALE_STEPS = 16  # the scale-down fallback stops within 2^-16 of the largest passing scale,
 MARGIN_TARGET = 3e-3  # or at a passing one with a margin below this (0.3 % of tau_max)
@@ -185,14 +184,11 @@ class ExcitationProblem:
         first :attr:`n_equalities`), then (14)-(16) with the smoothed radius and each path
         constraint's soft minimum over the solver's grid (>= 0)."""
         x = kernel_array(x, float)
-        path = self.path.soft_values(x, self.q0) if len(self.path) else _NO_ROWS
-        return self._linear_rows(x, path)
+        return self._linear_rows(x, self.path.soft_values(x, self.q0))
 
     def constraint_jacobian(self, x: Array) -> Array:
         """d :meth:`constraints` / dx, (m, n_variables)."""
         x = kernel_array(x, float)
-        if not len(self.path):
-            return self._linear_jacobian(x, np.empty((0, x.size)))
         return self._linear_jacobian(x, self.path.soft_values_and_pullback(x, self.q0)[1]())
 
     def sqp(self, scale: float = 1.0) -> SQPFunctions:
@@ -462,16 +458,14 @@ class SQPFunctions:
 
     def __init__(self, problem: ExcitationProblem, scale: float) -> None:
         self.problem, self.scale = problem, float(scale)
-        self._x: Array | None = None
-        self._objective: Callable[[], Array] = lambda: np.zeros(problem.n_variables)
+        self._x: Array | None = None  # the point evaluated last, and its reverse passes
+        self._objective: Callable[[], Array] | None = None
         self._path: Callable[[], Array] | None = None
 
     def evaluate(self, x: Array) -> tuple[float, Array]:
         problem = self.problem
         f, self._objective = problem.objective.value_then_gradient(x)
-        path = _NO_ROWS
-        if len(problem.path):
-            path, self._path = problem.path.soft_values_and_pullback(x, problem.q0)
+        path, self._path = problem.path.soft_values_and_pullback(x, problem.q0)
         self._x = x.copy()
         value = f / self.scale if np.isfinite(f) else BIG / self.scale
         return value, problem._linear_rows(self._x, path)
@@ -479,7 +473,6 @@ class SQPFunctions:
     def gradient(self, x: Array) -> tuple[Array, Array]:
         if self._x is None or not np.array_equal(x, self._x):
             self.evaluate(x)
-        at = self._x
-        assert at is not None
-        path = np.empty((0, at.size)) if self._path is None else self._path()
-        return self._objective() / self.scale, self.problem._linear_jacobian(at, path)
+        assert self._x is not None and self._objective is not None and self._path is not None
+        gradient = self._objective() / self.scale
+        return gradient, self.problem._linear_jacobian(self._x, self._path())
