@@ -384,7 +384,7 @@ def _capsule_ends_block(place_r, place_p, axes, prismatic, q, start, m, frame, c
     vectorises)."""
     n = q.shape[0]
     rot, tmp, pos = np.empty((3, 3, m)), np.empty((3, 3, m)), np.empty((3, m))
-    angle = np.empty(m)
+    angle, trig = np.empty(m), np.empty((2, m))
     for r in range(3):
         for j in range(m):
             pos[r, j] = 0.0
@@ -396,7 +396,7 @@ def _capsule_ends_block(place_r, place_p, axes, prismatic, q, start, m, frame, c
     for i in range(n):
         for j in range(m):
             angle[j] = q[i, start + j]
-        next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, pos, m)
+        next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, trig, pos, m)
         _ends_block(i + 1, frame, cap_a, cap_b, rot, pos, m, ends)
 
 
@@ -579,14 +579,14 @@ def interval_bounds_kernel(dist, speed, accel, step, rates, margin, dense_pairs,
 
 
 @njit(**_JIT)
-def _least_at_scales(  # type: ignore[no-untyped-def]
+def _distances_at_scales(  # type: ignore[no-untyped-def]
     place_r, place_p, axes, prismatic,
     frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
     q0, motion, which, scales,
 ):  # fmt: skip
-    """The least distance (m) over every pair and configuration of the motions
+    """The distances (P, a T), m, of the pairs kind, first, second (P,) over the motions
     q0 + scales[a] * motion[c] (motion (C, n, T), each joint i's row times scales[a, i]) for the
-    candidates c = which[a] at the per-joint scales ``scales`` (a, n): (a,)."""
+    candidates c = which[a] at the per-joint scales ``scales`` (a, n), candidate-major."""
     count, n, size = which.size, motion.shape[1], motion.shape[2]
     joints = np.empty((n, count * size))
     for a in range(count):
@@ -600,9 +600,16 @@ def _least_at_scales(  # type: ignore[no-untyped-def]
         place_r, place_p, axes, prismatic, joints,
         frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h, dist,
     )  # fmt: skip
+    return dist
+
+
+@njit(**_JIT)
+def _least(dist, rows, count):  # type: ignore[no-untyped-def]
+    """The least of dist[rows] (dist (P, count T), candidate-major) per candidate: (count,)."""
+    size = dist.shape[1] // count
     least = np.full(count, np.inf)
     for a in range(count):
-        for p in range(kind.shape[0]):
+        for p in rows:
             for j in range(size):
                 least[a] = min(least[a], dist[p, a * size + j])
     return least
@@ -612,15 +619,17 @@ def _least_at_scales(  # type: ignore[no-untyped-def]
 def _raise_scales(  # type: ignore[no-untyped-def]
     place_r, place_p, axes, prismatic,
     frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
-    q0, motion, scales, joint, low_m, target, steps, guard,
+    q0, motion, moves, scales, joint, low_m, target, steps, guard,
 ):  # fmt: skip
     """Raise each candidate's scale of joint ``joint`` (of every joint alike if ``joint`` < 0)
     from its value in ``scales`` (C, n), a passing end whose margin (least distance - target)
     is low_m (C,), towards 1 while every distance of q0 + scales * motion stays >= target (m):
     ``steps`` Illinois steps on the bracket [value, 1] for all unfinished candidates at once
     (each trial at least ``guard`` of its bracket inside it), keeping a passing end. scales and
-    low_m are updated in place."""
-    args = (place_r, place_p, axes, prismatic, frame, cap_a, cap_b, radius, kind, first, second)
+    low_m are updated in place. moves (P, n): whether joint i moves pair p's bodies relative to
+    each other; the pairs that joint ``joint`` does not move keep their distances while it is
+    raised, so after the first trial only the others are computed again."""
+    geometry = (place_r, place_p, axes, prismatic, frame, cap_a, cap_b, radius)
     env = (floor_z, box_r, box_p, box_h)
     count = scales.shape[0]
     column = max(joint, 0)
@@ -628,12 +637,23 @@ def _raise_scales(  # type: ignore[no-untyped-def]
     which = np.flatnonzero(low < 1.0)
     if which.size == 0:
         return
+    every = np.arange(kind.shape[0])
+    changed, still = every, every[:0]
+    if joint >= 0:
+        changed = np.flatnonzero(moves[:, joint])
+        still = np.flatnonzero(~moves[:, joint])
     trial_scales = _with_value(scales, which, joint, np.ones(which.size))
+    dist = _distances_at_scales(
+        *geometry, kind, first, second, *env, q0, motion, which, trial_scales
+    )
+    fixed = np.full(count, np.inf)  # the least distance of the pairs the joint does not move
+    fixed[which] = _least(dist, still, which.size)
     high_m = np.full(count, -np.inf)
-    high_m[which] = _least_at_scales(*args, *env, q0, motion, which, trial_scales) - target
+    high_m[which] = np.minimum(_least(dist, changed, which.size), fixed[which]) - target
     for c in which:
         if high_m[c] >= 0.0:
             low[c], low_m[c] = 1.0, high_m[c]
+    moved = (kind[changed], first[changed], second[changed])
     kept = np.zeros(count)  # +1: the last step moved the low end, -1: the high end
     for _ in range(steps):
         which = np.flatnonzero(low < high)
@@ -646,7 +666,9 @@ def _raise_scales(  # type: ignore[no-untyped-def]
             s = low[c] + width * low_m[c] / (low_m[c] - high_m[c])
             trial[a] = min(max(s, low[c] + guard * width), high[c] - guard * width)
         trial_scales = _with_value(scales, which, joint, trial)
-        margin = _least_at_scales(*args, *env, q0, motion, which, trial_scales) - target
+        dist = _distances_at_scales(*geometry, *moved, *env, q0, motion, which, trial_scales)
+        least = np.minimum(_least(dist, np.arange(changed.size), which.size), fixed[which])
+        margin = least - target
         for a in range(which.size):
             c = which[a]
             if margin[a] >= 0.0:
@@ -680,24 +702,28 @@ def _with_value(scales, which, joint, values):  # type: ignore[no-untyped-def]
 def clear_scales_kernel(  # type: ignore[no-untyped-def]
     place_r, place_p, axes, prismatic,
     frame, cap_a, cap_b, radius, kind, first, second, floor_z, box_r, box_p, box_h,
-    q0, motion, target, steps, joint_steps, guard,
+    q0, motion, moves, target, steps, joint_steps, guard,
 ):  # fmt: skip
     """For the motions q0 + s motion[c] (motion (C, n, T)): per-joint scales s (C, n) in
     [0, 1] keeping every distance >= target (m) at all T configurations. First one scale for
     all joints, the largest by ``steps`` Illinois steps from the bracket [0, 1]; then, if
     ``joint_steps`` > 0, each joint's in turn (the first joint first) raised towards 1 by
     ``joint_steps`` steps, the others held: a joint that does not bring the arm near an
-    obstacle keeps its whole motion. 1 where s = 1 passes, 0 for all if q0 itself does not."""
+    obstacle keeps its whole motion. 1 where s = 1 passes, 0 for all if q0 itself does not.
+    moves (P, n): whether joint i moves pair p's bodies relative to each other."""
     args = (place_r, place_p, axes, prismatic, frame, cap_a, cap_b, radius, kind, first, second)
     env = (floor_z, box_r, box_p, box_h)
     count, n = motion.shape[0], motion.shape[1]
     scales = np.zeros((count, n))
-    rest = _least_at_scales(*args, *env, q0, motion[:1], np.zeros(1, np.int64), scales[:1])
+    at_rest = _distances_at_scales(*args, *env, q0, motion[:1], np.zeros(1, np.int64), scales[:1])
+    rest = _least(at_rest, np.arange(kind.shape[0]), 1)
     if rest[0] < target:
         return scales
     low_m = np.full(count, rest[0] - target)
-    _raise_scales(*args, *env, q0, motion, scales, -1, low_m, target, steps, guard)
+    _raise_scales(*args, *env, q0, motion, moves, scales, -1, low_m, target, steps, guard)
     if joint_steps > 0:
         for i in range(n):
-            _raise_scales(*args, *env, q0, motion, scales, i, low_m, target, joint_steps, guard)
+            _raise_scales(
+                *args, *env, q0, motion, moves, scales, i, low_m, target, joint_steps, guard
+            )
     return scales

@@ -127,6 +127,7 @@ class CollisionModel:
             *a,
             kernel_array(q0),
             kernel_array(motion),
+            self._moves,
             float(target),
             int(steps),
             int(joint_steps),
@@ -143,6 +144,12 @@ class CollisionModel:
         return CollisionModel(
             self.robot, self.environment, names, (*a[:8], *chosen, *a[11:]), self.never_clear
         )
+
+    @cached_property
+    def _moves(self) -> NDArray[np.bool_]:
+        """(P, n): whether joint i moves pair p's bodies relative to each other (its rate
+        bound is not 0), as clear_scales_kernel takes it."""
+        return kernel_array(self.rate_bounds > 0.0, dtype=np.bool_)
 
     @cached_property
     def rate_bounds(self) -> Array:

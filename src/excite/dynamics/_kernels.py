@@ -72,6 +72,15 @@ def _sincos(x):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **_JIT)
+def sines_cosines(angle, trig, m):  # type: ignore[no-untyped-def]
+    """trig[0, :m], trig[1, :m] = sin, cos of angle (:m), rad, in a loop of their own: fused
+    into the loop that uses them, the polynomial and its quadrant selects crowd out the
+    vector registers and that loop runs 3x slower."""
+    for j in range(m):
+        trig[0, j], trig[1, j] = _sincos(angle[j])
+
+
+@njit(inline="always", **_JIT)
 def _crm(x0, x1, x2, x3, x4, x5, y0, y1, y2, y3, y4, y5):  # type: ignore[no-untyped-def]
     """crm(x) y = [w x y_w, v x y_w + w x y_v] for twists x = [w, v], y."""
     return (
@@ -148,11 +157,11 @@ def axis_rotation(x, y, z, s, c):  # type: ignore[no-untyped-def]
 
 
 @njit(inline="always", **_JIT)
-def next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, pos, m):  # type: ignore[no-untyped-def]
+def next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, trig, pos, m):  # type: ignore[no-untyped-def]
     """Frame i's pose rot (3, 3, :m), pos (3, :m), base frame, moved on to frame i + 1 at
-    joint i's positions angle (:m), in place (tmp (3, 3, :m): work). Every loop runs over the
-    samples and reads one array while it writes another: inlined into a kernel whose arrays are
-    its own, it vectorises."""
+    joint i's positions angle (:m), in place (tmp (3, 3, :m), trig (2, :m): work). Every loop
+    runs over the samples and reads one array while it writes another: inlined into a kernel
+    whose arrays are its own, it vectorises."""
     ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
     pp0, pp1, pp2 = place_p[i, 0], place_p[i, 1], place_p[i, 2]
     for r in range(3):
@@ -169,8 +178,9 @@ def next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, pos, m):  
                 rot[r, 0, j], rot[r, 1, j], rot[r, 2, j] = t0, t1, t2
                 pos[r, j] += (t0 * ax0 + t1 * ax1 + t2 * ax2) * angle[j]
     else:
+        sines_cosines(angle, trig, m)
         for j in range(m):
-            s, cq = _sincos(angle[j])
+            s, cq = trig[0, j], trig[1, j]
             m00, m01, m02, m10, m11, m12, m20, m21, m22 = axis_rotation(ax0, ax1, ax2, s, cq)
             for r in range(3):
                 a_, b_, c_ = tmp[r, 0, j], tmp[r, 1, j], tmp[r, 2, j]
@@ -187,12 +197,13 @@ def _frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyped-de
     rot = np.zeros((3, 3, ns))
     tmp = np.empty((3, 3, ns))
     pos = np.zeros((3, ns))
+    trig = np.empty((2, ns))
     frame_pos = np.empty((n, 3, ns))
     axis_world = np.empty((n, 3, ns))
     for r in range(3):
         rot[r, r, :] = 1.0
     for i in range(n):
-        next_frame(place_r, place_p, axes, prismatic, i, q[i], rot, tmp, pos, ns)
+        next_frame(place_r, place_p, axes, prismatic, i, q[i], rot, tmp, trig, pos, ns)
         ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
         for r in range(3):
             for j in range(ns):

@@ -10,11 +10,11 @@ from excite._jit import EXACT
 from excite._jit import FAST as _JIT
 from excite.dynamics._kernels import (
     _crm,
-    _sincos,
     axis_rotation,
     payload_regressor_kernel,
     regressor_at_state,
     regressor_vjp_at_state,
+    sines_cosines,
     tip_jacobian,
     tip_state,
 )
@@ -440,6 +440,7 @@ def _link_frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyp
     n, ns = q.shape
     rot = np.empty((n, 3, 3, ns))
     pos = np.empty((n, 3, ns))
+    trig = np.empty((2, ns))
     for i in range(n):
         ax0, ax1, ax2 = axes[i, 0], axes[i, 1], axes[i, 2]
         if prismatic[i]:
@@ -453,8 +454,9 @@ def _link_frames(place_r, place_p, axes, prismatic, q):  # type: ignore[no-untyp
         for r in range(3):
             for j in range(ns):
                 pos[i, r, j] = place_p[i, r]
+        sines_cosines(q[i], trig, ns)
         for j in range(ns):
-            s, cq = _sincos(q[i, j])
+            s, cq = trig[0, j], trig[1, j]
             m00, m01, m02, m10, m11, m12, m20, m21, m22 = axis_rotation(ax0, ax1, ax2, s, cq)
             for r in range(3):
                 a_, b_, c_ = place_r[i, r, 0], place_r[i, r, 1], place_r[i, r, 2]
