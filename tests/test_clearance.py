@@ -240,6 +240,39 @@ def test_the_solver_row_has_the_exact_gradient(ur5e):
         np.testing.assert_allclose(jacobian[row], fd, atol=1e-7)
 
 
+def test_a_start_just_above_the_clearance_gets_a_safe_design(ur5e):
+    """A start 1.5 mm above the clearance (the tool just above the table after a pick): the
+    solver's soft minimum at rest is below 0 there (its sample slack and the soft minimum's own
+    offset exceed what q0 keeps), so no motion at all was feasible and the design failed.
+    Problem 1 may now use up half of q0's room; a start with room to spare keeps its rows."""
+    from scipy.optimize import brentq
+
+    limits = Limits()  # the floor at z = 0, clearance 0.02 m
+    checks = collision_checks(ur5e, limits)
+    posture = np.array([0.0, -1.2, 1.9, -2.2, -1.57, 0.0])
+
+    def start(lift: float) -> np.ndarray:
+        return posture + lift * np.eye(6)[1]
+
+    def room(lift: float) -> float:
+        return float(np.min(checks.distances(start(lift), False)[0]))
+
+    q0 = start(brentq(lambda lift: room(lift) - 0.0215, 0.0, 0.5))
+    problem = build_problem(ur5e, q0, limits=limits)
+    row = problem.path.names.index("clearance")
+    rest = np.zeros(problem.n_variables)
+    assert problem.path.soft_values(rest, q0)[row] < 0.0  # the rows without the floor
+    assert problem.path_floor[row] < 0.0
+    np.testing.assert_allclose(
+        problem.soft_values(rest)[row], 0.5 * 0.0015 / ClearanceLimit.scale, rtol=1e-6
+    )
+    result = design(ur5e, q0, limits=limits, starts=2, rng=0)
+    assert result.status == "ok" and np.isfinite(result.f) and result.check.ok
+    assert result.min_clearance >= 0.02 - 1e-9
+    roomy = build_problem(ur5e, posture, limits=limits)  # 20.9 mm to spare
+    np.testing.assert_array_equal(roomy.path_floor, np.zeros(len(roomy.path)))
+
+
 def test_rate_bounds_bound_how_fast_each_distance_changes(ur5e):
     """|d/dt d_p| = |grad_p . dq| <= rate_bounds @ |dq| at random states (grad: the exact
     gradient the kernel returns, itself checked against finite differences)."""

@@ -41,6 +41,11 @@ BIG = 1e12  # objective reported to SLSQP for a rank-deficient regressor
 CHECK_TOL = 1e-9  # slack of the dense check's (14)-(16) (relative) and ddq(0) = 0 (rad/s^2)
 SCALE_STEPS = 16  # the scale-down fallback stops within 2^-16 of the largest passing scale,
 MARGIN_TARGET = 3e-3  # or at a passing one with a margin below this (0.3 % of tau_max)
+# A start close to a path constraint's limit (the tool just above the table after a pick, a
+# joint near its torque limit) leaves its soft minimum at rest below 0: the solver's sample
+# slack and the soft minimum's own offset exceed what q0 keeps, and no motion at all would be
+# feasible. There, Problem 1 may use up at most this share of q0's own margin.
+START_ROOM = 0.5
 
 
 @dataclass(frozen=True)
@@ -184,7 +189,7 @@ class ExcitationProblem:
         first :attr:`n_equalities`), then (14)-(16) with the smoothed radius and each path
         constraint's soft minimum over the solver's grid (>= 0)."""
         x = kernel_array(x, float)
-        return self._linear_rows(x, self.path.soft_values(x, self.q0))
+        return self._linear_rows(x, self.soft_values(x))
 
     def constraint_jacobian(self, x: Array) -> Array:
         """d :meth:`constraints` / dx, (m, n_variables)."""
@@ -212,9 +217,26 @@ class ExcitationProblem:
         rows, rhs, _ = self._rows
         return tuple(kernel_array(a, float) for a in (self.feasible.equalities(), rows, rhs))  # type: ignore[return-value]
 
+    def soft_values(self, x: Array) -> Array:
+        """Problem 1's path-constraint rows at x (G,): each constraint's soft minimum on the
+        solver's grid (``PathSet.soft_values``), less :attr:`path_floor`; >= 0 is feasible."""
+        return self.path.soft_values(x, self.q0) - self.path_floor
+
+    @cached_property
+    def path_floor(self) -> Array:
+        """(G,): 0 for each path constraint, but where q0 is so close to its limit that the
+        soft minimum at rest falls below :data:`START_ROOM` of q0's own margin: that soft
+        minimum less this share, so that the motion may use up at most this share of the
+        margin (and resting in q0 stays feasible)."""
+        if not len(self.path):
+            return np.empty(0)
+        rest = self.path.soft_values(np.zeros(self.n_variables), self.q0)
+        room = np.maximum(np.array(list(self.path.rest_minima(self.q0).values())), 0.0)
+        return np.minimum(rest - START_ROOM * room, 0.0)
+
     def path_satisfied(self, x: Array, tol: float = 1e-7) -> bool:
-        """Whether every path constraint's soft minimum on the solver's grid is >= -tol."""
-        return not len(self.path) or bool(np.all(self.path.soft_values(x, self.q0) >= -tol))
+        """Whether every path-constraint row (:meth:`soft_values`) is >= -tol."""
+        return not len(self.path) or bool(np.all(self.soft_values(x) >= -tol))
 
     def project(self, x: ArrayLike, allow_up: bool = True) -> Array:
         """Remark 2 (the paper's equality step) for one x or a batch (c, n_variables)."""
@@ -244,7 +266,7 @@ class ExcitationProblem:
         if not len(self.path):
             return x
         scale = self._largest_scale(
-            lambda c: float(np.min(self.path.soft_values(c * x, self.q0))), 12, target, stop=stop
+            lambda c: float(np.min(self.soft_values(c * x))), 12, target, stop=stop
         )
         return x * scale
 
@@ -387,7 +409,7 @@ class ExcitationProblem:
         used = rows @ self.feasible.radii(x)
         out = [n for n, u, r in zip(names, used, rhs, strict=True) if u >= r * (1 - rtol)]
         if len(self.path):
-            soft = self.path.soft_values(np.asarray(x, float), self.q0)
+            soft = self.soft_values(np.asarray(x, float))
             out += [n for n, v in zip(self.path.names, soft, strict=True) if v <= 1e-3]
         return tuple(out)
 
@@ -468,7 +490,7 @@ class SQPFunctions:
         path, self._path = problem.path.soft_values_and_pullback(x, problem.q0)
         self._x = x.copy()
         value = f / self.scale if np.isfinite(f) else BIG / self.scale
-        return value, problem._linear_rows(self._x, path)
+        return value, problem._linear_rows(self._x, path - problem.path_floor)
 
     def gradient(self, x: Array) -> tuple[Array, Array]:
         if self._x is None or not np.array_equal(x, self._x):
