@@ -27,7 +27,7 @@ import numpy as np
 from excite.exceptions import ExciteError
 from excite.learning import Planner
 
-BASELINE = "d6fedf2"  # the planner before the faster online path (this round's start)
+BASELINE = "36a4baf"  # this round's start: before the split sines and the cheaper scale-up
 TIMING = Path(__file__).with_name("_plan_timing.py")
 PAPER_MODEL = _common.ROOT / "tests" / "data" / "ur5e-knn-paper-2000.excite"
 PASSES = 3

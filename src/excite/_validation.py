@@ -30,7 +30,7 @@ def as_float_array(
                 + (",)" if len(shape) == 1 else ")")
             )
             raise ShapeError(f"{name} must have shape {want_txt}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InvalidValueError(f"{name} contains NaN or inf")
     return arr
 

@@ -51,6 +51,7 @@ class TimeGrid:
         self._gather = state_gather(n_joints, spec.n_harmonics, per_joint)
         w = spec.frequencies
         self._radius_weights = np.stack([np.ones_like(w), w, w**2])  # (3, K): 1, k w, (k w)^2
+        self._last_states: tuple[bytes, tuple[Array, Array, Array]] | None = None
 
     @cached_property
     def samples(self) -> TimeGrid:
@@ -86,8 +87,16 @@ class TimeGrid:
 
     def joint_states(self, x: Array, q0: Array) -> tuple[Array, Array, Array]:
         """q, dq, ddq on the grid in the kernels' layout, each (n, T), C-ordered (one compiled
-        call)."""
-        return fourier_states(kernel_array(x, float), self._gather, self._basis_t, q0)  # type: ignore[no-any-return]
+        call; the last x and q0's are kept, as the dense check's constraints each ask for them:
+        do not write to them)."""
+        xv = kernel_array(x, float)
+        key = xv.tobytes() + np.asarray(q0, dtype=float).tobytes()
+        last = self._last_states
+        if last is not None and last[0] == key:
+            return last[1]
+        states = fourier_states(xv, self._gather, self._basis_t, q0)
+        self._last_states = (key, states)
+        return states  # type: ignore[no-any-return]
 
     def peaks(self, x: Array) -> tuple[Array, Array]:
         """max over the grid of |q - q0|, |dq|, |ddq| per joint, (3, n), and ddq(0) (n,)

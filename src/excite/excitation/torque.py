@@ -138,6 +138,14 @@ def _real_dft(n: int) -> Array:
     return kernel_array(np.hstack([np.cos(angle), np.sin(angle)]))
 
 
+@lru_cache(maxsize=8)
+def _curvature_weights(n: int, omega: float, duration: float) -> Array:
+    """(n // 2 + 1,): (k omega)^2 (Delta t / 2)^2 / 2 per harmonic k of n samples over
+    ``duration`` (s), for _dense_peaks' bound of the dip between samples."""
+    step = duration / n
+    return kernel_array((np.arange(n // 2 + 1) * omega) ** 2 * (0.125 * step**2))
+
+
 def _dense_peaks(series: Array, oversample: int, omega: float, duration: float) -> float | None:
     """An upper bound of max |f| on the grid ``oversample`` times denser than the N samples
     (S, N) of S smooth periodic functions of base frequency omega (rad/s), from their sampled
@@ -149,10 +157,8 @@ def _dense_peaks(series: Array, oversample: int, omega: float, duration: float) 
     of what the samples cannot see) is added to all."""
     n = series.shape[1]
     half = n // 2 + 1
-    step = duration / n
-    weights = (np.arange(half) * omega) ** 2 * (0.125 * step**2)
     bound, tail = _kernels.spectral_bounds_kernel(
-        kernel_array(series), series @ _real_dft(n), weights, n // 4
+        kernel_array(series), series @ _real_dft(n), _curvature_weights(n, omega, duration), n // 4
     )
     if tail > TAIL_TOL:
         return None

@@ -267,8 +267,12 @@ class Planner:
     def in_region(self, q0: ArrayLike) -> bool:
         """Whether q0 (n,), rad, lies in the training region on the model's input joints, a
         revolute joint's angle taken modulo 2 pi (q and q + 2 pi pose the arm alike)."""
+        return self._inside(as_float_array(q0, "q0", (self.robot.n_joints,)))
+
+    def _inside(self, q: Array) -> bool:
+        """in_region for a validated q (n,)."""
         low, width, turn = self._box
-        offset = as_float_array(q0, "q0", (self.robot.n_joints,))[self.inputs] - low
+        offset = q[self.inputs] - low
         offset[turn] %= 2 * np.pi
         return bool(((offset >= 0) & (offset <= width)).all())
 
@@ -311,7 +315,7 @@ class Planner:
         if prior is not None:
             problem = problem.with_prior(prior)
         q = problem.q0
-        inside = self.in_region(q)
+        inside = self._inside(q)
         if budget is None and refine_outside and not inside:
             budget = 20.0
         deadline = None if budget is None else start + budget * 1e-3

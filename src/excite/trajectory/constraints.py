@@ -11,6 +11,7 @@ constraints of Problem 1, see ``excite.excitation``). ``Limits.paper()`` is Tabl
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -229,8 +230,14 @@ class Bounds:
     zero_initial_acceleration: bool = False
 
     def stacked(self) -> Array:
-        """(3, n): rows (14), (15), (16)."""
-        return np.stack([self.q_range, self.dq_max, self.ddq_max])
+        """(3, n): rows (14), (15), (16) (read-only)."""
+        return self._stacked
+
+    @cached_property
+    def _stacked(self) -> Array:
+        rows = np.stack([self.q_range, self.dq_max, self.ddq_max])
+        rows.setflags(write=False)
+        return rows
 
 
 def static_bounds(model: RobotModel, limits: Limits) -> Array:

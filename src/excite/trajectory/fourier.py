@@ -7,6 +7,7 @@ paper) or one set per joint. Samples are t_j = j * duration / n_samples, j = 0..
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -134,7 +135,7 @@ class Amplitudes:
         """Inverse of :attr:`vector`; ``n_joints`` None means shared amplitudes."""
         v = np.asarray(x, dtype=float)
         shape = (n_harmonics,) if n_joints is None else (n_joints, n_harmonics)
-        size = int(np.prod(shape))
+        size = math.prod(shape)
         if v.shape != (2 * size,):
             raise ShapeError(f"amplitude vector must have shape ({2 * size},), got {v.shape}")
         return cls(v[:size].reshape(shape), v[size:].reshape(shape))
