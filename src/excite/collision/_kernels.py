@@ -357,11 +357,11 @@ _SEGMENTS, _FIRST_POINT, _SECOND_POINT, _POINTS = 0, 1, 2, 3  # a self pair's sh
 
 
 @njit(**_JIT)
-def _ends_block(frame_index, frame, cap_a, cap_b, rot, pos, m, ends):  # type: ignore[no-untyped-def]
-    """ends[c, :, :, :m] (end, coordinate, configuration) of the capsules c on frame
-    ``frame_index``, whose poses are rot (3, 3, :m) and pos (3, :m)."""
+def _ends_block(frame_index, frame, cap_a, cap_b, needed, rot, pos, m, ends):  # type: ignore[no-untyped-def]
+    """ends[c, :, :, :m] (end, coordinate, configuration) of the ``needed`` capsules c (C,) on
+    frame ``frame_index``, whose poses are rot (3, 3, :m) and pos (3, :m)."""
     for c in range(frame.shape[0]):
-        if frame[c] != frame_index:
+        if frame[c] != frame_index or not needed[c]:
             continue
         for e in range(2):
             e0, e1, e2 = (
@@ -377,12 +377,17 @@ def _ends_block(frame_index, frame, cap_a, cap_b, rot, pos, m, ends):  # type: i
 
 
 @njit(**_JIT)
-def _capsule_ends_block(place_r, place_p, axes, prismatic, q, start, m, frame, cap_a, cap_b, ends):  # type: ignore[no-untyped-def]
-    """The capsules' ends (C, 2, 3, :m), base frame, at the configurations q[:, start : start +
-    m] (q (n, T)): forward kinematics one frame at a time (``next_frame``) in work arrays
-    allocated here, joint positions copied in too (so that LLVM knows they do not overlap, and
-    vectorises)."""
-    n = q.shape[0]
+def _capsule_ends_block(
+    place_r, place_p, axes, prismatic, q, start, m, frame, cap_a, cap_b, needed, ends
+):  # type: ignore[no-untyped-def]
+    """The ``needed`` capsules' ends (C, 2, 3, :m), base frame, at the configurations q[:, start
+    : start + m] (q (n, T)): forward kinematics one frame at a time (``next_frame``), up to the
+    last frame a needed capsule is on, in work arrays allocated here, joint positions copied in
+    too (so that LLVM knows they do not overlap, and vectorises)."""
+    n = 0
+    for c in range(frame.shape[0]):
+        if needed[c]:
+            n = max(n, frame[c])
     rot, tmp, pos = np.empty((3, 3, m)), np.empty((3, 3, m)), np.empty((3, m))
     angle, trig = np.empty(m), np.empty((2, m))
     for r in range(3):
@@ -392,12 +397,12 @@ def _capsule_ends_block(place_r, place_p, axes, prismatic, q, start, m, frame, c
             one = 1.0 if r == c else 0.0
             for j in range(m):
                 rot[r, c, j] = one
-    _ends_block(0, frame, cap_a, cap_b, rot, pos, m, ends)
+    _ends_block(0, frame, cap_a, cap_b, needed, rot, pos, m, ends)
     for i in range(n):
         for j in range(m):
             angle[j] = q[i, start + j]
         next_frame(place_r, place_p, axes, prismatic, i, angle, rot, tmp, trig, pos, m)
-        _ends_block(i + 1, frame, cap_a, cap_b, rot, pos, m, ends)
+        _ends_block(i + 1, frame, cap_a, cap_b, needed, rot, pos, m, ends)
 
 
 @njit(**_JIT)
@@ -520,11 +525,16 @@ def distance_values_kernel(  # type: ignore[no-untyped-def]
     for c in range(n_caps):
         dx, dy, dz = cap_b[c, 0] - cap_a[c, 0], cap_b[c, 1] - cap_a[c, 1], cap_b[c, 2] - cap_a[c, 2]
         length2[c] = dx * dx + dy * dy + dz * dz
+    needed = np.zeros(n_caps, dtype=np.bool_)  # the capsules of these pairs: no others' ends
+    for p in range(n_pairs):
+        needed[first[p]] = True
+        if kind[p] == SELF:
+            needed[second[p]] = True
     ends = np.empty((n_caps, 2, 3, BLOCK))
     for start in range(0, count, BLOCK):
         m = min(BLOCK, count - start)
         _capsule_ends_block(
-            place_r, place_p, axes, prismatic, q, start, m, frame, cap_a, cap_b, ends
+            place_r, place_p, axes, prismatic, q, start, m, frame, cap_a, cap_b, needed, ends
         )
         for p in range(n_pairs):
             i = first[p]
