@@ -10,6 +10,7 @@ little more than the value.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -98,7 +99,7 @@ def _criterion(name: str, sv: Array) -> tuple[float, Array]:
 
 def _finite(lam: Array, x: Array) -> Array:
     """lam, the Gram matrix's eigenvalues at x, if finite (NaN if Y_L was not)."""
-    if not np.isfinite(lam).all():
+    if not math.isfinite(lam.sum()):  # (a sum of finite ones may overflow: far too large too)
         raise InvalidValueError(
             f"the regressor is not finite at these amplitudes (largest |x| = "
             f"{np.abs(x).max():.3g}): far too large for any trajectory of this robot"
@@ -237,7 +238,7 @@ class ExcitationObjective:
         xv = np.array(x, dtype=float, order="C")
         if xv.shape != (self.n_variables,):
             raise ShapeError(f"x must have shape ({self.n_variables},), got {xv.shape}")
-        if not np.isfinite(xv.sum()):
+        if not math.isfinite(xv.sum()):
             raise InvalidValueError(
                 f"x must be finite, got NaN or inf at {np.flatnonzero(~np.isfinite(xv)).tolist()}"
             )

@@ -15,6 +15,7 @@ passes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -489,11 +490,11 @@ class SQPFunctions:
         f, self._objective = problem.objective.value_then_gradient(x)
         path, self._path = problem.path.soft_values_and_pullback(x, problem.q0)
         self._x = x.copy()
-        value = f / self.scale if np.isfinite(f) else BIG / self.scale
+        value = f / self.scale if math.isfinite(f) else BIG / self.scale
         return value, problem._linear_rows(self._x, path - problem.path_floor)
 
     def gradient(self, x: Array) -> tuple[Array, Array]:
-        if self._x is None or not np.array_equal(x, self._x):
+        if self._x is None or x.tobytes() != self._x.tobytes():  # (bitwise: cheaper)
             self.evaluate(x)
         assert self._x is not None and self._objective is not None and self._path is not None
         gradient = self._objective() / self.scale
