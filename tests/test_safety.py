@@ -366,6 +366,30 @@ def test_the_budgeted_correction_keeps_the_torque_limits(ur5e):
         assert refined.f <= plain.f + 1e-9 * abs(plain.f)  # f < 0 under criterion 'friction'
 
 
+def test_a_start_near_the_torque_limit_at_rest_gets_a_design(ur5e):
+    """The arm stretched out holding a payload at 97 % of a joint's torque limit: at rest the
+    torque row's soft minimum was below 0, so no motion at all was feasible and the design
+    failed; now the motion may use up half of the 3 % left, and the design passes the dense
+    check within the limit."""
+    from scipy.optimize import brentq
+
+    from excite.excitation import build_problem
+
+    q0 = np.array([0.0, -0.3, 0.3, -1.57, -1.57, 0.0])
+
+    def at_rest(mass: float) -> float:
+        problem = build_problem(ur5e, q0, limits=Limits(max_payload=mass, collisions=False))
+        return problem.path.constraints[0].worst_at_rest(q0)[0]
+
+    mass = brentq(lambda m: at_rest(m) - 0.97, 5.0, 10.0)
+    limits = Limits(max_payload=mass, collisions=False)
+    problem = build_problem(ur5e, q0, limits=limits)
+    assert problem.path.soft_values(np.zeros(problem.n_variables), q0)[0] < 0.0
+    result = design(ur5e, q0, limits=limits, starts=2, rng=0)
+    assert result.status == "ok" and np.isfinite(result.f) and result.check.ok
+    assert 0.97 < result.check.torque_ratio <= 1.0
+
+
 def test_a_start_where_the_arm_cannot_rest_is_refused(ur5e):
     planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=30.0))
     with pytest.raises(StartConfigurationError, match="cannot hold the 30 kg payload at rest"):

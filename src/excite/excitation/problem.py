@@ -6,7 +6,9 @@ correction both solve, and that tests check directly. The inequalities use the s
 rho_k = sqrt(A_k^2 + B_k^2 + eps^2) in ``sum_k w_k rho_k <= bound``: smooth everywhere, never below
 the true radius (so never looser than the paper's constraint), and with a gradient that does not
 vanish when a harmonic is switched off (an epigraph form r_k^2 >= A_k^2 + B_k^2 does, and stalls
-SLSQP there). Each path constraint is one more inequality, its soft minimum over a time grid.
+SLSQP there). Each path constraint is one more inequality, its soft minimum over a time grid
+(lowered where q0 is so close to the limit that resting there would fail it: the motion may
+then use up half of q0's own margin, :attr:`ExcitationProblem.path_floor`).
 :meth:`ExcitationProblem.check` is the check every returned trajectory passes: all of them on a
 grid 20 times denser than the samples, and ddq(0) = 0 where asked; :meth:`ExcitationProblem.
 make_safe` scales a design that fails it down towards q0 (which keeps the equalities) until it
