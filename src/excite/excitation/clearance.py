@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from excite.collision.distance import CollisionModel, check_start
-from excite.excitation.path import VJP, PathConstraint, StateAdjoint, TimeGrid
+from excite.excitation.path import REST_SHARE, VJP, PathConstraint, StateAdjoint, TimeGrid
 
 Array = NDArray[np.float64]
 CLEARANCE_SCALE = 0.1  # m: a distance this much above the clearance counts as far (g = 1)
@@ -31,7 +31,6 @@ CLEARANCE_RHO = 500.0
 # The solver keeps this much more than the clearance at its samples, for the dips between them
 # that the dense check sees (which checks the clearance itself): fewer designs scaled down.
 SAMPLE_SLACK = 0.002  # m
-REST_SHARE = 0.5  # of q0's own room above the clearance: the scale-down's target where it is small
 SUBSETS_KEPT = 256  # pair subsets of the dense check kept for reuse
 WEIGHT_FLOOR = 1e-15  # relative soft-min weight below which a grid point gets no gradient
 

@@ -33,6 +33,9 @@ StateAdjoint = tuple[Array | None, Array | None, Array | None]
 VJP = Callable[[Array], StateAdjoint]
 RHO = 100.0  # soft-min sharpness on dimensionless margins: at most log(count) / RHO below min g
 CHECK_OVERSAMPLE = 20  # the dense check's grid: 20 points per sample interval
+# Where q0 itself is close to a constraint's limit, a motion may use up at most this share of
+# q0's own margin (Problem 1's lowered rows, the planner's scale-down target): small, not none.
+REST_SHARE = 0.5
 
 
 class TimeGrid:

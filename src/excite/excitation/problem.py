@@ -31,7 +31,7 @@ from excite.exceptions import InvalidValueError, StartConfigurationError
 from excite.excitation import _kernels
 from excite.excitation.clearance import ClearanceLimit
 from excite.excitation.objective import Criterion, ExcitationObjective
-from excite.excitation.path import PathConstraint, PathSet
+from excite.excitation.path import REST_SHARE, PathConstraint, PathSet
 from excite.excitation.torque import TorqueLimit
 from excite.robot.model import RobotModel, with_payload_body
 from excite.trajectory.constraints import Bounds, Limits, constraint_violation
@@ -44,11 +44,6 @@ BIG = 1e12  # objective reported to SLSQP for a rank-deficient regressor
 CHECK_TOL = 1e-9  # slack of the dense check's (14)-(16) (relative) and ddq(0) = 0 (rad/s^2)
 SCALE_STEPS = 16  # the scale-down fallback stops within 2^-16 of the largest passing scale,
 MARGIN_TARGET = 3e-3  # or at a passing one with a margin below this (0.3 % of tau_max)
-# A start close to a path constraint's limit (the tool just above the table after a pick, a
-# joint near its torque limit) leaves its soft minimum at rest below 0: the solver's sample
-# slack and the soft minimum's own offset exceed what q0 keeps, and no motion at all would be
-# feasible. There, Problem 1 may use up at most this share of q0's own margin.
-START_ROOM = 0.5
 
 
 @dataclass(frozen=True)
@@ -197,7 +192,7 @@ class ExcitationProblem:
     def constraint_jacobian(self, x: Array) -> Array:
         """d :meth:`constraints` / dx, (m, n_variables)."""
         x = kernel_array(x, float)
-        return self._linear_jacobian(x, self.path.soft_values_and_pullback(x, self.q0)[1]())
+        return self._linear_jacobian(x, self._soft_values_and_pullback(x)[1]())
 
     def sqp(self, scale: float = 1.0) -> SQPFunctions:
         """f / scale and :meth:`constraints` with their gradients, split for ``sqp.slsqp``."""
@@ -225,17 +220,26 @@ class ExcitationProblem:
         solver's grid (``PathSet.soft_values``), less :attr:`path_floor`; >= 0 is feasible."""
         return self.path.soft_values(x, self.q0) - self.path_floor
 
+    def _soft_values_and_pullback(self, x: Array) -> tuple[Array, Callable[[], Array]]:
+        """:meth:`soft_values` at x, and the function that gives their Jacobian (G,
+        n_variables) from the same forward pass (``PathSet.soft_values_and_pullback``)."""
+        values, pullback = self.path.soft_values_and_pullback(x, self.q0)
+        return values - self.path_floor, pullback
+
     @cached_property
     def path_floor(self) -> Array:
         """(G,): 0 for each path constraint, but where q0 is so close to its limit that the
-        soft minimum at rest falls below :data:`START_ROOM` of q0's own margin: that soft
-        minimum less this share, so that the motion may use up at most this share of the
-        margin (and resting in q0 stays feasible)."""
+        soft minimum at rest falls below :data:`~excite.excitation.path.REST_SHARE` of q0's own
+        margin (the tool just above the table after a pick, a joint near its torque limit:
+        the solver's sample slack and the soft minimum's own offset exceed what q0 keeps, and
+        no motion at all would be feasible): that soft minimum less this share, so that the
+        motion may use up at most this share of the margin (and resting in q0 stays
+        feasible)."""
         if not len(self.path):
             return np.empty(0)
         rest = self.path.soft_values(np.zeros(self.n_variables), self.q0)
         room = np.maximum(np.array(list(self.path.rest_minima(self.q0).values())), 0.0)
-        return np.minimum(rest - START_ROOM * room, 0.0)
+        return np.minimum(rest - REST_SHARE * room, 0.0)
 
     def path_satisfied(self, x: Array, tol: float = 1e-7) -> bool:
         """Whether every path-constraint row (:meth:`soft_values`) is >= -tol."""
@@ -490,10 +494,10 @@ class SQPFunctions:
     def evaluate(self, x: Array) -> tuple[float, Array]:
         problem = self.problem
         f, self._objective = problem.objective.value_then_gradient(x)
-        path, self._path = problem.path.soft_values_and_pullback(x, problem.q0)
+        path, self._path = problem._soft_values_and_pullback(x)
         self._x = x.copy()
         value = f / self.scale if math.isfinite(f) else BIG / self.scale
-        return value, problem._linear_rows(self._x, path - problem.path_floor)
+        return value, problem._linear_rows(self._x, path)
 
     def gradient(self, x: Array) -> tuple[Array, Array]:
         if self._x is None or x.tobytes() != self._x.tobytes():  # (bitwise: cheaper)
