@@ -273,6 +273,51 @@ def test_a_start_just_above_the_clearance_gets_a_safe_design(ur5e):
     np.testing.assert_array_equal(roomy.path_floor, np.zeros(len(roomy.path)))
 
 
+@pytest.mark.parametrize("arm", ["ur5e", "puma560", "ur10"])
+def test_any_arm_starting_just_above_a_box_gets_a_safe_design(arm, ur5e, puma560):
+    """The class of the case above: a box raised under the tool of a random resting posture
+    of each arm until the least distance is 1.5 mm above the clearance (the environment
+    decides, not the posture): the raw clearance row fails at rest, the lowered one keeps half
+    the room, and the design passes the dense check."""
+    from scipy.optimize import brentq
+
+    from excite.dynamics.kinematics import forward_kinematics
+
+    model = {"ur5e": ur5e, "puma560": puma560}.get(arm) or load_robot(
+        erd_urdf("ur_description/urdf/ur10_robot.urdf")
+    )
+    for seed in range(20):
+        q0 = restable_q0(model, 1, seed=seed)[0]
+        tip = forward_kinematics(model, q0)[1][-1]
+
+        def limits_at(z: float, tip: np.ndarray = tip) -> Limits:
+            block = Box((0.2, 0.2, 0.1), (tip[0], tip[1], z), name="block")
+            return Limits(environment=Environment(floor_z=0.0, boxes=(block,)))
+
+        def least(z: float, q0: np.ndarray = q0) -> float:
+            checks = collision_checks(model, limits_at(z))
+            return float(np.min(checks.distances(q0, False)[0]))
+
+        try:  # a box under the tool that clears the rest of the arm at rest
+            if least(tip[2] - 0.25) > 0.03 and least(tip[2]) < 0.0215:
+                break
+        except InvalidValueError:  # the box cuts through a link: another posture
+            pass
+    else:
+        pytest.fail(f"no posture of {arm} with room under its tool")
+    limits = limits_at(brentq(lambda z: least(z) - 0.0215, tip[2] - 0.25, tip[2]))
+    problem = build_problem(model, q0, limits=limits)
+    row = problem.path.names.index("clearance")
+    rest = np.zeros(problem.n_variables)
+    assert problem.path.soft_values(rest, q0)[row] < 0.0
+    np.testing.assert_allclose(
+        problem.soft_values(rest)[row], 0.5 * 0.0015 / ClearanceLimit.scale, rtol=1e-6
+    )
+    result = design(model, q0, limits=limits, starts=2, rng=0)
+    assert result.status == "ok" and np.isfinite(result.f) and result.check.ok
+    assert result.min_clearance >= 0.02 - 1e-9
+
+
 def test_rate_bounds_bound_how_fast_each_distance_changes(ur5e):
     """|d/dt d_p| = |grad_p . dq| <= rate_bounds @ |dq| at random states (grad: the exact
     gradient the kernel returns, itself checked against finite differences)."""

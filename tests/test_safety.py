@@ -390,6 +390,33 @@ def test_a_start_near_the_torque_limit_at_rest_gets_a_design(ur5e):
     assert 0.97 < result.check.torque_ratio <= 1.0
 
 
+@pytest.mark.parametrize("arm", ["ur5e", "ur10"])
+def test_any_arm_at_97_percent_of_a_torque_limit_at_rest_gets_a_design(arm, ur5e, ur10):
+    """The class of the case above: a random resting posture of each arm (with effort limits)
+    and the payload mass that loads its worst joint to 97 % at rest."""
+    from scipy.optimize import brentq
+
+    from excite.excitation import build_problem
+    from excite.excitation.torque import TorqueLimit
+
+    model = {"ur5e": ur5e, "ur10": ur10}[arm]
+    q0 = restable_q0(model, 1, seed=4, limits=Limits(collisions=False))[0]
+
+    def at_rest(mass: float) -> float:
+        return TorqueLimit(model, mass, Limits().payload_radius).worst_at_rest(q0)[0]
+
+    low, high = 0.0, 1.0
+    while at_rest(high) < 0.97:  # torques are affine in the mass: the ratio grows past 0.97
+        low, high = high, 2.0 * high
+    mass = brentq(lambda m: at_rest(m) - 0.97, low, high)
+    limits = Limits(max_payload=mass, collisions=False)
+    problem = build_problem(model, q0, limits=limits)
+    assert problem.path.soft_values(np.zeros(problem.n_variables), q0)[0] < 0.0
+    result = design(model, q0, limits=limits, starts=2, rng=0)
+    assert result.status == "ok" and np.isfinite(result.f) and result.check.ok
+    assert 0.97 < result.check.torque_ratio <= 1.0
+
+
 def test_a_start_where_the_arm_cannot_rest_is_refused(ur5e):
     planner = Planner.load().with_limits(replace(Planner.load().limits, max_payload=30.0))
     with pytest.raises(StartConfigurationError, match="cannot hold the 30 kg payload at rest"):
