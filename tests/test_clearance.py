@@ -240,6 +240,29 @@ def test_the_solver_row_has_the_exact_gradient(ur5e):
         np.testing.assert_allclose(jacobian[row], fd, atol=1e-7)
 
 
+@pytest.mark.parametrize("rho", [5.0, 50.0, 500.0])
+def test_the_vjp_of_the_pairs_that_matter_is_the_full_one(ur5e, rho):
+    """The clearance VJP computes distance gradients only for the (grid point, pair) entries
+    whose weights matter: against every pair's gradient at every point, for soft-min weights
+    that count many pairs and points (rho 5) down to a few (the solver's 500)."""
+    from excite.excitation.path import soft_min
+
+    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+    problem = build_problem(ur5e, q0, limits=TABLE)
+    limit = next(c for c in problem.path.constraints if isinstance(c, ClearanceLimit))
+    grid = problem.path.solver_grid
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        x = problem.random_start(rng).vector
+        q, dq, ddq = grid.states(x, q0)
+        g, vjp = limit.values_and_vjp(q, dq, ddq)
+        w = soft_min(g, rho)[1]
+        counted = w > 1e-15 * w.max()
+        assert counted.any(axis=0).sum() >= (3 if rho == 5.0 else 1)
+        full = np.einsum("tp,tpn->tn", w, limit.collision.distances(q, True)[1]) / limit.scale
+        np.testing.assert_allclose(vjp(w)[0], full, rtol=1e-12, atol=1e-14 * np.abs(full).max())
+
+
 def test_a_start_just_above_the_clearance_gets_a_safe_design(ur5e):
     """A start 1.5 mm above the clearance (the tool just above the table after a pick): the
     solver's soft minimum at rest is below 0 there (its sample slack and the soft minimum's own

@@ -32,7 +32,7 @@ CLEARANCE_RHO = 500.0
 # that the dense check sees (which checks the clearance itself): fewer designs scaled down.
 SAMPLE_SLACK = 0.002  # m
 SUBSETS_KEPT = 256  # pair subsets of the dense check kept for reuse
-WEIGHT_FLOOR = 1e-15  # relative soft-min weight below which a grid point gets no gradient
+WEIGHT_FLOOR = 1e-15  # relative soft-min weight below which a pair at a grid point gets no gradient
 
 
 class ClearanceLimit(PathConstraint):
@@ -55,16 +55,17 @@ class ClearanceLimit(PathConstraint):
         return (self.collision.distances(q, False)[0] - self._solver_margin) / self.scale
 
     def values_and_vjp(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, VJP]:
-        """The solver's margins, and a VJP that computes distance gradients only at the grid points
-        where the weights matter (the soft minimum's weights vanish a few mm above the least
-        distance: most points of a trajectory need none)."""
-        d, _ = self.collision.distances(q, False)
+        """The solver's margins, and a VJP that computes distance gradients only for the pairs
+        and at the grid points where the weights matter (the soft minimum's weights vanish a few
+        mm above the least distance: most pairs, and most points of a trajectory, need none)."""
+        d = self.collision.pair_distances(q.T).T  # (the solver's states: finite)
 
         def vjp(w: Array) -> StateAdjoint:
-            rows = np.flatnonzero(np.max(w, axis=1) > WEIGHT_FLOOR * np.max(w))
-            grad = np.asarray(self.collision.distances(q[rows], True)[1], dtype=float)
+            counted = w > WEIGHT_FLOOR * np.max(w)
+            rows, pairs = np.flatnonzero(counted.any(axis=1)), np.flatnonzero(counted.any(axis=0))
+            grad = np.asarray(self._subset(pairs).distances(q[rows], True)[1])  # (rows, pairs, n)
             q_bar = np.zeros_like(q)
-            q_bar[rows] = np.einsum("tp,tpn->tn", w[rows], grad) / self.scale
+            q_bar[rows] = (w[np.ix_(rows, pairs)][:, None, :] @ grad)[:, 0] / self.scale
             return q_bar, None, None
 
         return (d - self._solver_margin) / self.scale, vjp
