@@ -624,17 +624,39 @@ def _wrench_adjoints(rot, pos, subspace, wrench, weight):  # type: ignore[no-unt
 
 
 @njit(**_JIT)
+def arm_torques_state_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
+):  # type: ignore[no-untyped-def]
+    """arm_torques_kernel's tau (C, n, N), and the forward pass it came from (the link frames,
+    their motion and the joint wrenches) for arm_torques_reverse_kernel."""
+    rot, pos = _link_frames(place_r, place_p, axes, prismatic, q)
+    v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)
+    wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)
+    return _joint_torques(subspace, wrench), (rot, pos, v, a, wrench)
+
+
+@njit(**_JIT)
 def arm_torques_vjp_kernel(
     place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq, weight
 ):  # type: ignore[no-untyped-def]
     """arm_torques_kernel's tau (C, n, N) and the gradients of sum(weight * tau), weight like
-    tau, with respect to q, dq and ddq, each (n, N): reverse mode through both RNEA passes
-    (d(X_i y)/dq_i = -crm(S_i) X_i y for either joint type)."""
-    rot, pos = _link_frames(place_r, place_p, axes, prismatic, q)
-    v, a = _link_motion(rot, pos, subspace, a0_lin, dq, ddq)
-    wrench = _joint_wrenches(rot, pos, link_phi, payload_phi, v, a)
+    tau, with respect to q, dq and ddq, each (n, N)."""
+    tau, state = arm_torques_state_kernel(
+        place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
+    )
+    q_bar, dq_bar, ddq_bar = arm_torques_reverse_kernel(
+        subspace, link_phi, payload_phi, dq, ddq, state, weight
+    )
+    return tau, q_bar, dq_bar, ddq_bar
+
+
+@njit(**_JIT)
+def arm_torques_reverse_kernel(subspace, link_phi, payload_phi, dq, ddq, state, weight):  # type: ignore[no-untyped-def]
+    """The gradients of sum(weight * tau) (weight (C, n, N)) with respect to q, dq and ddq,
+    each (n, N), from the forward pass ``state`` of arm_torques_state_kernel at dq, ddq: reverse
+    mode through both RNEA passes (d(X_i y)/dq_i = -crm(S_i) X_i y for either joint type)."""
+    rot, pos, v, a, wrench = state
     count, n, _, ns = wrench.shape
-    tau = _joint_torques(subspace, wrench)
     g, g_last, q_bar = _wrench_adjoints(rot, pos, subspace, wrench, weight)
     dq_bar = np.zeros((n, ns))
     ddq_bar = np.empty((n, ns))
@@ -687,7 +709,26 @@ def arm_torques_vjp_kernel(
             t = _to_parent(rc, pc, j, e0, e1, e2, e3, e4, e5)
             for r in range(6):
                 v_bar[r, j] = t[r]
-    return tau, q_bar, dq_bar, ddq_bar
+    return q_bar, dq_bar, ddq_bar
+
+
+@njit(**EXACT)  # the same bits as 1 -+ tau / tau_max in numpy
+def torque_margins_kernel(tau, limited, inverse):  # type: ignore[no-untyped-def]
+    """The torque limit's margins (T, 2 C L) for torques tau (C, n, T) at the L joints
+    ``limited`` (L,), whose 1 / tau_max is ``inverse`` (L,): columns 1 - tau / tau_max for each
+    variant and limited joint (variant-major), then 1 + tau / tau_max in the same order."""
+    count, _, ns = tau.shape
+    size = limited.shape[0]
+    half = count * size
+    g = np.empty((ns, 2 * half))
+    for c in range(count):
+        for k in range(size):
+            i, scale, column = limited[k], inverse[k], c * size + k
+            for t in range(ns):
+                ratio = tau[c, i, t] * scale
+                g[t, column] = 1.0 - ratio
+                g[t, half + column] = 1.0 + ratio
+    return g
 
 
 @njit(**EXACT)  # a bound of a safety check: no reassociation

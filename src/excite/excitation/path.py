@@ -127,12 +127,11 @@ class TimeGrid:
     def pullback(self, adjoint: StateAdjoint) -> Array:
         """The gradient with respect to x (n_variables,) of a function of the grid states whose
         gradients with respect to q, dq, ddq (each (T, n), or None for zero) are ``adjoint``."""
-        grad = sum(
-            basis.T @ bar for basis, bar in zip(self.basis, adjoint, strict=True) if bar is not None
-        )
         k = self.spec.n_harmonics
-        if isinstance(grad, int):  # no adjoint at all
-            grad = np.zeros((2 * k, self.n_joints))
+        grad = np.zeros((2 * k, self.n_joints))
+        for basis_t, bar in zip(self._basis_t, adjoint, strict=True):
+            if bar is not None:
+                grad += basis_t @ bar
         if self.per_joint:
             return np.concatenate([grad[:k].T.ravel(), grad[k:].T.ravel()])
         return np.asarray(grad.sum(axis=1))
@@ -260,7 +259,7 @@ class PathSet:
         """KS of each constraint on the solver grid, (G,): >= 0 means satisfied there."""
         if not self.constraints:
             return np.empty(0)
-        states = self.solver_grid.states(x, q0)
+        states = tuple(s.T for s in self.solver_grid.joint_states(x, q0))  # (T, n) views
         return np.array([soft_min(c.values(*states), c.rho)[0] for c in self.constraints])
 
     def soft_values_and_pullback(self, x: Array, q0: Array) -> tuple[Array, Callable[[], Array]]:
@@ -270,7 +269,7 @@ class PathSet:
         if not self.constraints:
             return np.empty(0), lambda: np.empty((0, x.size))
         grid = self.solver_grid
-        states = grid.states(x, q0)
+        states = tuple(s.T for s in grid.joint_states(x, q0))  # (T, n) views
         values, weighted = [], []
         for constraint in self.constraints:
             g, vjp = constraint.values_and_vjp(*states)

@@ -47,8 +47,8 @@ class TorqueLimit(PathConstraint):
             kernel_array(motion_subspaces(model)),
             kernel_array(model.link_phi, dtype=float),
         )
-        self.limited = np.flatnonzero(np.isfinite(model.tau_max))
-        self._inverse = 1.0 / np.asarray(model.tau_max)[self.limited]
+        self.limited = kernel_array(np.flatnonzero(np.isfinite(model.tau_max)), np.int64)
+        self._inverse = kernel_array(1.0 / np.asarray(model.tau_max)[self.limited])
         self._abs_limit = np.where(np.isfinite(model.tau_max), model.tau_max, np.inf)  # (n,)
         self._still = np.zeros((model.n_joints, 1))  # dq = ddq = 0 at rest, kernel layout
 
@@ -60,25 +60,25 @@ class TorqueLimit(PathConstraint):
 
     def _margins(self, tau: Array) -> Array:
         """(C, n, T) torques -> margins (T, 2 C L)."""
-        ratio = tau[:, self.limited] * self._inverse[:, None]  # (C, L, T)
-        g = np.concatenate([1.0 - ratio, 1.0 + ratio])  # (2C, L, T)
-        return g.reshape(-1, g.shape[-1]).T
+        return _kernels.torque_margins_kernel(tau, self.limited, self._inverse)  # type: ignore[no-any-return]
 
     def values(self, q: Array, dq: Array, ddq: Array) -> Array:
         flat = [kernel_array(s.T) for s in (q, dq, ddq)]
         return self._margins(_kernels.arm_torques_kernel(*self._args, self.payloads, *flat))
 
     def values_and_vjp(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, VJP]:
+        """The margins, and their VJP from the same forward pass (kept)."""
         flat = [kernel_array(s.T) for s in (q, dq, ddq)]
-        g = self._margins(_kernels.arm_torques_kernel(*self._args, self.payloads, *flat))
+        tau, state = _kernels.arm_torques_state_kernel(*self._args, self.payloads, *flat)
+        g = self._margins(tau)
         count, n, limited = self.payloads.shape[0], self.model.n_joints, self.limited.size
 
         def vjp(w: Array) -> StateAdjoint:
             sides = w.T.reshape(2, count, limited, -1)  # d/d ratio: -w_upper + w_lower
             weight = np.zeros((count, n, w.shape[0]))
             weight[:, self.limited] = (sides[1] - sides[0]) * self._inverse[:, None]
-            _, q_bar, dq_bar, ddq_bar = _kernels.arm_torques_vjp_kernel(
-                *self._args, self.payloads, *flat, weight
+            q_bar, dq_bar, ddq_bar = _kernels.arm_torques_reverse_kernel(
+                *self._args[5:], self.payloads, *flat[1:], state, weight
             )
             return q_bar.T, dq_bar.T, ddq_bar.T
 
@@ -188,5 +188,9 @@ def warm() -> None:
     q = np.zeros((model.n_joints, 4))
     payloads = np.zeros((3, 10))
     _kernels.arm_torques_kernel(*args, payloads, q, q, q)
-    _kernels.arm_torques_vjp_kernel(*args, payloads, q, q, q, np.zeros((3, model.n_joints, 4)))
+    weight = np.zeros((3, model.n_joints, 4))
+    _kernels.arm_torques_vjp_kernel(*args, payloads, q, q, q, weight)
+    _, state = _kernels.arm_torques_state_kernel(*args, payloads, q, q, q)
+    _kernels.arm_torques_reverse_kernel(*args[5:], payloads, q, q, state, weight)
+    _kernels.torque_margins_kernel(np.zeros((3, model.n_joints, 4)), np.arange(2), np.ones(2))
     _kernels.spectral_bounds_kernel(np.zeros((2, 4)), np.zeros((2, 6)), np.zeros(3), 1)
