@@ -731,6 +731,23 @@ def torque_margins_kernel(tau, limited, inverse):  # type: ignore[no-untyped-def
     return g
 
 
+@njit(**EXACT)  # the same bits as numpy's
+def torque_margin_weights_kernel(w, limited, inverse, count, n):  # type: ignore[no-untyped-def]
+    """The adjoint of torque_margins_kernel: for weights w (T, 2 C L) on the margins, the
+    weights (C, n, T) on the torques of sum(w * margins) (-w / tau_max on 1 - tau / tau_max,
+    +w / tau_max on 1 + tau / tau_max; 0 for joints without a limit)."""
+    ns = w.shape[0]
+    size = limited.shape[0]
+    half = count * size
+    out = np.zeros((count, n, ns))
+    for c in range(count):
+        for k in range(size):
+            i, scale, column = limited[k], inverse[k], c * size + k
+            for t in range(ns):
+                out[c, i, t] = (w[t, half + column] - w[t, column]) * scale
+    return out
+
+
 @njit(**EXACT)  # a bound of a safety check: no reassociation
 def spectral_bounds_kernel(series, parts, weights, quarter):  # type: ignore[no-untyped-def]
     """For S sampled periodic functions series (S, N) and their real DFT parts (S, 2H) (times

@@ -71,12 +71,12 @@ class TorqueLimit(PathConstraint):
         flat = [kernel_array(s.T) for s in (q, dq, ddq)]
         tau, state = _kernels.arm_torques_state_kernel(*self._args, self.payloads, *flat)
         g = self._margins(tau)
-        count, n, limited = self.payloads.shape[0], self.model.n_joints, self.limited.size
+        count, n = self.payloads.shape[0], self.model.n_joints
 
         def vjp(w: Array) -> StateAdjoint:
-            sides = w.T.reshape(2, count, limited, -1)  # d/d ratio: -w_upper + w_lower
-            weight = np.zeros((count, n, w.shape[0]))
-            weight[:, self.limited] = (sides[1] - sides[0]) * self._inverse[:, None]
+            weight = _kernels.torque_margin_weights_kernel(
+                kernel_array(w), self.limited, self._inverse, count, n
+            )
             q_bar, dq_bar, ddq_bar = _kernels.arm_torques_reverse_kernel(
                 *self._args[5:], self.payloads, *flat[1:], state, weight
             )
@@ -193,4 +193,5 @@ def warm() -> None:
     _, state = _kernels.arm_torques_state_kernel(*args, payloads, q, q, q)
     _kernels.arm_torques_reverse_kernel(*args[5:], payloads, q, q, state, weight)
     _kernels.torque_margins_kernel(np.zeros((3, model.n_joints, 4)), np.arange(2), np.ones(2))
+    _kernels.torque_margin_weights_kernel(np.zeros((4, 12)), np.arange(2), np.ones(2), 3, 6)
     _kernels.spectral_bounds_kernel(np.zeros((2, 4)), np.zeros((2, 6)), np.zeros(3), 1)
