@@ -486,7 +486,10 @@ def test_torque_kernels_against_pinocchio_and_finite_differences(arm, ur5e, puma
         np.testing.assert_allclose(tau[c], expected, rtol=1e-11, atol=1e-10)
     weight = rng.normal(size=(3, 6, 9))
     flat = [np.ascontiguousarray(s.T) for s in (q, dq, ddq)]
-    _, *bars = _kernels.arm_torques_vjp_kernel(*limit._args, limit.payloads, *flat, weight)
+    _, state = _kernels.arm_torques_state_kernel(*limit._args, limit.payloads, *flat)
+    bars = _kernels.arm_torques_reverse_kernel(
+        *limit._args[5:], limit.payloads, *flat[1:], state, weight
+    )
 
     def loss(states):
         return float(np.sum(weight * limit.torques(*states).transpose(0, 2, 1)))

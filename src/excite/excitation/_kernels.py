@@ -636,21 +636,6 @@ def arm_torques_state_kernel(
 
 
 @njit(**_JIT)
-def arm_torques_vjp_kernel(
-    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq, weight
-):  # type: ignore[no-untyped-def]
-    """arm_torques_kernel's tau (C, n, N) and the gradients of sum(weight * tau), weight like
-    tau, with respect to q, dq and ddq, each (n, N)."""
-    tau, state = arm_torques_state_kernel(
-        place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
-    )
-    q_bar, dq_bar, ddq_bar = arm_torques_reverse_kernel(
-        subspace, link_phi, payload_phi, dq, ddq, state, weight
-    )
-    return tau, q_bar, dq_bar, ddq_bar
-
-
-@njit(**_JIT)
 def arm_torques_reverse_kernel(subspace, link_phi, payload_phi, dq, ddq, state, weight):  # type: ignore[no-untyped-def]
     """The gradients of sum(weight * tau) (weight (C, n, N)) with respect to q, dq and ddq,
     each (n, N), from the forward pass ``state`` of arm_torques_state_kernel at dq, ddq: reverse

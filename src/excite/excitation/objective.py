@@ -113,7 +113,8 @@ class _Forward:
     values (descending), right singular vectors (10, 10) and, from the SVD route only, left
     singular vectors (n N, 10) of the (scaled) Y_L, whether it is rank deficient; the kernel's
     forward pass for the reverse one (``keep_state``), for the weighted criteria the states
-    (q, dq, ddq) with the row weights w and dw/dtau' (n, N), and for 'friction' the friction
+    (q, dq, ddq) with the row weights w and dw/dtau' (n, N) and the torques' forward pass
+    (``RowWeights.weights``), and for 'friction' the friction
     columns (the singular values are then the square roots of eig(S))."""
 
     y: Array
@@ -122,7 +123,7 @@ class _Forward:
     left: Array | None
     deficient: bool
     state: tuple[Array, ...] | None = None
-    rows: tuple[tuple[Array, Array, Array], Array, Array] | None = None
+    rows: tuple[tuple[Array, Array, Array], Array, Array, tuple[Array, ...]] | None = None
     friction: FrictionColumns | None = None
 
 
@@ -258,8 +259,8 @@ class ExcitationObjective:
         friction = None
         if self._rows is not None:
             states = self._states(x)
-            w, dw = self._rows.weights(*states)
-            rows = (states, w, dw)
+            w, dw, torques = self._rows.weights(*states)
+            rows = (states, w, dw, torques)
             y = y * w
             if self._friction:
                 friction = FrictionColumns.at(w, states[1])
@@ -449,11 +450,11 @@ class ExcitationObjective:
         (10, n, N) at the forward pass ``fw``: through Y itself and through the weights w(tau')
         (plus ``w_bar`` (n, N), dF/dw through other terms)."""
         assert self._rows is not None and fw.rows is not None
-        states, w, dw = fw.rows
+        states, w, dw, torques = fw.rows
         bars = _kernels.objective_vjp_state_kernel(fw.state, kernel_array(weight * w))
         through_y = np.einsum("cjt,cjt->jt", weight, fw.y) / w  # sum_c weight * Y
         w_bar = through_y if w_bar is None else through_y + w_bar
-        through_w = self._rows.pull_back(*states, w_bar * dw)
+        through_w = self._rows.pull_back(states[1], states[2], torques, w_bar * dw)
         return tuple(a + b for a, b in zip(bars, through_w, strict=True))
 
     def _friction_bars(self, fw: _Forward) -> tuple[Array, ...]:

@@ -189,7 +189,6 @@ def warm() -> None:
     payloads = np.zeros((3, 10))
     _kernels.arm_torques_kernel(*args, payloads, q, q, q)
     weight = np.zeros((3, model.n_joints, 4))
-    _kernels.arm_torques_vjp_kernel(*args, payloads, q, q, q, weight)
     _, state = _kernels.arm_torques_state_kernel(*args, payloads, q, q, q)
     _kernels.arm_torques_reverse_kernel(*args[5:], payloads, q, q, state, weight)
     _kernels.torque_margins_kernel(np.zeros((3, model.n_joints, 4)), np.arange(2), np.ones(2))

@@ -79,10 +79,12 @@ class RowWeights:
         )
         self._floor_sq = kernel_array(weighting.floor[:, None] ** 2)
 
-    def weights(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, Array]:
-        """w (n, N) at states (n, N) each, and dw/dtau' (n, N)."""
-        tau = _kernels.arm_torques_kernel(*self._args, q, dq, ddq)[0]
-        return _kernels.row_weights(tau, self._floor_sq, self.weighting.relative)  # type: ignore[no-any-return]
+    def weights(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, Array, tuple[Array, ...]]:
+        """w (n, N) at states (n, N) each, dw/dtau' (n, N), and the torques' forward pass
+        there (for :meth:`pull_back`)."""
+        tau, state = _kernels.arm_torques_state_kernel(*self._args, q, dq, ddq)
+        w, dw = _kernels.row_weights(tau[0], self._floor_sq, self.weighting.relative)
+        return w, dw, state
 
     def eigenvalues(
         self,
@@ -106,10 +108,10 @@ class RowWeights:
         )  # fmt: skip
 
     def pull_back(
-        self, q: Array, dq: Array, ddq: Array, tau_bar: Array
+        self, dq: Array, ddq: Array, state: tuple[Array, ...], tau_bar: Array
     ) -> tuple[Array, Array, Array]:
-        """The gradients of sum(tau_bar * tau') (tau_bar (n, N)) with respect to q, dq, ddq."""
-        _, q_bar, dq_bar, ddq_bar = _kernels.arm_torques_vjp_kernel(
-            *self._args, q, dq, ddq, kernel_array(tau_bar[None])
+        """The gradients of sum(tau_bar * tau') (tau_bar (n, N)) with respect to q, dq, ddq,
+        from the forward pass ``state`` of :meth:`weights` at those states."""
+        return _kernels.arm_torques_reverse_kernel(  # type: ignore[no-any-return]
+            *self._args[5:], dq, ddq, state, kernel_array(tau_bar[None])
         )
-        return q_bar, dq_bar, ddq_bar
