@@ -96,6 +96,29 @@ def test_a_joint_at_rest_has_no_friction_to_take_out(ur5e, planned):
     assert np.all(np.isfinite(objective.value_and_grad(x)[1]))
 
 
+def test_the_friction_columns_gram_inverses_are_the_pseudo_inverses():
+    """FrictionColumns.at's 2 x 2 pseudo-inverses in closed form against numpy's pinv: a moving
+    joint (full rank), one at rest (no columns), one whose two columns are parallel (|dq| the
+    same at every sample: rank 1); and the columns and their slopes themselves."""
+    from excite.excitation.friction import SMOOTHING, FrictionColumns
+
+    rng = np.random.default_rng(3)
+    dq = rng.normal(0.0, 0.5, (4, 100))
+    dq[1] = 0.0
+    dq[2] = 0.3 * np.sign(rng.normal(size=100))
+    w = rng.uniform(0.5, 2.0, (4, 100))
+    w[2] = 1.0
+    columns = FrictionColumns.at(w, dq)
+    coulomb = np.tanh(dq / SMOOTHING)
+    np.testing.assert_allclose(columns.a, w[:, :, None] * np.stack([dq, coulomb], 2), rtol=1e-14)
+    np.testing.assert_allclose(columns.slope[..., 1], (1 - coulomb**2) / SMOOTHING, atol=1e-12)
+    gram = np.einsum("itk,itl->ikl", columns.a, columns.a)
+    expected = np.linalg.pinv(gram, rcond=1e-10)
+    np.testing.assert_allclose(columns.c, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+    assert np.all(columns.c[1] == 0.0)
+    assert np.linalg.matrix_rank(columns.c[2]) == 1
+
+
 def test_a_prior_adds_to_the_marginal_information_with_its_gradient(ur5e, planned):
     objective = ExcitationObjective(ur5e, Q0, per_joint=True, criterion="friction")
     y, friction = friction_blocks(objective, planned)

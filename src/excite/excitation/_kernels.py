@@ -303,6 +303,43 @@ def _tip_jacobian(rot, pos, axes, prismatic):  # type: ignore[no-untyped-def]
     return tip_jacobian(world, origin, frame_pos, axis_world, prismatic)
 
 
+@njit(inline="always", **_JIT)
+def _pinv2(g00, g01, g11):  # type: ignore[no-untyped-def]
+    """The pseudo-inverse (c00, c01, c11) of the Gram [[g00, g01], [g01, g11]] of two columns:
+    its inverse, G / trace(G)^2 where the columns are parallel to 1e-12 (rank 1), 0 for none."""
+    det = g00 * g11 - g01 * g01
+    trace = g00 + g11
+    if det > 1e-12 * g00 * g11:  # (A^T A)^-1
+        return g11 / det, -g01 / det, g00 / det
+    if trace > 0.0:  # rank 1: pinv(G) = G / trace(G)^2
+        return g00 / trace**2, g01 / trace**2, g11 / trace**2
+    return 0.0, 0.0, 0.0
+
+
+@njit(**EXACT)
+def friction_columns_kernel(w, dq, smoothing):  # type: ignore[no-untyped-def]
+    """For noise weights w and velocities dq (n, N) each: each joint's friction columns
+    a = (w dq, w tanh(dq / smoothing)) (n, N, 2), their Grams' pseudo-inverses (n, 2, 2)
+    (as in _without_friction) and da/d(dq) / w (n, N, 2)."""
+    n, ns = dq.shape
+    a = np.empty((n, ns, 2))
+    slope = np.empty((n, ns, 2))
+    c = np.empty((n, 2, 2))
+    for i in range(n):
+        g00, g01, g11 = 0.0, 0.0, 0.0
+        for j in range(ns):
+            coulomb = np.tanh(dq[i, j] / smoothing)
+            a0, a1 = w[i, j] * dq[i, j], w[i, j] * coulomb
+            a[i, j, 0], a[i, j, 1] = a0, a1
+            slope[i, j, 0], slope[i, j, 1] = 1.0, (1.0 - coulomb * coulomb) / smoothing
+            g00 += a0 * a0
+            g01 += a0 * a1
+            g11 += a1 * a1
+        c00, c01, c11 = _pinv2(g00, g01, g11)
+        c[i, 0, 0], c[i, 0, 1], c[i, 1, 0], c[i, 1, 1] = c00, c01, c01, c11
+    return a, c, slope
+
+
 @njit(**_JIT)
 def _without_friction(y, w, dq, smoothing):  # type: ignore[no-untyped-def]
     """P_i y (10, n, N) for each joint i's rows: y less its least-squares fit by the friction
@@ -322,14 +359,7 @@ def _without_friction(y, w, dq, smoothing):  # type: ignore[no-untyped-def]
             g00 += a0[j] * a0[j]
             g01 += a0[j] * a1[j]
             g11 += a1[j] * a1[j]
-        det = g00 * g11 - g01 * g01
-        trace = g00 + g11
-        if det > 1e-12 * g00 * g11:  # (A^T A)^-1
-            c00, c01, c11 = g11 / det, -g01 / det, g00 / det
-        elif trace > 0.0:  # rank 1: pinv(G) = G / trace(G)^2
-            c00, c01, c11 = g00 / trace**2, g01 / trace**2, g11 / trace**2
-        else:
-            c00, c01, c11 = 0.0, 0.0, 0.0
+        c00, c01, c11 = _pinv2(g00, g01, g11)
         for r in range(10):
             b0, b1 = 0.0, 0.0
             for j in range(ns):

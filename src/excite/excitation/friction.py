@@ -24,6 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._jit import kernel_array
+from excite.excitation._kernels import friction_columns_kernel
+
 Array = NDArray[np.float64]
 # rad/s: the Coulomb column's smoothing in the criterion. The estimator's is sharper (0.01,
 # excite.estimation.from_logs.FRICTION_SMOOTHING); a sharper one here only makes the criterion
@@ -42,12 +45,9 @@ class FrictionColumns:
 
     @classmethod
     def at(cls, w: Array, dq: Array) -> FrictionColumns:
-        """The columns at noise weights w and velocities dq (n, N) each."""
-        coulomb = np.tanh(dq / SMOOTHING)
-        a = w[:, :, None] * np.stack([dq, coulomb], axis=2)
-        slope = np.stack([np.ones_like(dq), (1.0 - coulomb**2) / SMOOTHING], axis=2)
-        c = np.linalg.pinv(np.einsum("itk,itl->ikl", a, a))  # a joint at rest: no columns
-        return cls(a, c, slope)
+        """The columns at noise weights w and velocities dq (n, N) each, in one compiled
+        loop (a joint at rest has no columns: C 0 there)."""
+        return cls(*friction_columns_kernel(kernel_array(w), kernel_array(dq), SMOOTHING))
 
     def projected(self, y: Array) -> Array:
         """Z (n, N, 10): each joint's rows of the weighted, column-scaled Y_L as y (10, n, N)
