@@ -47,6 +47,7 @@ class TorqueLimit(PathConstraint):
             kernel_array(motion_subspaces(model)),
             kernel_array(model.link_phi, dtype=float),
         )
+        self._reverse_args = self._args[5:]  # what the reverse pass needs besides the forward's
         self.limited = kernel_array(np.flatnonzero(np.isfinite(model.tau_max)), np.int64)
         self._inverse = kernel_array(1.0 / np.asarray(model.tau_max)[self.limited])
         self._abs_limit = np.where(np.isfinite(model.tau_max), model.tau_max, np.inf)  # (n,)
@@ -78,7 +79,7 @@ class TorqueLimit(PathConstraint):
                 kernel_array(w), self.limited, self._inverse, count, n
             )
             q_bar, dq_bar, ddq_bar = _kernels.arm_torques_reverse_kernel(
-                *self._args[5:], self.payloads, *flat[1:], state, weight
+                *self._reverse_args, self.payloads, *flat[1:], state, weight
             )
             return q_bar.T, dq_bar.T, ddq_bar.T
 

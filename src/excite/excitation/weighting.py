@@ -77,6 +77,7 @@ class RowWeights:
             kernel_array(model.link_phi, dtype=float),
             kernel_array(weighting.payload[None, :]),
         )
+        self._reverse_args = self._args[5:]  # what the reverse pass needs besides the forward's
         self._floor_sq = kernel_array(weighting.floor[:, None] ** 2)
 
     def weights(self, q: Array, dq: Array, ddq: Array) -> tuple[Array, Array, tuple[Array, ...]]:
@@ -113,5 +114,5 @@ class RowWeights:
         """The gradients of sum(tau_bar * tau') (tau_bar (n, N)) with respect to q, dq, ddq,
         from the forward pass ``state`` of :meth:`weights` at those states."""
         return _kernels.arm_torques_reverse_kernel(  # type: ignore[no-any-return]
-            *self._args[5:], dq, ddq, state, kernel_array(tau_bar[None])
+            *self._reverse_args, dq, ddq, state, kernel_array(tau_bar[None])
         )
