@@ -94,14 +94,21 @@ def cli_command(out: Path, n: int = N_CLI, seed: int = 3, workers: int = 1) -> l
 
 
 def start_cli_and_wait_for_rows(out: Path, rows: int, workers: int = 1) -> subprocess.Popen[str]:
-    """Start the CLI in its own process group; return once ``rows`` instances are stored."""
-    proc = subprocess.Popen(
-        cli_command(out, workers=workers),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
+    """Start the CLI in its own process group; return once ``rows`` instances are stored.
+    It starts with SIGINT at its default, as from a terminal, also where this process ignores
+    it (a shell's background job): a child would inherit that, and Python then never raises
+    KeyboardInterrupt."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(
+            cli_command(out, workers=workers),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
     deadline = time.monotonic() + 90
     while len(read_rows(out)) < rows:
         if proc.poll() is not None:
