@@ -71,9 +71,10 @@ class TimeGrid:
         return np.concatenate([x[: n * k].reshape(n, k), x[n * k :].reshape(n, k)], axis=1).T
 
     def states(self, x: Array, q0: Array) -> tuple[Array, Array, Array]:
-        """q (rad), dq (rad/s), ddq (rad/s^2) on the grid, each (T, n)."""
-        c = self.coefficients(x)
-        return q0 + self.basis[0] @ c, self.basis[1] @ c, self.basis[2] @ c
+        """q (rad), dq (rad/s), ddq (rad/s^2) on the grid, each (T, n): views of
+        :meth:`joint_states`' arrays (do not write to them)."""
+        q, dq, ddq = self.joint_states(x, q0)
+        return q.T, dq.T, ddq.T
 
     def positions(self, xs: Array, q0: Array, stride: int = 1) -> Array:
         """q (rad) at every ``stride``-th grid point for a batch of solver variables xs
@@ -259,7 +260,7 @@ class PathSet:
         """KS of each constraint on the solver grid, (G,): >= 0 means satisfied there."""
         if not self.constraints:
             return np.empty(0)
-        states = tuple(s.T for s in self.solver_grid.joint_states(x, q0))  # (T, n) views
+        states = self.solver_grid.states(x, q0)
         return np.array([soft_min(c.values(*states), c.rho)[0] for c in self.constraints])
 
     def soft_values_and_pullback(self, x: Array, q0: Array) -> tuple[Array, Callable[[], Array]]:
@@ -269,7 +270,7 @@ class PathSet:
         if not self.constraints:
             return np.empty(0), lambda: np.empty((0, x.size))
         grid = self.solver_grid
-        states = tuple(s.T for s in grid.joint_states(x, q0))  # (T, n) views
+        states = grid.states(x, q0)
         values, weighted = [], []
         for constraint in self.constraints:
             g, vjp = constraint.values_and_vjp(*states)
