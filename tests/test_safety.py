@@ -366,6 +366,27 @@ def test_the_budgeted_correction_keeps_the_torque_limits(ur5e):
         assert refined.f <= plain.f + 1e-9 * abs(plain.f)  # f < 0 under criterion 'friction'
 
 
+def ratio_at_rest(model, q0: np.ndarray, mass: float) -> float:
+    """The worst joint's |tau| / tau_max at rest in q0 with a payload of ``mass`` (kg)."""
+    from excite.excitation.torque import TorqueLimit
+
+    return TorqueLimit(model, mass, Limits().payload_radius).worst_at_rest(q0)[0]
+
+
+def assert_designs_near_the_torque_limit(model, q0: np.ndarray, mass: float) -> None:
+    """With ``mass`` loading a joint to 97 % at rest in q0: the torque row's soft minimum at
+    rest is below 0, and yet the design is 'ok', passes the dense check and stays within the
+    limit."""
+    from excite.excitation import build_problem
+
+    limits = Limits(max_payload=mass, collisions=False)
+    problem = build_problem(model, q0, limits=limits)
+    assert problem.path.soft_values(np.zeros(problem.n_variables), q0)[0] < 0.0
+    result = design(model, q0, limits=limits, starts=2, rng=0)
+    assert result.status == "ok" and np.isfinite(result.f) and result.check.ok
+    assert 0.97 < result.check.torque_ratio <= 1.0
+
+
 def test_a_start_near_the_torque_limit_at_rest_gets_a_design(ur5e):
     """The arm stretched out holding a payload at 97 % of a joint's torque limit: at rest the
     torque row's soft minimum was below 0, so no motion at all was feasible and the design
@@ -373,21 +394,9 @@ def test_a_start_near_the_torque_limit_at_rest_gets_a_design(ur5e):
     check within the limit."""
     from scipy.optimize import brentq
 
-    from excite.excitation import build_problem
-
     q0 = np.array([0.0, -0.3, 0.3, -1.57, -1.57, 0.0])
-
-    def at_rest(mass: float) -> float:
-        problem = build_problem(ur5e, q0, limits=Limits(max_payload=mass, collisions=False))
-        return problem.path.constraints[0].worst_at_rest(q0)[0]
-
-    mass = brentq(lambda m: at_rest(m) - 0.97, 5.0, 10.0)
-    limits = Limits(max_payload=mass, collisions=False)
-    problem = build_problem(ur5e, q0, limits=limits)
-    assert problem.path.soft_values(np.zeros(problem.n_variables), q0)[0] < 0.0
-    result = design(ur5e, q0, limits=limits, starts=2, rng=0)
-    assert result.status == "ok" and np.isfinite(result.f) and result.check.ok
-    assert 0.97 < result.check.torque_ratio <= 1.0
+    mass = brentq(lambda m: ratio_at_rest(ur5e, q0, m) - 0.97, 5.0, 10.0)
+    assert_designs_near_the_torque_limit(ur5e, q0, mass)
 
 
 @pytest.mark.parametrize("arm", ["ur5e", "ur10"])
@@ -396,25 +405,13 @@ def test_any_arm_at_97_percent_of_a_torque_limit_at_rest_gets_a_design(arm, ur5e
     and the payload mass that loads its worst joint to 97 % at rest."""
     from scipy.optimize import brentq
 
-    from excite.excitation import build_problem
-    from excite.excitation.torque import TorqueLimit
-
     model = {"ur5e": ur5e, "ur10": ur10}[arm]
     q0 = restable_q0(model, 1, seed=4, limits=Limits(collisions=False))[0]
-
-    def at_rest(mass: float) -> float:
-        return TorqueLimit(model, mass, Limits().payload_radius).worst_at_rest(q0)[0]
-
     low, high = 0.0, 1.0
-    while at_rest(high) < 0.97:  # torques are affine in the mass: the ratio grows past 0.97
+    while ratio_at_rest(model, q0, high) < 0.97:  # torques are affine in the mass: it grows
         low, high = high, 2.0 * high
-    mass = brentq(lambda m: at_rest(m) - 0.97, low, high)
-    limits = Limits(max_payload=mass, collisions=False)
-    problem = build_problem(model, q0, limits=limits)
-    assert problem.path.soft_values(np.zeros(problem.n_variables), q0)[0] < 0.0
-    result = design(model, q0, limits=limits, starts=2, rng=0)
-    assert result.status == "ok" and np.isfinite(result.f) and result.check.ok
-    assert 0.97 < result.check.torque_ratio <= 1.0
+    mass = brentq(lambda m: ratio_at_rest(model, q0, m) - 0.97, low, high)
+    assert_designs_near_the_torque_limit(model, q0, mass)
 
 
 def test_a_start_where_the_arm_cannot_rest_is_refused(ur5e):
