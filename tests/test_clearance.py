@@ -240,15 +240,22 @@ def test_the_solver_row_has_the_exact_gradient(ur5e):
         np.testing.assert_allclose(jacobian[row], fd, atol=1e-7)
 
 
+@pytest.mark.parametrize("arm", ["ur5e", "puma560"])
 @pytest.mark.parametrize("rho", [5.0, 50.0, 500.0])
-def test_the_vjp_of_the_pairs_that_matter_is_the_full_one(ur5e, rho):
+def test_the_vjp_of_the_pairs_that_matter_is_the_full_one(arm, rho, ur5e, puma560):
     """The clearance VJP computes distance gradients only for the (grid point, pair) entries
     whose weights matter: against every pair's gradient at every point, for soft-min weights
-    that count many pairs and points (rho 5) down to a few (the solver's 500)."""
+    that count many pairs and points (rho 5) down to a few (the solver's 500), on a posture
+    near the crate (UR5e) and a random resting one (Puma 560)."""
     from excite.excitation.path import soft_min
 
-    q0 = np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
-    problem = build_problem(ur5e, q0, limits=TABLE)
+    model = {"ur5e": ur5e, "puma560": puma560}[arm]
+    q0 = (
+        np.array([0.1, -1.0, 1.2, 0.0, 0.2, 0.0])
+        if arm == "ur5e"
+        else restable_q0(model, 1, seed=5, limits=TABLE)[0]
+    )
+    problem = build_problem(model, q0, limits=TABLE)
     limit = next(c for c in problem.path.constraints if isinstance(c, ClearanceLimit))
     grid = problem.path.solver_grid
     rng = np.random.default_rng(7)
