@@ -67,11 +67,14 @@ class Run:
         self.command = shlex.join(["python", f"bench/{Path(sys.argv[0]).name}", *sys.argv[1:]])
         self.git = git_state()
         self._refuse(self.git[1], "has changes")
-        # Imported here: bench_regressor's timing script imports this module into the trees of
-        # older commits too, which predate the warning.
-        from excite.exceptions import SmallMotionWarning
+        # Imported here, and looked up: bench_regressor's timing script imports this module
+        # into the trees of older commits too, which predate the warnings.
+        import excite.exceptions as errors
 
-        warnings.simplefilter("ignore", SmallMotionWarning)  # scaled plans are counted instead
+        for name in ("SmallMotionWarning", "PoorExcitationWarning"):  # measured instead
+            category = getattr(errors, name, None)
+            if category is not None:
+                warnings.simplefilter("ignore", category)
         print(f"{self.command}: commit {self.git[0]}, load {self.load}", flush=True)
 
     def _refuse(self, dirty: bool, what: str) -> None:

@@ -125,6 +125,16 @@ def test_design_json_is_strict_json_for_unbounded_velocity(capsys):
     assert data["bounds"]["dq_max"] == [None] * 6
 
 
+def test_design_warns_of_a_poorly_excited_trajectory(capsys):
+    """From just above the floor the shared-amplitude design hardly excites the payload: the
+    warning is a line of the command's, with the cure."""
+    assert main(["design", "--q0", "-2.32,0.09,-1.18,-0.99,1.99,-0.64", "--starts", "2"]) == 0
+    out, err = capsys.readouterr()
+    (line,) = [x for x in err.splitlines() if "cond(Y_L)" in x]
+    assert line.startswith("excite design: warning: cond(Y_L) = 253") and "--per-joint" in line
+    assert "Traceback" not in err and "status = ok" in out
+
+
 def test_design_table_output(capsys):
     assert main(["design", "--q0", Q0, "--starts", "1"]) == 0
     out, _ = capsys.readouterr()

@@ -21,6 +21,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -925,6 +926,17 @@ def test_solve_task_records_an_error_instead_of_raising(model, tmp_path):
         assert store.count() == 1 and store.arrays()["idx"].size == 0
         arrays = store.arrays(status=None)
     assert np.isnan(arrays["f"][0]) and arrays["status"][0] == row["status"]
+
+
+def test_a_worker_stores_a_poorly_excited_design_without_warning(model):
+    """A worker's warnings would break the progress bar: the design near the floor (cond(Y_L)
+    253, see test_design) is stored, its cond with it, and nothing is printed."""
+    settings = DatasetSettings(model, spec=TrajectorySpec(), limits=Limits(), solver=SOLVER, seed=0)
+    q0 = np.array([-2.32, 0.09, -1.18, -0.99, 1.99, -0.64])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        row = solve_task(Task(index=0, q0=q0, model=model, settings=settings))
+    assert row["status"] == "ok" and row["cond"] > 100
 
 
 @pytest.mark.slow

@@ -463,3 +463,58 @@ def test_a_duration_of_part_periods_warns_that_the_trajectory_stops_in_motion():
     assert TrajectorySpec().whole_periods and TrajectorySpec(duration=8.0).whole_periods
     with pytest.warns(UserWarning, match="spans 0.6366 periods of omega_f: the trajectory"):
         design(ur5e(), np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0]), spec=spec, starts=1, rng=0)
+
+
+# -- a design that hardly excites the payload says so -------------------------------------------
+
+# Starts where a shared-amplitude design is poorly conditioned (2 starts, rng 0): the UR5e just
+# above the floor (cond 253, the clearance active; per joint 5.1) and the Puma 560 with joint 4
+# near its lower limit (cond 1.1e3, the range active; per joint 5.2).
+NEAR_THE_FLOOR = np.array([-2.32, 0.09, -1.18, -0.99, 1.99, -0.64])
+NEAR_A_LIMIT = np.array([1.83, 0.76, -0.92, -1.79, 0.88, 0.23])
+
+
+def plain_condition(result: DesignResult) -> float:
+    """cond of Y_L from the pure-numpy regressor at the design's samples (eq. 7)."""
+    q, dq, ddq = result.trajectory.samples()
+    y = excite.payload_regressor(result.problem.objective.model, q, dq, ddq, reference=True)
+    return float(np.linalg.cond(y))
+
+
+@pytest.mark.parametrize(
+    ("robot", "q0", "limited"),
+    [("ur5e", NEAR_THE_FLOOR, "clearance"), ("puma560", NEAR_A_LIMIT, "range (14)")],
+)
+def test_a_poorly_excited_design_warns_and_names_what_limits_it(robot, q0, limited):
+    model = load_robot(robot)
+    with pytest.warns(excite.PoorExcitationWarning) as caught:
+        shared = design(model, q0, starts=2, rng=0)
+    message = str(caught[0].message)
+    assert shared.regressor_cond > 100 and f"cond(Y_L) = {shared.regressor_cond:.3g}" in message
+    assert shared.regressor_cond == pytest.approx(plain_condition(shared), rel=1e-8)
+    assert limited in shared.active and f"limited by {limited}" in message
+    assert "per-joint amplitudes" in message and shared.status == "ok"
+    with warnings.catch_warnings():  # per joint, the joints with room move: well excited
+        warnings.simplefilter("error", excite.PoorExcitationWarning)
+        per_joint = design(model, q0, starts=2, rng=0, per_joint=True)
+    assert per_joint.regressor_cond < 20 < shared.regressor_cond / 5
+    assert per_joint.to_dict()["regressor_cond"] == per_joint.regressor_cond
+
+
+def test_a_well_excited_design_does_not_warn():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", excite.PoorExcitationWarning)
+        result = design(ur5e(), [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0], starts=2, rng=0)
+    assert result.regressor_cond < 20
+    assert result.regressor_cond == pytest.approx(result.cond, rel=1e-10)  # 'paper': the same
+
+
+def test_a_design_for_a_next_run_does_not_warn_about_its_own_regressor():
+    """With a prior the next run excites what the runs made left uncertain: its Y_L alone
+    need not be well conditioned."""
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(10, 10))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", excite.PoorExcitationWarning)
+        result = design(ur5e(), NEAR_THE_FLOOR, starts=2, rng=0, prior=0.3 * a @ a.T)
+    assert result.regressor_cond > 100

@@ -40,6 +40,7 @@ from excite._json import dumps
 from excite.cli import main
 from excite.dataset import PAPER_REGION, DatasetStore, generate
 from excite.dataset.settings import joint_limit_region
+from excite.dynamics import payload_regressor
 from excite.exceptions import (
     InfeasibleLimitsError,
     InvalidValueError,
@@ -1140,6 +1141,32 @@ def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
     code, text, _ = run_cli(capsys, "plan --q0 0.1,-0.4,0.3,0,0.2,0 --json")
     info = json.loads(text)
     assert code == 0 and info["scaled"] == 1.0 and info["joint_scales"] is None
+
+
+NEAR_THE_FLOOR = "-2.32,0.09,-1.18,-0.99,1.99,-0.64"  # see test_design
+PAPER_LIBRARY = Path(__file__).parent / "data" / "ur5e-knn-paper-2000.excite"
+
+
+def test_a_plan_that_hardly_excites_the_payload_says_so(capsys):
+    """Shared amplitudes near the floor (the paper's library, scaled far down to keep the
+    clearance) hardly excite some parameters: plan --json gives cond(Y_L), the command warns
+    with the cure; the shipped model's per-joint plan from the same start is well excited."""
+    q0 = np.array([float(v) for v in NEAR_THE_FLOOR.split(",")])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SmallMotionWarning)
+        shared = Planner.load(PAPER_LIBRARY).plan(q0)
+        per_joint = Planner.load().plan(q0)
+    q, dq, ddq = shared.samples()
+    y = payload_regressor(shared._objective.model, q, dq, ddq, reference=True)
+    assert shared.regressor_cond == pytest.approx(np.linalg.cond(y), rel=1e-8)
+    assert shared.regressor_cond > 1000 and "per-joint designs" in shared.excitation_note
+    assert per_joint.regressor_cond < 20 and per_joint.excitation_note is None
+    code, text, err = run_cli(capsys, f"plan --model {PAPER_LIBRARY} --q0 {NEAR_THE_FLOOR} --json")
+    assert code == 0 and json.loads(text)["regressor_cond"] == pytest.approx(shared.regressor_cond)
+    (line,) = [x for x in err.splitlines() if "cond(Y_L)" in x]
+    assert line.startswith("excite plan: warning: cond(Y_L) = ")
+    code, text, err = run_cli(capsys, f"plan --q0 {NEAR_THE_FLOOR}")
+    assert code == 0 and "cond(Y_L)" not in err and "cond(Y_L) = " in text
 
 
 def test_cli_plan_default_model_and_budget(capsys):

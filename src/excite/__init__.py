@@ -11,6 +11,7 @@ from typing import Any
 
 _EXPORTS = {
     "ExciteError": "excite.exceptions",
+    "PoorExcitationWarning": "excite.exceptions",
     "SmallMotionWarning": "excite.exceptions",
     "RobotModel": "excite.robot",
     "load_robot": "excite.robot",

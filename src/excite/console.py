@@ -86,6 +86,7 @@ def print_design(console: Any, model: RobotModel, result: DesignResult) -> None:
     console.print(
         f"f = {result.f:.6g}   cond = {result.cond:.6g}   sigma_min = {result.sigma_min:.6g}"
         f"   status = {result.status}"
+        + ("" if criterion == "paper" else f"   cond(Y_L) = {result.regressor_cond:.6g}")
     )
     console.print(
         f"{result.n_starts} starts, {result.n_local_optima} distinct local optima, "
@@ -197,7 +198,8 @@ def print_plan(
     ``Limits.safety`` of the planner's limits)."""
     console.print(
         f"[bold]{robot}[/bold] q0 = {fmt(traj.q0, 4)}: "
-        f"{traj.f_label} in {traj.elapsed_s * 1e3:.3f} ms ({traj.method})"
+        f"{traj.f_label}, cond(Y_L) = {traj.regressor_cond:.4g}, in "
+        f"{traj.elapsed_s * 1e3:.3f} ms ({traj.method})"
     )
     if not traj.in_training_region:
         console.print(

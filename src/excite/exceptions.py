@@ -102,6 +102,11 @@ class CollisionError(InvalidValueError):
         self.bodies, self.distance, self.clearance = bodies, distance, clearance
 
 
+class PoorExcitationWarning(UserWarning):
+    """A design's Y_L is poorly conditioned (``excite.excitation.POOR_CONDITION``): the
+    trajectory is safe, but some payload parameters will be poorly identified from it."""
+
+
 class SmallMotionWarning(UserWarning):
     """A plan was scaled far down to pass its safety check: safe, but it may excite the payload
     little (``PlannedTrajectory.joint_scales`` says by how much, per joint)."""

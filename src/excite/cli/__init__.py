@@ -349,6 +349,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     prior = _prior(args, planner.robot, planner.spec.n_samples, criterion)
     budget = AFTER_BUDGET_MS if prior is not None and args.budget_ms is None else args.budget_ms
     traj = planner.plan(q0, budget_ms=budget, refine_outside=args.refine_outside, prior=prior)
+    if traj.excitation_note is not None:
+        from excite.exceptions import PoorExcitationWarning
+
+        warnings.warn(traj.excitation_note, PoorExcitationWarning, stacklevel=1)
     robot = planner.robot
     if args.out:
         write_trajectory(

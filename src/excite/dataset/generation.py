@@ -14,6 +14,7 @@ import signal
 import socket
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -29,7 +30,7 @@ from excite._validation import as_seed
 from excite.dataset.sampling import Sampler, instance_rng, sample_q0
 from excite.dataset.settings import DatasetSettings, check_region_in_limits
 from excite.dataset.store import DatasetStore
-from excite.exceptions import ExciteError, InvalidValueError
+from excite.exceptions import ExciteError, InvalidValueError, PoorExcitationWarning
 from excite.excitation.problem import build_problem, collision_checks
 from excite.excitation.solver import SolverSettings, design, require_identifiable
 from excite.robot.model import RobotModel
@@ -67,7 +68,9 @@ def solve_task(task: Task) -> dict[str, Any]:
             if task.initial is None
             else {"initial": _moved_to(task.model, task.q0, s, task.initial), "presolve": False}
         )
-        result = design(task.model, task.q0, s.spec, s.limits, s.solver, **starts)
+        with warnings.catch_warnings():  # a worker's warning would break the progress bar
+            warnings.simplefilter("ignore", PoorExcitationWarning)  # (cond is stored)
+            result = design(task.model, task.q0, s.spec, s.limits, s.solver, **starts)
     except Exception as err:  # recorded in the store, not raised: one bad q0 must not stop a run
         if _interrupted(err):  # Ctrl-C inside a numba kernel arrives wrapped in a SystemError
             raise KeyboardInterrupt from err

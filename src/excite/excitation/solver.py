@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from excite._threads import on_one_blas_thread, one_blas_thread
 from excite._validation import as_rng
 from excite.dynamics.regressor import payload_rank
-from excite.exceptions import BudgetExhausted, InvalidValueError
+from excite.exceptions import BudgetExhausted, InvalidValueError, PoorExcitationWarning
 from excite.excitation.objective import CRITERIA, WEIGHTED, Criterion
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, build_problem
 from excite.excitation.sqp import slsqp
@@ -33,6 +33,10 @@ from excite.trajectory.constraints import Limits, PeakMotion, peak_motion
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
 
 Array = NDArray[np.float64]
+# cond(Y_L) above which a design is said to excite the payload poorly. Designs with room to move
+# reach 4-50 on the built-in robots (8 starts); shared amplitudes from a start near the floor or
+# a joint limit, where every joint's motion is as small as the tightest one's, reach 250-10^6.
+POOR_CONDITION = 100.0
 
 
 @dataclass(frozen=True)
@@ -99,7 +103,9 @@ class DesignResult:
     tau_max with the worst-case payload on the dense grid (None: torques not checked, and
     ``torque_note`` says why). min_clearance: the least distance (m) between any two bodies kept
     apart on the dense grid (None: collisions not checked). scaled: the factor the best design
-    was scaled down by to pass the check (1: it passed as solved).
+    was scaled down by to pass the check (1: it passed as solved). regressor_cond: cond(Y_L) of
+    the plain regressor (eq. 8's, whatever the criterion; above :data:`POOR_CONDITION` the
+    design comes with a :class:`~excite.exceptions.PoorExcitationWarning`).
     """
 
     amplitudes: Amplitudes
@@ -119,6 +125,7 @@ class DesignResult:
     check: SafetyCheck | None = field(default=None, repr=False)
     torque_note: str | None = None
     scaled: float = 1.0
+    regressor_cond: float = np.nan
 
     @property
     def min_clearance(self) -> float | None:
@@ -152,6 +159,7 @@ class DesignResult:
             "torque_ratio": self.torque_ratio,
             "min_clearance": self.min_clearance,
             "scaled": self.scaled,
+            "regressor_cond": self.regressor_cond,
             "safety": self.problem.feasible.limits.safety(self.problem.objective.model),
             "peak": {k: getattr(peak, k).tolist() for k in ("q_offset", "dq", "ddq")},
             "bounds": {k: getattr(bounds, k).tolist() for k in ("q_range", "dq_max", "ddq_max")},
@@ -245,6 +253,12 @@ def design(
     report = problem.objective.report(amplitudes.vector)
     status = "failed" if report.status != "ok" else ("not_converged" if hit_cap else "ok")
     assert problem.violation(amplitudes) <= 1e-8 and check.ok
+    sv = np.linalg.svd(problem.objective.regressor(amplitudes.vector), compute_uv=False)
+    regressor_cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    if status != "failed" and prior is None:  # (a next run's Y_L alone need not be)
+        note = poor_excitation_note(problem, amplitudes.vector, regressor_cond)
+        if note is not None:
+            warnings.warn(note, PoorExcitationWarning, stacklevel=3)  # past the BLAS wrapper
     return DesignResult(
         amplitudes=amplitudes,
         f=report.f,
@@ -263,7 +277,35 @@ def design(
         check=check,
         torque_note=limits.torque_note(model),
         scaled=scaled,
+        regressor_cond=regressor_cond,
     )
+
+
+PER_JOINT_CURE = (
+    "per-joint amplitudes (per_joint=True, --per-joint) let the others move (about 10x the solve "
+    "time, with the default 8 starts)"
+)
+
+
+def poor_excitation_note(
+    problem: ExcitationProblem, x: Array, cond: float, cure: str = PER_JOINT_CURE
+) -> str | None:
+    """What to tell the user of a design x (n_variables,) of ``problem`` whose Y_L has the
+    condition number ``cond`` (None below :data:`POOR_CONDITION`): how poor it is, what limits
+    its motion, and what to try (for shared amplitudes, ``cure``: how to get per-joint ones)."""
+    if cond <= POOR_CONDITION:
+        return None
+    text = (
+        f"cond(Y_L) = {cond:.3g}: the trajectory excites some payload parameters far less than "
+        f"others (well-excited designs stay below about 50), so they will be poorly identified"
+    )
+    active = problem.active(x)
+    if active:
+        text += f"; its motion is limited by {', '.join(active)}"
+    if problem.feasible.per_joint:
+        return text + "; start further from the joint limits, the floor and obstacles"
+    shared = "with shared amplitudes every joint moves as little as the most constrained one"
+    return f"{text}; {shared}: {cure}"
 
 
 GRADIENT_STEP = 0.05  # refine's first projected-gradient step, as a fraction of |x|

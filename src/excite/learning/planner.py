@@ -45,7 +45,7 @@ from excite.exceptions import (
 )
 from excite.excitation.objective import ExcitationObjective
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, path_constraints
-from excite.excitation.solver import refine, warm_refine
+from excite.excitation.solver import poor_excitation_note, refine, warm_refine
 from excite.learning.training import TrainedModel
 from excite.robot.model import RobotModel, robot_mismatch
 from excite.trajectory.constraints import Bounds, Limits
@@ -112,6 +112,30 @@ class PlannedTrajectory(FourierTrajectory):
             return None if self.check is None else self.check.clearance
         return self._problem.check(self.amplitudes.vector, exact=True).clearance
 
+    @cached_property
+    def regressor_cond(self) -> float:
+        """cond(Y_L) of the plain regressor at the samples (eq. 8's, whatever the criterion),
+        computed when first read (plan() does not: latency)."""
+        if self._objective is None:
+            raise ValueError("no objective attached")
+        sv = np.linalg.svd(self._objective.regressor(self.amplitudes.vector), compute_uv=False)
+        return float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+
+    @cached_property
+    def excitation_note(self) -> str | None:
+        """What to tell the user of a plan that hardly excites some payload parameters
+        (:attr:`regressor_cond` above ``POOR_CONDITION``, as ``design`` warns), else None; None
+        for a plan with a prior (a next run's Y_L alone need not be well conditioned)."""
+        if self._problem is None or self._problem.objective.prior is not None:
+            return None
+        cure = (
+            "per-joint amplitudes let the others move: plan with a model of per-joint designs "
+            "(excite dataset --per-joint), as the shipped one is"
+        )
+        return poor_excitation_note(
+            self._problem, self.amplitudes.vector, self.regressor_cond, cure
+        )
+
     @property
     def criterion(self) -> str:
         """The criterion f is of ('paper': eq. 8; see :class:`ExcitationObjective`)."""
@@ -142,6 +166,7 @@ class PlannedTrajectory(FourierTrajectory):
             "torque_ratio": self.torque_ratio,
             "min_clearance": self.min_clearance,
             "scaled": self.scaled,
+            "regressor_cond": self.regressor_cond,
             "joint_scales": None if self.joint_scales is None else self.joint_scales.tolist(),
             "A": self.amplitudes.A.tolist(),
             "B": self.amplitudes.B.tolist(),
