@@ -41,6 +41,7 @@ from excite.dataset import (
     sample_q0,
 )
 from excite.dataset.generation import Task, solve_task, usable_start
+from excite.dynamics import payload_regressor
 from excite.exceptions import ExciteError, InvalidValueError, StoreError
 from excite.excitation import SolverSettings, build_problem
 from excite.robot import load_robot
@@ -329,7 +330,7 @@ def test_meta_records_the_settings(model, reference):
     with DatasetStore.open(reference[0]) as store:
         meta = store.meta
         assert store.count() == N_REF and store.status_counts() == {"ok": N_REF}
-    assert meta["format"] == "excite-dataset" and meta["format_version"] == 4
+    assert meta["format"] == "excite-dataset" and meta["format_version"] == 5
     settings = store.settings
     assert settings == DatasetSettings.from_meta(meta)
     assert settings.solver == SOLVER and settings.spec == TrajectorySpec() and settings.seed == 0
@@ -908,6 +909,22 @@ def test_info_prints_counts_settings_and_f_statistics(reference, capsys):
     f = arrays["f"]
     assert f"f: min {f.min():.4g}, median {np.median(f):.4g}," in out
     assert f"max {f.max():.4g};" in out
+    cond = arrays["regressor_cond"]
+    poor = int(np.sum(cond > 100))
+    assert f"cond(Y_L): median {np.median(cond):.4g}, {poor} of {N_REF} above 100" in out
+
+
+def test_each_row_stores_the_cond_of_its_plain_regressor(model, reference):
+    """regressor_cond: cond(Y_L) of the design's samples by the pure-numpy regressor."""
+    path, arrays = reference
+    with DatasetStore.open(path) as store:
+        spec, per_joint = store.settings.spec, store.settings.solver.per_joint
+    rows = zip(arrays["q0"], arrays["amplitudes"], arrays["regressor_cond"], strict=True)
+    for q0, x, cond in rows:
+        amplitudes = Amplitudes.from_vector(x, spec.n_harmonics, 6 if per_joint else None)
+        q, dq, ddq = FourierTrajectory(spec, q0, amplitudes).samples()
+        y = payload_regressor(model, q, dq, ddq, reference=True)
+        assert cond == pytest.approx(np.linalg.cond(y), rel=1e-8)
 
 
 # ------------------------------------------------------------------------------ failures
@@ -978,11 +995,11 @@ def test_invalid_arguments(model, tmp_path, kwargs, match):
 
 
 def _as_version_2(path: Path) -> None:
-    """Make a store look like one written before format 3: no torque_ratio or min_clearance
-    column, the limits recorded the old way, no safety entry."""
+    """Make a store look like one written before format 3: no torque_ratio, min_clearance or
+    regressor_cond column, the limits recorded the old way, no safety entry."""
     db = sqlite3.connect(path)
-    db.execute("ALTER TABLE instances DROP COLUMN torque_ratio")
-    db.execute("ALTER TABLE instances DROP COLUMN min_clearance")
+    for column in ("torque_ratio", "min_clearance", "regressor_cond"):
+        db.execute(f"ALTER TABLE instances DROP COLUMN {column}")
     old_limits = LIMITS_BEFORE_TORQUE_CONSTRAINTS
     with db:
         db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(2),))
@@ -993,13 +1010,14 @@ def _as_version_2(path: Path) -> None:
 
 @pytest.mark.slow
 def test_a_version_3_store_is_read_and_resumed_in_its_own_layout(model, tmp_path):
-    """Format 3: torque ratios but no min_clearance column, limits without collisions (made
+    """Format 3: torque ratios but no min_clearance (or regressor_cond) column, limits without collisions (made
     before collisions were avoided): read as such, resumed with those settings only."""
     path = tmp_path / "v3.sqlite"
     limits = Limits(collisions=False)
     generate(model, 2, path, rng=0, limits=limits, solver=SOLVER, workers=1).close()
     db = sqlite3.connect(path)
     db.execute("ALTER TABLE instances DROP COLUMN min_clearance")
+    db.execute("ALTER TABLE instances DROP COLUMN regressor_cond")
     record = {k: v for k, v in limits.to_dict().items() if k not in ("collisions", "environment")}
     record.pop("payload_size")
     with db:
@@ -1015,6 +1033,23 @@ def test_a_version_3_store_is_read_and_resumed_in_its_own_layout(model, tmp_path
         assert store.count() == 3 and store.meta["format_version"] == 3
     with pytest.raises(StoreError, match="other settings"):  # the defaults avoid collisions
         generate(model, 3, path, rng=0, solver=SOLVER, workers=1)
+
+
+def test_a_version_4_store_is_read_and_resumed_in_its_own_layout(model, ref_copy):
+    """Format 4: no regressor_cond column: read as NaN (and dataset info leaves its line out),
+    resumed in its own layout."""
+    db = sqlite3.connect(ref_copy)
+    db.execute("ALTER TABLE instances DROP COLUMN regressor_cond")
+    with db:
+        db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (json.dumps(4),))
+    db.close()
+    with DatasetStore.open(ref_copy) as store:
+        assert store.meta["format_version"] == 4
+        assert np.all(np.isnan(store.arrays()["regressor_cond"]))
+    generate(model, N_REF + 1, ref_copy, rng=0, solver=SOLVER, workers=1).close()
+    with DatasetStore.open(ref_copy) as store:
+        assert store.count() == N_REF + 1 and store.meta["format_version"] == 4
+        assert np.all(np.isnan(store.arrays()["regressor_cond"]))
 
 
 def test_a_version_2_store_is_read_and_resumed_in_its_own_layout(model, tmp_path):

@@ -189,6 +189,29 @@ def print_dataset_info(console: Any, path: str, store: Any) -> None:
             f"f: min {f.min():.4g}, median {np.median(f):.4g}, p90 {np.percentile(f, 90):.4g}, "
             f"max {f.max():.4g}; solve time median {np.median(ok['time_s']):.3f} s"
         )
+        note = poor_designs_note(ok["regressor_cond"])
+        if note is not None:
+            console.print(note)
+
+
+def poor_designs_note(regressor_cond: np.ndarray) -> str | None:
+    """cond(Y_L) of a data set's designs (M,) (NaN: not stored) in one line: its median and how
+    many hardly excite the payload (above POOR_CONDITION); None if none is stored."""
+    from excite.excitation.solver import POOR_CONDITION
+
+    cond = regressor_cond[np.isfinite(regressor_cond) | np.isposinf(regressor_cond)]
+    if cond.size == 0:
+        return None
+    poor = int(np.sum(cond > POOR_CONDITION))
+    text = (
+        f"cond(Y_L): median {np.median(cond):.4g}, {poor} of {cond.size} above {POOR_CONDITION:g}"
+    )
+    if poor:
+        text += (
+            " (these hardly excite some payload parameters; where shared amplitudes are limited "
+            "by the floor or a joint limit, --per-joint designs do better)"
+        )
+    return text
 
 
 def print_plan(

@@ -217,9 +217,14 @@ def _dataset_generate(args: argparse.Namespace) -> int:
     )  # fmt: skip
     if store is None:
         return 130
+    from excite.console import poor_designs_note
+
     with store:
         counts = ", ".join(f"{k} {v}" for k, v in sorted(store.status_counts().items()))
+        note = poor_designs_note(store.arrays()["regressor_cond"])
     console.print(f"done in {time.perf_counter() - start:.1f} s: {counts}")
+    if note is not None:
+        console.print(note)
     return 0
 
 

@@ -69,7 +69,7 @@ def solve_task(task: Task) -> dict[str, Any]:
             else {"initial": _moved_to(task.model, task.q0, s, task.initial), "presolve": False}
         )
         with warnings.catch_warnings():  # a worker's warning would break the progress bar
-            warnings.simplefilter("ignore", PoorExcitationWarning)  # (cond is stored)
+            warnings.simplefilter("ignore", PoorExcitationWarning)  # (regressor_cond is stored)
             result = design(task.model, task.q0, s.spec, s.limits, s.solver, **starts)
     except Exception as err:  # recorded in the store, not raised: one bad q0 must not stop a run
         if _interrupted(err):  # Ctrl-C inside a numba kernel arrives wrapped in a SystemError
@@ -85,6 +85,7 @@ def solve_task(task: Task) -> dict[str, Any]:
         iterations=result.iterations,
         torque_ratio=result.torque_ratio,
         min_clearance=result.min_clearance,
+        regressor_cond=result.regressor_cond,
         time_s=time.perf_counter() - start,
     )
     return row

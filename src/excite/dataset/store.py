@@ -8,7 +8,9 @@ other settings is refused, which is what makes resuming safe.
 Format version 3 added a ``torque_ratio`` column (max |tau| / tau_max of each design on the dense
 grid with the worst-case payload; NULL where torques were not checked), version 4 a
 ``min_clearance`` column (m: the least distance between the bodies kept apart on the dense grid;
-NULL where collisions were not checked). Stores of versions 2 and 3 (made before them) are read,
+NULL where collisions were not checked), version 5 a ``regressor_cond`` column (cond(Y_L) of the
+plain regressor whatever the criterion: above ``excite.excitation.solver.POOR_CONDITION`` a design
+hardly excites some payload parameters). Stores of versions 2 to 4 (made before them) are read,
 and resumed, in their own layout, the missing columns as NaN.
 """
 
@@ -34,8 +36,9 @@ from excite.robot.model import robot_mismatch
 
 Array = NDArray[np.float64]
 FORMAT = "excite-dataset"
-FORMAT_VERSION = 4
-READABLE_VERSIONS = (2, 3, 4)  # 2: without torque_ratio, 3: without min_clearance
+FORMAT_VERSION = 5
+READABLE_VERSIONS = (2, 3, 4, 5)  # 2: no torque_ratio, 3: no min_clearance, 4: no regressor_cond
+OPTIONAL_RESULTS = ("torque_ratio", "min_clearance", "regressor_cond")  # added by versions 3-5
 
 
 SHOWN_DIFFERENCES = 6  # settings named in the error of a resume with other settings
@@ -68,7 +71,7 @@ class Columns:
     @property
     def results(self) -> tuple[str, ...]:
         """The per-instance numbers after q0 and the amplitudes."""
-        extra = ("torque_ratio", "min_clearance")[: max(0, self.version - 2)]
+        extra = OPTIONAL_RESULTS[: max(0, self.version - 2)]
         return ("f", "cond", "sigma_min", "iterations", "time_s", *extra)
 
     @property
@@ -349,8 +352,8 @@ class DatasetStore:
         """Columns as arrays, rows ordered by idx; ``status=None`` keeps every row.
 
         Keys: idx (M,), q0 (M, n), amplitudes (M, 2P) in solver-vector order, f, cond, sigma_min,
-        iterations, time_s, torque_ratio, min_clearance (m) (M,) (NaN where not checked or not
-        stored), status (M,) strings, worker (M,) strings.
+        iterations, time_s, torque_ratio, min_clearance (m), regressor_cond (M,) (NaN where not
+        checked or not stored), status (M,) strings, worker (M,) strings.
         """
         cols = self.columns
         data = [r for r in self.rows() if status is None or r[-2] == status]
@@ -358,7 +361,7 @@ class DatasetStore:
         table = np.array([[np.nan if v is None else v for v in r[1:-2]] for r in data], dtype=float)
         table = table.reshape(len(data), len(cols.numeric))
         results = {name: table[:, n + p + i] for i, name in enumerate(cols.results)}
-        for name in ("torque_ratio", "min_clearance"):
+        for name in OPTIONAL_RESULTS:
             results.setdefault(name, np.full(len(data), np.nan))
         return {
             "idx": np.array([r[0] for r in data], dtype=int),
