@@ -33,6 +33,7 @@ NAMES = (
     "bench_identification",
     "bench_fullrange",
     "bench_latency",
+    "bench_excitation",
 )
 # the benchmarks the rows of the README's headline table come from (its targets line: all NAMES)
 HEADLINE_NAMES = (
@@ -457,6 +458,34 @@ def latency(r: dict[str, Any]) -> dict[str, str]:
     }
 
 
+EXCITATION_HEAD = (
+    "robot | q0 | amplitudes | cond(Y_L) median: | p90: | max (finite): | "
+    "poorly excited (> 100): | warned: | time per design, median:"
+)
+
+
+def excitation(r: dict[str, Any]) -> dict[str, str]:
+    rows, notes = [EXCITATION_HEAD], []
+    for name, robot in r["robots"].items():
+        for kind, k in robot["kinds"].items():
+            c = k["cond"]
+            rows.append(
+                f"{name} | {robot['n_q0']} | {kind} | {g(c['median'], 3)} | {g(c['p90'], 3)} | "
+                f"{g(c['max'], 3)} | **{k['n_poor']}** | {k['n_warned']} | "
+                f"{g(k['time_s']['median'], 3)} s"
+            )
+        cured = robot["per_joint_where_shared_is_poor"]
+        if cured["n"]:
+            notes.append(
+                f"{name}: where the shared design is poorly excited ({cured['n']} starts), the "
+                f"per-joint one reaches cond {g(cured['cond_max'], 3)} at most "
+                f"({cured['n_still_poor']} still above 100)."
+            )
+    return {
+        "bench_excitation": table("\n".join(rows)) + ("\n\n" + " ".join(notes) if notes else "")
+    }
+
+
 def headline(docs: dict[str, dict[str, Any]]) -> str:
     reg, des, dat, onl, est = (docs[n]["results"] for n in HEADLINE_NAMES)
     us, peer_us = (reg["timings"][k]["median_us"] for k in ("design_objective", "pinocchio+svd"))
@@ -509,6 +538,7 @@ RENDER = dict(
             identification,
             fullrange,
             latency,
+            excitation,
         ),
         strict=True,
     )

@@ -29,7 +29,7 @@ excite dataset --robot ur5e -n "$in_q" --region paper "${identify[@]}" --out "$i
 for set in "$full_data" "$in_q_data"; do  # the shipped model's: each design polished
     excite dataset polish "$set" --out "${set%.sqlite}-polished.sqlite"
 done
-for name in regressor design safety coal dataset online estimation identification logs fullrange latency; do
+for name in regressor design safety excitation coal dataset online estimation identification logs fullrange latency; do
     extra=()
     [[ $name == online || $name == estimation ]] && extra=(--data "$data")
     [[ $name == fullrange ]] && extra=(--data "$full_data" --in-q "$in_q_data")
