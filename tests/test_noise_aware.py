@@ -461,3 +461,51 @@ def test_the_noise_scale_leaves_out_the_estimated_friction(tmp_path, ur5e, traje
     np.testing.assert_allclose(rows.torque_scale(every, x), rigid, rtol=1e-9, atol=1e-9)
     plain = LogRows(ur5e, log, load)  # no friction estimated: the same rigid torque
     np.testing.assert_allclose(plain.torque_scale(every, BOX.to_phi()), rigid, rtol=1e-9, atol=1e-9)
+
+
+# -- logs that carry no payload signal -------------------------------------------------------
+
+
+def test_a_baseline_that_is_its_own_log_is_refused(tmp_path, ur5e, trajectory):
+    """The load torque would be zero everywhere and the estimate garbage marked identified:
+    the same file, a byte copy, or the same torques rewritten are refused as such."""
+    log = _log(tmp_path, ur5e, trajectory, "run.csv", 100.0, 1)
+    copy = tmp_path / "copy.csv"
+    copy.write_bytes(log.read_bytes())
+    run = read_log(log)
+    rewritten = write_log(tmp_path / "rewritten.csv", run.t, run.q, run.tau, info={"x": "1"})
+    for baseline in (log, copy):
+        with pytest.raises(InvalidValueError, match=r"is the log .* itself"):
+            estimate_from_logs(ur5e, log, baseline=baseline)
+    with pytest.raises(InvalidValueError, match="holds the same torques as the log"):
+        estimate_from_logs(ur5e, log, baseline=rewritten)
+
+
+def test_a_run_without_a_payload_says_none_is_detected(tmp_path, ur5e, trajectory):
+    """An empty gripper: the mass is bounded about 0 (linear in phi, it has an interval even
+    where the COM has none), and the warning says no payload, not 'a longer run is needed'."""
+    nothing = InertialParameters.box(0.0, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])  # as --payload 0
+    empty = [
+        simulate_log(ur5e, trajectory, nothing, tmp_path / f"e{k}.csv", 100.0, rng=k)
+        for k in (1, 2)
+    ]
+    result = estimate_from_logs(ur5e, empty[1], baseline=empty[0])
+    mass = result.estimate.uncertainty.mass
+    assert result.estimate.uncertainty.no_payload and np.isfinite(mass.std) and mass.std < 0.01
+    assert mass.low <= 0.0 <= mass.high
+    said = " ".join(result.warnings)
+    assert "no payload detected" in said and "not identified" not in said
+    loaded = estimate_from_logs(ur5e, _log(tmp_path, ur5e, trajectory, "box.csv", 100.0, 3))
+    assert not loaded.estimate.uncertainty.no_payload
+    assert "no payload" not in " ".join(loaded.warnings)
+
+
+def test_a_log_that_does_not_excite_warns_of_its_rank_once(tmp_path, ur5e, trajectory):
+    """The noise fit solves several times; each solve of a rank-deficient Y_L warned, and the
+    user read the same warning five times, its parameters listed in another order each time."""
+    run = read_log(_log(tmp_path, ur5e, trajectory, "run.csv", 100.0, 1))
+    still = np.broadcast_to(run.q[:1], run.q.shape)
+    zero = np.zeros_like(run.q)
+    static = write_log(tmp_path / "static.csv", run.t, still, run.tau, zero, zero, info=run.info)
+    result = estimate_from_logs(ur5e, static)
+    assert sum("has rank" in w for w in result.warnings) == 1

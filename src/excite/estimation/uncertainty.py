@@ -64,6 +64,12 @@ class PayloadUncertainty:
     samples: int
 
     @property
+    def no_payload(self) -> bool:
+        """The mass's 95 % interval includes 0: no payload is detected (its COM and inertia
+        are then not defined)."""
+        return bool(self.mass.low <= 0.0)
+
+    @property
     def not_identified(self) -> tuple[str, ...]:
         """Names of the quantities whose relative standard deviation exceeds IDENTIFIED_RTOL."""
         return tuple(q for q in QUANTITIES if not getattr(self, q).identified)
@@ -96,13 +102,13 @@ def spread_from_samples(phi: Array, samples: Array, method: str) -> PayloadUncer
     with m <= 0 (no COM) count as unbounded."""
     mass, com, inertia = (x[0] for x in _derived(phi[None, :]))
     good = samples[:, 9] > 0
-    if good.mean() < 0.95:  # a mass this uncertain identifies nothing
-        unbounded = [
+    if good.mean() < 0.95:  # a mass this uncertain has no COM: only the mass is bounded
+        com_s, inertia_s = (
             Spread(np.asarray(v), np.full(np.shape(v), np.inf), np.full(np.shape(v), -np.inf),
                    np.full(np.shape(v), np.inf), float("inf"))
-            for v in (mass, com, inertia)
-        ]  # fmt: skip
-        mass_s, com_s, inertia_s = unbounded
+            for v in (com, inertia)
+        )  # fmt: skip
+        mass_s = _spread(np.asarray(mass), samples[:, 9], abs(float(mass)))  # (linear in phi)
         return PayloadUncertainty(mass_s, com_s, inertia_s, method, len(samples))
     s_mass, s_com, s_inertia = _derived(samples[good])
     gyration = float(np.sqrt(max(np.trace(inertia), 0.0) / (2.0 * mass)))
