@@ -1143,6 +1143,13 @@ def test_cli_plan_says_when_the_motion_was_scaled_down(capsys):
     assert code == 0 and info["scaled"] == 1.0 and info["joint_scales"] is None
 
 
+@pytest.mark.parametrize("n_train", [0, 1, -1, 2.5, True])
+def test_an_unusable_n_train_is_refused_by_name(data_path, n_train):
+    """--n-train 0 read 'has only 0 solved instances', -1 the same: the cut-off was the cause."""
+    with pytest.raises(InvalidValueError, match=r"n_train \(--n-train\) must be an integer"):
+        train(data_path, "knn", n_train=n_train)
+
+
 NEAR_THE_FLOOR = "-2.32,0.09,-1.18,-0.99,1.99,-0.64"  # see test_design
 PAPER_LIBRARY = Path(__file__).parent / "data" / "ur5e-knn-paper-2000.excite"
 

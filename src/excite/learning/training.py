@@ -172,8 +172,9 @@ def _training_rows(
             keep = rows["idx"] < n_train
             rows = {k: v[keep] for k, v in rows.items()}
         if len(rows["idx"]) < 2:
+            below = "" if n_train is None else f" with an index below n_train = {n_train}"
             raise ExciteError(
-                f"{store.path} has only {len(rows['idx'])} solved instances to train on"
+                f"{store.path} has only {len(rows['idx'])} solved instances{below} to train on"
             )
         return rows, store.settings, dataset_id(store, len(rows["idx"])), store.path.name
     finally:
@@ -209,6 +210,13 @@ def train(
     """
     if kind not in MODELS:
         raise InvalidValueError(f"unknown model {kind!r}; use one of {sorted(MODELS)}")
+    if n_train is not None and (
+        isinstance(n_train, bool) or not isinstance(n_train, int) or n_train < 2
+    ):
+        raise InvalidValueError(
+            f"n_train (--n-train) must be an integer of at least 2 (the instances with index "
+            f"below it train the model), got {n_train!r}"
+        )
     if isinstance(candidates, bool) or not isinstance(candidates, int) or candidates < 1:
         raise InvalidValueError(f"candidates must be a positive integer, got {candidates!r}")
     several = isinstance(data, Sequence) and not isinstance(data, str)
