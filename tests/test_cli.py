@@ -224,3 +224,15 @@ def test_design_unparsable_q0_is_a_one_line_error(capsys):
     assert capsys.readouterr().err.count("\n") == 1
     assert main(["design", "--no-such-option"]) == 2
     assert "unrecognized arguments: --no-such-option" in capsys.readouterr().err
+
+
+def test_an_unknown_option_of_dataset_is_named_not_the_value_after_it(capsys, tmp_path):
+    """'--harmonics 3' (a design option) read '3' as the action: 'invalid choice: 3'."""
+    out = str(tmp_path / "y.sqlite")
+    code = main(["dataset", "-n", "6", "--harmonics", "3", "--out", out])
+    err = capsys.readouterr().err
+    assert code == 2 and "unrecognized arguments: --harmonics" in err and "choice" not in err
+    code = main(["dataset", "infoo", out])
+    err = capsys.readouterr().err
+    assert code == 2 and "unknown action 'infoo': use info, export, polish" in err
+    assert not (tmp_path / "y.sqlite").exists()

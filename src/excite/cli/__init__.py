@@ -14,6 +14,7 @@ from typing import Any, NoReturn
 from excite._files import refuse_inputs
 from excite._json import dumps
 from excite.cli.arguments import (
+    DATASET_ACTIONS,
     add_q0,
     dataset_options,
     demo_options,
@@ -174,6 +175,11 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     export FILE --to OUT', 'dataset polish FILE --out OUT'"""
     from excite.dataset import DatasetStore
 
+    if args.action is not None and args.action not in DATASET_ACTIONS:
+        raise UsageError(
+            f"unknown action {args.action!r}: use {', '.join(DATASET_ACTIONS)}, or no action to "
+            "solve a data set"
+        )
     if args.action is None and args.file is not None:
         raise UsageError(
             f"unexpected argument {args.file!r}; did you mean 'dataset info {args.file}'?"

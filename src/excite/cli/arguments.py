@@ -308,11 +308,14 @@ def add_after(p: argparse.ArgumentParser) -> None:
     )
 
 
+DATASET_ACTIONS = ("info", "export", "polish")
+
+
 def dataset_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "action",
+    p.add_argument(  # no choices=: an unknown option's value would be read as the action
+        "action",  # and named instead of the option (checked by cmd_dataset)
         nargs="?",
-        choices=("info", "export", "polish"),
+        metavar="{" + ",".join(DATASET_ACTIONS) + "}",
         help="inspect or export a data set, or polish it: re-solve each design from its "
         "neighbours' designs into --out, keeping the better",
     )
