@@ -27,7 +27,7 @@ import numpy as np
 from excite.exceptions import ExciteError
 from excite.learning import Planner
 
-BASELINE = "f190cb0"  # this session's start: before the faster path-constraint gradients
+BASELINE = "29eaba0"  # this session's start: before the blocked Gram (and the excitation warnings)
 TIMING = Path(__file__).with_name("_plan_timing.py")
 PAPER_MODEL = _common.ROOT / "tests" / "data" / "ur5e-knn-paper-2000.excite"
 PASSES = 3
