@@ -103,8 +103,9 @@ class CollisionError(InvalidValueError):
 
 
 class PoorExcitationWarning(UserWarning):
-    """A design's Y_L is poorly conditioned (``excite.excitation.POOR_CONDITION``): the
-    trajectory is safe, but some payload parameters will be poorly identified from it."""
+    """A design's or plan's Y_L is poorly conditioned (cond above
+    ``excite.excitation.solver.POOR_CONDITION``): the trajectory is safe, but some payload
+    parameters will be poorly identified from it."""
 
 
 class SmallMotionWarning(UserWarning):

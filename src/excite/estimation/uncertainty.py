@@ -98,8 +98,9 @@ def _spread(value: Array, samples: Array, scale: float) -> Spread:
 
 
 def spread_from_samples(phi: Array, samples: Array, method: str) -> PayloadUncertainty:
-    """Uncertainty of the payload phi (10,) (m > 0) from phi samples (S, 10) around it; samples
-    with m <= 0 (no COM) count as unbounded."""
+    """Uncertainty of the payload phi (10,) (m > 0) from phi samples (S, 10) around it. Where
+    more than 5 % of the samples have m <= 0 (no COM), the COM and the inertia about it count
+    as unbounded; the mass, linear in phi, keeps its spread."""
     mass, com, inertia = (x[0] for x in _derived(phi[None, :]))
     good = samples[:, 9] > 0
     if good.mean() < 0.95:  # a mass this uncertain has no COM: only the mass is bounded
