@@ -236,3 +236,26 @@ def test_an_unknown_option_of_dataset_is_named_not_the_value_after_it(capsys, tm
     err = capsys.readouterr().err
     assert code == 2 and "unknown action 'infoo': use info, export, polish" in err
     assert not (tmp_path / "y.sqlite").exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "named"),
+    [
+        (["-n", "-3"], "n must be"),
+        (["--workers", "0"], "workers must"),
+        (["--starts", "0"], "starts"),
+    ],
+)
+def test_a_bad_dataset_size_is_refused_before_the_banner(capsys, tmp_path, option, named):
+    """dataset -n -3 printed the run's banner and a '0/-3' progress bar before its error."""
+    out = tmp_path / "d.sqlite"
+    code = main(["dataset", "-n", "3", *option, "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert code != 0 and stdout == "" and named in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_number_with_an_underscore_is_refused(capsys):
+    """float() reads '1_0' as 10: in a list of joint values, a typo."""
+    line = run_error(capsys, ["design", "--q0", "0.1,-0.4,0.3,0,0.2,1_0"])
+    assert "expected comma-separated numbers" in line

@@ -509,3 +509,11 @@ def test_a_log_that_does_not_excite_warns_of_its_rank_once(tmp_path, ur5e, traje
     static = write_log(tmp_path / "static.csv", run.t, still, run.tau, zero, zero, info=run.info)
     result = estimate_from_logs(ur5e, static)
     assert sum("has rank" in w for w in result.warnings) == 1
+
+
+def test_an_unknown_noise_option_of_estimate_names_fit_and_none_too(tmp_path, ur5e, trajectory):
+    """estimate's --noise also takes 'fit' (its default) and 'none': its error said only rel/abs."""
+    log = _log(tmp_path, ur5e, trajectory, "run.csv", 100.0, 1)
+    for bad in ("foo", "fit+rel:0.01"):
+        with pytest.raises(InvalidValueError, match=r"use rel:R, .*or 'fit' .* or 'none'"):
+            estimate_from_logs(ur5e, log, noise=bad)

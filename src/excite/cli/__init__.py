@@ -200,8 +200,11 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
 def _dataset_generate(args: argparse.Namespace) -> int:
     from excite.dataset import generate
+    from excite.dataset.generation import check_run_size
 
     out = need(args.out, "dataset needs --out FILE.sqlite")
+    check_run_size(args.n, args.workers)  # before the banner and the progress bar
+    solver = solver_settings(args)
     model = robot_of(args)
     limits = limits_of(args)
     note = limits.torque_note(model)
@@ -217,7 +220,7 @@ def _dataset_generate(args: argparse.Namespace) -> int:
         console, out, args.n,
         lambda progress: generate(
             model, args.n, out, args.seed, limits=limits, region=args.region,
-            solver=solver_settings(args), sampler=args.sampler, workers=args.workers,
+            solver=solver, sampler=args.sampler, workers=args.workers,
             scheduler=args.scheduler, progress=progress,
         ),
     )  # fmt: skip

@@ -34,6 +34,8 @@ def non_negative_int(text: str) -> int:
 
 
 def parse_floats(text: str) -> list[float]:
+    if "_" in text:  # float() reads '1_0' as 10: a typo, most likely
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
     fields = text.replace(" ", "").split(",")
     if fields and fields[-1] == "":  # a trailing comma
         fields.pop()

@@ -339,6 +339,15 @@ def _dask_results(tasks: list[Task], scheduler: Any) -> Iterator[dict[str, Any]]
             client.close()
 
 
+def check_run_size(n: Any, workers: Any) -> None:
+    """InvalidValueError unless n (instances) and workers (None: all cores) are positive
+    integers (``generate`` checks them; a caller can check before it prints anything)."""
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise InvalidValueError(f"n must be a positive integer, got {n!r}")
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise InvalidValueError(f"workers must be a positive integer, got {workers!r}")
+
+
 def generate(
     model: RobotModel,
     n: int,
@@ -364,10 +373,7 @@ def generate(
     same settings is resumed (finished instances are skipped); one with other settings is
     refused. Returns the open store.
     """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise InvalidValueError(f"n must be a positive integer, got {n!r}")
-    if workers is not None and (not isinstance(workers, int) or workers < 1):
-        raise InvalidValueError(f"workers must be a positive integer, got {workers!r}")
+    check_run_size(n, workers)
     settings = DatasetSettings(
         model,
         spec=spec or TrajectorySpec(),

@@ -255,7 +255,12 @@ def _noise_of(noise: str | TorqueNoise | None, n_joints: int) -> tuple[bool, Tor
         return True, None
     if noise == "none":
         return False, None
-    return True, TorqueNoise.parse(str(noise), n_joints)
+    try:
+        return True, TorqueNoise.parse(str(noise), n_joints)
+    except InvalidValueError as err:  # the model's forms, and fit and none
+        raise InvalidValueError(
+            f"{err}; or 'fit' (a model fitted to the residuals) or 'none'"
+        ) from None
 
 
 def estimate_from_logs(
