@@ -199,7 +199,7 @@ def poor_designs_note(regressor_cond: np.ndarray) -> str | None:
     many hardly excite the payload (above POOR_CONDITION); None if none is stored."""
     from excite.excitation.solver import POOR_CONDITION
 
-    cond = regressor_cond[np.isfinite(regressor_cond) | np.isposinf(regressor_cond)]
+    cond = regressor_cond[~np.isnan(regressor_cond)]  # (inf: rank deficient, poor)
     if cond.size == 0:
         return None
     poor = int(np.sum(cond > POOR_CONDITION))

@@ -336,6 +336,12 @@ class ExcitationObjective:
         y = _kernels.objective_kernel(*self._args(xv))[0]
         return y.transpose(2, 1, 0).reshape(-1, 10)
 
+    def regressor_cond(self, x: ArrayLike) -> float:
+        """cond(Y_L) of the plain regressor at x (unweighted and unscaled, eq. 8's, whatever
+        the criterion); inf if Y_L is rank deficient."""
+        sv = np.linalg.svd(self.regressor(x), compute_uv=False)
+        return float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+
     def weights(self, x: ArrayLike) -> Array | None:
         """The row weights 1/sigma (N*n,) of criterion 'noise' at x (rows as in
         :meth:`regressor`), 1/N m; None for the other criteria."""

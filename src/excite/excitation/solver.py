@@ -253,12 +253,11 @@ def design(
     report = problem.objective.report(amplitudes.vector)
     status = "failed" if report.status != "ok" else ("not_converged" if hit_cap else "ok")
     assert problem.violation(amplitudes) <= 1e-8 and check.ok
-    sv = np.linalg.svd(problem.objective.regressor(amplitudes.vector), compute_uv=False)
-    regressor_cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
-    if status != "failed" and prior is None:  # (a next run's Y_L alone need not be)
-        note = poor_excitation_note(problem, amplitudes.vector, regressor_cond)
-        if note is not None:
-            warnings.warn(note, PoorExcitationWarning, stacklevel=3)  # past the BLAS wrapper
+    vector = amplitudes.vector
+    regressor_cond = problem.objective.regressor_cond(vector)
+    note = None if status == "failed" else poor_excitation_note(problem, vector, regressor_cond)
+    if note is not None:
+        warnings.warn(note, PoorExcitationWarning, stacklevel=3)  # past the BLAS wrapper
     return DesignResult(
         amplitudes=amplitudes,
         f=report.f,
@@ -291,9 +290,10 @@ def poor_excitation_note(
     problem: ExcitationProblem, x: Array, cond: float, cure: str = PER_JOINT_CURE
 ) -> str | None:
     """What to tell the user of a design x (n_variables,) of ``problem`` whose Y_L has the
-    condition number ``cond`` (None below :data:`POOR_CONDITION`): how poor it is, what limits
+    condition number ``cond`` (None below :data:`POOR_CONDITION`, and for a problem with a
+    prior: a next run's Y_L alone need not be well conditioned): how poor it is, what limits
     its motion, and what to try (for shared amplitudes, ``cure``: how to get per-joint ones)."""
-    if cond <= POOR_CONDITION:
+    if cond <= POOR_CONDITION or problem.objective.prior is not None:
         return None
     text = (
         f"cond(Y_L) = {cond:.3g}: the trajectory excites some payload parameters far less than "

@@ -118,15 +118,14 @@ class PlannedTrajectory(FourierTrajectory):
         computed when first read (plan() does not: latency)."""
         if self._objective is None:
             raise ValueError("no objective attached")
-        sv = np.linalg.svd(self._objective.regressor(self.amplitudes.vector), compute_uv=False)
-        return float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+        return self._objective.regressor_cond(self.amplitudes.vector)
 
     @cached_property
     def excitation_note(self) -> str | None:
         """What to tell the user of a plan that hardly excites some payload parameters
-        (:attr:`regressor_cond` above ``POOR_CONDITION``, as ``design`` warns), else None; None
-        for a plan with a prior (a next run's Y_L alone need not be well conditioned)."""
-        if self._problem is None or self._problem.objective.prior is not None:
+        (:attr:`regressor_cond` above ``POOR_CONDITION``, as ``design`` warns; not with a
+        prior), else None."""
+        if self._problem is None:
             return None
         cure = (
             "per-joint amplitudes let the others move: plan with a model of per-joint designs "
