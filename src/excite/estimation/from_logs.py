@@ -308,8 +308,6 @@ def estimate_from_logs(
         raise InvalidValueError(
             f"give one baseline log per log: {len(paths)} logs, {len(base_paths)} baselines"
         )
-    for path, base_path in zip(paths, base_paths or [], strict=False):
-        _refuse_itself_as_baseline(path, base_path)
     runs, bases, loads = [], [], []
     for k, path in enumerate(paths):
         run = read_log(path, model.n_joints)
@@ -320,10 +318,11 @@ def estimate_from_logs(
                 check_plausible(model, recorded)
         if base is not None:
             run, base = _common_rows(run, base)
-            if np.array_equal(run.tau, base.tau):
+            if np.array_equal(run.tau, base.tau):  # the load torque would be 0: garbage
                 raise InvalidValueError(
-                    f"the baseline {base.path} holds the same torques as the log {run.path}: "
-                    "the baseline is a run of the same trajectory without the payload"
+                    f"the baseline {base.path} holds the same torques as the log {run.path} (a "
+                    f"copy, or it is the log {run.path} itself): the baseline is a run of the "
+                    "same trajectory without the payload"
                 )
         tau_load, source = _load_torques(model, run, base, q_tolerance)
         runs.append(run)
@@ -347,9 +346,7 @@ def estimate_from_logs(
             "(try method lmi)"
         )
     structure = _structure(rows, runs, est, used)
-    warned = _last_of_each([str(w.message) for w in caught]) + _warnings(
-        model, est, used, structure
-    )
+    warned = [str(w.message) for w in caught] + _warnings(model, est, used, structure)
     check = (
         None if validate is None else _validation(model, est, used, validate, friction, q_tolerance)
     )
@@ -397,24 +394,6 @@ def _paths(given: str | Path | Sequence[str | Path], what: str) -> list[str | Pa
             "run would claim twice its information; give each run once"
         )
     return paths
-
-
-def _last_of_each(messages: list[str]) -> list[str]:
-    """One of each warning the noise fit's iterations raised (the same up to its first ':',
-    e.g. 'Y_L has rank 3 < 10'): the last, in the order they first came."""
-    last = {m.split(":")[0]: m for m in messages}
-    return list(last.values())
-
-
-def _refuse_itself_as_baseline(log: str | Path, baseline: str | Path) -> None:
-    """InvalidValueError if ``baseline`` is the file ``log`` or holds its bytes: the load
-    torque would be zero, and its estimate garbage."""
-    pair = [Path(log).resolve(), Path(baseline).resolve()]
-    if pair[0] == pair[1] or _same_content(pair) is not None:
-        raise InvalidValueError(
-            f"the baseline {baseline} is the log {log} itself: the baseline is a run of the same "
-            "trajectory without the payload"
-        )
 
 
 def _digest(path: Path, chunk: int = 1 << 20) -> bytes:

@@ -16,6 +16,7 @@ whose measured torque is mostly friction gets a noise model far too coarse.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
@@ -301,6 +302,26 @@ def weighted_system(
     return LeastSquares.from_blocks(whitened())
 
 
+def _fit_step(
+    system: LeastSquares,
+    method: Method,
+    ellipsoid: tuple[ArrayLike, ArrayLike] | None,
+    com_box: tuple[ArrayLike, ArrayLike] | None,
+) -> PayloadEstimate:
+    """One solve of the noise fit's loop, without intervals. Its warnings (a rank-deficient
+    Y_L) are left to the final solve, which raises them once, unless this solve fails: they
+    then come with the error, which they may explain."""
+    caught: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            return solve(system, method, ellipsoid, com_box, uncertainty=False)
+    except Exception:
+        for w in caught:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        raise
+
+
 def estimate_noise_aware(
     rows: RegressorRows,
     method: Method = "lmi",
@@ -326,8 +347,7 @@ def estimate_noise_aware(
         model = None
     elif noise is not None:  # weights from the torque of a first estimate (and friction out)
         model = noise
-        est = solve(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box,
-                    uncertainty=False)  # fmt: skip
+        est = _fit_step(weighted_system(rows, model, mean=mean), method, ellipsoid, com_box)
         x = np.concatenate([est.phi, est.extra])
         mean = mean_scale(rows, x=x)
     else:
@@ -336,7 +356,7 @@ def estimate_noise_aware(
         for _ in range(iterations):
             previous: TorqueNoise | None = model
             system = weighted_system(rows, model, mean=mean, x=x)
-            est = solve(system, method, ellipsoid, com_box, uncertainty=False)
+            est = _fit_step(system, method, ellipsoid, com_box)
             x = np.concatenate([est.phi, est.extra])
             mean = mean_scale(rows, x=x)
             cost = [0.0]  # -log likelihood of (x, model), from the re-fit's residual pass
