@@ -259,3 +259,5 @@ def test_a_number_with_an_underscore_is_refused(capsys):
     """float() reads '1_0' as 10: in a list of joint values, a typo."""
     line = run_error(capsys, ["design", "--q0", "0.1,-0.4,0.3,0,0.2,1_0"])
     assert "expected comma-separated numbers" in line
+    line = run_error(capsys, ["design", "--q0", Q0, "--clearance", "1_0"])  # any number option
+    assert "--clearance: not a number: '1_0'" in line

@@ -11,10 +11,18 @@ from typing import Any
 from excite.exceptions import UsageError
 
 
+def number(text: str) -> float:
+    """float(text), but ValueError for '1_0' too, which float() reads as 10: in a number typed
+    on a command line, a typo."""
+    if "_" in text:
+        raise ValueError(f"not a number: {text!r}")
+    return float(text)
+
+
 def finite_float(text: str) -> float:
     """A float option: NaN and infinity are refused here, before anything runs."""
     try:
-        value = float(text)
+        value = number(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not math.isfinite(value):
@@ -34,15 +42,13 @@ def non_negative_int(text: str) -> int:
 
 
 def parse_floats(text: str) -> list[float]:
-    if "_" in text:  # float() reads '1_0' as 10: a typo, most likely
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
     fields = text.replace(" ", "").split(",")
     if fields and fields[-1] == "":  # a trailing comma
         fields.pop()
     if "" in fields:
         raise argparse.ArgumentTypeError(f"an empty value between commas in {text!r}")
     try:
-        return [float(v) for v in fields]
+        return [number(v) for v in fields]
     except ValueError as err:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from err
 
@@ -74,7 +80,7 @@ def parse_locks(text: str) -> dict[str, float]:
     for item in filter(None, (v.strip() for v in text.split(","))):
         name, _, value = item.partition("=")
         try:
-            out[name.strip()] = float(value) if value else 0.0
+            out[name.strip()] = number(value) if value else 0.0
         except ValueError as err:
             raise argparse.ArgumentTypeError(f"expected NAME[=VALUE],..., got {item!r}") from err
     return out
