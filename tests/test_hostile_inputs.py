@@ -228,6 +228,17 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
         (["train", "missing.sqlite", "--out", "m.excite"], "not found"),
         (["estimate", "--log", "missing.csv", "--robot", "ur5e"], "not found"),
         (["design", "--robot", "nope.urdf", "--q0", Q0], "not found"),
+        (
+            ["dataset", "-n", "2", "--out", "x.csv"],
+            "not a .csv file; give a name ending in .sqlite",
+        ),
+        (["train", "d.sqlite", "--out", "m.json"], "a model file is not a .json file"),
+        (["simulate", "--q0", Q0, "--out", "s.json"], "a log (CSV) is not a .json file"),
+        (["simulate", "--q0", Q0, "--noise", "none:1", "--out", "s.csv"], "none takes no level"),
+        (["simulate", "--q0", Q0, "--payload", "1,0,0,0,-0.1,0.1,0.1", "--out", "s.csv"], ">= 0 m"),
+        (["dataset", "-n", "2", "--region", "1,0", "--out", "x.sqlite"], "must have low < high"),
+        (["dataset", "-n", "2", "--region", "-9,9", "--out", "x.sqlite"], "reaches outside its"),
+        (["design", "--q0", Q0, "--paper", "-1"], "--paper: ignored explicit argument '-1'"),
     ],
 )
 @pytest.mark.slow
@@ -472,6 +483,52 @@ def test_an_output_file_that_is_a_folder_is_refused_before_any_work(tmp_path, ca
     assert list(tmp_path.iterdir()) == []  # nothing written into it
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["design", "--q0", Q0, "--plot", "{file}/p.png"],
+        ["plan", "--q0", Q0, "--out", "{file}/sub/t.csv"],
+        ["simulate", "--q0", Q0, "--out", "{file}/s.csv"],
+        ["dataset", "-n", "2", "--out", "{file}/d.sqlite"],
+        ["demo", "--out", "{file}/figures"],
+    ],
+    ids=["design-plot", "plan-out", "simulate-out", "dataset-out", "demo-out"],
+)
+def test_an_output_under_a_file_is_refused_before_any_work(tmp_path, capsys, argv):
+    """mkdir's bare 'File exists' named neither the option nor the file in the way."""
+    blocker = tmp_path / "p.jpg"
+    blocker.write_text("x")
+    argv = [a.replace("{file}", str(blocker)) for a in argv]
+    one_line_error(capsys, argv, f"{blocker} is a file, not a folder")
+    assert list(tmp_path.iterdir()) == [blocker] and blocker.read_text() == "x"
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["plan", "--q0", Q0, "--model", "{dir}"], "model file {dir} is a folder, not a file"),
+        (["estimate", "--robot", "ur5e", "--log", "{dir}"], "log file {dir} is a folder"),
+        (["design", "--robot", "{dir}", "--q0", Q0], "URDF file {dir} is a folder"),
+        (["dataset", "info", "{dir}"], "data-set file {dir} is a folder"),
+    ],
+    ids=["model", "log", "urdf", "dataset"],
+)
+def test_a_folder_given_as_an_input_file_is_named_as_a_folder(tmp_path, capsys, argv, needle):
+    """It said 'not found' of a folder that is there."""
+    argv = [a.replace("{dir}", str(tmp_path)) for a in argv]
+    one_line_error(capsys, argv, needle.replace("{dir}", str(tmp_path)))
+
+
+def test_a_store_of_an_earlier_version_keeps_its_name_when_resumed(store, tmp_path):
+    """The suffix check is for new files: an existing store under any name still resumes."""
+    old = tmp_path / "d.csv"
+    shutil.copy(store, old)
+    argv = ["dataset", "-n", "6", "--starts", "1", "--workers", "1", "--out", str(old)]
+    assert main(argv) == 0
+    with DatasetStore.open(old) as resumed:
+        assert resumed.count() == 6
+
+
 def test_demo_out_that_is_a_file_is_refused_before_planning(tmp_path, capsys):
     (tmp_path / "afile").write_text("x")
     one_line_error(capsys, ["demo", "--out", str(tmp_path / "afile")], "is a file: give a folder")
@@ -493,3 +550,14 @@ def test_reproduce_reuses_a_data_set_without_growing_it(tmp_path, capsys):
     argv = ["reproduce", "--data", str(path), "--n", "5", "--out", str(tmp_path / "r")]
     one_line_error(capsys, argv, "holds 3 start configurations, fewer than n = 5", "--n 3")
     assert path.read_bytes() == before
+
+
+def test_a_negative_value_is_read_as_the_value_of_any_long_option():
+    """'--region -1,1' and '--floor -0.5' were read as unknown options (only --q0 and
+    --tool-frame were joined)."""
+    from excite.cli import _join_negative_values, build_parser
+
+    argv = ["dataset", "--region", "-1,1", "--floor", "-0.5", "-n", "-3", "--out", "x.sqlite"]
+    args = build_parser().parse_args(_join_negative_values(argv))
+    assert args.region == [-1.0, 1.0] and args.floor == -0.5 and args.n == -3
+    assert _join_negative_values(["plan", "--", "-1"]) == ["plan", "--", "-1"]

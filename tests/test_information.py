@@ -175,7 +175,7 @@ def test_cli_plan_and_design_after_an_estimate(tmp_path, capsys, ur5e, trajector
     err = capsys.readouterr().err
     assert "warning: " in err and "was flagged by its model check (the torques do not fit" in err
     assert main(["plan", "--q0", q0, "--after", str(tmp_path)]) == 2
-    assert "is a folder, not an estimate file" in capsys.readouterr().err
+    assert "is a folder, not a file" in capsys.readouterr().err
     code = main(
         ["design", "--q0", q0, "--after", str(est), "--starts", "2", "--no-collisions", "--json"]
     )

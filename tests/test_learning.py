@@ -595,8 +595,8 @@ def test_missing_array_or_unknown_kind_is_refused(model_files, tmp_path):
 def test_missing_file_is_refused(tmp_path):
     with pytest.raises(ModelFileError, match="not found"):
         Planner.load(tmp_path / "nope.excite")
-    with pytest.raises(ModelFileError, match="not found"):
-        load_model_file(tmp_path)  # a folder is not a model file
+    with pytest.raises(ModelFileError, match="is a folder, not a file"):
+        load_model_file(tmp_path)
 
 
 def _corrupt(src: bytes, how: str) -> bytes:

@@ -37,6 +37,7 @@ from excite.exceptions import InvalidValueError
 from excite.rigid_body import InertialParameters, consistency_violations
 
 BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
+NONE = InertialParameters.point_mass(0.0, [0.0, 0.0, 0.0])  # a run without payload
 
 
 @pytest.fixture(scope="module")
@@ -396,6 +397,22 @@ def test_validation_on_another_run(tmp_path, ur5e, trajectory):
     assert bad.to_dict()["validation"]["log"] == str(other)
     with pytest.raises(InvalidValueError, match="drop --baseline"):
         estimate_from_logs(ur5e, log, baseline=same, validate=same)
+    empty = simulate_log(ur5e, trajectory, NONE, tmp_path / "v4.csv", 125.0, rng=14)
+    worse = estimate_from_logs(ur5e, log, validate=empty)  # its tau_L: noise alone
+    assert worse.validation["explained"] < 0 and worse.warnings
+
+
+def test_cli_says_a_validation_explained_nothing(tmp_path, ur5e, trajectory, capsys):
+    """A run without payload as the validation log printed '-95887.07 % of tau_L explained'."""
+    from excite.cli import main
+
+    log = _log(tmp_path, ur5e, trajectory, "e1.csv", 125.0, 16)
+    empty = simulate_log(ur5e, trajectory, NONE, tmp_path / "e2.csv", 125.0, rng=17)
+    assert main(["estimate", "--log", str(log), "--robot", "ur5e", "--validate", str(empty)]) == 0
+    out, err = capsys.readouterr()
+    out = " ".join(out.split())  # the console wraps its lines
+    assert "none of tau_L explained (the residual is larger than tau_L)" in out
+    assert "% of tau_L" not in out and "does not predict e2.csv" in err
 
 
 def test_cli_noise_friction_and_validate(tmp_path, ur5e, trajectory, capsys):

@@ -265,10 +265,14 @@ def print_estimate(console: Any, result: LogEstimate) -> None:
         )
     check = result.validation
     if check is not None:
+        explained = (
+            f"{100 * check['explained']:.2f} % of tau_L explained"
+            if check["explained"] >= 0
+            else "none of tau_L explained (the residual is larger than tau_L)"
+        )
         console.print(
             f"validation on {check['log']}: residual {check['residual_rms']:.3g} N m rms, "
-            f"{check['chi2']:.3g} x the noise variance, {100 * check['explained']:.2f} % of "
-            "tau_L explained"
+            f"{check['chi2']:.3g} x the noise variance, {explained}"
         )
 
 

@@ -11,7 +11,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from excite._files import refuse_inputs
+from excite._files import file_in_the_way, refuse_inputs, refuse_other_format
 from excite._json import dumps
 from excite.cli.arguments import (
     DATASET_ACTIONS,
@@ -201,11 +201,14 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 def _dataset_generate(args: argparse.Namespace) -> int:
     from excite.dataset import generate
     from excite.dataset.generation import check_run_size
+    from excite.dataset.settings import check_region_in_limits
 
     out = need(args.out, "dataset needs --out FILE.sqlite")
     check_run_size(args.n, args.workers)  # before the banner and the progress bar
     solver = solver_settings(args)
     model = robot_of(args)
+    if args.region is not None:
+        check_region_in_limits(model, args.region)
     limits = limits_of(args)
     note = limits.torque_note(model)
     if note:
@@ -440,7 +443,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         payload = InertialParameters.box(values[0], values[4:7] or [0.0, 0.0, 0.0], com)
     else:
         raise UsageError("--payload takes M, or M,CX,CY,CZ, or M,CX,CY,CZ,SX,SY,SZ")
-    kind, _, text = args.noise.partition(":")
+    kind, colon, text = args.noise.partition(":")
+    if kind == "none" and colon:
+        raise UsageError(f"--noise none takes no level, got {args.noise!r}")
     levels = parse_floats(text) if text else [0.0]
     noise = NoiseModel(kind, levels[0] if len(levels) == 1 else levels)  # type: ignore[arg-type]
     if args.friction is not None and not 1 <= len(args.friction) <= 2:
@@ -548,15 +553,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_LIST_OPTIONS = ("--q0", "--tool-frame")
-
-
 def _join_negative_values(argv: list[str]) -> list[str]:
-    """'--q0 -0.1,0.2' -> '--q0=-0.1,0.2': argparse would read '-0.1,0.2' as an option."""
+    """'--q0 -0.1,0.2' -> '--q0=-0.1,0.2' for every long option (--region, --floor, --payload,
+    ...): argparse would read '-0.1,0.2' as an option (a flag given one says so)."""
     out: list[str] = []
     for arg in argv:
         negative = arg[:1] == "-" and (arg[1:2].isdigit() or arg[1:2] == ".")
-        if out and out[-1] in _LIST_OPTIONS and negative:
+        if out and out[-1].startswith("--") and out[-1] != "--" and "=" not in out[-1] and negative:
             out[-1] = f"{out[-1]}={arg}"
         else:
             out.append(arg)
@@ -588,15 +591,39 @@ def _warning_line(command: str) -> Any:
 FOLDER_OUT = ("demo", "reproduce")  # the commands whose --out is a folder
 
 
-def _refuse_folder_outputs(args: argparse.Namespace) -> None:
-    """An output file given as an existing folder is refused before any work (it was found only
-    when writing, after the solve)."""
+OUT_FORMATS = ("dataset", "train", "simulate")  # the commands whose --out has one format
+
+
+def _out_format(command: str) -> tuple[str, tuple[str, ...]]:
+    """What the --out of a command in OUT_FORMATS is, and its suffixes."""
+    if command == "dataset":
+        from excite.dataset import store
+
+        return "data set (SQLite)", store.SUFFIXES
+    if command == "train":
+        from excite.learning import modelfile
+
+        return "model file", modelfile.SUFFIXES
+    from excite.estimation import logs
+
+    return "log (CSV)", logs.SUFFIXES
+
+
+def _refuse_bad_outputs(args: argparse.Namespace) -> None:
+    """An output file given as an existing folder, or under a file, is refused before any work
+    (it was found only when writing, after the solve)."""
     for name in ("out", "plot", "view"):
         value = getattr(args, name, None)
-        if name == "out" and args.command in FOLDER_OUT:
+        if not isinstance(value, str):
             continue
-        if isinstance(value, str) and Path(value).is_dir():
-            raise UsageError(f"--{name} {value} is a folder: give a file name")
+        blocker = file_in_the_way(Path(value))
+        if blocker is not None:
+            raise UsageError(f"--{name} {value}: {blocker} is a file, not a folder")
+        if name == "out" and args.command in OUT_FORMATS and not Path(value).exists():
+            refuse_other_format(value, *_out_format(args.command))
+        if name != "out" or args.command not in FOLDER_OUT:
+            if Path(value).is_dir():
+                raise UsageError(f"--{name} {value} is a folder: give a file name")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -617,7 +644,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
-        _refuse_folder_outputs(args)
+        _refuse_bad_outputs(args)
         with warnings.catch_warnings():  # a warning is a line of the command's, not Python's
             warnings.showwarning = _warning_line(args.command)
             return int(args.func(args))

@@ -64,9 +64,10 @@ def joint_limit_region(model: RobotModel, limits: Limits) -> Array:
 
 
 def check_region_in_limits(model: RobotModel, region: ArrayLike) -> None:
-    """Raises InvalidValueError naming the first joint whose start region (n, 2), rad, reaches
-    outside its joint limits: every q0 drawn there would be refused."""
-    box = np.asarray(region, dtype=float)
+    """Raises InvalidValueError for a region that :func:`as_region` refuses, or naming the first
+    joint whose start region, rad, reaches outside its joint limits: every q0 drawn there would
+    be refused."""
+    box = np.asarray(as_region(region, model.n_joints))
     outside = (box[:, 0] < model.q_min) | (box[:, 1] > model.q_max)
     if outside.any():
         i = int(np.argmax(outside))

@@ -28,7 +28,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from excite._files import atomic_output, refuse_inputs
+from excite._files import atomic_output, refuse_inputs, refuse_other_format, require_file
 from excite._json import dumps, finite
 from excite.dataset.settings import DatasetSettings
 from excite.exceptions import StoreError
@@ -37,6 +37,7 @@ from excite.robot.model import robot_mismatch
 Array = NDArray[np.float64]
 FORMAT = "excite-dataset"
 FORMAT_VERSION = 5
+SUFFIXES = (".sqlite", ".sqlite3", ".db")  # a new store's name ends in one, or in none known
 READABLE_VERSIONS = (2, 3, 4, 5)  # 2: no torque_ratio, 3: no min_clearance, 4: no regressor_cond
 OPTIONAL_RESULTS = ("torque_ratio", "min_clearance", "regressor_cond")  # added by versions 3-5
 
@@ -142,9 +143,7 @@ class DatasetStore:
     def open(cls, path: str | Path, writable: bool = False) -> DatasetStore:
         """Open an existing data set: read-only (a read-only file or folder is fine), or for
         appending with ``writable`` (one writer at a time: see :meth:`create_or_resume`)."""
-        p = Path(path)
-        if not p.is_file():
-            raise StoreError(f"data-set file not found: {p}")
+        p = require_file(path, "data-set file", StoreError)
         db = cls._connect(p, writable)
         try:
             cls._check_integrity(db, p)
@@ -261,6 +260,7 @@ class DatasetStore:
                 store.close()
                 raise
             return store
+        refuse_other_format(p, "data set (SQLite)", SUFFIXES)
         try:
             p.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._files import require_file
 from excite.estimation.from_logs import LogEstimate
 from excite.exceptions import EstimationError, InvalidValueError, RobotMismatchError
 from excite.robot.model import RobotModel
@@ -103,11 +104,7 @@ def estimate_info(estimate: LogEstimate | Mapping[str, Any] | str | Path) -> Map
     if isinstance(estimate, LogEstimate):
         return dict(estimate.to_dict()["info"])
     if isinstance(estimate, (str, Path)):
-        path = Path(estimate)
-        if path.is_dir():
-            raise InvalidValueError(f"{path} is a folder, not an estimate file")
-        if not path.is_file():
-            raise InvalidValueError(f"estimate file not found: {path}")
+        path = require_file(estimate, "estimate file", InvalidValueError)
         try:
             estimate = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:

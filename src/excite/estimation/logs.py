@@ -21,13 +21,14 @@ from typing import TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from excite._files import atomic_output
+from excite._files import atomic_output, refuse_other_format, require_file
 from excite._validation import as_float_array
 from excite.estimation.signals import differentiate
 from excite.exceptions import InvalidValueError, LogError
 
 Array = NDArray[np.float64]
 MIN_SAMPLES = 20
+SUFFIXES = (".csv", ".txt")  # a written log's name ends in one, or in no suffix known
 BLOCK_ROWS = 65536  # lines parsed at a time
 
 
@@ -69,9 +70,7 @@ def read_log(path: str | Path, n_joints: int | None = None) -> JointLog:
     so memory stays near the size of those numbers (8 bytes each), whatever the file's length;
     differentiation works one joint at a time.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise LogError(f"log file not found: {p}")
+    p = require_file(path, "log file", LogError)
     try:
         with p.open(newline="", encoding="utf-8-sig") as fh:
             info, header, header_line = _preamble(p, fh)
@@ -214,6 +213,7 @@ def write_log(
     """Write a log in the format :func:`read_log` reads (atomically), with ``info`` as
     ``# key: value`` lines before the header: t (T,), s; q, tau and optionally dq, ddq (T, n)
     (array-likes; finite)."""
+    refuse_other_format(path, "log (CSV)", SUFFIXES)
     if (dq is None) != (ddq is None):
         raise InvalidValueError("give both dq and ddq, or neither")
     t = as_float_array(t, "t", (None,))

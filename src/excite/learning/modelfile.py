@@ -20,13 +20,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from excite._files import atomic_output
+from excite._files import atomic_output, refuse_other_format, require_file
 from excite._json import dumps
 from excite.exceptions import ModelFileError
 
 Array = NDArray[np.float64]
 FORMAT = "excite-model"
 FORMAT_VERSION = 2
+SUFFIXES = (".excite",)  # a model file's name ends in it, or in no suffix known
 MAX_BYTES = 256 * 2**20  # uncompressed content a model file may have (the shipped one: ~1 MB)
 
 
@@ -41,6 +42,7 @@ class ModelFile:
 def save_model_file(path: str | Path, meta: dict[str, Any], arrays: dict[str, Array]) -> Path:
     """Write ``meta`` (JSON-able) and ``arrays`` to a model file at ``path``."""
     out = Path(path)
+    refuse_other_format(out, "model file", SUFFIXES)
     full = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
     with atomic_output(out) as tmp, tmp.open("wb") as fh:  # a handle: numpy adds no '.npz'
         np.savez_compressed(
@@ -69,9 +71,7 @@ def _check_archive(p: Path) -> None:
 def load_model_file(path: str | Path) -> ModelFile:
     """Read a model file written by :func:`save_model_file`; ModelFileError if it is not one,
     is damaged, or has another format version."""
-    p = Path(path)
-    if not p.is_file():
-        raise ModelFileError(f"model file not found: {p}")
+    p = require_file(path, "model file", ModelFileError)
     try:
         _check_archive(p)
         with np.load(p, allow_pickle=False) as data:

@@ -95,6 +95,8 @@ class InertialParameters:
     ) -> InertialParameters:
         """A solid box of ``mass`` (kg) and edge lengths ``size`` (m, (3,)), axes aligned."""
         a, b, c = as_float_array(size, "size", (3,))
+        if min(a, b, c) < 0:
+            raise PhysicalConsistencyError(f"box size must be >= 0 m, got {[a, b, c]}")
         diag = mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
         return cls(mass, np.asarray(com, dtype=float), np.diag(diag))
 

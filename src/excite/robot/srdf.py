@@ -13,15 +13,14 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from pathlib import Path
 
+from excite._files import require_file
 from excite.exceptions import URDFError
 from excite.robot.geometry import Capsule, Pair
 
 
 def disabled_links(path: str | Path) -> set[tuple[str, str]]:
     """The link pairs (sorted names) of an SRDF's ``disable_collisions`` entries."""
-    p = Path(path)
-    if not p.is_file():
-        raise URDFError(f"SRDF {p} not found")
+    p = require_file(path, "SRDF", URDFError)
     try:
         root = ET.parse(p).getroot()
     except ET.ParseError as err:

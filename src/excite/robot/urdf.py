@@ -28,6 +28,7 @@ from xml.etree import ElementTree
 import numpy as np
 from numpy.typing import NDArray
 
+from excite._files import require_file
 from excite.exceptions import URDFError
 from excite.rigid_body.inertia import InertialParameters
 from excite.rigid_body.spatial import inertia_from_vector, rotation_about_axis, vector_from_inertia
@@ -51,8 +52,7 @@ def _parse(path: Path) -> tuple[Any, dict[str, list[ElementTree.Element]]]:
     yourdfpy knows no capsules, so it gets the file without them)."""
     import yourdfpy  # heavy (trimesh); imported only when a URDF is read
 
-    if not path.is_file():
-        raise URDFError(f"URDF file not found: {path}")
+    require_file(path, "URDF file", URDFError)
     try:  # yourdfpy silently recovers from broken XML: insist on well-formed input first
         root = ElementTree.parse(path).getroot()
     except ElementTree.ParseError as err:
