@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from excite._validation import as_float_array
+from excite.exceptions import InvalidValueError
 from excite.rigid_body.inertia import InertialParameters
 
 
@@ -34,9 +35,13 @@ class PayloadError:
 
 
 def relative_error(phi_hat: ArrayLike, phi_true: ArrayLike) -> float:
-    """The paper's accuracy ||phi_hat - phi|| / ||phi||."""
-    a, b = np.asarray(phi_hat, float), np.asarray(phi_true, float)
-    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+    """The paper's accuracy ||phi_hat - phi|| / ||phi|| of phi_hat (10,) against phi_true (10,)."""
+    a = as_float_array(phi_hat, "phi_hat", (10,))
+    b = as_float_array(phi_true, "phi_true", (10,))
+    size = float(np.linalg.norm(b))
+    if size == 0:
+        raise InvalidValueError("phi_true is zero: the relative error of an estimate is undefined")
+    return float(np.linalg.norm(a - b) / size)
 
 
 def payload_error(phi_hat: ArrayLike, phi_true: ArrayLike) -> PayloadError:

@@ -15,7 +15,7 @@ import time
 import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,6 +29,7 @@ from excite.rigid_body.spatial import inertia_from_vector
 Array = NDArray[np.float64]
 Method = Literal["ols", "wls", "sdp", "lmi"]
 METHODS: tuple[str, ...] = ("ols", "wls", "sdp", "lmi")
+MIN_SEMI_AXIS = 1e-6  # m: a bounding ellipsoid thinner than this leaves the SDP ill-posed
 MAX_MAGNITUDE = 1e9  # |Y_L| and |tau_L| beyond this are no arm's torques (N m, SI units)
 # Clarabel's default 1e-8 gaps leave ~1e-4 relative error in phi on an objective scaled to 1
 SOLVER_TOLERANCES = {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-10}
@@ -134,21 +135,110 @@ def _weights_from_residuals(y: Array, tau: Array, n_joints: int) -> Array:
     return np.tile(1.0 / var, len(res))
 
 
-def check_rows(y: ArrayLike, tau: ArrayLike, columns: int = 10) -> tuple[Array, Array]:
-    """Y (M, columns) and tau (M,) as float arrays, checked for shape, NaN and absurd values."""
+def check_rows(
+    y: ArrayLike, tau: ArrayLike, columns: int = 10, n_joints: int | None = None
+) -> tuple[Array, Array]:
+    """Y (M, columns) and tau raveled to (M,), as float arrays checked for shape, NaN and
+    absurd values.
+
+    tau: (M,), or (N, n) per sample and joint (raveled row-major, like Y's rows). With
+    ``n_joints`` a 2-D tau must be (M / n_joints, n_joints). Without it, n is tau's second
+    axis; a transposed (n, N) tau then passes the shape check whenever n * N = M, so a 2-D tau
+    with fewer rows than columns (fewer samples than joints) is refused as transposed: pass
+    ``n_joints`` to give such a one. A square tau (N = n) cannot be told apart and is read as
+    (N, n).
+    """
     ymat = as_float_array(y, "Y_L")
     if ymat.ndim != 2 or ymat.shape[1] != columns:
         raise ShapeError(f"Y_L must have shape (M, {columns}), got {ymat.shape}")
-    rhs = as_float_array(tau, "tau_L").ravel()
-    if rhs.shape != (ymat.shape[0],):
-        raise ShapeError(f"tau_L must have {ymat.shape[0]} entries (rows of Y_L), got {rhs.size}")
-    for name, arr in (("Y_L", ymat), ("tau_L", rhs)):
-        if arr.size and np.abs(arr).max() > MAX_MAGNITUDE:
+    rows = ymat.shape[0]
+    if n_joints is not None:
+        n_joints = check_n_joints(n_joints, rows)
+    arr = as_float_array(tau, "tau_L")
+    if arr.ndim == 1 and arr.shape != (rows,):
+        raise ShapeError(f"tau_L must have {rows} entries (rows of Y_L), got {arr.size}")
+    if arr.ndim == 2:
+        n = arr.shape[1] if n_joints is None else n_joints
+        if n == 0 or rows % n or arr.shape != (rows // n, n):
+            want = f"({rows} / n, n)" if n_joints is None else str((rows // n, n))
+            raise ShapeError(
+                f"tau_L must have shape (N, n_joints) = {want} for the {rows} rows of Y_L, "
+                f"got {arr.shape}"
+            )
+        if n_joints is None and arr.shape[0] < arr.shape[1]:
+            raise ShapeError(
+                f"tau_L has shape {arr.shape}: fewer samples than joints, it looks like "
+                "(n_joints, N); give (N, n_joints) (tau.T), or pass n_joints"
+            )
+    if arr.ndim not in (1, 2):
+        raise ShapeError(f"tau_L must have shape (M,) or (N, n_joints), got {arr.shape}")
+    rhs = arr.ravel()
+    for name, a in (("Y_L", ymat), ("tau_L", rhs)):
+        if a.size and np.abs(a).max() > MAX_MAGNITUDE:
             raise InvalidValueError(
-                f"{name} holds values up to {np.abs(arr).max():.3g}: not torques of an arm "
+                f"{name} holds values up to {np.abs(a).max():.3g}: not torques of an arm "
                 "(check the units and the log)"
             )
     return ymat, rhs
+
+
+def check_n_joints(n_joints: object, rows: int) -> int:
+    """n_joints as a positive int that divides the rows of Y_L (N samples x n joints)."""
+    if isinstance(n_joints, bool) or not isinstance(n_joints, int | np.integer) or n_joints < 1:
+        raise InvalidValueError(f"n_joints must be a positive integer, got {n_joints!r}")
+    if rows % n_joints:
+        raise InvalidValueError(
+            f"n_joints must divide the {rows} rows of Y_L (N samples x n joints), got {n_joints}"
+        )
+    return int(n_joints)
+
+
+def check_rank_tol(rank_tol: object) -> float:
+    """rank_tol as a float in [0, 1): singular values below rank_tol * the largest don't count."""
+    if (
+        isinstance(rank_tol, bool)
+        or not isinstance(rank_tol, int | float | np.integer | np.floating)
+        or not 0 <= rank_tol < 1
+    ):
+        raise InvalidValueError(
+            f"rank_tol must be a number in [0, 1) (relative to the largest singular value), "
+            f"got {rank_tol!r}"
+        )
+    return float(rank_tol)
+
+
+def _pair(value: Any, name: str, form: str) -> tuple[Any, Any]:
+    """``value`` as the pair it must be; ShapeError naming ``name`` otherwise."""
+    try:
+        first, second = value
+    except (TypeError, ValueError):
+        raise ShapeError(f"{name} must be a pair {form}, got {value!r}") from None
+    return first, second
+
+
+def check_ellipsoid(ellipsoid: object) -> tuple[Array, Array]:
+    """(center (3,), semi-axes (3,)) m as float arrays, the semi-axes >= MIN_SEMI_AXIS."""
+    center, axes = _pair(ellipsoid, "ellipsoid", "(center (3,), semi-axes (3,)) in m")
+    c = as_float_array(center, "ellipsoid center", (3,))
+    a = as_float_array(axes, "ellipsoid semi-axes", (3,))
+    if np.any(a < MIN_SEMI_AXIS):
+        raise InvalidValueError(
+            f"ellipsoid semi-axes must be positive, at least {MIN_SEMI_AXIS:g} m, got {a.tolist()}"
+        )
+    return c, a
+
+
+def check_com_box(com_box: object) -> tuple[Array, Array]:
+    """(low (3,), high (3,)) m as float arrays, low < high on every axis."""
+    low, high = _pair(com_box, "com_box", "(low (3,), high (3,)) in m")
+    lo = as_float_array(low, "com_box low", (3,))
+    hi = as_float_array(high, "com_box high", (3,))
+    if np.any(lo >= hi):
+        raise InvalidValueError(
+            f"com_box low must be below high on every axis (m), got low {lo.tolist()}, "
+            f"high {hi.tolist()}"
+        )
+    return lo, hi
 
 
 def estimate_payload(
@@ -169,9 +259,14 @@ def estimate_payload(
     (center (3,), semi-axes (3,)) m, the payload's mass must lie inside ('lmi' only).
     com_box: (low (3,), high (3,)) m for the COM. For noise-aware estimation from a log (the
     noise model fitted from the residuals) see :func:`excite.estimation.noise.estimate_noise_aware`.
+    tau may also be (N, n_joints) (see :func:`check_rows`); n_joints then defaults to its
+    columns. rank_tol: in [0, 1), relative to the largest singular value.
     """
     check_method(method, ellipsoid, com_box)
-    ymat, rhs = check_rows(y, tau)
+    check_rank_tol(rank_tol)
+    ymat, rhs = check_rows(y, tau, n_joints=n_joints)
+    if n_joints is None and np.ndim(tau) == 2:
+        n_joints = int(np.shape(tau)[1])
     if method == "wls" and weights is None:
         if n_joints is None:
             raise InvalidValueError(
@@ -193,13 +288,18 @@ def estimate_payload(
 def check_method(
     method: str, ellipsoid: object | None = None, com_box: object | None = None
 ) -> None:
-    """InvalidValueError for an unknown method or an option it does not take."""
+    """InvalidValueError for an unknown method or an option it does not take; ShapeError or
+    InvalidValueError for a malformed ellipsoid or COM box."""
     if method not in METHODS:
         raise InvalidValueError(f"unknown method {method!r}; use one of {METHODS}")
     if ellipsoid is not None and method != "lmi":
         raise InvalidValueError("a bounding ellipsoid needs method='lmi'")
     if com_box is not None and method not in ("sdp", "lmi"):
         raise InvalidValueError("a COM box needs a constrained method ('sdp' or 'lmi')")
+    if ellipsoid is not None:
+        check_ellipsoid(ellipsoid)
+    if com_box is not None:
+        check_com_box(com_box)
 
 
 def _rank(system: LeastSquares, rank_tol: float) -> tuple[int, float, Array | None]:
@@ -239,9 +339,10 @@ def solve(
     holds the truth, in the metric R^T R, and a projection is non-expansive, so the intervals
     are conservative there. ``bootstrap`` > 0 replaces it, in that case, by the covariance of
     as many parametric resamples of the reduced problem, each solved with the constraints.
-    ``uncertainty=False`` skips the intervals (inner iterations of FGLS).
+    ``uncertainty=False`` skips the intervals (inner iterations of FGLS). Warns when the
+    constraints take (nearly) all the mass the data alone carry.
     """
-    rank, cond, identifiable = _rank(system, rank_tol)
+    rank, cond, identifiable = _rank(system, check_rank_tol(rank_tol))
     p = len(system.z)
     start = time.perf_counter()
     free: Array = np.asarray(np.linalg.lstsq(system.r, system.z, rcond=None)[0], dtype=float)
@@ -256,6 +357,9 @@ def solve(
     samples: Array | None = None
     if rank == p:
         covariance = np.asarray(chi2 * np.linalg.inv(system.r.T @ system.r), dtype=float)
+    sigma = 0.0 if covariance is None else float(np.sqrt(covariance[9, 9]))
+    _warn_if_mass_lost(float(free[9]), float(x[9]), sigma, ellipsoid, com_box)
+    if covariance is not None:
         active = system.objective(x) - system.objective(free) > 1e-3 * chi2
         if method in ("sdp", "lmi") and active and bootstrap > 0:
             samples = _bootstrap(system, x, chi2, method, ellipsoid, com_box, bootstrap)
@@ -283,6 +387,22 @@ def solve(
         uncertainty=spread,
         chi2=chi2,
         extra=x[10:],
+    )
+
+
+def _warn_if_mass_lost(
+    free_mass: float, mass: float, sigma: float, ellipsoid: object, com_box: object
+) -> None:
+    """Warn when the constrained mass (kg) is below 1 % of the unconstrained one, which the data
+    carry clearly (above 3 sigma, kg): the constraints contradict the data."""
+    if not (free_mass > 3.0 * sigma and mass < 0.01 * free_mass):
+        return
+    given = [n for n, v in (("ellipsoid", ellipsoid), ("com_box", com_box)) if v is not None]
+    hint = f"; is the {' / '.join(given)} in the payload frame, in m?" if given else ""
+    warnings.warn(
+        f"the constraints take the mass from {free_mass:.3g} kg (the data alone) to "
+        f"{mass:.3g} kg: they contradict the data{hint}",
+        stacklevel=4,
     )
 
 
@@ -372,8 +492,8 @@ def _constraint_rows(
         psd.append(_svec(pseudo))
         sizes.append(4)
         if ellipsoid is not None:
-            center = np.asarray(ellipsoid[0], float)
-            inv_sq = np.diag(1.0 / np.asarray(ellipsoid[1], float) ** 2)
+            center, axes = check_ellipsoid(ellipsoid)
+            inv_sq = np.diag((1.0 / axes) ** 2)
             big_q = np.block(
                 [
                     [-inv_sq, (inv_sq @ center)[:, None]],
@@ -382,7 +502,7 @@ def _constraint_rows(
             )
             linear.append(np.einsum("ij,kji->k", big_q, pseudo)[None, :])  # tr(Q J) >= 0
     if com_box is not None:
-        low, high = (np.asarray(v, float) for v in com_box)
+        low, high = check_com_box(com_box)
         for axis in range(3):  # m low <= m c <= m high
             linear.append(basis[6 + axis][None, :] - low[axis] * basis[9][None, :])
             linear.append(high[axis] * basis[9][None, :] - basis[6 + axis][None, :])

@@ -48,6 +48,10 @@ def prior_information(
     estimate: a LogEstimate, its ``to_dict()``, or the path of that JSON (``excite estimate
     --json``). robot: when given, the estimate must have been made with it.
     """
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
+        raise InvalidValueError(
+            f"samples (of the design grid) must be a positive integer, got {samples!r}"
+        )
     info = estimate_info(estimate)
     if robot is not None and not info.get("robot_hash"):
         raise InvalidValueError(
@@ -76,7 +80,7 @@ def prior_information(
         raise InvalidValueError(f"the estimate's info has no {err}") from None
     except (TypeError, ValueError):
         raise InvalidValueError("the estimate's samples and residual_rms must be numbers") from None
-    if count != info["samples"] or count < 1:
+    if isinstance(info["samples"], bool) or count != info["samples"] or count < 1:
         raise InvalidValueError(
             f"the estimate's samples must be a positive count, got {info['samples']!r}"
         )
@@ -86,17 +90,30 @@ def prior_information(
         )
     if not np.all(np.isfinite(covariance)):
         raise InvalidValueError("the estimate's covariance holds NaN or inf")
-    if count < 1 or not np.isfinite(rms) or rms <= 0 or samples < 1:
-        raise InvalidValueError(
-            f"samples and residual RMS must be positive (estimate: {count}, {rms:g} N m; "
-            f"design grid: {samples})"
-        )
-    try:
-        information = np.linalg.inv(0.5 * (covariance + covariance.T))
-    except np.linalg.LinAlgError:
-        raise EstimationError("the estimate's covariance is singular") from None
+    if not np.isfinite(rms) or rms <= 0:
+        raise InvalidValueError(f"the estimate's residual_rms must be positive, got {rms:g} N m")
+    information = check_covariance(covariance)
     units = 1.0 if weighted else rms**2  # the rows' noise: 1 once weighted by 1/sigma
     return np.asarray(samples / count * units * 0.5 * (information + information.T), dtype=float)
+
+
+def check_covariance(covariance: Array) -> Array:
+    """Sigma^-1 of an estimate's covariance Sigma (10, 10), which must be symmetric positive
+    definite (a finite one; InvalidValueError where it is not a covariance, EstimationError
+    where it is singular)."""
+    scale = float(np.abs(covariance).max())
+    if np.abs(covariance - covariance.T).max() > 1e-6 * scale:
+        raise InvalidValueError("the estimate's covariance is not symmetric")
+    sym = 0.5 * (covariance + covariance.T)
+    eig = np.linalg.eigvalsh(sym)
+    if eig[0] < -1e-12 * scale:
+        raise InvalidValueError(
+            f"the estimate's covariance is not positive semidefinite (smallest eigenvalue "
+            f"{eig[0]:.3g})"
+        )
+    if eig[0] <= 0:
+        raise EstimationError("the estimate's covariance is singular")
+    return np.asarray(np.linalg.inv(sym), dtype=float)
 
 
 def estimate_info(estimate: LogEstimate | Mapping[str, Any] | str | Path) -> Mapping[str, Any]:
