@@ -248,6 +248,16 @@ def test_a_failed_design_says_which_joint_left_no_room_to_move():
     assert failure_reason(build_problem(model, q0, limits=Limits())).startswith("no start gave")
 
 
+def test_a_failed_design_warns_why():
+    """A design with no full-rank Y_L returned status 'failed' and f = inf without a word,
+    while a merely poor one warned."""
+    q0 = np.array([0.1, -0.4, 0.3, 0.0, 0.2, 0.0])
+    with pytest.warns(excite.PoorExcitationWarning, match=r"\(status 'failed'\)") as caught:
+        result = design(ur5e(), q0, limits=Limits(ddq_max=1e-6), starts=1, rng=0)
+    assert result.status == "failed" and len(caught) == 1
+    assert str(caught[0].message).startswith("no start gave a full-rank Y_L")
+
+
 def test_smooth_start_and_stop_by_default():
     q0 = q0_of(1)
     res = shared_result(1)

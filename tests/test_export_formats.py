@@ -302,7 +302,7 @@ def test_rates_too_low_to_draw_the_motion_are_refused(trajectory, tmp_path, rate
 
 
 def test_too_many_samples_are_refused(tmp_path):
-    long = shared(spec=TrajectorySpec(duration=200.0))
+    long = shared(spec=TrajectorySpec(duration=200.0, n_samples=400))
     with pytest.raises(InvalidValueError, match="gives 2000001 samples; at most 1000000") as err:
         write_trajectory(long, tmp_path / "t.json", 10_000.0, NAMES)
     one_line(err)

@@ -202,7 +202,10 @@ def test_a_broken_log_is_a_one_line_error(tmp_path, capsys, text, needle):
         (["reproduce", "--quick", "--seed", "1.5"], "--seed: not an integer"),
         (["reproduce", "--n", "2", "--out", "r"], "needs n >= 3 start configurations"),
         (["design", "--q0", Q0, "--harmonics", "1"], "1 harmonic leaves no motion"),
-        (["simulate", "--q0", Q0, "--rate", "0.1", "--out", "s.csv"], "too low to log"),
+        (
+            ["simulate", "--q0", Q0, "--rate", "0.1", "--out", "s.csv"],
+            "too low for this trajectory",
+        ),
         (["plan", "--q0", Q0, "--rate", "1.5", "--out", "p.csv"], "at least 7.5 Hz"),
         (["design", "--q0", Q0, "--harmonics", "1", "--paper"], "at least 2 harmonics"),
         (["reproduce", "--quick", "--n", "3", "--out", "r"], "give --quick or --n, not both"),

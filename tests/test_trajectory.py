@@ -83,11 +83,49 @@ def test_spec_times_are_j_times_period_over_n_not_linspace():
         ({"n_harmonics": 0}, "n_harmonics must be a positive integer"),
         ({"n_harmonics": 2.5}, "n_harmonics must be a positive integer"),
         ({"n_samples": -3}, "n_samples must be a positive integer"),
+        ({"n_harmonics": np.nan}, "n_harmonics must be a positive integer"),
+        ({"n_harmonics": np.inf}, "n_harmonics must be a positive integer"),
+        ({"n_harmonics": True}, "n_harmonics must be a positive integer"),
+        ({"n_samples": 10**9}, "n_samples must be a positive integer up to 100000"),
+        ({"n_harmonics": 10**6}, "n_harmonics must be a positive integer up to 100"),
+        ({"omega_f": "1"}, "omega_f must be positive and finite, got '1'"),
+        ({"omega_f": [1.0]}, "omega_f must be positive and finite"),
+        ({"omega_f": 1e300}, "cannot resolve harmonic 3"),
+        ({"n_harmonics": 60}, r"100 samples cannot resolve harmonic 60 over 1 period\(s\)"),
+        ({"duration": 200.0}, "give n_samples > 300"),
     ],
 )
 def test_spec_rejects_bad_values(kwargs, match):
+    """NaN harmonics were numpy's 'cannot convert float NaN to integer'; 200 harmonics on 100
+    samples (aliased: Y_L of another motion) and 10^9 samples were accepted."""
     with pytest.raises(InvalidValueError, match=match):
         TrajectorySpec(**kwargs)
+
+
+def test_spec_takes_numpy_numbers_as_python_ones():
+    spec = TrajectorySpec(omega_f=np.float32(1.0), n_harmonics=np.int64(3), n_samples=50.0)
+    assert type(spec.omega_f) is float and type(spec.n_harmonics) is int
+    assert spec.n_samples == 50 and type(spec.n_samples) is int
+    assert TrajectorySpec(duration=2.0, n_samples=7).n_samples == 7  # 7 > 2 x 3 x 0.5 cycles
+
+
+@pytest.mark.parametrize(
+    "rate, match",
+    [
+        ("500", "rate must be a number of Hz, got '500'"),
+        (None, "rate must be a number of Hz"),
+        (1e9, "at most 10000 Hz"),
+        (0.5, r"too low for this trajectory: at least 7\.5 Hz"),
+    ],
+)
+def test_resample_checks_its_rate_as_the_writers_do(rate, match):
+    """resample(1e9) was numpy's MemoryError, 0.5 Hz (no longer drawing the motion) accepted."""
+    trajectory = FourierTrajectory(
+        TrajectorySpec(), np.zeros(2), Amplitudes([0.1, 0, 0], [-0.1, 0, 0])
+    )
+    with pytest.raises(InvalidValueError, match=match):
+        trajectory.resample(rate)
+    assert len(trajectory.resample(np.int64(25))[0]) == 101
 
 
 def test_basis_derivatives_match_finite_differences():

@@ -2,10 +2,26 @@
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite.exceptions import InvalidValueError, ShapeError
+from excite.exceptions import InvalidTypeError, InvalidValueError, ShapeError
+
+T = TypeVar("T")
+
+
+def require_type(value: T, kind: type | tuple[type, ...], name: str) -> T:
+    """``value`` if it is a ``kind`` (None too where ``kind`` includes ``type(None)``), else
+    InvalidTypeError naming ``name``, the kind wanted and the one given."""
+    if not isinstance(value, kind):
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        wanted = " or ".join("None" if k is type(None) else k.__name__ for k in kinds)
+        raise InvalidTypeError(
+            f"{name} must be a {wanted}, got {type(value).__name__} {value!r:.60}"
+        )
+    return value
 
 
 def as_float_array(

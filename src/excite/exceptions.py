@@ -15,6 +15,10 @@ class InvalidValueError(ExciteError, ValueError):
     """An argument holds NaN, inf, or a value outside its allowed range."""
 
 
+class InvalidTypeError(ExciteError, TypeError):
+    """An argument is of the wrong kind (e.g. a dict where a TrajectorySpec belongs)."""
+
+
 class RobotModelError(ExciteError, ValueError):
     """A robot description is malformed or physically impossible."""
 

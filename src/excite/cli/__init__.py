@@ -161,12 +161,7 @@ def cmd_design(args: argparse.Namespace) -> int:
             args.view, model, result.trajectory, limits, f"{model.name}: f = {result.f:.4g}"
         )
         print(f"wrote {args.view}", file=sys.stderr if args.json else sys.stdout)
-    if result.status == "failed":
-        from excite.excitation.solver import failure_reason
-
-        print(f"excite design: {failure_reason(result.problem)} (status failed)", file=sys.stderr)
-        return 1
-    return 0
+    return 1 if result.status == "failed" else 0  # design() warned why
 
 
 @command(dataset_options)

@@ -132,7 +132,7 @@ class Environment:
         if clearance < 0:
             raise InvalidValueError(f"clearance must be >= 0 m, got {clearance:g}")
         object.__setattr__(self, "clearance", clearance)
-        boxes = tuple(self.boxes)
+        boxes = (self.boxes,) if isinstance(self.boxes, Box) else tuple(self.boxes)
         for box in boxes:
             if not isinstance(box, Box):
                 raise InvalidValueError(f"boxes must be Box objects, got {box!r}")

@@ -33,6 +33,7 @@ from excite.dataset.store import DatasetStore
 from excite.exceptions import ExciteError, InvalidValueError, PoorExcitationWarning
 from excite.excitation.problem import build_problem, collision_checks
 from excite.excitation.solver import SolverSettings, design, require_identifiable
+from excite.robot import as_robot
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits
 from excite.trajectory.fourier import Amplitudes, TrajectorySpec
@@ -374,11 +375,12 @@ def generate(
     refused. Returns the open store.
     """
     check_run_size(n, workers)
+    model = as_robot(model)
     settings = DatasetSettings(
         model,
-        spec=spec or TrajectorySpec(),
-        limits=limits or Limits(),
-        solver=solver or SolverSettings(),
+        spec=TrajectorySpec() if spec is None else spec,
+        limits=Limits() if limits is None else limits,
+        solver=SolverSettings() if solver is None else solver,
         seed=as_seed(rng),
         sampler=sampler,
         region=region,

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_count
+from excite._validation import as_count, require_type
 from excite.dataset.sampling import SAMPLERS, Sampler
 from excite.exceptions import ExciteError, InvalidValueError, StoreError
 from excite.excitation.solver import SolverSettings
@@ -120,6 +120,13 @@ class DatasetSettings:
     region: ArrayLike | None = None
 
     def __post_init__(self) -> None:
+        for name, kind in (
+            ("robot", RobotModel),
+            ("spec", TrajectorySpec),
+            ("limits", Limits),
+            ("solver", SolverSettings),
+        ):
+            require_type(getattr(self, name), kind, name)
         if self.sampler not in SAMPLERS:
             raise InvalidValueError(f"unknown sampler {self.sampler!r}; use one of {SAMPLERS}")
         region = joint_limit_region(self.robot, self.limits) if self.region is None else self.region

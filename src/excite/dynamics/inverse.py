@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_batch, as_float_array
-from excite.dynamics.kinematics import joint_transforms
+from excite._validation import as_float_array
+from excite.dynamics.kinematics import finite_result, joint_states, joint_transforms
 from excite.rigid_body.spatial import cross_motion, spatial_inertia
+from excite.robot import as_robot
 from excite.robot.model import RobotModel
 
 Array = NDArray[np.float64]
@@ -57,10 +58,11 @@ def inverse_dynamics(
 
     q, dq, ddq: positions (rad), velocities (rad/s), accelerations (rad/s^2), shape (..., n).
     link_phi: (n, 10) inertial parameters to use instead of the model's (e.g. with a payload).
+    model: a RobotModel, or a built-in robot's name or a URDF path.
     """
+    model = as_robot(model)
     n = model.n_joints
-    q, dq, ddq = (as_batch(x, name, n) for x, name in ((q, "q"), (dq, "dq"), (ddq, "ddq")))
-    q, dq, ddq = np.broadcast_arrays(q, dq, ddq)
+    q, dq, ddq = joint_states(model, q, dq, ddq)
     phi = model.link_phi if link_phi is None else as_float_array(link_phi, "link_phi", (n, 10))
     inertia = spatial_inertia(phi)  # (n, 6, 6)
     rot, trans = joint_transforms(model, q)
@@ -90,4 +92,4 @@ def inverse_dynamics(
             ff = np.einsum("...ij,...j->...i", r, f[..., 3:])
             fn = np.einsum("...ij,...j->...i", r, f[..., :3]) + np.cross(trans[..., i, :], ff)
             forces[i - 1] = forces[i - 1] + np.concatenate([fn, ff], axis=-1)
-    return tau
+    return finite_result(tau, "the torque", dq, ddq)

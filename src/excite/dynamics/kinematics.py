@@ -9,13 +9,42 @@ v_n = J dq and a_n = J ddq + sum_{i<k} crm(J_i) J_k dq_i dq_k + g (the spatial a
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from excite._validation import as_batch
+from excite.exceptions import InvalidValueError, ShapeError
 from excite.rigid_body.spatial import rotation_about_axis
 from excite.robot.model import RobotModel
 
 Array = NDArray[np.float64]
+
+
+def joint_states(
+    model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike
+) -> tuple[Array, Array, Array]:
+    """q, dq, ddq as finite float arrays (..., n) of one shape (broadcast), or ShapeError naming
+    the three shapes."""
+    n = model.n_joints
+    arrays = [as_batch(x, name, n) for x, name in ((q, "q"), (dq, "dq"), (ddq, "ddq"))]
+    try:
+        return tuple(np.broadcast_arrays(*arrays))  # type: ignore[return-value]
+    except ValueError as err:
+        shapes = ", ".join(
+            f"{name} {a.shape}" for name, a in zip(("q", "dq", "ddq"), arrays, strict=True)
+        )
+        raise ShapeError(f"q, dq and ddq must have the same number of samples: {shapes}") from err
+
+
+def finite_result(result: Array, what: str, dq: Array, ddq: Array) -> Array:
+    """``result`` if it is finite, else InvalidValueError: states too large to compute ``what``
+    from (overflow), with the largest |dq| and |ddq|."""
+    if not np.isfinite(result).all():
+        raise InvalidValueError(
+            f"{what} overflows at these states (|dq| up to {np.abs(dq).max():.3g}, |ddq| up to "
+            f"{np.abs(ddq).max():.3g}): give physical velocities (rad/s) and accelerations "
+            "(rad/s^2)"
+        )
+    return result
 
 
 def joint_transforms(model: RobotModel, q: Array) -> tuple[Array, Array]:

@@ -13,30 +13,20 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_batch
-from excite.dynamics.kinematics import forward_kinematics, tip_jacobian
-from excite.exceptions import ShapeError
+from excite.dynamics.kinematics import (
+    finite_result,
+    forward_kinematics,
+    joint_states,
+    tip_jacobian,
+)
 from excite.rigid_body.spatial import crm, cross_motion, inertia_matrix_product
+from excite.robot import as_robot
 from excite.robot.model import RobotModel
 
 Array = NDArray[np.float64]
 
 # E[m] = [e_m]: the paper's [x] is sum_m x_m E[m].
 _BRACKET_BASIS = inertia_matrix_product(np.eye(6))  # (6, 6, 10)
-
-
-def _states(
-    model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike
-) -> tuple[Array, Array, Array]:
-    n = model.n_joints
-    arrays = [as_batch(x, name, n) for x, name in ((q, "q"), (dq, "dq"), (ddq, "ddq"))]
-    try:
-        return tuple(np.broadcast_arrays(*arrays))  # type: ignore[return-value]
-    except ValueError as err:
-        shapes = ", ".join(
-            f"{name} {a.shape}" for name, a in zip(("q", "dq", "ddq"), arrays, strict=True)
-        )
-        raise ShapeError(f"q, dq and ddq must have the same number of samples: {shapes}") from err
 
 
 def _tip_motion(jac: Array, grav: Array, dq: Array, ddq: Array) -> tuple[Array, Array, Array]:
@@ -57,7 +47,7 @@ def payload_regressor_samples(
     model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike
 ) -> Array:
     """Per-sample payload regressor, (..., n, 10): tau_L(sample) = Y @ phi_L."""
-    q, dq, ddq = _states(model, q, dq, ddq)
+    q, dq, ddq = joint_states(model, q, dq, ddq)
     jac, grav = tip_jacobian(model, q)
     v, a, _ = _tip_motion(jac, grav, dq, ddq)
     return np.swapaxes(jac, -1, -2) @ _wrench_regressor(a, v)
@@ -86,7 +76,9 @@ def payload_regressor(
     (rad/s^2). Returns (N*n, 10), or (B, N*n, 10) for a batch of B trajectories; columns in the
     phi order [Ixx Ixy Ixz Iyy Iyz Izz, m px, m py, m pz, m] (eq. 2), payload in frame n.
     ``reference=True`` uses the pure-numpy implementation instead of the compiled kernel.
+    model: a RobotModel, or a built-in robot's name or a URDF path.
     """
+    model = as_robot(model)
     if reference:
         y = payload_regressor_samples(model, q, dq, ddq)
     else:
@@ -94,11 +86,12 @@ def payload_regressor(
         from excite.dynamics._kernels import payload_regressor_kernel
 
         ensure_warm("excite.dynamics.regressor", payload_regressor_kernel)
-        q, dq, ddq = _states(model, q, dq, ddq)
+        q, dq, ddq = joint_states(model, q, dq, ddq)
         batch, n = q.shape[:-1], model.n_joints
         flat = [np.array(x.reshape(-1, n).T, order="C") for x in (q, dq, ddq)]
         y = payload_regressor_kernel(*kernel_arrays(model), *flat).transpose(2, 1, 0)
         y = y.reshape(*batch, n, 10)
+    y = finite_result(y, "Y_L", np.asarray(dq), np.asarray(ddq))
     if y.ndim < 3:
         return y
     return y.reshape(*y.shape[:-3], -1, 10)
@@ -112,7 +105,7 @@ def payload_regressor_vjp(
     weight: (..., n, 10), one block per sample (the per-sample layout of Y). This is the
     reverse-mode derivative used by the design objective's exact gradient; reference version.
     """
-    q, dq, ddq = _states(model, q, dq, ddq)
+    q, dq, ddq = joint_states(model, q, dq, ddq)
     w = np.asarray(weight, dtype=float)
     jac, grav = tip_jacobian(model, q)
     v, a, v_before = _tip_motion(jac, grav, dq, ddq)
@@ -165,7 +158,8 @@ def full_regressor(model: RobotModel, q: ArrayLike, dq: ArrayLike, ddq: ArrayLik
 
     Column block i multiplies phi_i; q, dq, ddq have shape (N, n).
     """
-    q, dq, ddq = _states(model, q, dq, ddq)
+    model = as_robot(model)
+    q, dq, ddq = joint_states(model, q, dq, ddq)
     n = model.n_joints
     rot, pos = forward_kinematics(model, q)
     axis_world = np.einsum("...nij,nj->...ni", rot, model.axes)

@@ -30,6 +30,7 @@ from excite.estimation.noise import (
 from excite.estimation.uncertainty import Z95
 from excite.exceptions import EstimationError, InvalidValueError, LogError, RobotMismatchError
 from excite.rigid_body.inertia import InertialParameters
+from excite.robot import as_robot
 from excite.robot.model import RobotModel
 
 Array = NDArray[np.float64]
@@ -289,9 +290,13 @@ def estimate_from_logs(
     mode only. validate: a log of another run with the same payload (link-model mode): the
     estimate must predict its torques to within the noise.
     """
+    model = as_robot(model)
     if friction not in get_args(Friction):
         raise InvalidValueError(f"friction must be one of {get_args(Friction)}, got {friction!r}")
-    if not (isinstance(q_tolerance, int | float) and np.isfinite(q_tolerance) and q_tolerance > 0):
+    number = isinstance(q_tolerance, int | float | np.integer | np.floating)
+    if isinstance(q_tolerance, bool) or not (
+        number and np.isfinite(q_tolerance) and q_tolerance > 0
+    ):
         raise InvalidValueError(f"q_tolerance must be a positive angle (rad), got {q_tolerance!r}")
     if validate is not None and baseline is not None:
         raise InvalidValueError("--validate predicts with the link model: drop --baseline")

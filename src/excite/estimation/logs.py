@@ -70,6 +70,10 @@ def read_log(path: str | Path, n_joints: int | None = None) -> JointLog:
     so memory stays near the size of those numbers (8 bytes each), whatever the file's length;
     differentiation works one joint at a time.
     """
+    if n_joints is not None and (
+        isinstance(n_joints, bool) or not isinstance(n_joints, int | np.integer) or n_joints < 1
+    ):
+        raise InvalidValueError(f"n_joints must be a positive integer, got {n_joints!r}")
     p = require_file(path, "log file", LogError)
     try:
         with p.open(newline="", encoding="utf-8-sig") as fh:
@@ -101,6 +105,10 @@ def _header_columns(p: Path, header: list[str], n_joints: int | None) -> dict[st
     (dq and ddq only when the log has them)."""
     if len(header) == 1 and any(sep in header[0] for sep in ";\t"):
         raise LogError(f"{p}: the columns are not comma-separated ({header[0][:40]!r}...)")
+    names = [name.strip().lower() for name in header]
+    twice = sorted({name for name in names if names.count(name) > 1 and name})
+    if twice:
+        raise LogError(f"{p}: column(s) {', '.join(twice)} appear more than once in the header")
     if "t" not in header:
         raise LogError(
             f"{p}: missing time column 't' (header must be t, q1..qn, [dq.., ddq..,] tau1..taun)"
@@ -214,6 +222,11 @@ def write_log(
     ``# key: value`` lines before the header: t (T,), s; q, tau and optionally dq, ddq (T, n)
     (array-likes; finite)."""
     refuse_other_format(path, "log (CSV)", SUFFIXES)
+    for key, value in (info or {}).items():
+        if any(c in f"{key}{value}" for c in "\r\n") or ":" in str(key):
+            raise InvalidValueError(
+                f"info {key!r}: {value!r} must be one line, and its key without ':'"
+            )
     if (dq is None) != (ddq is None):
         raise InvalidValueError("give both dq and ddq, or neither")
     t = as_float_array(t, "t", (None,))

@@ -15,13 +15,14 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_rng
+from excite._validation import as_rng, require_type
 from excite.dynamics.inverse import inverse_dynamics
 from excite.estimation.logs import write_log
 from excite.exceptions import InvalidValueError
 from excite.rigid_body.inertia import InertialParameters
+from excite.robot import as_robot
 from excite.robot.model import RobotModel
-from excite.trajectory.fourier import SAMPLES_PER_CYCLE, FourierTrajectory
+from excite.trajectory.fourier import FourierTrajectory, check_rate
 
 Array = NDArray[np.float64]
 # The payload of the demo, the reproduction and the benchmarks: a 2 kg box of 0.08 x 0.06 x 0.10 m
@@ -76,7 +77,9 @@ def simulate_torques(
     """Torques of ``model`` carrying ``payload`` (in the last joint frame) at states (N, n).
     noise: the measurement noise; None is the paper's, 1 % of |tau'| (``NoiseModel("none")``:
     none)."""
-    noise = noise or NoiseModel()
+    model = as_robot(model)
+    require_type(payload, InertialParameters, "payload")
+    noise = require_type(noise, (NoiseModel, type(None)), "noise") or NoiseModel()
     gen = as_rng(rng)
     links = inverse_dynamics(model, q, dq, ddq)
     true = inverse_dynamics(model.with_payload(payload), q, dq, ddq)
@@ -141,18 +144,15 @@ def simulate_log(
     1 % of |tau'|: ``NoiseModel("none")`` for none); the robot, its hash and the payload frame
     go in its comment lines. round_trip: each period followed by the same motion backwards
     (``FourierTrajectory.round_trip_at``; twice the rows)."""
-    if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
+    model = as_robot(model)
+    require_type(trajectory, FourierTrajectory, "trajectory")
+    require_type(friction, (Friction, type(None)), "friction")
+    if isinstance(periods, bool) or not isinstance(periods, int | np.integer) or periods < 1:
         raise InvalidValueError(f"periods must be a positive integer, got {periods!r}")
-    if not np.isfinite(rate_hz) or not 0 < rate_hz <= 10_000:
-        raise InvalidValueError(f"rate must be in (0, 10000] Hz, got {rate_hz}")
-    if rate_hz < trajectory.spec.min_rate_hz:
-        raise InvalidValueError(
-            f"rate {rate_hz:g} Hz is too low to log this trajectory: at least "
-            f"{trajectory.spec.min_rate_hz:g} Hz ({SAMPLES_PER_CYCLE} samples per cycle of its "
-            "highest harmonic)"
-        )
-    count = round(periods * trajectory.spec.duration * rate_hz * (2 if round_trip else 1))
-    t = np.arange(count) / rate_hz
+    span = periods * trajectory.spec.duration * (2 if round_trip else 1)
+    check_rate(rate_hz, trajectory.spec, span)
+    count = round(span * rate_hz)  # a period's end is the next one's start
+    t = np.arange(count) / float(rate_hz)
     q, dq, ddq = trajectory.round_trip_at(t) if round_trip else trajectory.at(t)
     tau = simulate_torques(model, payload, q, dq, ddq, noise, rng).measured
     if friction is not None:

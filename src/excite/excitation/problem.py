@@ -33,6 +33,7 @@ from excite.excitation.clearance import ClearanceLimit
 from excite.excitation.objective import Criterion, ExcitationObjective
 from excite.excitation.path import REST_SHARE, PathConstraint, PathSet
 from excite.excitation.torque import TorqueLimit
+from excite.robot import as_robot
 from excite.robot.model import RobotModel, with_payload_body
 from excite.trajectory.constraints import Bounds, Limits, constraint_violation
 from excite.trajectory.feasible_set import FeasibleSet
@@ -474,9 +475,11 @@ def build_problem(
     """Problem 1 for start q0 (n,), rad: objective (eq. 8, or ``criterion``) over shared or
     per-joint amplitudes, constraints (14)-(18) from ``limits`` and the path constraints
     (default: those ``limits`` ask for, :func:`path_constraints`). Raises for an unusable q0."""
-    feasible = FeasibleSet(model, spec, limits, per_joint)
+    feasible = FeasibleSet(as_robot(model), spec, limits, per_joint)
     feasible.bounds(q0)  # the q0 errors first
-    objective = ExcitationObjective(model, q0, feasible.spec, per_joint, criterion, column_scale)
+    objective = ExcitationObjective(
+        feasible.model, q0, feasible.spec, per_joint, criterion, column_scale
+    )
     return ExcitationProblem.start_at(objective, feasible, q0, path)
 
 

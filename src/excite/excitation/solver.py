@@ -21,13 +21,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite._threads import on_one_blas_thread, one_blas_thread
-from excite._validation import as_rng
+from excite._validation import as_rng, require_type
 from excite.dynamics.regressor import payload_rank
 from excite.exceptions import BudgetExhausted, InvalidValueError, PoorExcitationWarning
 from excite.excitation.objective import CRITERIA, WEIGHTED, Criterion
 from excite.excitation.problem import ExcitationProblem, SafetyCheck, build_problem
 from excite.excitation.sqp import slsqp
 from excite.excitation.torque import TorqueLimit
+from excite.robot import as_robot
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import Limits, PeakMotion, peak_motion
 from excite.trajectory.fourier import Amplitudes, FourierTrajectory, TrajectorySpec
@@ -61,6 +62,9 @@ class SolverSettings:
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
                 raise InvalidValueError(f"{name} must be a positive integer, got {value!r}")
             object.__setattr__(self, name, int(value))
+        if not isinstance(self.per_joint, bool | np.bool_):
+            raise InvalidValueError(f"per_joint must be True or False, got {self.per_joint!r}")
+        object.__setattr__(self, "per_joint", bool(self.per_joint))
         if self.criterion not in CRITERIA:
             raise InvalidValueError(f"unknown criterion {self.criterion!r}; use one of {CRITERIA}")
         if not isinstance(self.tolerance, float | int) or not 0 < self.tolerance < 1:
@@ -74,6 +78,7 @@ class SolverSettings:
     @classmethod
     def with_options(cls, base: SolverSettings | None, **options: Any) -> SolverSettings:
         """``base`` (default settings if None) with the named fields replaced."""
+        require_type(base, (cls, type(None)), "solver")
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(options) - known)
         if unknown:
@@ -220,8 +225,10 @@ def design(
     Returns the best design over all starts.
     """
     t_start = time.perf_counter()
+    model = as_robot(model)
     settings = SolverSettings.with_options(solver, **options)
     require_identifiable(model)
+    require_type(spec, (TrajectorySpec, type(None)), "spec")
     if spec is not None and not spec.whole_periods:
         warnings.warn(
             f"the duration {spec.duration:g} s spans {spec.periods:.4g} periods of omega_f: the "
@@ -229,7 +236,7 @@ def design(
             "whole number of periods 2 pi / omega_f",
             stacklevel=3,  # the caller of design, past its one-BLAS-thread wrapper
         )
-    limits = limits or Limits()
+    limits = Limits() if limits is None else limits
     problem = build_problem(
         model, q0, spec, limits, settings.per_joint, settings.criterion, settings.column_scale
     ).with_prior(prior)
@@ -241,6 +248,8 @@ def design(
     )
     if not starts:
         raise InvalidValueError("initial must hold at least one start")
+    for start in starts:
+        require_type(start, Amplitudes, "each initial start")
     if settings.criterion in WEIGHTED and presolve:  # rougher: from the paper criterion's optima
         paper = problem.with_criterion("paper")
         starts = [_solve_from(paper, start, settings)[1] for start in starts]
@@ -255,7 +264,11 @@ def design(
     assert problem.violation(amplitudes) <= 1e-8 and check.ok
     vector = amplitudes.vector
     regressor_cond = problem.objective.regressor_cond(vector)
-    note = None if status == "failed" else poor_excitation_note(problem, vector, regressor_cond)
+    note = (
+        f"{failure_reason(problem)} (status 'failed')"
+        if status == "failed"
+        else poor_excitation_note(problem, vector, regressor_cond)
+    )
     if note is not None:
         warnings.warn(note, PoorExcitationWarning, stacklevel=3)  # past the BLAS wrapper
     return DesignResult(

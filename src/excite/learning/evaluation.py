@@ -11,8 +11,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from excite._validation import as_float_array
 from excite.dataset.store import DatasetStore
-from excite.exceptions import InvalidValueError, RobotMismatchError, SmallMotionWarning
+from excite.exceptions import InvalidValueError, RobotMismatchError, ShapeError, SmallMotionWarning
 from excite.excitation.objective import relative_f
 from excite.learning.planner import Planner
 from excite.robot.model import robot_mismatch
@@ -60,9 +61,15 @@ def evaluate_planner(
     f_optimal: ArrayLike,
     budget_ms: float | None = None,
 ) -> PlannerEvaluation:
-    """Plan from each q0 (T, n) and compare with the solver's f (T,)."""
-    q0s = np.asarray(q0, dtype=float)
-    f_opt = np.asarray(f_optimal, dtype=float)
+    """Plan from each q0 (T, n) (or one, (n,)) and compare with the solver's f (T,)."""
+    n = planner.robot.n_joints
+    q0s = as_float_array(q0, "q0")
+    q0s = q0s[None] if q0s.ndim == 1 else q0s
+    if q0s.ndim != 2 or q0s.shape[1] != n:
+        raise ShapeError(f"q0 must have shape (T, {n}) or ({n},), got {np.shape(q0)}")
+    f_opt = np.atleast_1d(as_float_array(f_optimal, "f_optimal"))
+    if f_opt.shape != (len(q0s),):
+        raise ShapeError(f"f_optimal must have one value per q0 ({len(q0s)},), got {f_opt.shape}")
     ratios, latency, feasible, torque = [], [], [], []
     for q, fo in zip(q0s, f_opt, strict=True):
         with warnings.catch_warnings():  # a scaled plan is measured here, by its f

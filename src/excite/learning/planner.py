@@ -175,7 +175,9 @@ class PlannedTrajectory(FourierTrajectory):
 def _budget(budget_ms: float | None) -> float | None:
     if budget_ms is None:
         return None
-    if isinstance(budget_ms, bool) or not isinstance(budget_ms, int | float | np.floating):
+    if isinstance(budget_ms, bool) or not isinstance(
+        budget_ms, int | float | np.integer | np.floating
+    ):
         raise InvalidValueError(f"budget_ms must be a number of milliseconds, got {budget_ms!r}")
     if not np.isfinite(budget_ms) or budget_ms <= 0:
         raise InvalidValueError(f"budget_ms must be positive and finite, got {budget_ms}")

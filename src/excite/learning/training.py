@@ -219,6 +219,10 @@ def train(
         )
     if isinstance(candidates, bool) or not isinstance(candidates, int) or candidates < 1:
         raise InvalidValueError(f"candidates must be a positive integer, got {candidates!r}")
+    known = MODELS[kind]().get_params()
+    unknown = sorted(set(params or {}) - set(known))
+    if unknown:
+        raise InvalidValueError(f"unknown {kind!r} model params {unknown}; use {sorted(known)}")
     several = isinstance(data, Sequence) and not isinstance(data, str)
     sources = list(cast("Sequence[Data]", data)) if several else [cast("Data", data)]
     if not sources:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from excite.exceptions import RobotModelError
+from excite.exceptions import InvalidTypeError, RobotModelError
 from excite.robot.builtin import BUILTIN_ROBOTS, DEFAULT_ROBOT
 from excite.robot.model import RobotModel, check_q0
 from excite.robot.urdf import load_urdf
@@ -36,4 +36,25 @@ def load_robot(
     )
 
 
-__all__ = ["BUILTIN_ROBOTS", "DEFAULT_ROBOT", "RobotModel", "check_q0", "load_robot", "load_urdf"]
+def as_robot(robot: RobotModel | str | Path, name: str = "model") -> RobotModel:
+    """``robot`` itself, or the robot :func:`load_robot` gives for a built-in name or a URDF
+    path; InvalidTypeError for anything else (named ``name``)."""
+    if isinstance(robot, RobotModel):
+        return robot
+    if isinstance(robot, str | Path):
+        return load_robot(robot)
+    raise InvalidTypeError(
+        f"{name} must be a RobotModel, a built-in robot's name or a URDF path, got "
+        f"{type(robot).__name__}"
+    )
+
+
+__all__ = [
+    "BUILTIN_ROBOTS",
+    "DEFAULT_ROBOT",
+    "RobotModel",
+    "as_robot",
+    "check_q0",
+    "load_robot",
+    "load_urdf",
+]

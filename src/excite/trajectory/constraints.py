@@ -61,10 +61,16 @@ class Limits:
 
     def __post_init__(self) -> None:
         for name in ("q_range", "dq_max", "ddq_max"):
-            value = np.array(getattr(self, name), dtype=float)  # a copy: frozen below
+            raw = getattr(self, name)
+            try:
+                value = np.array(raw, dtype=float)  # a copy: frozen below
+            except (TypeError, ValueError):
+                value = np.array([np.nan])
+            if isinstance(raw, str | bytes | bool) or value.size == 0:
+                value = np.array([np.nan])
             if value.ndim > 1 or np.any(np.isnan(value)) or np.any(value <= 0):
                 raise InvalidValueError(
-                    f"{name} must be positive (scalar or one per joint), got {value}"
+                    f"{name} must be positive (scalar or one per joint), got {raw!r}"
                 )
             value.setflags(write=False)
             object.__setattr__(self, name, value if value.ndim else float(value))

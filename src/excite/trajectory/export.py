@@ -36,14 +36,12 @@ from numpy.typing import NDArray
 from excite._files import atomic_output
 from excite._json import dumps
 from excite.exceptions import InvalidValueError
-from excite.trajectory.fourier import SAMPLES_PER_CYCLE, FourierTrajectory, TrajectorySpec
+from excite.trajectory.fourier import FourierTrajectory, check_rate
 
 Array = NDArray[np.float64]
 
 FORMATS = (".csv", ".json", ".yaml", ".yml", ".script")
 READ_FORMATS = (".csv", ".json", ".yaml", ".yml")
-MAX_RATE_HZ = 10_000.0
-MAX_ROWS = 1_000_000
 #: UR controller rates a URScript servoj stream can run at: e-Series 500 Hz, CB3 125 Hz
 UR_RATES_HZ = (500.0, 125.0)
 
@@ -91,32 +89,6 @@ def _parse_comment(line: str, path: Path) -> dict[str, Any]:
         "rate_hz": float(match["rate"]),
         "n_joints": n,
     }
-
-
-def check_rate(rate_hz: float, spec: TrajectorySpec) -> int:
-    """Validate a controller rate for a trajectory of ``spec``; return the row count."""
-    try:
-        rate = float(rate_hz)
-    except (TypeError, ValueError):
-        raise InvalidValueError(f"rate must be a number of Hz, got {rate_hz!r}") from None
-    if not np.isfinite(rate) or rate <= 0 or rate > MAX_RATE_HZ:
-        raise InvalidValueError(
-            f"rate must be positive, finite and at most {MAX_RATE_HZ:g} Hz, got {rate_hz} Hz"
-        )
-    if rate < spec.min_rate_hz:
-        raise InvalidValueError(
-            f"rate {rate:g} Hz is too low for this trajectory: at least {spec.min_rate_hz:g} Hz "
-            f"({SAMPLES_PER_CYCLE} samples per cycle of its highest harmonic), e.g. the "
-            "controller's own rate"
-        )
-    duration = spec.duration
-    rows = int(np.floor(duration * rate + 1e-9)) + 1
-    if rows > MAX_ROWS:
-        raise InvalidValueError(
-            f"rate {rate:g} Hz over {duration:g} s gives {rows} samples; at most {MAX_ROWS} "
-            "are written, use a lower rate"
-        )
-    return rows
 
 
 def _ros_times(n: int, rate_hz: float) -> list[tuple[int, int]]:

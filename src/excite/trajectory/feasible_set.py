@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite._jit import kernel_array
+from excite._validation import require_type
 from excite.exceptions import InvalidValueError
 from excite.robot.model import RobotModel
 from excite.trajectory.constraints import (
@@ -45,10 +46,10 @@ class FeasibleSet:
         limits: Limits | None = None,
         per_joint: bool = False,
     ) -> None:
-        self.model = model
-        self.spec = spec or TrajectorySpec()
-        self.limits = limits or Limits()
-        self.per_joint = per_joint
+        self.model = require_type(model, RobotModel, "model")
+        self.spec = require_type(spec, (TrajectorySpec, type(None)), "spec") or TrajectorySpec()
+        self.limits = require_type(limits, (Limits, type(None)), "limits") or Limits()
+        self.per_joint = bool(require_type(per_joint, (bool, np.bool_), "per_joint"))
         self.groups = model.n_joints if per_joint else 1
         self.pairs = self.groups * self.spec.n_harmonics
         self.n_variables = 2 * self.pairs

@@ -18,6 +18,46 @@ from excite.exceptions import InvalidValueError, ShapeError
 
 Array = NDArray[np.float64]
 SAMPLES_PER_CYCLE = 10  # of the highest harmonic: below it a sampled motion is not drawn
+MAX_RATE_HZ = 10_000.0  # the fastest rate a trajectory is streamed or logged at
+MAX_ROWS = 1_000_000  # the most samples it is streamed or logged with
+MAX_SAMPLES = 100_000  # design samples N (Table I: 100)
+MAX_HARMONICS = 100  # harmonics K (Table I: 3)
+
+
+def _real(value: object) -> float | None:
+    """``value`` as a float if it is a real number (not a bool, a string or an array), else
+    None."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        return None
+    return float(value)
+
+
+def check_rate(rate_hz: float, spec: TrajectorySpec, span: float | None = None) -> int:
+    """InvalidValueError unless ``rate_hz`` is a rate a trajectory of ``spec`` can be streamed
+    or logged at, over ``span`` s (default: its duration): a number of Hz up to
+    :data:`MAX_RATE_HZ`, at least ``spec.min_rate_hz``, giving at most :data:`MAX_ROWS` samples.
+    Returns that count of samples, t = span included."""
+    rate = _real(rate_hz)
+    if rate is None:
+        raise InvalidValueError(f"rate must be a number of Hz, got {rate_hz!r}")
+    if not np.isfinite(rate) or rate <= 0 or rate > MAX_RATE_HZ:
+        raise InvalidValueError(
+            f"rate must be positive, finite and at most {MAX_RATE_HZ:g} Hz, got {rate_hz} Hz"
+        )
+    if rate < spec.min_rate_hz:
+        raise InvalidValueError(
+            f"rate {rate:g} Hz is too low for this trajectory: at least {spec.min_rate_hz:g} Hz "
+            f"({SAMPLES_PER_CYCLE} samples per cycle of its highest harmonic), e.g. the "
+            "controller's own rate"
+        )
+    duration = spec.duration if span is None else span
+    rows = int(np.floor(duration * rate + 1e-9)) + 1
+    if rows > MAX_ROWS:
+        raise InvalidValueError(
+            f"rate {rate:g} Hz over {duration:g} s gives {rows} samples; at most {MAX_ROWS} "
+            "are written, use a lower rate"
+        )
+    return rows
 
 
 @dataclass(frozen=True)
@@ -35,15 +75,25 @@ class TrajectorySpec:
     def __post_init__(self) -> None:
         for name in ("omega_f", "duration"):
             value = getattr(self, name)
-            if not np.isfinite(value) or value <= 0:
-                raise InvalidValueError(f"{name} must be positive and finite, got {value}")
-        for name in ("n_harmonics", "n_samples"):
+            number = _real(value)
+            if number is None or not np.isfinite(number) or number <= 0:
+                raise InvalidValueError(f"{name} must be positive and finite, got {value!r}")
+            object.__setattr__(self, name, number)
+        for name, most in (("n_harmonics", MAX_HARMONICS), ("n_samples", MAX_SAMPLES)):
             value = getattr(self, name)
-            if int(value) != value or value < 1:
-                raise InvalidValueError(f"{name} must be a positive integer, got {value}")
-            object.__setattr__(self, name, int(value))
-        object.__setattr__(self, "omega_f", float(self.omega_f))
-        object.__setattr__(self, "duration", float(self.duration))
+            number = _real(value)
+            if number is None or not number.is_integer() or not 1 <= number <= most:
+                raise InvalidValueError(
+                    f"{name} must be a positive integer up to {most}, got {value!r}"
+                )
+            object.__setattr__(self, name, int(number))
+        cycles = self.n_harmonics * self.periods  # of the highest harmonic over the samples
+        if self.n_samples <= 2 * cycles:
+            raise InvalidValueError(
+                f"{self.n_samples} samples cannot resolve harmonic {self.n_harmonics} over "
+                f"{self.periods:.4g} period(s) ({cycles:.4g} cycles): give n_samples > "
+                f"{2 * cycles:.4g}, fewer harmonics or a shorter duration"
+            )
 
     @property
     def periods(self) -> float:
@@ -230,10 +280,8 @@ class FourierTrajectory:
         controller streams it; t = duration (back at rest in q0) is included when it falls on
         the grid, i.e. when duration * rate_hz is a whole number. round_trip: the motion and
         then the same backwards (:meth:`round_trip_at`), t up to twice the duration."""
-        if not np.isfinite(rate_hz) or rate_hz <= 0:
-            raise InvalidValueError(f"rate must be positive, got {rate_hz}")
         span = self.spec.duration * (2.0 if round_trip else 1.0)
-        n = int(np.floor(span * rate_hz + 1e-9))
-        t = np.arange(n + 1) / rate_hz
+        rows = check_rate(rate_hz, self.spec, span)
+        t = np.arange(rows) / float(rate_hz)
         q, dq, ddq = self.round_trip_at(t) if round_trip else self.at(t)
         return t, q, dq, ddq
