@@ -169,3 +169,33 @@ def test_amplitudes_are_the_start_type_design_takes(ur5e):
     start = Amplitudes([0.05, 0.0, 0.0], [-0.05, 0.0, 0.0])
     result = design(ur5e, Q0, initial=[start], presolve=False)
     assert result.n_starts == 1 and excite.PoorExcitationWarning is not None
+
+
+def test_complex_input_is_refused_not_cut_to_its_real_part(ur5e):
+    """numpy dropped the imaginary part of a complex q0 with a ComplexWarning only."""
+    with pytest.raises(InvalidValueError, match="q0 must be real, got complex values"):
+        design(ur5e, Q0 + 0.1j, starts=1)
+    with pytest.raises(InvalidValueError, match="must be real"):
+        payload_regressor(ur5e, Q0 + 0j, Q0, Q0)
+
+
+@pytest.mark.parametrize(
+    "y, rtol, needle",
+    [
+        (np.full((12, 10), np.nan), 1e-8, "y contains NaN or inf"),
+        (np.ones(10), 1e-8, r"y must have shape \(N, N\), got \(10,\)"),
+        ("Y", 1e-8, "y must be numeric"),
+        (np.ones((12, 10)), np.nan, r"rtol must be a number in \[0, 1\), got nan"),
+        (np.ones((12, 10)), 1.0, r"rtol must be a number in \[0, 1\)"),
+    ],
+)
+def test_base_parameters_refuses_what_its_svd_would_choke_on(y, rtol, needle):
+    """NaN was numpy's 'SVD did not converge', rtol = nan a silent rank 0."""
+    from excite.dynamics import base_parameters
+
+    with (
+        pytest.raises(InvalidValueError, match=needle)
+        if "shape" not in needle
+        else pytest.raises(ShapeError, match=needle)
+    ):
+        base_parameters(y, rtol)

@@ -1150,6 +1150,13 @@ def test_an_unusable_n_train_is_refused_by_name(data_path, n_train):
         train(data_path, "knn", n_train=n_train)
 
 
+def test_an_n_train_beyond_the_data_set_warns(data_path):
+    """It trained on all instances without a word, leaving none to test on."""
+    with pytest.warns(UserWarning, match=f"n_train = 100, but d.sqlite holds {N_DATA} instances"):
+        trained = train(data_path, "knn", n_train=100)
+    assert trained.metadata.n_train == N_DATA
+
+
 NEAR_THE_FLOOR = "-2.32,0.09,-1.18,-0.99,1.99,-0.64"  # see test_design
 PAPER_LIBRARY = Path(__file__).parent / "data" / "ur5e-knn-paper-2000.excite"
 

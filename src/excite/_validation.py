@@ -32,10 +32,12 @@ def as_float_array(
     ``shape`` may contain ``None`` for free dimensions; a leading ``...`` is not supported,
     use :func:`as_batch` for batched input.
     """
+    if np.iscomplexobj(value):  # numpy would drop the imaginary part with a mere warning
+        raise InvalidValueError(f"{name} must be real, got complex values")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as err:
-        raise InvalidValueError(f"{name} must be numeric, got {value!r}") from err
+        raise InvalidValueError(f"{name} must be numeric, got {value!r:.80}") from err
     if shape is not None:
         if arr.ndim != len(shape) or any(
             want is not None and got != want for got, want in zip(arr.shape, shape, strict=True)

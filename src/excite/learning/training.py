@@ -168,6 +168,12 @@ def _training_rows(
     store = data if isinstance(data, DatasetStore) else DatasetStore.open(data)
     try:
         rows = store.arrays(status="ok")
+        if n_train is not None and store.count() < n_train:
+            warnings.warn(
+                f"n_train = {n_train}, but {store.path.name} holds {store.count()} instances: "
+                "the model is trained on all of them (and no index is left to test on)",
+                stacklevel=3,
+            )
         if n_train is not None:
             keep = rows["idx"] < n_train
             rows = {k: v[keep] for k, v in rows.items()}

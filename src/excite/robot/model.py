@@ -254,6 +254,8 @@ def check_q0(model: RobotModel, q0: ArrayLike, region: ArrayLike | None = None) 
     """q0 as a float array (n,), rad or m, or a :class:`StartConfigurationError` naming the
     problem: not numeric, wrong length, NaN or inf, outside a joint's limits, or (when
     ``region`` (n, 2) or (2,) is given) outside the start region [low, high] per joint."""
+    if np.iscomplexobj(q0):  # numpy would drop the imaginary part with a mere warning
+        raise StartConfigurationError("q0 must be real, got complex values")
     try:
         q = np.asarray(q0, dtype=float)
     except (TypeError, ValueError) as err:
