@@ -534,3 +534,40 @@ def test_an_unknown_noise_option_of_estimate_names_fit_and_none_too(tmp_path, ur
     for bad in ("foo", "fit+rel:0.01"):
         with pytest.raises(InvalidValueError, match=r"use rel:R, .*or 'fit' .* or 'none'"):
             estimate_from_logs(ur5e, log, noise=bad)
+
+
+def test_a_static_log_says_what_it_does_not_identify(tmp_path, ur5e, capsys):
+    """A log of the arm standing still printed a full payload table (inertia 7.35 kg m^2 about
+    the COM for a 2 kg box) and a noise model with b = 1.5e13 on the joint that holds no load;
+    the table now says 'not identified', --format ur refuses, and b stays a noise level."""
+    from excite.cli import main
+
+    t = np.arange(400) / 100.0
+    q = np.tile([0.1, -0.4, 0.3, 0.0, 0.2, 0.0], (len(t), 1))
+    tau = simulate_torques(ur5e, BOX, q, 0 * q, 0 * q, NoiseModel("absolute", 0.01), 3).measured
+    info = {"robot": ur5e.name, "robot_hash": ur5e.content_hash}
+    log = write_log(tmp_path / "still.csv", t, q, tau, info=info)
+    result = estimate_from_logs(ur5e, log)
+    assert result.estimate.rank < 10 and not result.estimate.identified["inertia_com"]
+    assert not result.estimate.identified["com"]
+    assert np.all(result.noise.relative <= 1.0)  # b = r / |tau| near a zero torque: no more
+    argv = ["estimate", "--log", str(log), "--robot", "ur5e"]
+    assert main(argv) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert out.count("not identified") == 2  # the COM and the inertia
+    assert main([*argv, "--format", "ur"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].endswith(
+        "no ur payload written (--format table shows what it does identify; "
+        "log a run of a planned trajectory)"
+    )
+    assert "the payload's COM and inertia" in err[-1]
+    assert main([*argv, "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)["info"]
+    assert info["identified"] == {"mass": result.estimate.identified["mass"], "com": False,
+                                  "inertia_com": False}  # fmt: skip
+
+
+def test_a_full_rank_estimate_identifies_everything(tmp_path, ur5e, trajectory):
+    result = estimate_from_logs(ur5e, _log(tmp_path, ur5e, trajectory, "full.csv", 125.0, 21))
+    assert result.estimate.identified == {"mass": True, "com": True, "inertia_com": True}

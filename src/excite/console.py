@@ -234,8 +234,12 @@ def print_plan(
         console.print(safety_line(safety, traj.torque_ratio, traj.min_clearance))
 
 
+NOT_IDENTIFIED = "not identified"  # a quantity the log's motion does not determine
+
+
 def print_estimate(console: Any, result: LogEstimate) -> None:
-    """The payload per frame: mass, COM, inertia about the COM."""
+    """The payload per frame: mass, COM, inertia about the COM (those the log's motion does not
+    determine, see ``PayloadEstimate.identified``, as :data:`NOT_IDENTIFIED`)."""
     est = result.estimate
     title = (
         f"payload estimate ({est.method}, rank {est.rank}, cond {est.cond:.3g}, "
@@ -245,13 +249,16 @@ def print_estimate(console: Any, result: LogEstimate) -> None:
     table = _table(title, ("frame",))
     for col in columns:
         table.add_column(col, justify="right")
+    known = est.identified
     for name, body in result.frames.items():
         i = body.inertia_com
         table.add_row(
             name,
-            f"{body.mass:.4f}",
-            fmt(body.com, 4),
-            f"{i[0, 0]:.3e} {i[1, 1]:.3e} {i[2, 2]:.3e} | {i[0, 1]:.2e} {i[0, 2]:.2e} {i[1, 2]:.2e}",
+            f"{body.mass:.4f}" if known["mass"] else NOT_IDENTIFIED,
+            fmt(body.com, 4) if known["com"] else NOT_IDENTIFIED,
+            f"{i[0, 0]:.3e} {i[1, 1]:.3e} {i[2, 2]:.3e} | {i[0, 1]:.2e} {i[0, 2]:.2e} {i[1, 2]:.2e}"
+            if known["inertia_com"]
+            else NOT_IDENTIFIED,
         )
     console.print(table)
     if est.uncertainty is not None:

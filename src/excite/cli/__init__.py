@@ -485,6 +485,9 @@ def _prior(args: argparse.Namespace, model: Any, samples: int, criterion: str) -
     return prior
 
 
+QUANTITY_NAMES = {"mass": "mass", "com": "COM", "inertia_com": "inertia"}
+
+
 @command(estimate_options)
 def cmd_estimate(args: argparse.Namespace) -> int:
     """estimate a payload from a logged run (CSV: t, q1..qn, [dq1..dqn, ddq1..ddqn,] tau1..taun)"""
@@ -513,6 +516,15 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     else:
         from excite.estimation.vendor import format_payload
 
+        unknown = [
+            QUANTITY_NAMES[q] for q, known in result.estimate.identified.items() if not known
+        ]
+        if unknown:
+            raise ExciteError(
+                f"this log does not identify the payload's {' and '.join(unknown)}: no {fmt} "
+                "payload written (--format table shows what it does identify; log a run of a "
+                "planned trajectory)"
+            )
         print(format_payload(result.frames["tool" if "tool" in result.frames else "payload"], fmt))
     return 1 if args.strict and result.warnings else 0
 

@@ -118,6 +118,20 @@ class PayloadEstimate:
     chi2: float = float("nan")
     extra: Array = field(default_factory=lambda: np.zeros(0), repr=False)
 
+    @property
+    def identified(self) -> dict[str, bool]:
+        """Whether the data determine the mass, the COM and the inertia about the COM: each
+        needs its entries of phi (m; m c and m; all ten) inside the span of the identifiable
+        combinations (all of them when the rank is full)."""
+        if self.identifiable is None:
+            return dict.fromkeys(("mass", "com", "inertia_com"), True)
+        inside = np.sum(self.identifiable**2, axis=1) > 1.0 - 1e-6  # |projection of e_j| = 1
+        return {
+            "mass": bool(inside[9]),
+            "com": bool(inside[6:].all()),
+            "inertia_com": bool(inside.all()),
+        }
+
     def in_tool_frame(self, rotation: ArrayLike, translation: ArrayLike) -> InertialParameters:
         """The payload in a tool frame whose pose in the payload frame is (rotation, translation)."""
         if self.payload is None:

@@ -95,6 +95,7 @@ class LogEstimate:
             "cond": est.cond,
             "status": est.status,
             "consistent": est.consistent,
+            "identified": est.identified,
             "samples": self.samples,
             "logs": [str(run.path) for run in self.logs or (self.log,)],
             "robot": self.robot[0],

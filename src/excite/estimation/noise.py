@@ -40,6 +40,7 @@ MEAN_ABS = float(np.sqrt(2.0 / np.pi))  # E|e| / sigma for a Gaussian e
 MAX_RELATIVE = 10.0  # a relative noise level above 1000 % of the torque is not a noise model
 MAX_ABSOLUTE = 1e5  # N m: nor is an absolute one above this
 FLOOR = 1e-3  # sigma is kept above this fraction of the joint's mean sigma
+SCALE_SPREAD = 0.01  # a joint's torque scale varying less (std / rms) fits sigma = a alone
 BLOCK = 16384  # samples per block of regressor rows
 FIT_TOLERANCE = 1e-2  # FGLS stops once no joint's fitted sigma (at its mean scale) moves more
 FIT_ITERATIONS = 10  # ... or after this many re-fits
@@ -150,14 +151,16 @@ def _nonnegative_line(
     sw: float, sws: float, swss: float, swr: float, swsr: float, swrr: float
 ) -> tuple[float, float]:
     """min sum w (r - a - b s)^2 over a, b >= 0, from the sums of w, w s, w s^2, w r, w s r and
-    w r^2."""
-    det = sw * swss - sws**2
-    if det > 1e-12 * max(sw * swss, 1e-300):
-        a = (swss * swr - sws * swsr) / det
-        b = (sw * swsr - sws * swr) / det
-        if a >= 0 and b >= 0:
-            return float(a), float(b)
+    w r^2; a alone where the scale s varies too little to tell the two apart (a static log's
+    joint holding no load: b = r / s there would be huge)."""
+    det = sw * swss - sws**2  # sw swss times the scale's relative (weighted) variance
     only_a = (max(swr / sw, 0.0), 0.0)
+    if det <= SCALE_SPREAD**2 * sw * swss:  # a scale that hardly varies cannot tell b from a
+        return only_a
+    a = (swss * swr - sws * swsr) / det
+    b = (sw * swsr - sws * swr) / det
+    if a >= 0 and b >= 0:
+        return float(a), float(b)
     only_b = (0.0, max(swsr / swss, 0.0) if swss > 0 else 0.0)
 
     def cost(ab: tuple[float, float]) -> float:  # sum w (r - a - b s)^2, expanded
