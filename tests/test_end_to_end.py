@@ -130,8 +130,10 @@ def test_demo_prints_table_and_writes_figures(tmp_path, capsys):
     np.testing.assert_allclose(  # the first draw in the region where the arm can rest
         q0, Planner.load().random_start(np.random.default_rng(1)), atol=5e-4
     )
-    (f,) = printed(r"1/sigma_min = {n}", " ".join(out.split()))
-    assert f == pytest.approx(result.trajectory.f, rel=5e-4, abs=5e-3)  # printed to 4 digits
+    f, cond = printed(r"f = {n} \(criterion 'friction'\), cond\(Y_L\) = {n}", " ".join(out.split()))
+    assert f == pytest.approx(result.trajectory.f, rel=5e-6, abs=5e-5)  # printed to 6 digits
+    assert cond == pytest.approx(result.trajectory.regressor_cond, rel=5e-4)  # the shipped
+    assert "cond + 1/sigma_min" not in out  # model's criterion is not the paper's
     true_mass, mass = printed(r"\bmass\b[^\d\n]*{n}\W+{n}", out)
     assert true_mass == 2.0 and mass == pytest.approx(result.estimate.payload.mass, abs=5e-5)
     flat = " ".join(out.split())

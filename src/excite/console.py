@@ -317,7 +317,7 @@ def print_demo(console: Any, result: DemoResult) -> int:
     )
     console.print(
         f"1. trajectory planned online in [bold]{result.latency_s * 1e6:.0f} us[/bold] "
-        f"({traj.method}): f = cond + 1/sigma_min = {traj.f:.4g}"
+        f"({traj.method}): {traj.f_label}, cond(Y_L) = {traj.regressor_cond:.4g}"
     )
     console.print(
         f"2. simulated {true.mass:g} kg payload, noise 1% of |tau'| on {traj.spec.n_samples} "
