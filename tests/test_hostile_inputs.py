@@ -564,3 +564,48 @@ def test_a_negative_value_is_read_as_the_value_of_any_long_option():
     args = build_parser().parse_args(_join_negative_values(argv))
     assert args.region == [-1.0, 1.0] and args.floor == -0.5 and args.n == -3
     assert _join_negative_values(["plan", "--", "-1"]) == ["plan", "--", "-1"]
+
+
+def _small_arm_urdf(path: Path, link: float = 0.0083) -> Path:
+    """A 6-joint arm of ``link`` m links with capsule-like cylinders, as a URDF file."""
+    inertial = (
+        f'<inertial><origin xyz="0 0 {link / 2}"/><mass value="0.02"/><inertia ixx="1.5e-7" '
+        'iyy="1.5e-7" izz="1.5e-7" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
+    body = (
+        f'<collision><origin xyz="0 0 {link / 2}"/><geometry><cylinder radius="0.003" '
+        f'length="{link}"/></geometry></collision>'
+    )
+    parts = [f'<robot name="small"><link name="l0">{inertial}</link>']
+    for i, axis in enumerate(("0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "0 0 1"), 1):
+        parts.append(
+            f'<link name="l{i}">{inertial}{body}</link><joint name="j{i}" type="revolute">'
+            f'<parent link="l{i - 1}"/><child link="l{i}"/><origin xyz="0 0 {link}"/>'
+            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="100" velocity="2"/></joint>'
+        )
+    path.write_text("".join(parts) + "</robot>")
+    return path
+
+
+def test_a_small_arm_is_told_about_the_payload_sphere_and_the_clearance(tmp_path, capsys):
+    """On a 5 cm arm the default 0.1 m payload sphere always cuts the floor: the error blamed
+    'the environment placed through the arm'; `regressor` had no option to get past it."""
+    urdf = str(_small_arm_urdf(tmp_path / "small.urdf"))
+    q0 = "0.3,0.3,0.3,0.3,0.3,0.3"
+    line = one_line_error(capsys, ["design", "--robot", urdf, "--q0", q0], "'payload'")
+    assert "give a smaller --payload-size" in line and "placed through the arm" not in line
+    one_line_error(capsys, ["regressor", "--robot", urdf, "--q0", q0], "--payload-size")
+    small = ["--payload-size", "0.005"]
+    assert main(["design", "--robot", urdf, "--q0", q0, *small]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # after a note on unchecked pairs
+    assert last.startswith("excite design: error: q0 is in collision") and "(--clearance)" in last
+    argv = ["regressor", "--robot", urdf, "--q0", q0, *small, "--clearance", "0.001"]
+    assert main(argv) == 0 and "rank 10" in capsys.readouterr().out
+
+
+def test_a_design_at_the_iteration_cap_says_what_to_do(capsys):
+    argv = ["design", "--q0", Q0, "--starts", "1", "--max-iterations", "1"]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    assert "status = not_converged" in out
+    assert "stopped at the iteration cap (1)" in err and "--max-iterations" in err

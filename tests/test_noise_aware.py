@@ -35,6 +35,7 @@ from excite.estimation.noise import (
 )
 from excite.exceptions import InvalidValueError
 from excite.rigid_body import InertialParameters, consistency_violations
+from excite.trajectory import Amplitudes, FourierTrajectory, TrajectorySpec
 
 BOX = InertialParameters.box(2.0, [0.10, 0.08, 0.12], com=[0.01, -0.02, 0.06])
 NONE = InertialParameters.point_mass(0.0, [0.0, 0.0, 0.0])  # a run without payload
@@ -571,3 +572,38 @@ def test_a_static_log_says_what_it_does_not_identify(tmp_path, ur5e, capsys):
 def test_a_full_rank_estimate_identifies_everything(tmp_path, ur5e, trajectory):
     result = estimate_from_logs(ur5e, _log(tmp_path, ur5e, trajectory, "full.csv", 125.0, 21))
     assert result.estimate.identified == {"mass": True, "com": True, "inertia_com": True}
+
+
+def _small_arm(path, link=0.0083):
+    """A 6-joint arm of ``link`` m links (axes z y y x y z) as a URDF file."""
+    inertial = (
+        f'<inertial><origin xyz="0 0 {link / 2}"/><mass value="0.02"/><inertia ixx="1.5e-7" '
+        'iyy="1.5e-7" izz="1.5e-7" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
+    parts = [f'<robot name="small"><link name="l0">{inertial}</link>']
+    for i, axis in enumerate(("0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "0 0 1"), 1):
+        parts.append(
+            f'<link name="l{i}">{inertial}</link><joint name="j{i}" type="revolute">'
+            f'<parent link="l{i - 1}"/><child link="l{i}"/><origin xyz="0 0 {link}"/>'
+            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="100" velocity="2"/></joint>'
+        )
+    path.write_text("".join(parts) + "</robot>")
+    return path
+
+
+def test_a_noise_free_log_is_not_said_to_misfit(tmp_path):
+    """On a 5 cm arm the residual of a noise-free log is the solver's tolerance (1e-9 N m), which
+    the structure test read as a misfit ('the residual follows the motion ... on j1 (580x) ...
+    do not trust this estimate') of an estimate exact to 1e-5."""
+    from excite.robot import load_urdf
+
+    arm = load_urdf(_small_arm(tmp_path / "small.urdf"))
+    trajectory = FourierTrajectory(
+        TrajectorySpec(), np.full(6, 0.3), Amplitudes([0.3, -0.2, 0.1], [-0.2, 0.1, 0.1])
+    )
+    payload = InertialParameters.point_mass(0.01, [0.0, 0.0, 0.002])
+    log = simulate_log(arm, trajectory, payload, tmp_path / "exact.csv", 500.0,
+                       noise=NoiseModel("none"))  # fmt: skip
+    result = estimate_from_logs(arm, log)
+    assert payload_error(result.estimate.phi, payload.to_phi()).mass_pct < 1e-3
+    assert not any("follows the motion" in w for w in result.warnings), result.warnings

@@ -670,7 +670,9 @@ def test_joint_bounds_bad_q0(ur5e):
         joint_bounds(ur5e, np.zeros((6, 1)), Limits())
     with pytest.raises(InvalidValueError, match="q0 contains NaN"):
         joint_bounds(ur5e, np.array([0.0, np.nan, 0, 0, 0, 0]), Limits())
-    with pytest.raises(ShapeError, match=r"limits.q_range must be a scalar or have shape \(6,\)"):
+    with pytest.raises(
+        ShapeError, match=r"limits.q_range \(--q-range\) must be one value or one per joint \(6\)"
+    ):
         joint_bounds(ur5e, Q0, Limits(q_range=np.ones(4)))
 
 

@@ -15,7 +15,6 @@ from excite._files import file_in_the_way, refuse_inputs, refuse_other_format
 from excite._json import dumps
 from excite.cli.arguments import (
     DATASET_ACTIONS,
-    add_q0,
     dataset_options,
     demo_options,
     design_options,
@@ -25,6 +24,7 @@ from excite.cli.arguments import (
     need,
     parse_floats,
     plan_options,
+    regressor_options,
     reproduce_options,
     robot_of,
     safety_of,
@@ -110,7 +110,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
     return 0
 
 
-@command(lambda p: add_q0(p, robot=True))
+@command(regressor_options)
 def cmd_regressor(args: argparse.Namespace) -> int:
     """build Y_L for a sample trajectory and summarise it"""
     import numpy as np
@@ -120,7 +120,7 @@ def cmd_regressor(args: argparse.Namespace) -> int:
 
     model = robot_of(args)
     q0 = np.asarray(args.q0 if args.q0 is not None else np.zeros(model.n_joints))
-    problem = build_problem(model, q0)
+    problem = build_problem(model, q0, limits=limits_of(args))
     print_regressor(
         _console(), problem, problem.project(np.array([0.3, -0.2, 0.1, 0.2, -0.1, -0.1]))
     )
@@ -143,6 +143,13 @@ def cmd_design(args: argparse.Namespace) -> int:
     result = design(model, q0, spec, limits, settings, args.seed, prior=prior)
     if result.torque_note:
         print(f"excite design: note: {result.torque_note}", file=sys.stderr)
+    if result.status == "not_converged":
+        print(
+            f"excite design: note: the best start stopped at the iteration cap "
+            f"({settings.max_iterations}): the design keeps every limit, but f may improve with "
+            "more --starts or --max-iterations",
+            file=sys.stderr,
+        )
     if args.json:
         print(dumps({"robot": model.name, **result.to_dict()}, indent=2))
     else:
@@ -232,6 +239,11 @@ def _dataset_generate(args: argparse.Namespace) -> int:
     console.print(f"done in {time.perf_counter() - start:.1f} s: {counts}")
     if note is not None:
         console.print(note)
+    if "not_converged" in counts:
+        console.print(
+            "designs that stopped at the iteration cap keep every limit but are not trained on "
+            "(status 'ok' only): more --starts or --max-iterations"
+        )
     return 0
 
 

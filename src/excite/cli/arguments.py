@@ -252,6 +252,9 @@ CRITERIA = ("paper", "cond", "logdet", "noise", "friction")
 
 def add_solver(p: argparse.ArgumentParser) -> None:
     p.add_argument("--starts", type=int, default=8, help="random feasible starts per q0 (8)")
+    p.add_argument(
+        "--max-iterations", type=int, default=200, help="SLSQP iterations per start (200)"
+    )
     p.add_argument("--per-joint", action="store_true", help="one amplitude set per joint")
     p.add_argument(
         "--criterion",
@@ -273,7 +276,17 @@ def add_method(p: argparse.ArgumentParser) -> None:
 def solver_settings(args: argparse.Namespace) -> Any:
     from excite.excitation import SolverSettings
 
-    return SolverSettings(starts=args.starts, per_joint=args.per_joint, criterion=args.criterion)
+    return SolverSettings(
+        starts=args.starts,
+        per_joint=args.per_joint,
+        criterion=args.criterion,
+        max_iterations=args.max_iterations,
+    )
+
+
+def regressor_options(p: argparse.ArgumentParser) -> None:
+    add_q0(p, robot=True)
+    add_limits(p)  # the start's checks: a small arm needs a smaller payload sphere, say
 
 
 def demo_options(p: argparse.ArgumentParser) -> None:

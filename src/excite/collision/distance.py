@@ -24,7 +24,7 @@ from excite._jit import ensure_warm, kernel_array
 from excite._validation import as_batch
 from excite.collision.environment import FLOOR, Environment
 from excite.exceptions import CollisionError, InvalidValueError
-from excite.robot.geometry import ALWAYS_NEAR, always_near_pairs
+from excite.robot.geometry import ALWAYS_NEAR, PAYLOAD_BODY, always_near_pairs
 from excite.robot.model import RobotModel, check_q0
 
 Array = NDArray[np.float64]
@@ -325,10 +325,16 @@ def _unchecked(
         i = int(np.argmax(inside))
         body, obstacle = model.pairs[i]
         what = "the floor" if obstacle == FLOOR else f"box {obstacle!r}"
+        cure = (
+            "the payload sphere at the flange is too large for this arm: give a smaller "
+            "--payload-size (payload_size=, m; 0: none), or check the floor height and box poses"
+            if body == PAYLOAD_BODY
+            else "the environment is placed through the arm; check its floor height and box "
+            "poses (base frame, m)"
+        )
         raise InvalidValueError(
             f"{what} cuts through {body!r} in every configuration of the joint ranges (at best "
-            f"{-1e3 * farthest[i]:.0f} mm inside): the environment is placed through the arm; "
-            "check its floor height and box poses (base frame, m)"
+            f"{-1e3 * farthest[i]:.0f} mm inside): {cure}"
         )
     constant = farthest - nearest <= CONSTANT_DISTANCE
     never = (env_pair | constant) & (farthest < model.clearance)
@@ -356,7 +362,7 @@ def check_start(robot: RobotModel, environment: Environment | None, q0: ArrayLik
     how = f"penetrate by {-mm:.1f} mm" if mm < 0 else f"are {mm:.1f} mm apart"
     raise CollisionError(
         f"q0 is in collision: {a!r} and {b!r} {how}, closer than the clearance "
-        f"{1e3 * model.clearance:.0f} mm",
+        f"{1e3 * model.clearance:.0f} mm (--clearance); start elsewhere",
         bodies=(a, b),
         distance=found.distance,
         clearance=model.clearance,

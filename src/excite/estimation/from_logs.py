@@ -37,6 +37,8 @@ Array = NDArray[np.float64]
 
 
 FRICTION_SMOOTHING = 0.01  # rad/s: Coulomb friction is modelled as tanh(dq / this)
+# a residual below this fraction of the log's largest torques (RMS) is numerical, not a misfit
+LOG_PRECISION = 1e-6
 KEPT_BYTES = 16e6  # regressor rows kept whole up to this size (~33k samples of a 6-joint arm)
 VALIDATION_CHI2 = 2.0  # mean squared residual / sigma^2 of the other run above which it fails
 QUANTITY_NAMES = {
@@ -512,16 +514,28 @@ def _structure(
     rows: LogRows, runs: list[JointLog], est: PayloadEstimate, noise: TorqueNoise | None
 ) -> Array:
     """Per joint, the RMS of the residual's structured part over its noise (residual_structure),
-    the largest over the runs whose samples ``rows`` holds one after the other."""
-    res = residuals(rows, np.concatenate([est.phi, est.extra]), noise)
+    the largest over the runs whose samples ``rows`` holds one after the other; 0 on a joint
+    whose residual is within the numbers' precision (:data:`LOG_PRECISION` of the largest
+    torques: a noise-free log, whose residual is the solver's tolerance, has no noise to
+    compare it with)."""
+    x = np.concatenate([est.phi, est.extra])
+    res = residuals(rows, x, noise)
     ends = np.cumsum([len(run.t) for run in runs])
-    return np.max(
+    structure = np.max(
         [
             residual_structure(part, run.q, float(np.mean(np.diff(run.t))))
             for part, run in zip(np.split(res, ends[:-1]), runs, strict=True)
         ],
         axis=0,
     )
+    raw = res if noise is None else residuals(rows, x)
+    scale = max(float(_rms(run.tau).max()) for run in runs)  # the arm's largest torques
+    return np.where(_rms(raw) <= LOG_PRECISION * scale, 0.0, structure)
+
+
+def _rms(values: Array) -> Array:
+    """Per column (n,), the RMS of values (T, n)."""
+    return np.asarray(np.sqrt(np.mean(values**2, axis=0)), dtype=float)
 
 
 def _warnings(

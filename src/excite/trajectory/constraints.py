@@ -254,8 +254,9 @@ def static_bounds(model: RobotModel, limits: Limits) -> Array:
     for name in ("q_range", "dq_max", "ddq_max"):
         arr = np.asarray(getattr(limits, name), dtype=float)
         if arr.ndim == 1 and arr.shape != (n,):
+            option = f"--{name.replace('_', '-')}"
             raise ShapeError(
-                f"limits.{name} must be a scalar or have shape ({n},), got {arr.shape}"
+                f"limits.{name} ({option}) must be one value or one per joint ({n}), got {arr.size}"
             )
         rows.append(np.broadcast_to(arr, (n,)))
     out = np.array(rows)
