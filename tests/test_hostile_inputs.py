@@ -340,7 +340,7 @@ def test_a_zero_velocity_limit_is_read_as_none_with_a_warning(tmp_path):
 
     path = tmp_path / "arm.urdf"
     path.write_text(_urdf(limit='lower="-3" upper="3" velocity="0" effort="50"'))
-    with pytest.warns(UserWarning, match="zero velocity or effort limit"):
+    with pytest.warns(UserWarning, match="velocity=0: read as no limit"):
         model = load_urdf(path)
     assert np.all(np.isinf(model.dq_max))
 

@@ -100,7 +100,7 @@ def test_load_robot_unknown_name():
 def test_urdf_merges_fixed_locks_and_converts(tmp_path):
     path = write_urdf(tmp_path)
     with pytest.raises(  # moving joints below the tip must be locked: all named at once
-        URDFError, match=r"moving joints \['j2', 'j_finger'\] branch off the chain from 'base'"
+        URDFError, match=r"moving joints \['j2', 'j_finger'\] lie beyond the tip link 'l1'"
     ) as err:
         load_urdf(path, tip_link="l1")
     assert "--lock-joints j2,j_finger" in str(err.value)

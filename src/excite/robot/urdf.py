@@ -18,8 +18,11 @@ bodies ``name`` (one element) or ``name[0]``, ``name[1]``, ... (several).
 from __future__ import annotations
 
 import io
+import logging
+import math
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,6 +50,116 @@ _MOVING = {"revolute", "continuous", "prismatic"}
 MAX_LINK_MASS = 1e4  # kg
 
 
+# numeric attributes yourdfpy reads, and how many numbers each takes
+_NUMBERS: dict[str, dict[str, tuple[int, ...]]] = {
+    "origin": {"xyz": (3,), "rpy": (3,)},
+    "axis": {"xyz": (3,)},
+    "limit": dict.fromkeys(("lower", "upper", "effort", "velocity"), (1,)),
+    "mass": {"value": (1,)},
+    "inertia": dict.fromkeys(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), (1,)),
+    "dynamics": dict.fromkeys(("damping", "friction"), (1,)),
+    "mimic": dict.fromkeys(("multiplier", "offset"), (1,)),
+    "safety_controller": dict.fromkeys(
+        ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"), (1,)
+    ),
+    "calibration": dict.fromkeys(("rising", "falling"), (1,)),
+    "box": {"size": (3,)},
+    "cylinder": dict.fromkeys(("radius", "length"), (1,)),
+    "sphere": {"radius": (1,)},
+    "mesh": {"scale": (1, 3)},
+    "color": {"rgba": (4,)},
+}
+_REQUIRED = {"box", "cylinder", "sphere", "mass", "inertia"}  # their attributes must be given
+_COMMAS = {"box", "mesh"}  # yourdfpy splits these on commas too
+
+
+@contextmanager
+def _quiet_yourdfpy() -> Iterator[None]:
+    """yourdfpy's logger silenced (it logs every unresolved mesh twice; excite warns once)."""
+    logger = logging.getLogger("yourdfpy")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def _run_xacro(path: Path, where: str) -> URDFError:
+    base = path.name.split(".")[0]
+    out = f"{base}.urdf" if f"{base}.urdf" != path.name else f"{base}_expanded.urdf"
+    return URDFError(
+        f"{path} is a xacro file (it has {where}), not a URDF: run xacro first "
+        f"(xacro {path.name} > {out}) and load its output"
+    )
+
+
+def _check_numbers(element: ElementTree.Element, owner: str, inside: str) -> None:
+    """Refuse a numeric attribute below ``element`` that is not the right count of numbers
+    (``<collision>`` elements are checked where their capsules are made)."""
+    for child in element:
+        if child.tag == "collision":
+            continue
+        for attr, counts in _NUMBERS.get(child.tag, {}).items():
+            text = child.get(attr)
+            shown = f"{owner} {inside}<{child.tag} {attr}='{text}'>"
+            if text is None:
+                if child.tag in _REQUIRED:
+                    raise URDFError(f"{owner} {inside}<{child.tag}> needs {attr}=")
+                continue
+            parts = (text.replace(",", " ") if child.tag in _COMMAS else text).split()
+            try:
+                values = [float(part) for part in parts]
+            except ValueError:
+                values = []
+            if len(values) not in counts:
+                need = "a number" if counts == (1,) else f"{' or '.join(map(str, counts))} numbers"
+                raise URDFError(f"{shown}: needs {need}")
+            if any(math.isnan(v) for v in values):
+                raise URDFError(
+                    f"{owner} has a NaN (not a number) in {inside}<{child.tag} {attr}='{text}'>; "
+                    "give a real value"
+                )
+        _check_numbers(child, owner, f"{inside}<{child.tag}>")
+
+
+def _check_elements(path: Path, root: ElementTree.Element) -> None:
+    """Refuse what yourdfpy would misread or report only deep inside: another root element,
+    xacro markup, missing or duplicated names, joints without ends, malformed numbers."""
+    if root.tag != "robot" or not root.get("name"):
+        what = f"<{root.tag}>" if root.tag != "robot" else "<robot> without a name"
+        sdf = " (an SDF file: convert it to URDF first)" if root.tag == "sdf" else ""
+        raise URDFError(
+            f"{path} is not a URDF: its root element is {what}, not <robot name=...>{sdf}"
+        )
+    for element in root.iter():
+        if element.tag.startswith("{") and "xacro" in element.tag:
+            raise _run_xacro(path, f"<xacro:{element.tag.split('}')[1]}>")
+        for attr, text in element.attrib.items():
+            if "${" in text or "$(" in text:
+                raise _run_xacro(path, f"<{element.tag} {attr}='{text}'>")
+    for kind in ("link", "joint"):
+        names = [e.get("name", "") for e in root.findall(kind)]
+        if not all(names):
+            raise URDFError(f"URDF {path} has a <{kind}> without a name: give each {kind} one")
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise URDFError(
+                f"URDF {path} defines {kind} {', '.join(map(repr, twice))} more than once (the "
+                f"last would silently replace the others): rename or remove the extra {kind}s"
+            )
+    for joint in root.findall("joint"):
+        name = joint.get("name")
+        if not joint.get("type"):
+            raise URDFError(f"joint {name!r} has no type= (revolute, continuous, prismatic, fixed)")
+        for end in ("parent", "child"):
+            linked = joint.find(end)
+            if linked is None or not linked.get("link"):
+                raise URDFError(f"joint {name!r} has no <{end} link=...>")
+    for owner in [*root.findall("link"), *root.findall("joint"), *root.findall("material")]:
+        _check_numbers(owner, f"{owner.tag} {owner.get('name')!r}", "")
+
+
 def _parse(path: Path) -> tuple[Any, dict[str, list[ElementTree.Element]]]:
     """The robot as yourdfpy reads it, and each link's ``<collision>`` elements (read here:
     yourdfpy knows no capsules, so it gets the file without them)."""
@@ -56,19 +169,23 @@ def _parse(path: Path) -> tuple[Any, dict[str, list[ElementTree.Element]]]:
     try:  # yourdfpy silently recovers from broken XML: insist on well-formed input first
         root = ElementTree.parse(path).getroot()
     except ElementTree.ParseError as err:
+        if b"xacro:" in path.read_bytes():
+            raise _run_xacro(path, "xacro: tags") from err
         raise URDFError(f"cannot parse URDF {path}: malformed XML ({err})") from err
+    _check_elements(path, root)
     collisions: dict[str, list[ElementTree.Element]] = {}
-    for link in root.iter("link"):
+    for link in root.findall("link"):
         for element in link.findall("collision"):
             collisions.setdefault(str(link.get("name")), []).append(element)
             link.remove(element)
     try:
-        urdf = yourdfpy.URDF.load(
-            io.BytesIO(ElementTree.tostring(root)),
-            build_scene_graph=False,
-            load_meshes=False,
-            load_collision_meshes=False,
-        )
+        with _quiet_yourdfpy():
+            urdf = yourdfpy.URDF.load(
+                io.BytesIO(ElementTree.tostring(root)),
+                build_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+            )
     except Exception as err:  # yourdfpy/lxml raise many types for malformed files
         raise URDFError(f"cannot parse URDF {path}: {err}") from err
     if urdf.robot is None or not urdf.robot.links:
@@ -183,7 +300,10 @@ class _Tree:
     def root(self) -> str:
         roots = [name for name in self.links if name not in self.parent_joint]
         if len(roots) != 1:
-            raise URDFError(f"URDF {self.path} has {len(roots)} root links {roots}; pass base_link")
+            raise URDFError(
+                f"URDF {self.path} has {len(roots)} root links {roots}: name the arm's base "
+                "with --base-link (base_link=)"
+            )
         return roots[0]
 
     def end_of_motion(self, base_link: str) -> str:
@@ -196,10 +316,20 @@ class _Tree:
             if not branches:
                 return tip
             if len(branches) > 1:
-                names = [j.name for j in branches]
+                motion = {j.name: self.motion_below(j.child) for j in branches}
+                for j in branches:
+                    if self.moves(j):
+                        motion[j.name].insert(0, j.name)
+                keep = max(motion, key=lambda name: len(motion[name]))
+                others = [n for name, names in motion.items() if name != keep for n in names]
+                said = " and ".join(
+                    f"{motion[j.name]}" + ("" if self.moves(j) else f" (after fixed {j.name!r})")
+                    for j in branches
+                )
                 raise URDFError(
-                    f"not a serial chain: link {tip!r} branches into joints {names}; name the "
-                    "tip link (--tip-link) or lock the others (--lock-joints)"
+                    f"not a serial chain: link {tip!r} branches into the moving joints {said}; "
+                    "name the tip link (--tip-link) or lock all branches but one (e.g. "
+                    f"--lock-joints {','.join(others)} keeps the branch of {motion[keep][0]!r})"
                 )
             tip = branches[0].child
 
@@ -239,18 +369,27 @@ class _Tree:
             else:
                 body_of[j.child], pose[j.child] = body_of[j.parent], pose[j.parent] @ self.offset(j)
         on_chain = {base_link} | {j.child for j in chain}
-        branches = [
+        tip = chain[-1].child
+        side = sorted(
             name
-            for link in on_chain
+            for link in on_chain - {tip}
             for j in self.children[link]
             if j.child not in on_chain
             for name in ([j.name] if self.moves(j) else []) + self.motion_below(j.child)
-        ]
-        if branches:
+        )
+        beyond = sorted(self.motion_below(tip))
+        if side:
+            also = f", and {beyond} lie beyond the tip link {tip!r}" if beyond else ""
             raise URDFError(
-                f"not a serial chain: moving joints {sorted(branches)} branch off the chain from "
-                f"{base_link!r} to {chain[-1].child!r}; lock them all (--lock-joints "
-                f"{','.join(sorted(branches))}) or choose another tip link (--tip-link)"
+                f"not a serial chain: moving joints {side} branch off the chain from "
+                f"{base_link!r} to {tip!r}{also}; lock them all (--lock-joints "
+                f"{','.join(side + beyond)}) or choose another tip link (--tip-link)"
+            )
+        if beyond:
+            raise URDFError(
+                f"moving joints {beyond} lie beyond the tip link {tip!r} and would move the "
+                f"payload's body; lock them (--lock-joints {','.join(beyond)}, each at 0 or "
+                "NAME=VALUE) or choose a tip link beyond them (--tip-link)"
             )
         phi = np.zeros((len(placements) + 1, 10))
         order = [base_link] + [j.child for j in chain]  # then the side links, breadth first
@@ -280,7 +419,8 @@ def _fold_tip(
         raise URDFError(
             f"tip_link {tip!r} is {1e3 * np.linalg.norm(off_axis):.1f} mm off the axis of the "
             f"last joint {joint.name!r}; choose a tip link on that axis (e.g. the flange) and give "
-            "the tool's offset when reporting the payload"
+            "the tool's offset to the estimate (excite estimate --tool-frame, or the tool_frame "
+            "argument of estimate_from_logs)"
         )
     placements[-1] = placements[-1] @ tip_pose
     axes[-1] = rot.T @ axes[-1]
@@ -298,9 +438,21 @@ def _limit(joint: Any, attr: str, default: float) -> float:
     return default if value is None else float(value)
 
 
+def _joints(template: str, names: list[str]) -> str:
+    """``template`` filled in for one joint or several."""
+    one = len(names) == 1
+    return template.format(
+        joints=f"joint {names[0]!r}" if one else f"joints {names}",
+        has="has" if one else "have",
+        gives="gives" if one else "give",
+        them="it" if one else "them",
+    )
+
+
 def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
     """Axes, prismatic flags and limits of the moving joints (continuous: no position limits;
-    a velocity or effort limit of 0 means none is given)."""
+    a missing velocity, effort or position limit, or a velocity or effort limit of 0, means
+    none is given: one warning per kind names the joints)."""
     axes = []
     for j in moving:
         axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=float)
@@ -310,6 +462,21 @@ def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
     bounded = [j.type != "continuous" for j in moving]
     velocity = [_limit(j, "velocity", np.inf) for j in moving]
     effort = [_limit(j, "effort", np.inf) for j in moving]
+    torque_off = "the torque check is off for {them} (there is no option for torque limits"
+    problems: dict[str, list[str]] = {
+        "{joints} {has} a <limit> without lower= or upper=: read as unlimited in position (the "
+        "URDF spec's default 0 would lock {them}); give the real limits in the URDF (or bound "
+        "the motion with --q-range)": [],
+        "{joints} {has} a <limit> without velocity= (the URDF spec requires it): read as "
+        "unlimited in velocity; give the real limit in the URDF or with --dq-max": [],
+        "{joints} {has} a <limit> without effort= (the URDF spec requires it): read as "
+        f"unlimited in torque, so {torque_off}: give effort= in the URDF)": [],
+        "{joints} {gives} velocity=0: read as no limit, so the velocity is unlimited; give "
+        "the real limit in the URDF or with --dq-max": [],
+        "{joints} {gives} effort=0: read as no limit, so "
+        f"{torque_off}: give the real effort= in the URDF)": [],
+    }
+    no_range, no_velocity, no_effort, zero_velocity, zero_effort = problems.values()
     for j, v, e in zip(moving, velocity, effort, strict=True):
         if getattr(j, "mimic", None) is not None:
             raise URDFError(
@@ -318,18 +485,28 @@ def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
             )
         if not (v >= 0 and e >= 0):  # False for NaN too
             raise URDFError(f"joint {j.name!r} has a velocity ({v}) or effort ({e}) limit below 0")
-        if v == 0 or e == 0:
-            warnings.warn(
-                f"joint {j.name!r} gives a zero velocity or effort limit: read as no limit; "
-                "give the real ones with --dq-max (and a torque check)",
-                stacklevel=3,
-            )
         if j.type in ("revolute", "prismatic") and getattr(j, "limit", None) is None:
             warnings.warn(
                 f"{j.type} joint {j.name!r} has no <limit>: its position, velocity and effort "
                 "are read as unlimited; give the real ones in the URDF (or --q-range, --dq-max)",
                 stacklevel=3,
             )
+            continue
+        if j.limit is None:
+            continue
+        if j.type != "continuous" and (j.limit.lower is None or j.limit.upper is None):
+            no_range.append(j.name)
+        if j.limit.velocity is None:
+            no_velocity.append(j.name)
+        elif v == 0:
+            zero_velocity.append(j.name)
+        if j.limit.effort is None:
+            no_effort.append(j.name)
+        elif e == 0:
+            zero_effort.append(j.name)
+    for problem, names in problems.items():
+        if names:
+            warnings.warn(_joints(problem, names), stacklevel=3)
     lower = [
         _limit(j, "lower", -np.inf) if b else -np.inf for j, b in zip(moving, bounded, strict=True)
     ]
@@ -507,7 +684,8 @@ def load_urdf(
     placements, phi, tip_pose, attached = tree.bodies(base_link, chain)
     arrays = _joint_arrays(moving)
     tip = chain[-1].child
-    capsules, unread = _capsules(path, collisions, attached)
+    with _quiet_yourdfpy():  # its mesh resolver logs every mesh it cannot find
+        capsules, unread = _capsules(path, collisions, attached)
     if not np.allclose(tip_pose, np.eye(4), rtol=0, atol=1e-12):
         _fold_tip(placements, arrays["axes"], phi, tip_pose, tip, moving[-1])
         rot_t = tip_pose[:3, :3].T  # last-frame bodies into the tip's frame
