@@ -1276,3 +1276,11 @@ def test_the_training_region_takes_revolute_angles_modulo_a_turn():
     assert planner.in_region(q0 + np.array([0, 2 * np.pi, 2 * np.pi, -2 * np.pi, 0, 2 * np.pi]))
     assert not planner.in_region(q0 + np.array([0, 0, 2.2, 0, 0, 0]))
     assert not planner.in_region(q0 + np.array([0, 0, 2.2 + 2 * np.pi, 0, 0, 0]))
+
+
+def test_a_polynomial_on_too_few_designs_warns(data_path):
+    """A cubic in 5 inputs has 56 terms: 40 designs left the fit to the ridge, without a word."""
+    with pytest.warns(
+        UserWarning, match=f"{N_DATA} designs underdetermine the 56 terms of a degree-3"
+    ):
+        train(data_path, "poly")

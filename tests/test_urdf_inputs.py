@@ -223,3 +223,10 @@ def test_a_missing_mesh_gives_only_excites_warning(tmp_path, caplog):
 def test_a_mass_or_inertia_without_its_values_is_refused(tmp_path, capsys, old, new, needle):
     """yourdfpy read a bare <mass/> as 0 kg and a missing ixx as 1 kg m^2, without a word."""
     one_line_error(capsys, write(tmp_path, arm().replace(old, new, 1)), needle)
+
+
+def test_a_urdf_given_as_the_srdf_is_refused(tmp_path, capsys):
+    urdf = write(tmp_path, arm())
+    argv = ["design", "--robot", str(urdf), "--srdf", str(urdf), "--q0", Q0]
+    assert main(argv) == 2
+    assert "is a URDF (it defines links or joints), not an SRDF" in capsys.readouterr().err

@@ -254,6 +254,14 @@ def train(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # scikit-learn's GP convergence chatter
         estimator.fit(rows["q0"][:, inputs], targets)
+    terms = len(getattr(estimator, "powers_", ()))  # a polynomial's monomials
+    if len(rows["idx"]) < terms:
+        warnings.warn(
+            f"{len(rows['idx'])} designs underdetermine the {terms} terms of a degree-"
+            f"{estimator.get_params()['degree']} polynomial in {len(inputs)} inputs (only its "
+            f"ridge picks the fit): give at least {terms} designs, or use model 'knn'",
+            stacklevel=2,
+        )
     from excite import __version__
 
     metadata = ModelMetadata(

@@ -25,6 +25,8 @@ def disabled_links(path: str | Path) -> set[tuple[str, str]]:
         root = ET.parse(p).getroot()
     except ET.ParseError as err:
         raise URDFError(f"cannot parse SRDF {p}: {err}") from None
+    if root.find("link") is not None or root.find("joint") is not None:
+        raise URDFError(f"{p} is a URDF (it defines links or joints), not an SRDF")
     pairs = set()
     for entry in root.iter("disable_collisions"):
         a, b = entry.get("link1"), entry.get("link2")
