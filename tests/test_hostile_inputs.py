@@ -330,7 +330,9 @@ def test_a_revolute_joint_without_limits_is_read_as_unlimited_with_a_warning(tmp
 
     path = tmp_path / "arm.urdf"
     path.write_text(_urdf().replace('<limit lower="-3" upper="3" velocity="2" effort="50"/>', ""))
-    with pytest.warns(UserWarning, match="revolute joint 'j1' has no <limit>"):
+    with pytest.warns(
+        UserWarning, match=r"joints \['j1', 'j2'\] have no <limit>: read as unlimited"
+    ):
         model = load_urdf(path)
     assert np.all(np.isinf(model.q_max)) and np.all(np.isinf(model.tau_max))
 
@@ -431,7 +433,7 @@ def test_a_warning_is_a_line_of_the_command_not_a_python_warning(tmp_path, capsy
     path.write_text(_urdf().replace('<limit lower="-3" upper="3" velocity="2" effort="50"/>', ""))
     assert main(["design", "--robot", str(path), "--q0", "0,0"]) == 2  # two joints: rank < 10
     err = capsys.readouterr().err
-    assert "excite design: warning: revolute joint 'j1' has no <limit>" in err
+    assert "excite design: warning: joints ['j1', 'j2'] have no <limit>" in err
     assert "UserWarning" not in err and ".py:" not in err
     assert (
         err.strip().splitlines()[-1].startswith("excite design: error: robot 'arm': Y_L has rank")

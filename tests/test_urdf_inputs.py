@@ -230,3 +230,12 @@ def test_a_urdf_given_as_the_srdf_is_refused(tmp_path, capsys):
     argv = ["design", "--robot", str(urdf), "--srdf", str(urdf), "--q0", Q0]
     assert main(argv) == 2
     assert "is a URDF (it defines links or joints), not an SRDF" in capsys.readouterr().err
+
+
+def test_joints_without_a_limit_give_one_warning(tmp_path):
+    """It came once per joint: six lines for an arm without <limit> tags."""
+    _, said = load_warnings(write(tmp_path, arm().replace(f"<limit {LIMIT}/>", "")))
+    assert said == [
+        "joints ['j1', 'j2', 'j3', 'j4', 'j5', 'j6'] have no <limit>: read as unlimited in "
+        "position, velocity and effort; give the real ones in the URDF (or --q-range, --dq-max)"
+    ]

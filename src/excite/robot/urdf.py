@@ -464,6 +464,8 @@ def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
     effort = [_limit(j, "effort", np.inf) for j in moving]
     torque_off = "the torque check is off for {them} (there is no option for torque limits"
     problems: dict[str, list[str]] = {
+        "{joints} {has} no <limit>: read as unlimited in position, velocity and effort; give "
+        "the real ones in the URDF (or --q-range, --dq-max)": [],
         "{joints} {has} a <limit> without lower= or upper=: read as unlimited in position (the "
         "URDF spec's default 0 would lock {them}); give the real limits in the URDF (or bound "
         "the motion with --q-range)": [],
@@ -476,7 +478,7 @@ def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
         "{joints} {gives} effort=0: read as no limit, so "
         f"{torque_off}: give the real effort= in the URDF)": [],
     }
-    no_range, no_velocity, no_effort, zero_velocity, zero_effort = problems.values()
+    no_limit, no_range, no_velocity, no_effort, zero_velocity, zero_effort = problems.values()
     for j, v, e in zip(moving, velocity, effort, strict=True):
         if getattr(j, "mimic", None) is not None:
             raise URDFError(
@@ -486,11 +488,7 @@ def _joint_arrays(moving: list[Any]) -> dict[str, Any]:
         if not (v >= 0 and e >= 0):  # False for NaN too
             raise URDFError(f"joint {j.name!r} has a velocity ({v}) or effort ({e}) limit below 0")
         if j.type in ("revolute", "prismatic") and getattr(j, "limit", None) is None:
-            warnings.warn(
-                f"{j.type} joint {j.name!r} has no <limit>: its position, velocity and effort "
-                "are read as unlimited; give the real ones in the URDF (or --q-range, --dq-max)",
-                stacklevel=3,
-            )
+            no_limit.append(j.name)
             continue
         if j.limit is None:
             continue
