@@ -537,6 +537,8 @@ def test_a_store_of_an_earlier_version_keeps_its_name_when_resumed(store, tmp_pa
 def test_demo_out_that_is_a_file_is_refused_before_planning(tmp_path, capsys):
     (tmp_path / "afile").write_text("x")
     one_line_error(capsys, ["demo", "--out", str(tmp_path / "afile")], "is a file: give a folder")
+    argv = ["reproduce", "--quick", "--out", str(tmp_path / "afile")]  # it failed at its 1st write
+    one_line_error(capsys, argv, "is a file: give a folder")
 
 
 def test_reproduce_reuses_a_data_set_without_growing_it(tmp_path, capsys):

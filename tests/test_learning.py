@@ -1284,3 +1284,19 @@ def test_a_polynomial_on_too_few_designs_warns(data_path):
         UserWarning, match=f"{N_DATA} designs underdetermine the 56 terms of a degree-3"
     ):
         train(data_path, "poly")
+
+
+def test_plan_says_when_it_adds_safety_the_model_was_not_trained_with(capsys):
+    """A model of the paper's designs, planned with the safety defaults, was scaled down to
+    f = 558134 against 7.85 with no word of why; with --paper it plans as it was trained."""
+    q0 = "0.1,-0.4,0.3,0,0.2,0"
+    code, _, err = run_cli(capsys, f"plan --model {PAPER_LIBRARY} --q0 {q0}")
+    assert (
+        code == 0
+        and "the model was trained without collision avoidance, torque limits, ddq(0) = 0"
+        in " ".join(err.split())
+    )
+    code, _, err = run_cli(capsys, f"plan --model {PAPER_LIBRARY} --q0 {q0} --paper")
+    assert code == 0 and "trained without" not in err
+    code, _, err = run_cli(capsys, f"plan --q0 {q0}")  # the shipped model: trained safe
+    assert code == 0 and "trained without" not in err

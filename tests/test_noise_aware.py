@@ -460,6 +460,21 @@ def test_cli_round_trip_plan_simulate_and_estimate(tmp_path, capsys):
     found = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose(found["friction"]["viscous"], 1.0, rtol=0.1)
     np.testing.assert_allclose(found["friction"]["coulomb"], 2.0, rtol=0.1)
+    assert main(["estimate", "--log", str(log), "--robot", "ur5e", "--friction"]) == 0
+    table = " ".join(capsys.readouterr().out.split())  # the table showed no friction at all
+    assert "friction, viscous (N m s/rad): [" in table and "friction, coulomb (N m): [" in table
+
+
+def test_no_controller_payload_from_a_run_without_payload(tmp_path, ur5e, trajectory, capsys):
+    """--format kuka printed an undefined COM and a negative inertia for a run without payload."""
+    from excite.cli import main
+
+    empty = simulate_log(ur5e, trajectory, NONE, tmp_path / "empty.csv", 125.0, rng=23)
+    for fmt in ("ur", "franka", "kuka"):
+        argv = ["estimate", "--log", str(empty), "--robot", "ur5e", "--format", fmt]
+        assert main(argv) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and "no payload detected in this log" in err and f"no {fmt} payload" in err
 
 
 def test_the_noise_scale_leaves_out_the_estimated_friction(tmp_path, ur5e, trajectory):

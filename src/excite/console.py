@@ -263,6 +263,9 @@ def print_estimate(console: Any, result: LogEstimate) -> None:
     console.print(table)
     if est.uncertainty is not None:
         console.print(uncertainty_table(est.uncertainty))
+    units = {"viscous": "N m s/rad", "coulomb": "N m", "offset": "N m"}
+    for kind, values in result.friction.items():  # estimated with the payload (--friction)
+        console.print(f"friction, {kind} ({units.get(kind, '')}): {fmt(np.asarray(values), 4)}")
     noise = result.noise
     if noise is not None:
         kind = "fitted" if noise.fitted else "given"

@@ -364,8 +364,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
             refuse_inputs(written, args.model)
     planner = Planner.load(args.model, robot_of(args, "the model file"))
     planner = planner.with_limits(safety_of(args, planner.limits))
-    if planner.torque_note:
-        print(f"excite plan: note: {planner.torque_note}", file=sys.stderr)
+    _safety_notes("plan", planner)
     q0 = need(args.q0, "plan needs --q0 with one value per joint")
     if args.round_trip and not args.out:
         raise UsageError("--round-trip is how --out writes the trajectory: give --out FILE too")
@@ -411,6 +410,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from excite.learning import Planner, evaluate_on_dataset
 
     planner = Planner.load(args.model, robot_of(args, "the model file"))
+    _safety_notes("evaluate", planner)
     s = evaluate_on_dataset(planner, args.data, args.from_index, args.budget_ms).summary()
     print(f"{planner.metadata.kind} model on {s['n']} test designs of {args.data}:")
     from excite.excitation.objective import LOG_DET
@@ -430,6 +430,16 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"  worst torque ratio: {s['torque_ratio_max']:.1%} of tau_max")
     print(f"  latency: p50 {s['latency_p50_us']:.0f} us, p99 {s['latency_p99_us']:.0f} us")
     return 0
+
+
+def _safety_notes(command: str, planner: Any) -> None:
+    """The notes on a planner's torque check and on safety settings its model lacks."""
+    from excite.learning.planner import added_safety
+
+    trained = planner.metadata.dataset.limits
+    for note in (planner.torque_note, added_safety(trained, planner.limits)):
+        if note:
+            print(f"excite {command}: note: {note}", file=sys.stderr)
 
 
 @command(simulate_options)
@@ -531,6 +541,12 @@ def cmd_estimate(args: argparse.Namespace) -> int:
         unknown = [
             QUANTITY_NAMES[q] for q, known in result.estimate.identified.items() if not known
         ]
+        spread = result.estimate.uncertainty
+        if result.estimate.payload is None or (spread is not None and spread.no_payload):
+            raise ExciteError(
+                f"no payload detected in this log (its mass's interval includes 0): no {fmt} "
+                "payload written"
+            )
         if unknown:
             raise ExciteError(
                 f"this log does not identify the payload's {' and '.join(unknown)}: no {fmt} "
@@ -643,6 +659,8 @@ def _refuse_bad_outputs(args: argparse.Namespace) -> None:
         if name != "out" or args.command not in FOLDER_OUT:
             if Path(value).is_dir():
                 raise UsageError(f"--{name} {value} is a folder: give a file name")
+        elif Path(value).is_file():
+            raise UsageError(f"--out {value} is a file: give a folder")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -581,3 +581,25 @@ def planner_limits(trained: Limits) -> Limits:
         torque_limits=defaults.torque_limits,
         collisions=defaults.collisions,
     )
+
+
+def added_safety(trained: Limits, enforced: Limits) -> str | None:
+    """A note when a planner enforces safety settings its model was not trained with (e.g. a
+    model of the paper's designs, planned with the safety defaults): its plans are then checked
+    and scaled down for them, and f falls short of what the model was trained for."""
+    added = [
+        name
+        for name, flag in (
+            ("collision avoidance", "collisions"),
+            ("torque limits", "torque_limits"),
+            ("ddq(0) = 0", "zero_initial_acceleration"),
+        )
+        if getattr(enforced, flag) and not getattr(trained, flag)
+    ]
+    if not added:
+        return None
+    return (
+        f"the model was trained without {', '.join(added)} (e.g. --paper), which its plans keep "
+        "here: they are checked and scaled down for them, at a cost in f; plan with the model's "
+        "own settings (--paper) for the plans it was trained for"
+    )

@@ -147,8 +147,8 @@ def _merged_rows(
         differ = [k for k in was if was[k] != now[k]]
         if differ:
             raise InvalidValueError(
-                f"{name} poses another problem than {parts[0][3]} (its {', '.join(differ)} "
-                "differ): only data sets of the same robot, trajectory, limits and criterion "
+                f"{name} poses another problem than {parts[0][3]} (they differ in "
+                f"{', '.join(differ)}): only data sets of the same robot, trajectory, limits and criterion "
                 "make one library"
             )
     ids = [part[2] for part in parts]
