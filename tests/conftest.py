@@ -317,3 +317,25 @@ def marginal_information(y: np.ndarray, friction: np.ndarray) -> np.ndarray:
     friction = friction[:, np.abs(friction).max(axis=0) > 0]
     full = np.hstack([y, friction])
     return np.asarray(np.linalg.inv(np.linalg.inv(full.T @ full)[:10, :10]))
+
+
+def small_arm_urdf(path: Path, link: float = 0.0083) -> Path:
+    """A 6-joint arm of ``link`` m links (axes z y y x y z, 3 mm cylinders): a 5 cm arm by
+    default, as a URDF file at ``path``."""
+    inertial = (
+        f'<inertial><origin xyz="0 0 {link / 2}"/><mass value="0.02"/><inertia ixx="1.5e-7" '
+        'iyy="1.5e-7" izz="1.5e-7" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
+    body = (
+        f'<collision><origin xyz="0 0 {link / 2}"/><geometry><cylinder radius="0.003" '
+        f'length="{link}"/></geometry></collision>'
+    )
+    parts = [f'<robot name="small"><link name="l0">{inertial}</link>']
+    for i, axis in enumerate(("0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "0 0 1"), 1):
+        parts.append(
+            f'<link name="l{i}">{inertial}{body}</link><joint name="j{i}" type="revolute">'
+            f'<parent link="l{i - 1}"/><child link="l{i}"/><origin xyz="0 0 {link}"/>'
+            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="100" velocity="2"/></joint>'
+        )
+    path.write_text("".join(parts) + "</robot>")
+    return path

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import small_arm_urdf
 from excite.cli import main
 from excite.dataset import DatasetStore
 
@@ -570,31 +571,10 @@ def test_a_negative_value_is_read_as_the_value_of_any_long_option():
     assert _join_negative_values(["plan", "--", "-1"]) == ["plan", "--", "-1"]
 
 
-def _small_arm_urdf(path: Path, link: float = 0.0083) -> Path:
-    """A 6-joint arm of ``link`` m links with capsule-like cylinders, as a URDF file."""
-    inertial = (
-        f'<inertial><origin xyz="0 0 {link / 2}"/><mass value="0.02"/><inertia ixx="1.5e-7" '
-        'iyy="1.5e-7" izz="1.5e-7" ixy="0" ixz="0" iyz="0"/></inertial>'
-    )
-    body = (
-        f'<collision><origin xyz="0 0 {link / 2}"/><geometry><cylinder radius="0.003" '
-        f'length="{link}"/></geometry></collision>'
-    )
-    parts = [f'<robot name="small"><link name="l0">{inertial}</link>']
-    for i, axis in enumerate(("0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "0 0 1"), 1):
-        parts.append(
-            f'<link name="l{i}">{inertial}{body}</link><joint name="j{i}" type="revolute">'
-            f'<parent link="l{i - 1}"/><child link="l{i}"/><origin xyz="0 0 {link}"/>'
-            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="100" velocity="2"/></joint>'
-        )
-    path.write_text("".join(parts) + "</robot>")
-    return path
-
-
 def test_a_small_arm_is_told_about_the_payload_sphere_and_the_clearance(tmp_path, capsys):
     """On a 5 cm arm the default 0.1 m payload sphere always cuts the floor: the error blamed
     'the environment placed through the arm'; `regressor` had no option to get past it."""
-    urdf = str(_small_arm_urdf(tmp_path / "small.urdf"))
+    urdf = str(small_arm_urdf(tmp_path / "small.urdf"))
     q0 = "0.3,0.3,0.3,0.3,0.3,0.3"
     line = one_line_error(capsys, ["design", "--robot", urdf, "--q0", q0], "'payload'")
     assert "give a smaller --payload-size" in line and "placed through the arm" not in line

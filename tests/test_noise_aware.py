@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import excite
+from conftest import small_arm_urdf
 from excite.dynamics import inverse_dynamics, payload_regressor
 from excite.estimation import (
     Friction,
@@ -589,30 +590,13 @@ def test_a_full_rank_estimate_identifies_everything(tmp_path, ur5e, trajectory):
     assert result.estimate.identified == {"mass": True, "com": True, "inertia_com": True}
 
 
-def _small_arm(path, link=0.0083):
-    """A 6-joint arm of ``link`` m links (axes z y y x y z) as a URDF file."""
-    inertial = (
-        f'<inertial><origin xyz="0 0 {link / 2}"/><mass value="0.02"/><inertia ixx="1.5e-7" '
-        'iyy="1.5e-7" izz="1.5e-7" ixy="0" ixz="0" iyz="0"/></inertial>'
-    )
-    parts = [f'<robot name="small"><link name="l0">{inertial}</link>']
-    for i, axis in enumerate(("0 0 1", "0 1 0", "0 1 0", "1 0 0", "0 1 0", "0 0 1"), 1):
-        parts.append(
-            f'<link name="l{i}">{inertial}</link><joint name="j{i}" type="revolute">'
-            f'<parent link="l{i - 1}"/><child link="l{i}"/><origin xyz="0 0 {link}"/>'
-            f'<axis xyz="{axis}"/><limit lower="-3" upper="3" effort="100" velocity="2"/></joint>'
-        )
-    path.write_text("".join(parts) + "</robot>")
-    return path
-
-
 def test_a_noise_free_log_is_not_said_to_misfit(tmp_path):
     """On a 5 cm arm the residual of a noise-free log is the solver's tolerance (1e-9 N m), which
     the structure test read as a misfit ('the residual follows the motion ... on j1 (580x) ...
     do not trust this estimate') of an estimate exact to 1e-5."""
     from excite.robot import load_urdf
 
-    arm = load_urdf(_small_arm(tmp_path / "small.urdf"))
+    arm = load_urdf(small_arm_urdf(tmp_path / "small.urdf"))
     trajectory = FourierTrajectory(
         TrajectorySpec(), np.full(6, 0.3), Amplitudes([0.3, -0.2, 0.1], [-0.2, 0.1, 0.1])
     )

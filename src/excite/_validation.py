@@ -94,6 +94,23 @@ def as_seed(rng: np.random.Generator | int, name: str = "rng") -> int:
     return int(rng)
 
 
+def real_number(value: object) -> float | None:
+    """``value`` as a float if it is a real number (a Python or numpy int or float, not a bool,
+    a string or an array), else None."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        return None
+    return float(value)
+
+
+def fraction_below_one(value: object, name: str, meaning: str = "") -> float:
+    """``value`` as a float in [0, 1) (a relative tolerance), else InvalidValueError naming
+    ``name`` (and what it is relative to, ``meaning``)."""
+    number = real_number(value)
+    if number is None or not 0 <= number < 1:
+        raise InvalidValueError(f"{name} must be a number in [0, 1){meaning}, got {value!r}")
+    return number
+
+
 def as_count(value: object, name: str) -> int:
     """A whole number, from an int or an integral float (JSON has one number type); ValueError
     naming ``name`` for anything else (2.5, True, 'three')."""

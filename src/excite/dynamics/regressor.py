@@ -13,14 +13,13 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_float_array
+from excite._validation import as_float_array, fraction_below_one
 from excite.dynamics.kinematics import (
     finite_result,
     forward_kinematics,
     joint_states,
     tip_jacobian,
 )
-from excite.exceptions import InvalidValueError
 from excite.rigid_body.spatial import crm, cross_motion, inertia_matrix_product
 from excite.robot import as_robot
 from excite.robot.model import RobotModel
@@ -191,14 +190,9 @@ def base_parameters(y: ArrayLike, rtol: float = 1e-8) -> tuple[int, Array]:
     """Rank r and an orthonormal basis (p, r) of the identifiable parameter combinations of a
     stacked regressor y (M, p), by SVD: y @ phi depends on phi only through basis.T @ phi."""
     mat = as_float_array(y, "y", (None, None))
-    if (
-        isinstance(rtol, bool)
-        or not isinstance(rtol, int | float | np.floating)
-        or not 0 <= rtol < 1
-    ):
-        raise InvalidValueError(f"rtol must be a number in [0, 1), got {rtol!r}")
+    tolerance = fraction_below_one(rtol, "rtol")
     _, sv, vt = np.linalg.svd(mat, full_matrices=False)
-    rank = int(np.sum(sv > rtol * sv[0])) if sv.size and sv[0] > 0 else 0
+    rank = int(np.sum(sv > tolerance * sv[0])) if sv.size and sv[0] > 0 else 0
     return rank, vt[:rank].T
 
 

@@ -20,7 +20,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_float_array
+from excite._validation import as_float_array, fraction_below_one
 from excite.estimation.uncertainty import PayloadUncertainty, gaussian_samples, spread_from_samples
 from excite.exceptions import EstimationError, InvalidValueError, ShapeError
 from excite.rigid_body.inertia import InertialParameters, consistency_violations, pseudo_inertia
@@ -209,16 +209,7 @@ def check_n_joints(n_joints: object, rows: int) -> int:
 
 def check_rank_tol(rank_tol: object) -> float:
     """rank_tol as a float in [0, 1): singular values below rank_tol * the largest don't count."""
-    if (
-        isinstance(rank_tol, bool)
-        or not isinstance(rank_tol, int | float | np.integer | np.floating)
-        or not 0 <= rank_tol < 1
-    ):
-        raise InvalidValueError(
-            f"rank_tol must be a number in [0, 1) (relative to the largest singular value), "
-            f"got {rank_tol!r}"
-        )
-    return float(rank_tol)
+    return fraction_below_one(rank_tol, "rank_tol", " (relative to the largest singular value)")
 
 
 def _pair(value: Any, name: str, form: str) -> tuple[Any, Any]:

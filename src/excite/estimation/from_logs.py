@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite._jit import kernel_array
+from excite._validation import real_number
 from excite.dynamics.inverse import inverse_dynamics
 from excite.dynamics.regressor import payload_regressor
 from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
@@ -296,10 +297,8 @@ def estimate_from_logs(
     model = as_robot(model)
     if friction not in get_args(Friction):
         raise InvalidValueError(f"friction must be one of {get_args(Friction)}, got {friction!r}")
-    number = isinstance(q_tolerance, int | float | np.integer | np.floating)
-    if isinstance(q_tolerance, bool) or not (
-        number and np.isfinite(q_tolerance) and q_tolerance > 0
-    ):
+    tolerance = real_number(q_tolerance)
+    if tolerance is None or not (np.isfinite(tolerance) and tolerance > 0):
         raise InvalidValueError(f"q_tolerance must be a positive angle (rad), got {q_tolerance!r}")
     if validate is not None and baseline is not None:
         raise InvalidValueError("--validate predicts with the link model: drop --baseline")
@@ -528,6 +527,8 @@ def _structure(
         ],
         axis=0,
     )
+    if not np.any(structure > STRUCTURE_LIMIT):
+        return structure  # nothing to warn of: no second pass over the rows
     raw = res if noise is None else residuals(rows, x)
     scale = max(float(_rms(run.tau).max()) for run in runs)  # the arm's largest torques
     return np.where(_rms(raw) <= LOG_PRECISION * scale, 0.0, structure)

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_float_array, as_rng
+from excite._validation import as_float_array, as_rng, real_number
 from excite.exceptions import (
     CollisionError,
     InfeasibleLimitsError,
@@ -175,13 +175,12 @@ class PlannedTrajectory(FourierTrajectory):
 def _budget(budget_ms: float | None) -> float | None:
     if budget_ms is None:
         return None
-    if isinstance(budget_ms, bool) or not isinstance(
-        budget_ms, int | float | np.integer | np.floating
-    ):
+    budget = real_number(budget_ms)
+    if budget is None:
         raise InvalidValueError(f"budget_ms must be a number of milliseconds, got {budget_ms!r}")
-    if not np.isfinite(budget_ms) or budget_ms <= 0:
+    if not np.isfinite(budget) or budget <= 0:
         raise InvalidValueError(f"budget_ms must be positive and finite, got {budget_ms}")
-    return float(budget_ms)
+    return budget
 
 
 class Planner:

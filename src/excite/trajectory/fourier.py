@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from excite._validation import as_float_array, frozen_float_array
+from excite._validation import as_float_array, frozen_float_array, real_number
 from excite.exceptions import InvalidValueError, ShapeError
 
 Array = NDArray[np.float64]
@@ -24,20 +24,12 @@ MAX_SAMPLES = 100_000  # design samples N (Table I: 100)
 MAX_HARMONICS = 100  # harmonics K (Table I: 3)
 
 
-def _real(value: object) -> float | None:
-    """``value`` as a float if it is a real number (not a bool, a string or an array), else
-    None."""
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        return None
-    return float(value)
-
-
 def check_rate(rate_hz: float, spec: TrajectorySpec, span: float | None = None) -> int:
     """InvalidValueError unless ``rate_hz`` is a rate a trajectory of ``spec`` can be streamed
     or logged at, over ``span`` s (default: its duration): a number of Hz up to
     :data:`MAX_RATE_HZ`, at least ``spec.min_rate_hz``, giving at most :data:`MAX_ROWS` samples.
     Returns that count of samples, t = span included."""
-    rate = _real(rate_hz)
+    rate = real_number(rate_hz)
     if rate is None:
         raise InvalidValueError(f"rate must be a number of Hz, got {rate_hz!r}")
     if not np.isfinite(rate) or rate <= 0 or rate > MAX_RATE_HZ:
@@ -75,13 +67,13 @@ class TrajectorySpec:
     def __post_init__(self) -> None:
         for name in ("omega_f", "duration"):
             value = getattr(self, name)
-            number = _real(value)
+            number = real_number(value)
             if number is None or not np.isfinite(number) or number <= 0:
                 raise InvalidValueError(f"{name} must be positive and finite, got {value!r}")
             object.__setattr__(self, name, number)
         for name, most in (("n_harmonics", MAX_HARMONICS), ("n_samples", MAX_SAMPLES)):
             value = getattr(self, name)
-            number = _real(value)
+            number = real_number(value)
             if number is None or not number.is_integer() or not 1 <= number <= most:
                 raise InvalidValueError(
                     f"{name} must be a positive integer up to {most}, got {value!r}"
