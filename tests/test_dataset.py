@@ -723,6 +723,54 @@ def test_cli_refuses_other_settings(ref_copy, capsys):
     assert "other settings" in line
 
 
+def test_cli_refuses_other_settings_before_any_banner_or_progress_bar(ref_copy, capsys):
+    """The store's settings are checked first: no banner, no (empty) progress bar, exit 2."""
+    argv = f"dataset -n 10 --starts 3 --seed 0 --workers 1 --out {ref_copy}".split()
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert code == 2, (out, err)
+    assert out == "", out  # neither 'ur5e: 10 instances, ...' nor a bar
+    assert err.startswith("excite dataset: error: ") and "other settings" in err
+    assert len(err.strip().splitlines()) == 1, err
+    with DatasetStore.open(ref_copy) as store:  # untouched
+        assert store.count() == N_REF
+
+
+def test_cli_on_a_store_holding_more_than_asked_says_so(ref_copy, capsys):
+    """-n 4 on a store of 10: nothing to solve, said plainly (not just 'ok 10'), exit 0."""
+    code = main(f"dataset -n 4 --starts 2 --seed 0 --workers 1 --out {ref_copy}".split())
+    out, err = capsys.readouterr()
+    assert code == 0, (out, err)
+    assert f"{ref_copy} already holds {N_REF} instances (asked for 4): nothing to do" in out
+    assert "done in" not in out and err == ""
+    with DatasetStore.open(ref_copy) as store:
+        assert store.count() == N_REF and store.meta["n_requested"] == N_REF
+
+
+def _as_polish(path: Path, source: str = "ref.sqlite") -> None:
+    """Mark a data set as a polish of ``source``, as ``polish`` does when it creates one."""
+    with DatasetStore.open(path, writable=True) as store:
+        store.set_meta("polished_from", {"source": source, "neighbours": 2})
+
+
+def test_a_polish_is_not_resumed_by_dataset_and_info_says_what_it_polishes(model, ref_copy, capsys):
+    """New rows from random starts would mix unpolished designs into a polish: refused (by
+    the library and by the CLI), naming the polish command; info says
+    what the store is a polish of."""
+    _as_polish(ref_copy)
+    with pytest.raises(StoreError, match=r"is a polish of ref\.sqlite") as err:
+        generate(model, N_REF + 2, ref_copy, rng=0, solver=SOLVER, workers=1)
+    assert "'excite dataset polish ref.sqlite --out FILE'" in str(err.value)
+    argv = f"dataset -n {N_REF + 2} --starts 2 --seed 0 --workers 1 --out {ref_copy}".split()
+    line = one_line_error(capsys, argv)
+    assert f"{ref_copy} is a polish of ref.sqlite" in line and "excite dataset polish" in line
+    with DatasetStore.open(ref_copy) as store:  # untouched
+        assert store.count() == N_REF
+    assert main(["dataset", "info", str(ref_copy)]) == 0
+    out = flat(capsys.readouterr().out)
+    assert "a polish of ref.sqlite (excite dataset polish, 2 neighbours)" in out, out
+
+
 def _random_bytes(path: Path, good: Path) -> None:
     path.write_bytes(np.random.default_rng(0).bytes(8192))
 
@@ -1198,6 +1246,40 @@ def test_cli_dataset_polish(reference, tmp_path, capsys):
     bad = ["dataset", "polish", str(path), "--out", str(tmp_path / "x.sqlite"), "--neighbours", "0"]
     assert main(bad) == 2 and "--neighbours must be a positive integer" in capsys.readouterr().err
     assert not (tmp_path / "x.sqlite").exists()
+
+
+def test_polish_counts_and_keeps_only_designs_improved_beyond_rounding(
+    reference, tmp_path, capsys, monkeypatch
+):
+    """A re-solve that returns the same design, f changed in its last bit, is no improvement
+    (it was counted as one, and replaced the design); one better by 1e-6 is."""
+    import excite.dataset.generation as generation
+    from excite.dataset.polishing import improved
+
+    assert improved([1 - 1e-12, 0.9, -2 - 1e-12, -2.1], [1, 1, -2, -2]).tolist() == [
+        False, True, False, True,
+    ]  # fmt: skip
+    path, before = reference
+    with DatasetStore.open(path) as source:
+        rows = {int(r[0]): dict(zip(source.columns.all, r, strict=True)) for r in source.rows()}
+    ok = [i for i, row in rows.items() if row["status"] == "ok"]
+
+    def same_design(task: Task) -> dict[str, Any]:
+        row = {**rows[task.index], "worker": "re-solved"}
+        row["f"] = float(np.nextafter(row["f"], -np.inf))  # the same design, rounded otherwise
+        if task.index == ok[0]:
+            row["f"] -= 1e-6 * abs(row["f"])  # better
+        return row
+
+    monkeypatch.setattr(generation, "solve_task", same_design)
+    out = tmp_path / "same.sqlite"
+    code = main(["dataset", "polish", str(path), "--out", str(out), "--workers", "1"])
+    text = flat(capsys.readouterr().out)
+    assert code == 0 and f"1 of {len(ok)} designs improved" in text, text
+    with DatasetStore.open(out) as store:
+        after = store.arrays()
+    assert (after["worker"] == "re-solved").tolist() == [i == ok[0] for i in after["idx"]]
+    np.testing.assert_array_equal(after["f"][1:], before["f"][before["status"] == "ok"][1:])
 
 
 def test_polish_neighbours_compare_angles_on_the_circle_and_prismatic_joints_as_they_are():

@@ -1012,6 +1012,53 @@ def test_evaluate_on_a_data_set_of_another_robot_is_refused(planners, puma560, t
         evaluate_on_dataset(planners["poly"], path)
 
 
+def test_evaluate_on_a_data_set_of_another_problem_is_refused(
+    planners, model_files, ur5e, tmp_path, capsys
+):
+    """Other limits: the stored designs' f is not comparable with the plans' (evaluate took
+    it without a word); the refusal names what differs, as train's of mixed data sets does."""
+    path = tmp_path / "faster.sqlite"
+    faster = Limits(collisions=False, ddq_max=3.0)
+    generate(ur5e, 2, path, 0, solver=SolverSettings(starts=1), region=PAPER_REGION,
+             workers=1, limits=faster).close()  # fmt: skip
+    message = r"faster.sqlite poses another problem than the model's training data d.sqlite"
+    with pytest.raises(InvalidValueError, match=message + r" \(they differ in limits\)"):
+        evaluate_on_dataset(planners["knn"], path)
+    code, _, err = run_cli(capsys, "evaluate --model", model_files["knn"], "--data", path)
+    last = err.strip().splitlines()[-1]  # after the note on the model's collision settings
+    assert code == 2 and last.startswith("excite evaluate: error: ") and re.search(message, last)
+
+
+def test_evaluate_warns_of_training_instances_and_of_starts_outside_the_region(
+    planners, model_files, data_path, ur5e, tmp_path, capsys
+):
+    """The model was trained on the first N_TRAIN instances of d.sqlite: a test from index
+    N_TRAIN - 1 holds one of them (a warning, also from the CLI), one from N_TRAIN none; a
+    data set of the same problem in a wider region holds starts the model extrapolates to."""
+    planner = planners["knn"]
+    with pytest.warns(UserWarning, match=rf"1 of the {N_DATA - N_TRAIN + 1} test designs of "
+                      rf"d.sqlite are training instances.* from index {N_TRAIN}"):  # fmt: skip
+        evaluate_on_dataset(planner, data_path, from_index=N_TRAIN - 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        evaluate_on_dataset(planner, data_path, from_index=N_TRAIN)
+    code, _, err = run_cli(
+        capsys, "evaluate --model", model_files["knn"], "--data", data_path,
+        "--from-index", N_TRAIN - 1,
+    )  # fmt: skip
+    assert code == 0 and "excite evaluate: warning: 1 of the" in err, err
+    wide = tmp_path / "wide.sqlite"
+    generate(ur5e, 3, wide, 0, solver=SolverSettings(starts=1), region=(-1.2, 1.2),
+             workers=1, limits=LIMITS).close()  # fmt: skip
+    with DatasetStore.open(wide) as store:
+        outside = sum(not planner.in_region(q) for q in store.arrays()["q0"])
+    assert outside > 0
+    with pytest.warns(UserWarning, match=f"{outside} of the 3 test starts of wide.sqlite lie "
+                      "outside the model's training region") as seen:  # fmt: skip
+        evaluate_on_dataset(planner, wide)
+    assert not any("training instances" in str(w.message) for w in seen)
+
+
 # ------------------------------------------------------------------------------ CLI
 
 

@@ -176,6 +176,11 @@ def print_dataset_info(console: Any, path: str, store: Any) -> None:
         f"{sum(counts.values())} of {meta['n_requested']} instances stored"
     )
     console.print("status: " + (", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "none"))
+    origin = store.polished_from
+    if origin is not None:  # its designs are re-solved ones, not random-start solves
+        of = f" of {origin['source']}" if origin.get("source") else ""
+        by = f", {origin['neighbours']} neighbours" if origin.get("neighbours") else ""
+        console.print(f"a polish{of} (excite dataset polish{by})")
     console.print(f"spec {meta['spec']}, limits {meta['limits']}")
     if "safety" in meta:
         console.print(f"safety {meta['safety']}")

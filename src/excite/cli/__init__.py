@@ -202,16 +202,18 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 
 def _dataset_generate(args: argparse.Namespace) -> int:
     from excite.dataset import generate
-    from excite.dataset.generation import check_run_size
-    from excite.dataset.settings import check_region_in_limits
+    from excite.dataset.generation import check_resume, check_run_size, run_settings
 
     out = need(args.out, "dataset needs --out FILE.sqlite")
     check_run_size(args.n, args.workers)  # before the banner and the progress bar
     solver = solver_settings(args)
     model = robot_of(args)
-    if args.region is not None:
-        check_region_in_limits(model, args.region)
     limits = limits_of(args)
+    settings = run_settings(model, args.seed, None, limits, solver, args.sampler, args.region)
+    held, todo = check_resume(out, settings, args.n)  # an existing --out: before any output too
+    if held > args.n and todo == 0:
+        print(f"{out} already holds {held} instances (asked for {args.n}): nothing to do")
+        return 0
     note = limits.torque_note(model)
     if note:
         print(f"excite dataset: note: {note}", file=sys.stderr)
@@ -237,6 +239,8 @@ def _dataset_generate(args: argparse.Namespace) -> int:
         counts = ", ".join(f"{k} {v}" for k, v in sorted(store.status_counts().items()))
         note = poor_designs_note(store.arrays()["regressor_cond"])
     console.print(f"done in {time.perf_counter() - start:.1f} s: {counts}")
+    if held > args.n:
+        console.print(f"{out} holds {held} instances, more than the {args.n} asked for")
     if note is not None:
         console.print(note)
     if "not_converged" in counts:
@@ -286,6 +290,7 @@ def _dataset_polish(args: argparse.Namespace, source: str) -> int:
     import numpy as np
 
     from excite.dataset import DatasetStore, polish
+    from excite.dataset.polishing import improved
 
     out = need(args.out, "dataset polish needs --out FILE.sqlite")
     if args.neighbours < 1:
@@ -306,7 +311,7 @@ def _dataset_polish(args: argparse.Namespace, source: str) -> int:
         return 130
     with store, DatasetStore.open(source) as before:
         old, new = before.arrays()["f"], store.arrays()["f"]
-    better = int(np.sum(new < old)) if len(old) == len(new) else 0
+    better = int(np.sum(improved(new, old))) if len(old) == len(new) else 0
     console.print(
         f"done in {time.perf_counter() - start:.1f} s: {better} of {len(new)} designs improved, "
         f"f median {np.median(old):.6g} -> {np.median(new):.6g}"

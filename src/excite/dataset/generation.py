@@ -30,7 +30,7 @@ from excite._validation import as_seed
 from excite.dataset.sampling import Sampler, instance_rng, sample_q0
 from excite.dataset.settings import DatasetSettings, check_region_in_limits
 from excite.dataset.store import DatasetStore
-from excite.exceptions import ExciteError, InvalidValueError, PoorExcitationWarning
+from excite.exceptions import ExciteError, InvalidValueError, PoorExcitationWarning, StoreError
 from excite.excitation.problem import build_problem, collision_checks
 from excite.excitation.solver import SolverSettings, design, require_identifiable
 from excite.robot import as_robot
@@ -371,11 +371,33 @@ def generate(
     seed (or a Generator a seed is drawn from).
     ``workers``: local processes (default: all cores); ``scheduler``: a Dask scheduler address
     ('tcp://host:8786') or ``distributed.Client`` to run on instead. An existing store with the
-    same settings is resumed (finished instances are skipped); one with other settings is
-    refused. Returns the open store.
+    same settings is resumed (finished instances are skipped); one with other settings, or a
+    polish (:func:`~excite.dataset.polish`), is refused. Returns the open store.
     """
     check_run_size(n, workers)
     model = as_robot(model)
+    settings = run_settings(model, rng, spec, limits, solver, sampler, region)
+    check_resume(store, settings, n)
+    keep = usable_start(settings)  # refuses a region with no room to move, before any file
+    with open_run(store, settings, n, scheduler) as (db, client):
+        _refuse_polish(db)  # (made since the check above)
+        if n > int(db.meta.get("n_requested", 0)):  # a uniform data set may grow on resume
+            db.set_meta("n_requested", int(n))
+        _solve_into(db, model, settings, int(n), workers, client, progress, keep)
+    return db
+
+
+def run_settings(
+    model: RobotModel,
+    rng: int | np.random.Generator = 0,
+    spec: TrajectorySpec | None = None,
+    limits: Limits | None = None,
+    solver: SolverSettings | None = None,
+    sampler: Sampler = "uniform",
+    region: ArrayLike | None = None,
+) -> DatasetSettings:
+    """The settings of a :func:`generate` run (its arguments, defaults filled in), checked:
+    a robot whose payload the designs can identify, a region inside the joint limits."""
     settings = DatasetSettings(
         model,
         spec=TrajectorySpec() if spec is None else spec,
@@ -388,12 +410,36 @@ def generate(
     require_identifiable(settings.robot)
     if region is not None:
         check_region_in_limits(settings.robot, settings.box)
-    keep = usable_start(settings)  # refuses a region with no room to move, before any file
-    with open_run(store, settings, n, scheduler) as (db, client):
-        if n > int(db.meta.get("n_requested", 0)):  # a uniform data set may grow on resume
-            db.set_meta("n_requested", int(n))
-        _solve_into(db, model, settings, int(n), workers, client, progress, keep)
-    return db
+    return settings
+
+
+def check_resume(store: str | Path, settings: DatasetSettings, n: int) -> tuple[int, int]:
+    """Refuse an existing ``store`` that a :func:`generate` run of ``settings`` and ``n``
+    cannot resume (StoreError: made with other settings, or a polish); a caller can check
+    before it prints anything. Returns how many instances the store holds and how many of
+    the n asked for are left to solve ((0, n) for a new store)."""
+    path = Path(store)
+    if not path.exists():
+        return 0, int(n)
+    with DatasetStore.open(path) as db:
+        _refuse_polish(db)
+        db.check_settings(settings, n)
+        done = sum(1 for i in db.done_indices() if i < n)
+        return db.count(), int(n) - done
+
+
+def _refuse_polish(db: DatasetStore) -> None:
+    """StoreError for a polish (its rows are re-solved designs: new rows from random starts
+    would mix unpolished designs into it)."""
+    origin = db.polished_from
+    if origin is None:
+        return
+    source = origin.get("source") or "its source"
+    raise StoreError(
+        f"{db.path} is a polish of {source} (made by 'excite dataset polish'): solving instances "
+        f"into it would add unpolished designs; solve them into {source} and polish that into a "
+        f"new file ('excite dataset polish {source} --out FILE'), or give another --out"
+    )
 
 
 @contextmanager

@@ -5,8 +5,9 @@ several at its start q0. A neighbour's design, made at a start nearby, is often 
 basin. :func:`polish` solves every design again from its own amplitudes and those of its nearest
 neighbours (by start, angles modulo 2 pi), each moved to its q0 (Remark 2, then scaled into the
 path constraints), under the data set's own settings, and writes the best into a new data set;
-a design is only ever replaced by a better one. The runs use the same workers, Dask cluster,
-progress and resumption as :func:`excite.dataset.generate`.
+a design is only ever replaced by a better one (f lower by more than :data:`IMPROVEMENT_RTOL`).
+The runs use the same workers, Dask cluster, progress and resumption as
+:func:`excite.dataset.generate`.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from excite._files import refuse_inputs
@@ -26,6 +27,17 @@ from excite.exceptions import InvalidValueError, StoreError
 
 Array = NDArray[np.float64]
 NEIGHBOURS = 4  # designs each one is re-solved from, besides its own
+# A re-solve counts (and is kept) as better only when f is lower by more than this, relative to
+# |f|: a design solved again from its own amplitudes often comes back with f changed only in its
+# last bits (rounding in the solver), which is the same design, not an improvement.
+IMPROVEMENT_RTOL = 1e-9
+
+
+def improved(f_new: ArrayLike, f_old: ArrayLike) -> NDArray[np.bool_]:
+    """Whether each new f is lower than the old one by more than :data:`IMPROVEMENT_RTOL`
+    relative to |f_old| (f may be negative: a -log det criterion)."""
+    new, old = np.asarray(f_new, dtype=float), np.asarray(f_old, dtype=float)
+    return np.asarray(new < old - IMPROVEMENT_RTOL * np.abs(old))
 
 
 def polish(
@@ -71,7 +83,7 @@ def polish(
     def keep(row: dict[str, Any]) -> dict[str, Any]:
         """The new row if it is better, else the original one."""
         i = int(row["idx"])
-        better = row["status"] == "ok" and row["f"] < before[i]
+        better = row["status"] == "ok" and bool(improved(row["f"], before[i]))
         return row if better else by_index[i]
 
     with open_run(out, settings, requested, scheduler) as (db, client):

@@ -222,39 +222,16 @@ class DatasetStore:
         (and, for a sampler whose points depend on the count, the same ``n_requested``)."""
         from excite import __version__
 
-        entries = settings.to_meta()
         meta = {
-            **entries,
+            **settings.to_meta(),
             "n_requested": int(n_requested),
             "excite_version": __version__,
         }
-        fingerprint_keys = (  # the robot by content: the same URDF may move to another path
-            *(k for k in entries if k not in ("robot", "robot_model")),
-            *(("n_requested",) if settings.sampler != "uniform" else ()),
-        )
         p = Path(path)
         if p.exists():
             store = cls.open(p, writable=True)
-            stored = {**store.meta, **store.settings.to_meta()}  # settings read as this version
-            diffs = [
-                entry
-                for k in fingerprint_keys
-                for entry in _differences(
-                    k, finite(json.loads(dumps(stored.get(k)))), json.loads(dumps(meta.get(k)))
-                )
-            ]
-            if diffs:
-                robot = store.settings.robot
-                store.close()
-                detail = "; ".join(
-                    robot_mismatch("it", robot, settings.robot) if k == "robot_hash"
-                    else f"{k}: file has {cls._short(was)}, run has {cls._short(now)}"
-                    for k, was, now in diffs[:SHOWN_DIFFERENCES]
-                )  # fmt: skip
-                if len(diffs) > SHOWN_DIFFERENCES:
-                    detail += f"; and {len(diffs) - SHOWN_DIFFERENCES} more"
-                raise StoreError(f"{p} was made with other settings ({detail}); use another file")
             try:
+                store.check_settings(settings, n_requested)
                 store._lock()
             except StoreError:
                 store.close()
@@ -287,6 +264,43 @@ class DatasetStore:
         store = cls(p, db, json.loads(dumps(full)))
         store._lock()
         return store
+
+    def check_settings(self, settings: DatasetSettings, n_requested: int) -> None:
+        """StoreError naming what differs unless this store was made with ``settings`` (and,
+        for a sampler whose points depend on the count, the same ``n_requested``): the check
+        before a store is resumed."""
+        entries = settings.to_meta()
+        now = {**entries, "n_requested": int(n_requested)}
+        fingerprint_keys = (  # the robot by content: the same URDF may move to another path
+            *(k for k in entries if k not in ("robot", "robot_model")),
+            *(("n_requested",) if settings.sampler != "uniform" else ()),
+        )
+        stored = {**self.meta, **self.settings.to_meta()}  # settings read as this version
+        diffs = [
+            entry
+            for k in fingerprint_keys
+            for entry in _differences(
+                k, finite(json.loads(dumps(stored.get(k)))), json.loads(dumps(now.get(k)))
+            )
+        ]
+        if not diffs:
+            return
+        robot = self.settings.robot
+        detail = "; ".join(
+            robot_mismatch("it", robot, settings.robot) if k == "robot_hash"
+            else f"{k}: file has {self._short(was)}, run has {self._short(new)}"
+            for k, was, new in diffs[:SHOWN_DIFFERENCES]
+        )  # fmt: skip
+        if len(diffs) > SHOWN_DIFFERENCES:
+            detail += f"; and {len(diffs) - SHOWN_DIFFERENCES} more"
+        raise StoreError(f"{self.path} was made with other settings ({detail}); use another file")
+
+    @property
+    def polished_from(self) -> dict[str, Any] | None:
+        """What this store is a polish of (``excite dataset polish``: its source and neighbour
+        count), or None for a data set solved from random starts."""
+        found = self.meta.get("polished_from")
+        return found if isinstance(found, dict) else None
 
     @staticmethod
     def _short(value: Any) -> str:

@@ -12,10 +12,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from excite._validation import as_float_array
+from excite.dataset.settings import DatasetSettings
 from excite.dataset.store import DatasetStore
 from excite.exceptions import InvalidValueError, RobotMismatchError, ShapeError, SmallMotionWarning
 from excite.excitation.objective import relative_f
+from excite.learning.metadata import ModelMetadata
 from excite.learning.planner import Planner
+from excite.learning.training import problem_differences
 from excite.robot.model import robot_mismatch
 from excite.trajectory.constraints import is_feasible
 
@@ -93,17 +96,31 @@ def evaluate_on_dataset(
     budget_ms: float | None = None,
 ) -> PlannerEvaluation:
     """:func:`evaluate_planner` on the solved instances of a data set with index >= from_index;
-    the data set must be for the planner's robot. The planner plans under the data set's
-    collision settings (the stored designs' f is only comparable under the same constraints,
-    and a data set made without collision avoidance holds starts in collision)."""
+    the data set must pose the problem of the model's training data (robot, trajectory, limits
+    and criterion: the stored designs' f is only comparable under the same constraints). The
+    planner plans under the data set's collision settings (a data set made without collision
+    avoidance holds starts in collision).
+
+    Warns (UserWarning) where test instances are the model's own training instances (a data
+    set with the settings of its training data, seed and region included, holds the same q0
+    at each index: its first ``n_train`` solved ones were trained on) and where test starts
+    lie outside the training region."""
     store = data if isinstance(data, DatasetStore) else DatasetStore.open(data)
     try:
-        settings, rows = store.settings, store.arrays()
+        settings, rows, name = store.settings, store.arrays(), store.path.name
     finally:
         if store is not data:
             store.close()
+    trained = planner.metadata
     if settings.robot_hash != planner.robot.content_hash:
         raise RobotMismatchError(robot_mismatch("the model", planner.robot, settings.robot))
+    differ = problem_differences(trained.dataset, settings)
+    if differ:
+        raise InvalidValueError(
+            f"{name} poses another problem than the model's training data{_of(trained)} (they "
+            f"differ in {', '.join(differ)}): evaluate a model on a data set of the robot, "
+            "trajectory, limits and criterion it was trained for"
+        )
     limits = settings.limits
     planner = planner.with_limits(
         replace(
@@ -116,4 +133,39 @@ def evaluate_on_dataset(
     keep = rows["idx"] >= from_index
     if not keep.any():
         raise InvalidValueError(f"no solved instances with index >= {from_index} in the data set")
+    _warn_of_training_data(planner, settings, rows["idx"], from_index, name)
+    outside = sum(not planner.in_region(q) for q in rows["q0"][keep])
+    if outside:
+        warnings.warn(
+            f"{outside} of the {int(keep.sum())} test starts of {name} lie outside the model's "
+            "training region: there the evaluation measures extrapolation",
+            stacklevel=2,
+        )
     return evaluate_planner(planner, rows["q0"][keep], rows["f"][keep], budget_ms)
+
+
+def _warn_of_training_data(
+    planner: Planner, settings: DatasetSettings, idx: Array, from_index: int, name: str
+) -> None:
+    """A warning if test instances (solved, index >= from_index; ``idx``: every solved one's,
+    ascending) are training instances of the planner's model: those of a data set with its
+    training data's settings (the same q0 at each index) among its first n_train solved ones."""
+    trained = planner.metadata
+    if settings != trained.dataset:
+        return
+    seen = idx[: trained.n_train]
+    overlap = int(np.sum(seen >= from_index))
+    if overlap:
+        warnings.warn(
+            f"{overlap} of the {int(np.sum(idx >= from_index))} test designs of {name} are "
+            f"training instances of the model (it was trained on the first {trained.n_train} "
+            f"solved instances of a data set with these settings{_of(trained)}): this measures "
+            f"the fit, not a test; test on unseen instances from index {int(seen.max()) + 1} "
+            "(--from-index) on",
+            stacklevel=3,
+        )
+
+
+def _of(trained: ModelMetadata) -> str:
+    """' FILE': the file name of a model's training data, if recorded."""
+    return f" {trained.dataset_file}" if trained.dataset_file else ""

@@ -132,6 +132,13 @@ def _problem_of(settings: DatasetSettings) -> dict[str, Any]:
     }
 
 
+def problem_differences(a: DatasetSettings, b: DatasetSettings) -> list[str]:
+    """The entries of :func:`_problem_of` in which the problems of two data sets differ (none:
+    their designs solve the same problem)."""
+    was, now = _problem_of(a), _problem_of(b)
+    return [k for k in was if was[k] != now[k]]
+
+
 def _merged_rows(
     data: Sequence[Data], n_train: int | None
 ) -> tuple[dict[str, Array], DatasetSettings, str, str]:
@@ -141,10 +148,8 @@ def _merged_rows(
         raise InvalidValueError("n_train applies to one data set; give each data set its size")
     parts = [_training_rows(d, None) for d in data]
     first = parts[0][1]
-    was = _problem_of(first)
     for _, settings, _, name in parts[1:]:
-        now = _problem_of(settings)
-        differ = [k for k in was if was[k] != now[k]]
+        differ = problem_differences(first, settings)
         if differ:
             raise InvalidValueError(
                 f"{name} poses another problem than {parts[0][3]} (they differ in "
