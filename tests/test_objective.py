@@ -383,10 +383,11 @@ def test_report_values_match_the_svd(criterion, rng):
 
 
 @pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
-@pytest.mark.parametrize("criterion", ["paper", "cond", "logdet"])
+@pytest.mark.parametrize("criterion", CRITERIA)
 def test_the_one_call_gradient_gives_the_value_of_value_to_the_bit(criterion, per_joint, rng):
     """value_and_grad's fused kernel and value's kernel share the forward pass and the
-    eigensolver: the same f, so the solver never sees two values at one point."""
+    eigensolver (the weighted criteria: value_and_grad takes value's f): the same f, so the
+    solver never sees two values at one point."""
     for name in ("ur5e", "puma560"):
         q0 = random_q0(rng, name)
         obj = ExcitationObjective(robot(name), q0, SPEC, per_joint, criterion)
@@ -417,3 +418,26 @@ def test_amplitudes_too_large_for_a_finite_regressor_are_refused_by_name(name, c
     for call in (obj.value, obj.value_and_grad, lambda v: obj.values(v[None])):
         with pytest.raises(InvalidValueError, match="not finite at these amplitudes"):
             call(x)
+
+
+@pytest.mark.parametrize("per_joint", [False, True], ids=["shared", "per_joint"])
+@pytest.mark.parametrize("criterion", ["noise", "friction"])
+def test_the_weighted_gradient_kernel_is_the_general_routes_gradient(criterion, per_joint, rng):
+    """The weighted criteria's compiled gradient (Gram route of S, the torques' and the friction
+    columns' pull-backs in one call) against the general route it replaced (numpy, the SVD of
+    P W Y): equal to rounding, where finite differences only reach ~1e-6; and the same from
+    value_then_gradient, the solver's entry."""
+    from excite.excitation.objective import _criterion
+
+    for name in ("ur5e", "puma560"):
+        q0 = random_q0(rng, name)
+        obj = ExcitationObjective(robot(name), q0, SPEC, per_joint, criterion)
+        for _ in range(2):
+            x = feasible_x(name, q0, per_joint, rng)
+            _, grad = obj.value_and_grad(x)
+            forward = obj._evaluate(x, keep_state=True)
+            reference = obj._gradient(forward, _criterion("logdet", forward.sv)[1])
+            np.testing.assert_allclose(grad, reference, rtol=0, atol=1e-9 * np.abs(reference).max())
+            f, later = obj.value_then_gradient(x)
+            assert f == obj.value(x)
+            np.testing.assert_array_equal(later(), grad)

@@ -275,6 +275,118 @@ def weighted_eigenvalues_kernel(
 
 
 @njit(**_JIT)
+def weighted_gradient_kernel(
+    place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, floor_sq,
+    relative, smoothing, x, gather, basis, q0, scale, min_ratio,
+):  # type: ignore[no-untyped-def]  # fmt: skip
+    """The weighted criteria's gradient in one call, by the Gram route: the eigenvalues (10,),
+    descending, of S = Z^T Z with Z = P W Y D (weighted_eigenvalues_kernel's matrix), df/dx
+    (n_variables,) of f = -log det S and True; or (eigenvalues, zeros, False) where the smallest
+    is at most min_ratio times the largest (the caller then takes the SVD route).
+
+    With M = D S^-1 D, G = -2 M (P W Y) (10, n, N) is dF/d(P W Y) and, P being a projector,
+    dF/d(W Y) too. Joint i's friction columns A_i = w (dq, tanh(dq / smoothing)) (N, 2) take
+    dF/dA_i = -(G_i b_i) C_i, with b_i = (W Y)_i^T A_i and C_i = (A_i^T A_i)^-1 (as in
+    excite.excitation.friction). G reaches Y as w G and the weights w(tau') as sum_r G_r Y_r
+    plus A's dependence on w, then the torques' reverse pass; A's dependence on dq adds to
+    dq's. smoothing 0: no friction columns (criterion 'noise')."""
+    q, dq, ddq = fourier_states(x, gather, basis, q0)
+    jac, grav, v, a, v_before = tip_state(place_r, place_p, axes, prismatic, a0_lin, q, dq, ddq)
+    y = regressor_at_state(jac, v, a)
+    tau, torque_state = arm_torques_state_kernel(
+        place_r, place_p, axes, prismatic, a0_lin, subspace, link_phi, payload_phi, q, dq, ddq
+    )
+    w, dw = row_weights(tau[0], floor_sq, relative)
+    n, ns = dq.shape
+    u = np.empty((10, n, ns))  # W Y, then P W Y
+    for r in range(10):
+        for i in range(n):
+            for j in range(ns):
+                u[r, i, j] = w[i, j] * y[r, i, j]
+    friction = smoothing > 0.0
+    if friction:
+        cols, inverse, slope = friction_columns_kernel(w, dq, smoothing)
+    else:
+        cols, inverse, slope = np.zeros((n, ns, 2)), np.zeros((n, 2, 2)), np.zeros((n, ns, 2))
+    b = np.zeros((n, 10, 2))  # (W Y)_i^T A_i
+    if friction:
+        for i in range(n):
+            c00, c01, c11 = inverse[i, 0, 0], inverse[i, 0, 1], inverse[i, 1, 1]
+            for r in range(10):
+                b0, b1 = 0.0, 0.0
+                for j in range(ns):
+                    b0 += cols[i, j, 0] * u[r, i, j]
+                    b1 += cols[i, j, 1] * u[r, i, j]
+                b[i, r, 0], b[i, r, 1] = b0, b1
+                k0, k1 = c00 * b0 + c01 * b1, c01 * b0 + c11 * b1
+                for j in range(ns):
+                    u[r, i, j] -= cols[i, j, 0] * k0 + cols[i, j, 1] * k1
+    lam, vec = eigh10(_gram(u, scale))
+    if not lam[9] > min_ratio * lam[0]:
+        return lam, np.zeros(x.shape[0]), False
+    m = np.empty((10, 10))  # D S^-1 D
+    for r in range(10):
+        for c in range(10):
+            acc = 0.0
+            for k in range(10):
+                acc += vec[r, k] * vec[c, k] / lam[k]
+            m[r, c] = scale[r] * acc * scale[c]
+    g = np.zeros((10, n, ns))  # dF/d(W Y), unscaled
+    for r in range(10):
+        for c in range(10):
+            mrc = -2.0 * m[r, c]
+            for i in range(n):
+                for j in range(ns):
+                    g[r, i, j] += mrc * u[c, i, j]
+    w_bar = np.zeros((n, ns))  # dF/dw
+    dq_extra = np.zeros((n, ns))  # dF/d(dq) through the friction columns
+    y_bar = np.empty((10, n, ns))  # dF/dY
+    for r in range(10):  # (every inner loop over the samples: contiguous, in SIMD)
+        for i in range(n):
+            for j in range(ns):
+                w_bar[i, j] += g[r, i, j] * y[r, i, j]
+                y_bar[r, i, j] = g[r, i, j] * w[i, j]
+    if friction:
+        t0 = np.zeros(ns)
+        t1 = np.zeros(ns)
+        for i in range(n):
+            t0[:] = 0.0
+            t1[:] = 0.0
+            for r in range(10):
+                b0, b1 = b[i, r, 0], b[i, r, 1]
+                for j in range(ns):
+                    t0[j] += g[r, i, j] * b0
+                    t1[j] += g[r, i, j] * b1
+            c00, c01, c11 = inverse[i, 0, 0], inverse[i, 0, 1], inverse[i, 1, 1]
+            for j in range(ns):
+                a_bar0 = -(t0[j] * c00 + t1[j] * c01)  # dF/dA_i, row j
+                a_bar1 = -(t0[j] * c01 + t1[j] * c11)
+                wij = w[i, j]
+                w_bar[i, j] += (a_bar0 * cols[i, j, 0] + a_bar1 * cols[i, j, 1]) / wij
+                dq_extra[i, j] = (a_bar0 * slope[i, j, 0] + a_bar1 * slope[i, j, 1]) * wij
+    tau_bar = np.empty((1, n, ns))
+    for i in range(n):
+        for j in range(ns):
+            tau_bar[0, i, j] = w_bar[i, j] * dw[i, j]
+    through_w = arm_torques_reverse_kernel(
+        subspace, link_phi, payload_phi, dq, ddq, torque_state, tau_bar
+    )
+    through_y = regressor_vjp_at_state(jac, grav, v, a, v_before, dq, ddq, y_bar)
+    grad = np.zeros(x.shape[0])
+    for d in range(3):
+        bar = through_y[d] + through_w[d]
+        if d == 1:
+            bar += dq_extra
+        for i in range(n):
+            for c in range(gather.shape[1]):
+                acc = 0.0
+                for j in range(ns):
+                    acc += bar[i, j] * basis[d, c, j]
+                grad[gather[i, c]] += acc
+    return lam, grad, True
+
+
+@njit(**_JIT)
 def _tip_jacobian(rot, pos, axes, prismatic):  # type: ignore[no-untyped-def]
     """The last frame's Jacobian J (6, n, N), in that frame, from the link frames of
     _link_frames (rot (n, 3, 3, N), pos (n, 3, N)): tip_state's J without a second pass of

@@ -398,7 +398,11 @@ class ExcitationObjective:
             if done:  # (fastmath may take a NaN for well conditioned: tested here)
                 _finite(lam, xv)
                 return float(_criterion_value(self._function, np.sqrt(lam))), grad
-        f, gradient = self._value_then_gradient(xv)
+        f, gradient = (
+            self._weighted_value_then_gradient(xv)
+            if self._rows is not None and self.prior is None
+            else self._value_then_gradient(xv)
+        )
         return f, gradient()
 
     def value_then_gradient(self, x: ArrayLike) -> tuple[float, Callable[[], Array]]:
@@ -415,7 +419,31 @@ class ExcitationObjective:
                 return float(f), lambda: _kernels.objective_reverse_kernel(
                     y, lam, vec, state, gather, basis, scale, code, xv.size
                 )
+        if self._rows is not None and self.prior is None:
+            return self._weighted_value_then_gradient(xv)
         return self._value_then_gradient(xv)
+
+    def _weighted_value_then_gradient(self, xv: Array) -> tuple[float, Callable[[], Array]]:
+        """value_then_gradient for a weighted criterion without a prior: f of :meth:`value`
+        (the same bits), the gradient from one compiled call (:meth:`RowWeights.gradient`),
+        or the general route where S is too ill-conditioned for its Gram route."""
+        f = float(self._from_eigenvalues(xv[None])[0])
+        if not np.isfinite(f):
+            return f, lambda: np.zeros(self.n_variables)
+        return f, lambda: self._weighted_gradient(xv)
+
+    def _weighted_gradient(self, xv: Array) -> Array:
+        """df/dx (n_variables,) of a weighted criterion without a prior at xv (see
+        :meth:`_weighted_value_then_gradient`)."""
+        assert self._rows is not None
+        smoothing = SMOOTHING if self._friction else 0.0
+        lam, grad, done = self._rows.gradient(
+            xv, self._gather, self._basis_t, self.q0, self._scale, smoothing, _GRAM_MIN
+        )
+        if done:
+            _finite(lam, xv)
+            return grad  # type: ignore[no-any-return]
+        return self._value_then_gradient(xv)[1]()
 
     def _value_then_gradient(self, xv: Array) -> tuple[float, Callable[[], Array]]:
         """value_then_gradient by the general route: the forward pass kept, the reverse one

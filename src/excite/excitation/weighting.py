@@ -108,6 +108,26 @@ class RowWeights:
             xs, gather, basis, q0, scale, float(gram_min),
         )  # fmt: skip
 
+    def gradient(
+        self,
+        x: Array,
+        gather: Array,
+        basis: Array,
+        q0: Array,
+        scale: Array,
+        friction_smoothing: float = 0.0,
+        gram_min: float = 0.0,
+    ) -> tuple[Array, Array, bool]:
+        """For solver variables x (n_variables,) of an objective's ``gather``, ``basis`` and
+        ``q0``: the eigenvalues (10,) of :meth:`eigenvalues`' matrix, the gradient (n_variables,)
+        of -log det of it and True, in one compiled call; (eigenvalues, zeros, False) where
+        its lambda_min / lambda_max is at most ``gram_min`` (too ill-conditioned for the
+        kernel's Gram route)."""
+        return _kernels.weighted_gradient_kernel(  # type: ignore[no-any-return]
+            *self._args, self._floor_sq, self.weighting.relative, float(friction_smoothing),
+            x, gather, basis, q0, scale, float(gram_min),
+        )  # fmt: skip
+
     def pull_back(
         self, dq: Array, ddq: Array, state: tuple[Array, ...], tau_bar: Array
     ) -> tuple[Array, Array, Array]:
