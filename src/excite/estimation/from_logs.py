@@ -18,7 +18,12 @@ from excite._jit import kernel_array
 from excite._validation import real_number
 from excite.dynamics.inverse import inverse_dynamics
 from excite.dynamics.regressor import payload_regressor
-from excite.estimation.checks import STRUCTURE_LIMIT, residual_structure
+from excite.estimation.checks import (
+    STRUCTURE_LIMIT,
+    off_gain,
+    residual_structure,
+    torque_gains,
+)
 from excite.estimation.estimators import Method, PayloadEstimate
 from excite.estimation.logs import MIN_SAMPLES, JointLog, read_log
 from excite.estimation.noise import (
@@ -242,7 +247,8 @@ def _load_torques(
         return load, f"link model of {model.name}"
     if baseline.t.shape != log.t.shape or np.max(np.abs(baseline.t - log.t)) > 1e-6:
         raise InvalidValueError(
-            "the baseline log must have the same time stamps as the payload log"
+            "the baseline log must have the same time stamps as the payload log (each t from "
+            "the start of the same trajectory)"
         )
     gap = max(float(np.max(np.abs(baseline.q[:, j] - log.q[:, j]))) for j in range(log.n_joints))
     if gap > q_tolerance:
@@ -315,10 +321,13 @@ def estimate_from_logs(
         raise InvalidValueError(
             f"give one baseline log per log: {len(paths)} logs, {len(base_paths)} baselines"
         )
-    runs, bases, loads = [], [], []
+    runs, bases, loads, each, noted = [], [], [], [], []
     for k, path in enumerate(paths):
-        run = read_log(path, model.n_joints)
-        base = None if base_paths is None else read_log(base_paths[k], model.n_joints)
+        with warnings.catch_warnings(record=True) as reading:  # e.g. jittering time stamps
+            warnings.simplefilter("always")
+            run = read_log(path, model.n_joints)
+            base = None if base_paths is None else read_log(base_paths[k], model.n_joints)
+        noted += [str(w.message) for w in reading]
         for recorded in (run, base):
             if recorded is not None:
                 _check_robot(model, recorded)
@@ -332,14 +341,13 @@ def estimate_from_logs(
                     "same trajectory without the payload"
                 )
         tau_load, source = _load_torques(model, run, base, q_tolerance)
+        each.append(LogRows(model, run, tau_load, friction, base))
+        _check_torque_scale(each[-1])
         runs.append(run)
         bases.append(base)
         loads.append(tau_load)
-    rows = (
-        LogRows(model, runs[0], loads[0], friction, bases[0])
-        if len(runs) == 1
-        else _stacked(model, runs, loads, bases, friction)
-    )
+    _refuse_repeated_runs(runs)
+    rows = each[0] if len(runs) == 1 else _stacked(model, runs, loads, bases, friction)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -352,8 +360,9 @@ def estimate_from_logs(
             "the estimate has no positive mass; the log does not identify the payload "
             "(try method lmi)"
         )
+    _check_torque_gains(rows, runs, est)
     structure = _structure(rows, runs, est, used)
-    warned = [str(w.message) for w in caught] + _warnings(model, est, used, structure)
+    warned = noted + [str(w.message) for w in caught] + _warnings(model, est, used, structure)
     check = (
         None if validate is None else _validation(model, est, used, validate, friction, q_tolerance)
     )
@@ -493,6 +502,111 @@ def _validation(
     }
 
 
+def _reference(rows: LogRows) -> str:
+    """What the torque without the payload of ``rows`` is from, for a message."""
+    if rows.baseline is None:
+        return f"the link model of {rows.model.name}"
+    return f"the baseline log {rows.baseline.path}"
+
+
+def _check_torque_scale(rows: LogRows) -> None:
+    """LogError when the log's torques are, overall, a factor k outside GAIN_RANGE of the
+    torques without the payload (the link model's or the baseline's) with any payload (and
+    friction): tau' = k tau_0 + [Y_L, friction] psi fitted by least squares, each joint's rows
+    weighted by 1 / its RMS torque, k explaining the residual as in :func:`off_gain`. Torques
+    in mN m or kN m, or motor currents, on every joint. The rows a block at a time, reduced to
+    their R factor (bounded memory)."""
+    log, c = rows.log, rows.columns
+    weight = 1.0 / np.maximum(_rms(log.tau), 1e-12 * max(float(_rms(log.tau).max()), 1e-300))
+    r = np.zeros((0, c + 2))
+    for start in range(0, len(log.t), BLOCK):
+        samples = slice(start, min(start + BLOCK, len(log.t)))
+        tau = log.tau[samples]
+        block = np.column_stack(
+            [rows.regressor(samples), (tau - rows.tau[samples]).ravel(), tau.ravel()]
+        )
+        block *= np.tile(weight, len(tau))[:, None]
+        r = np.asarray(np.linalg.qr(np.vstack([r, block]), mode="r"), dtype=float)
+    if len(r) < c + 2 or abs(r[c, c]) <= 1e-9 * float(np.linalg.norm(r[: c + 1, c])):
+        return  # the torque without the payload is one the payload (and friction) could make
+    k, rest = r[c, -1] / r[c, c], abs(r[c + 1, -1])
+    better = np.sqrt(1.0 + ((r[c, -1] - r[c, c]) / rest) ** 2) if rest > 0 else np.inf
+    if off_gain(np.array([k]), np.array([better]))[0]:
+        raise LogError(
+            f"{log.path}: the torques are {k:.3g} times those of {_reference(rows)} (over all "
+            "joints, with the payload fitted): are they joint torques in N m (not mN m, kN m "
+            "or motor currents), or is this another robot?"
+        )
+
+
+def _check_torque_gains(rows: LogRows, runs: list[JointLog], est: PayloadEstimate) -> None:
+    """LogError naming each joint of a run whose measured torque is the torque fitted with the
+    estimate times a gain outside GAIN_RANGE (:func:`torque_gains`, :func:`off_gain`; the
+    estimate's covariance gives the fitted torque's own uncertainty, and without one nothing
+    is checked): a joint's torque as a motor current or before its gear, its sign flipped,
+    joints in another order, or (a log of positions only) t on another scale than its
+    samples. ``rows`` holds the runs' samples one after the other; one run's residual at a
+    time."""
+    if est.covariance is None:
+        return
+    x, n, start = np.concatenate([est.phi, est.extra]), rows.model.n_joints, 0
+    for run in runs:
+        count = len(run.t)
+        res, spread = np.empty((count, n)), np.zeros(n)  # spread: sum of var(Y phi), N m^2
+        for first in range(0, count, BLOCK):
+            samples = slice(start + first, start + min(first + BLOCK, count))
+            y = rows.regressor(samples)
+            fitted = (y @ x).reshape(-1, n)
+            res[first : first + len(fitted)] = rows.tau[samples] - fitted
+            var = np.einsum("ij,jk,ik->i", y[:, :10], est.covariance, y[:, :10])
+            spread += var.reshape(-1, n).sum(axis=0)
+        start += count
+        match, gain, ratio = torque_gains(run.tau, res)
+        energy = np.sum(res**2, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            significance = np.where(energy > 0, energy / spread, 0.0)
+        significance[_rms(res) <= LOG_PRECISION * float(_rms(run.tau).max())] = 0.0  # numerical
+        moved = match != np.arange(n)
+        bad = np.flatnonzero(off_gain(gain, ratio, significance, moved))
+        if bad.size:
+            joints = ", ".join(
+                f"tau{j + 1} is {gain[j]:.3g} times the torque fitted for "
+                + (f"joint {match[j] + 1}" if moved[j] else "it")
+                for j in bad
+            )
+            timing = " Is t's rate that of the samples (q is differentiated over it)?"
+            raise LogError(
+                f"{run.path}: {joints} (with {_reference(rows)} and the payload), which fits "
+                f"{'it' if bad.size == 1 else 'each at least'} {float(ratio[bad].min()):.3g}x "
+                "closer than as logged: are the joint's positions in rad and torques in N m "
+                "(not degrees, motor currents or torques before the gear), with the robot's "
+                "signs and joint order?"
+                + (timing if run.differentiated else "")
+                + " Or is this another robot?"
+            )
+
+
+def _refuse_repeated_runs(runs: list[JointLog]) -> None:
+    """InvalidValueError when a run's torques are (to 1e-6 of their scale) those of an earlier
+    run, or a stretch of them: the same run written again (other digits, without velocities,
+    shifted in time), which would claim twice its information."""
+    for j, run in enumerate(runs):
+        for i in range(j):
+            short, long = sorted((runs[i].tau, run.tau), key=len)
+            tol = 1e-6 * max(float(np.abs(long).max()), 1e-300)
+            starts = np.flatnonzero(np.all(np.abs(long - short[0]) <= tol, axis=1))
+            if any(
+                start + len(short) <= len(long)
+                and np.all(np.abs(long[start : start + len(short)] - short) <= tol)
+                for start in starts
+            ):
+                raise InvalidValueError(
+                    f"log {run.path} holds the torques of {runs[i].path} (the same run, written "
+                    "again): a copy of one run would claim twice its information; give each "
+                    "run once"
+                )
+
+
 def _check_robot(model: RobotModel, recorded: JointLog) -> None:
     if recorded.info.get("robot_hash", model.content_hash) != model.content_hash:
         frame = recorded.info.get("payload_frame")
@@ -586,12 +700,17 @@ def _warnings(
 def check_plausible(model: RobotModel, log: JointLog) -> None:
     """LogError naming the likely cause when a log cannot be what ``model`` recorded in SI
     units: times in ms, positions outside the joint limits or velocities far beyond them
-    (degrees?), or velocities that are not the derivative of the positions."""
+    (degrees?), torques far beyond the limits (mN m?), or velocities that are not the
+    derivative of the positions."""
     step = float(np.mean(np.diff(log.t)))
     if step >= 0.5:
+        unit, factor = next(
+            ((u, f) for u, f in (("ms", 1e3), ("us", 1e6), ("ns", 1e9)) if step / f < 0.5),
+            ("ns", 1e9),
+        )
         raise LogError(
-            f"{log.path}: the time step is {step:g} s ({1 / step:.3g} Hz); is t in ms? Times "
-            "must be in seconds"
+            f"{log.path}: the time step is {step:g} s ({1 / step:.3g} Hz); is t in {unit} "
+            f"({factor / step:.4g} Hz)? Times must be in seconds"
         )
     margin = 0.05  # rad: a little tracking error past a limit is possible
     outside = (log.q < model.q_min - margin) | (log.q > model.q_max + margin)
@@ -610,6 +729,21 @@ def check_plausible(model: RobotModel, log: JointLog) -> None:
             f"{log.path}: dq{j + 1} reaches {speed[j]:.4g}, over 3x joint "
             f"{model.joint_names[j]!r}'s limit {model.dq_max[j]:.4g} rad/s; are the velocities in "
             "degrees/s?"
+        )
+    peak = np.array([np.abs(log.tau[:, j]).max() for j in range(log.n_joints)])
+    strong = peak > 3.0 * model.tau_max
+    if strong.any():
+        j = int(np.argmax(strong))
+        over = np.flatnonzero(np.abs(log.tau[:, j]) > 3.0 * model.tau_max[j])
+        cause = (
+            f"a glitch in {over.size} of {len(log.t)} samples (the first at t = "
+            f"{log.t[over[0]]:.6g} s)? Drop them"
+            if over.size <= 0.01 * len(log.t)
+            else "are the torques in mN m, or is this another robot?"
+        )
+        raise LogError(
+            f"{log.path}: tau{j + 1} reaches {peak[j]:.4g}, over 3x joint "
+            f"{model.joint_names[j]!r}'s torque limit {model.tau_max[j]:.4g} N m; {cause}"
         )
     if not log.differentiated:
         cross = power = 0.0

@@ -49,6 +49,8 @@ def band_edge(q: Array, step: float) -> float:
         return 0.0
     floor = _median(power[len(power) // 2 :])
     above = np.flatnonzero(power > max(SIGNAL_OVER_FLOOR * floor, DYNAMIC_RANGE * power.max()))
+    if not above.size:  # no bin stands above the noise: no motion (an arm at rest, its encoders)
+        return 0.0
     return float(np.fft.rfftfreq(count, step)[above[-1]])
 
 
