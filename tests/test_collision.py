@@ -561,3 +561,31 @@ def test_an_environment_through_the_arm_is_refused_and_steady_pairs_are_not_chec
     q = np.random.default_rng(3).uniform(-np.pi, np.pi, (500, 6))
     d, _ = cm.distances(q, False)
     assert np.all(d.max(axis=0) - d.min(axis=0) > 1e-3)  # every checked pair moves
+
+
+def test_a_box_beside_the_mount_that_a_body_can_turn_into_is_refused(ur5e):
+    """A box 5 mm from the UR5e's base column is never 20 mm from the shoulder, whose capsule
+    sweeps up to 123 mm into it as joint 1 turns: it had been left unchecked (one warning at
+    build time), and a design passed the shoulder 14.6 mm from it while its report said the
+    20 mm were kept. Refused, naming the box, the body and the cures; a box a little farther
+    out is checked as any other."""
+    near = Box((0.2, 0.3, 0.3), (0.18, 0.0, 0.15), name="cabinet")
+    with pytest.raises(InvalidValueError, match=r"box 'cabinet' is within the 20 mm clearance of "
+                       r"'shoulder'.*cuts into it.*--clearance"):  # fmt: skip
+        collision_model(ur5e, Environment(boxes=(near,)))
+    farther = Box((0.2, 0.3, 0.1), (0.2, 0.0, 0.15), name="cabinet")
+    cm = collision_model(ur5e, Environment(boxes=(farther,)))
+    assert ("shoulder", "cabinet") in cm.pairs and cm.never_clear == ()
+
+
+def test_the_safety_line_names_the_pairs_it_does_not_keep_apart():
+    """Pairs never the clearance apart (a floor beside the mount) are left unchecked: the
+    line that says the clearance was kept says where it was not."""
+    from excite.console import safety_line
+
+    safety = {"setting": "default", "smooth_start": True, "torque_payload_kg": None,
+              "min_clearance_m": 0.02, "floor_z_m": 0.0, "boxes": 1}  # fmt: skip
+    line = safety_line(safety, None, 0.021, (("upper_arm_link", "floor"), ("shoulder", "crate")))
+    assert "clearance 20 mm kept (floor z = 0 m, 1 box; not between upper_arm_link and the " in line
+    assert "shoulder and 'crate': never 20 mm apart)" in line
+    assert "not between" not in safety_line(safety, None, 0.021)

@@ -3,6 +3,7 @@ estimates and the demo. Each function takes a ``rich`` console and a result obje
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -95,7 +96,8 @@ def print_design(console: Any, model: RobotModel, result: DesignResult) -> None:
     console.print(f"A = {fmt(amp.A)}\nB = {fmt(amp.B)}")
     console.print("active constraints: " + (", ".join(result.active) or "none"))
     safety = result.problem.feasible.limits.safety(model)
-    console.print(safety_line(safety, result.torque_ratio, result.min_clearance))
+    unchecked = result.problem.unchecked_pairs
+    console.print(safety_line(safety, result.torque_ratio, result.min_clearance, unchecked))
     if result.scaled < 1.0:
         console.print(f"scaled down by {result.scaled:.4g} to pass the dense check")
     columns = ("joint", "|q-q0| max", "range", "|dq| max", "dq bound", "|ddq| max", "ddq bound")
@@ -116,10 +118,14 @@ def print_design(console: Any, model: RobotModel, result: DesignResult) -> None:
 
 
 def safety_line(
-    safety: dict[str, Any], torque_ratio: float | None, clearance: float | None = None
+    safety: dict[str, Any],
+    torque_ratio: float | None,
+    clearance: float | None = None,
+    unchecked: Sequence[tuple[str, str]] = (),
 ) -> str:
     """One line: ddq(0), the worst torque ratio on the dense grid and the least distance
-    ``clearance`` (m) between the bodies kept apart there, against the clearance required."""
+    ``clearance`` (m) between the bodies kept apart there, against the clearance required, and
+    the ``unchecked`` pairs (never that far apart, see ``CollisionModel.never_clear``)."""
     start = "ddq(0) = 0" if safety["smooth_start"] else "ddq(0) free"
     if torque_ratio is None:
         torque = "torques not checked"
@@ -136,6 +142,11 @@ def safety_line(
         boxes = safety.get("boxes", 0)
         where += f", {boxes} box{'es' if boxes != 1 else ''}" if boxes else ""
         least = "" if clearance is None else f"least distance {clearance * 1e3:.1f} mm, "
+        if unchecked:
+            pairs = ", ".join(
+                f"{a} and {'the floor' if b == 'floor' else repr(b)}" for a, b in unchecked
+            )
+            where += f"; not between {pairs}: never {required * 1e3:.0f} mm apart"
         room = f"{least}clearance {required * 1e3:.0f} mm kept ({where})"
         missing = safety.get("bodies_not_checked") or []
         if missing:
@@ -236,7 +247,8 @@ def print_plan(
         )
     console.print(f"A = {fmt(traj.amplitudes.A)}\nB = {fmt(traj.amplitudes.B)}")
     if safety is not None:
-        console.print(safety_line(safety, traj.torque_ratio, traj.min_clearance))
+        unchecked = traj._problem.unchecked_pairs if traj._problem is not None else ()
+        console.print(safety_line(safety, traj.torque_ratio, traj.min_clearance, unchecked))
 
 
 NOT_IDENTIFIED = "not identified"  # a quantity the log's motion does not determine

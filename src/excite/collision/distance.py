@@ -308,8 +308,10 @@ def _unchecked(
     (a floor or box pair next to the mount, e.g. an upper arm beside the base, or a pair at a
     constant distance below it), and the pairs at a constant distance above it (no motion
     changes them, and they would be every report's least distance). Raises InvalidValueError
-    for a floor or box inside a body in every configuration: an environment placed through the
-    arm, which leaving the pair unchecked would silently ignore."""
+    for a floor or box inside a body in every configuration (an environment placed through the
+    arm), and for a box never the clearance apart from a body and inside it in some (beside the
+    mount, in the way of a body turning about the first joint): leaving either pair unchecked
+    would let a motion drive the body into it without a word."""
     robot, none = model.robot, np.zeros(len(model.pairs), dtype=bool)
     if not model.pairs:
         return none, none
@@ -338,6 +340,19 @@ def _unchecked(
         )
     constant = farthest - nearest <= CONSTANT_DISTANCE
     never = (env_pair | constant) & (farthest < model.clearance)
+    # a box so near a body that, unchecked, the body could be driven into it (the floor under
+    # the mount is left unchecked by design: the bodies beyond reach it first)
+    box_pair = np.array([b in boxes for _, b in model.pairs], dtype=bool)
+    touching = never & box_pair & (nearest < 0.0)
+    if touching.any():
+        i = int(np.argmax(touching))
+        body, obstacle = model.pairs[i]
+        raise InvalidValueError(
+            f"box {obstacle!r} is within the {1e3 * model.clearance:.0f} mm clearance of {body!r} in every "
+            f"configuration of the joint ranges and cuts into it in some (up to "
+            f"{-1e3 * nearest[i]:.0f} mm): it can be neither kept clear nor left unchecked; move "
+            "it away from the arm (base frame, m) or give a smaller --clearance"
+        )
     return never, constant & ~never
 
 

@@ -242,6 +242,15 @@ class ExcitationProblem:
         room = np.maximum(np.array(list(self.path.rest_minima(self.q0).values())), 0.0)
         return np.minimum(rest - REST_SHARE * room, 0.0)
 
+    @property
+    def unchecked_pairs(self) -> tuple[tuple[str, str], ...]:
+        """The pairs of bodies the clearance is not kept between, as no configuration brings
+        them that far apart (``CollisionModel.never_clear``; a box beside the mount)."""
+        for constraint in self.path.constraints:
+            if isinstance(constraint, ClearanceLimit):
+                return constraint.collision.never_clear
+        return ()
+
     def path_satisfied(self, x: Array, tol: float = 1e-7) -> bool:
         """Whether every path-constraint row (:meth:`soft_values`) is >= -tol."""
         return not len(self.path) or bool(np.all(self.soft_values(x) >= -tol))
