@@ -9,7 +9,9 @@ and its gradient against the core as it was at commit BASELINE (issue #15's "tod
 both timed alike in fresh processes (bench/_objective_timing.py), alternating in seven rounds:
 the median over rounds of the per-round ratio (on this shared VM the speed drifts by 1.5x within
 minutes: adjacent runs compare best), and each side's best median; the baseline runs from a
-temporary git worktree.
+temporary git worktree. And the weighted criterion of the shipped model ('friction', per-joint
+amplitudes, from the same start): its value and its gradient, compiled, against the numpy route
+the compiled gradient replaced, in the same run.
 
     python bench/bench_regressor.py [--quick] [--allow-dirty] [--out FILE]
 """
@@ -48,6 +50,13 @@ FIRST_CALL = (
 def svd_f(y: np.ndarray) -> float:
     s = np.linalg.svd(y, compute_uv=False)
     return float(s[0] / s[-1] + 1.0 / s[-1])
+
+
+def numpy_route(objective: ExcitationObjective, x: np.ndarray) -> tuple[float, np.ndarray]:
+    """f and df/dx by the general route: the forward pass, the SVD and the reverse pass in
+    numpy (what value_and_grad ran for the weighted criteria before their compiled kernel)."""
+    f, gradient = objective._value_then_gradient(x)
+    return f, gradient()
 
 
 def wall_s(command: list[str], env: dict[str, str] | None = None) -> tuple[float, str]:
@@ -111,6 +120,10 @@ def main() -> int:
     q, dq, ddq = FourierTrajectory(TrajectorySpec(), Q0, AMPLITUDES).samples()
     objective = ExcitationObjective(model, Q0)
     x = AMPLITUDES.vector
+    friction = ExcitationObjective(model, Q0, per_joint=True, criterion="friction")
+    x_joints = np.concatenate(
+        [np.repeat(AMPLITUDES.A[None], 6, 0).ravel(), np.repeat(AMPLITUDES.B[None], 6, 0).ravel()]
+    )
     pm = to_pinocchio(model)
     data = pm.createData()
 
@@ -122,6 +135,9 @@ def main() -> int:
         "reference+svd": lambda: svd_f(payload_regressor(model, q, dq, ddq, reference=True)),
         "pinocchio": lambda: pinocchio_payload_regressor(pm, data, q, dq, ddq),
         "pinocchio+svd": lambda: svd_f(pinocchio_payload_regressor(pm, data, q, dq, ddq)),
+        "friction_objective": lambda: friction.value(x_joints),
+        "friction_gradient": lambda: friction.value_and_grad(x_joints),
+        "friction_gradient_numpy": lambda: numpy_route(friction, x_joints),
     }
     y = paths["payload_regressor"]()
     y_diff = max(
@@ -131,6 +147,9 @@ def main() -> int:
     f = {k: paths[k]() for k in paths if k == "design_objective" or k.endswith("+svd")}
     f_diff = max(abs(v / f["pinocchio+svd"] - 1) for v in f.values())
     print(f"max |Y - Y_other| = {y_diff:.2e}, f relative difference {f_diff:.2e}", flush=True)
+    compiled, numpy_grad = paths["friction_gradient"]()[1], numpy_route(friction, x_joints)[1]
+    friction_diff = float(np.max(np.abs(compiled - numpy_grad)) / np.max(np.abs(numpy_grad)))
+    print(f"'friction' gradient: compiled against numpy, {friction_diff:.2e} relative", flush=True)
 
     timings = {}
     for name, fn in paths.items():
@@ -158,6 +177,13 @@ def main() -> int:
     value_us = timings["design_objective"]["median_us"]
     gradient_over_value = timings["design_gradient"]["median_us"] / value_us
     loop_over_objective = timings["pinocchio+svd"]["median_us"] / value_us
+    friction_us = {k: timings[f"friction_{k}"]["median_us"] for k in ("objective", "gradient")}
+    weighted = {
+        "gradient_over_value": friction_us["gradient"] / friction_us["objective"],
+        "speedup_over_numpy": timings["friction_gradient_numpy"]["median_us"]
+        / friction_us["gradient"],
+        "max_rel_diff": friction_diff,
+    }
     return run.write(
         settings | {"B": AMPLITUDES.B.tolist(), "min_s": min_s, "spec": TrajectorySpec().to_dict()},
         {
@@ -167,6 +193,7 @@ def main() -> int:
             "startup": startup,
             "core": core,
             "gradient_over_value": gradient_over_value,
+            "weighted": weighted,
         },
         [
             _common.target(
@@ -187,6 +214,13 @@ def main() -> int:
                 "12 us on the issue's machine, where 37 us was 9.4x that loop",
             ),
             _common.target("objective + gradient / objective", gradient_over_value, "<=", 2.5),
+            _common.target(
+                "criterion 'friction': compiled gradient against the numpy route, max relative "
+                "difference",
+                friction_diff,
+                "<=",
+                1e-9,
+            ),
         ],
     )
 

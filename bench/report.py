@@ -57,6 +57,11 @@ ours, `payload_regressor` + numpy SVD | Y_L + f | {payload_regressor+svd}
 ours, pure-numpy reference path | Y_L + f | {reference+svd}
 pinocchio, per-sample `computeJointTorqueRegressor` loop | Y_L | {pinocchio}
 pinocchio, the same + numpy SVD | Y_L + f | {pinocchio+svd}
+ours, criterion 'friction' (the shipped model's: noise weights from the arm's torques, friction \
+columns projected out; per joint) | f | {friction_objective}
+ours, the same + exact gradient (one compiled call) | f + df/dA | {friction_gradient}
+ours, the same by the numpy route it replaced (SVD and pull-backs in numpy) | f + df/dA | \
+{friction_gradient_numpy}
 
 All paths agree: max |Y - Y_other| = {y_diff}, f equal to {f_diff} relative. Start-up: `excite \
 --version` {version} s; first regressor call in a fresh process {warm} s with a warm numba cache \
@@ -67,7 +72,7 @@ alike in fresh processes, seven alternating rounds (best medians; speed-up: the 
 per-round ratios): objective {core[baseline][value_us]:.1f} -> {core[now][value_us]:.1f} us \
 (**{core[value_speedup]:.2f}x**), objective + gradient {core[baseline][gradient_us]:.1f} -> \
 {core[now][gradient_us]:.1f} us (**{core[gradient_speedup]:.2f}x**); gradient / objective \
-**{gradient_over_value:.2f}x**."""
+**{gradient_over_value:.2f}x**.{weighted_text}"""
 DESIGN = """\
  | ours: | peer (SciPy SLSQP + finite differences + pinocchio loop):
 time per q0, median / p90 | **{time_ours_s[median]:.3g} s / {time_ours_s[p90]:.3g} s** | \
@@ -211,9 +216,17 @@ def regressor(r: dict[str, Any]) -> dict[str, str]:
         k: f"{v['median_us']:.1f} | {v['p90_us']:.1f} | {base[k]['median_us'] / v['median_us']:.1f}x"
         for k, v in t.items()
     }
-    if "design_gradient" in t:  # pinocchio computes no gradient: no ratio
-        v = t["design_gradient"]
-        cells["design_gradient"] = f"{v['median_us']:.1f} | {v['p90_us']:.1f} | "
+    for k in ("design_gradient", "friction_gradient", "friction_gradient_numpy"):
+        if k in t:  # pinocchio computes no gradient: no ratio
+            cells[k] = f"{t[k]['median_us']:.1f} | {t[k]['p90_us']:.1f} | "
+    weighted = r.get("weighted")
+    weighted_text = (
+        ""
+        if weighted is None
+        else f" Criterion 'friction': gradient / objective **{weighted['gradient_over_value']:.2f}x**, "
+        f"the compiled gradient **{weighted['speedup_over_numpy']:.2f}x** faster than the numpy "
+        f"route, equal to it to {g(weighted['max_rel_diff'], 2)} relative."
+    )
     core, gradient_over_value = r["core"], r["gradient_over_value"]
     y_diff, f_diff = g(r["max_abs_diff_y"], 2), g(r["f_rel_diff"], 2)
     version, warm, cold = (
