@@ -10,8 +10,8 @@ both timed alike in fresh processes (bench/_objective_timing.py), alternating in
 the median over rounds of the per-round ratio (on this shared VM the speed drifts by 1.5x within
 minutes: adjacent runs compare best), and each side's best median; the baseline runs from a
 temporary git worktree. And the weighted criterion of the shipped model ('friction', per-joint
-amplitudes, from the same start): its value and its gradient, compiled, against the numpy route
-the compiled gradient replaced, in the same run.
+amplitudes, the shipped model's plan from the same start): its value and its gradient,
+compiled, against the numpy route the compiled gradient replaced, in the same run.
 
     python bench/bench_regressor.py [--quick] [--allow-dirty] [--out FILE]
 """
@@ -32,6 +32,7 @@ import numpy as np
 
 from excite.dynamics import payload_regressor
 from excite.excitation import ExcitationObjective
+from excite.learning import Planner
 from excite.robot import load_robot
 from excite.testing import pinocchio_payload_regressor, to_pinocchio
 from excite.trajectory import Amplitudes, FourierTrajectory, TrajectorySpec
@@ -121,9 +122,7 @@ def main() -> int:
     objective = ExcitationObjective(model, Q0)
     x = AMPLITUDES.vector
     friction = ExcitationObjective(model, Q0, per_joint=True, criterion="friction")
-    x_joints = np.concatenate(
-        [np.repeat(AMPLITUDES.A[None], 6, 0).ravel(), np.repeat(AMPLITUDES.B[None], 6, 0).ravel()]
-    )
+    x_joints = Planner.load().predict(Q0)  # the shipped model's plan: S well conditioned
     pm = to_pinocchio(model)
     data = pm.createData()
 

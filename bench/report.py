@@ -216,8 +216,13 @@ def regressor(r: dict[str, Any]) -> dict[str, str]:
         k: f"{v['median_us']:.1f} | {v['p90_us']:.1f} | {base[k]['median_us'] / v['median_us']:.1f}x"
         for k, v in t.items()
     }
-    for k in ("design_gradient", "friction_gradient", "friction_gradient_numpy"):
-        if k in t:  # pinocchio computes no gradient: no ratio
+    for k in (
+        "design_gradient",
+        "friction_objective",
+        "friction_gradient",
+        "friction_gradient_numpy",
+    ):
+        if k in t:  # pinocchio computes no gradient nor weighted criterion: no ratio
             cells[k] = f"{t[k]['median_us']:.1f} | {t[k]['p90_us']:.1f} | "
     weighted = r.get("weighted")
     weighted_text = (
