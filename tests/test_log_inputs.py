@@ -152,6 +152,25 @@ def test_a_baseline_in_other_units_is_refused(tmp_path, ur5e, motion):
         estimate_from_logs(ur5e, _log(tmp_path, ur5e, motion), baseline=base)
 
 
+def test_both_logs_in_mn_m_on_an_arm_without_limits_or_rated_payload_warn(tmp_path, ur5e, motion):
+    """A baseline cancels the scale of the torques, and without torque limits or a rated payload
+    nothing else tells their unit: logs in mN m gave a 2000 kg payload without a word. An
+    estimate heavier than the arm itself is said to be implausible, naming the units."""
+    from dataclasses import replace
+
+    arm = replace(ur5e, tau_max=np.full(6, np.inf), rated_payload=float("nan"))
+    t, q, dq, ddq = motion
+    empty = InertialParameters.point_mass(0.0, [0.0, 0.0, 0.0])
+    base_tau = simulate_torques(arm, empty, q, dq, ddq, PAPER, rng=1).measured
+    base = write_log(tmp_path / "base.csv", t, q, base_tau * 1e3, dq, ddq)
+    run = _log(tmp_path, arm, motion, tau=_tau(arm, motion) * 1e3)
+    result = estimate_from_logs(arm, run, baseline=base)
+    assert result.estimate.payload.mass == pytest.approx(2000.0, rel=0.05)
+    assert any("more than the arm's own 17.7 kg" in w and "mN m" in w for w in result.warnings)
+    good = estimate_from_logs(arm, _log(tmp_path, arm, motion, name="good.csv"))
+    assert not any("arm's own" in w for w in good.warnings)
+
+
 def test_one_joint_in_degrees_within_its_limits_is_refused(tmp_path, ur5e, motion):
     """Joint 1 moving +-2 degrees about 0, logged in degrees: inside the limits and slow
     enough for the velocity check; its torque, 60 times too small for the motion logged,

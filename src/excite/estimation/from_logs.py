@@ -658,11 +658,18 @@ def _warnings(
 ) -> list[str]:
     """What the user must know before trusting the estimate: model checks and identifiability."""
     out = []
-    rated = model.rated_payload
-    if np.isfinite(rated) and est.payload is not None and est.payload.mass > 2.0 * rated:
+    rated, own = model.rated_payload, float(np.sum(model.link_phi[:, 9]))
+    kg = None if est.payload is None else est.payload.mass
+    if kg is not None and np.isfinite(rated) and kg > 2.0 * rated:
         out.append(
-            f"the estimated mass {est.payload.mass:.3g} kg is over twice the robot's rated "
+            f"the estimated mass {kg:.3g} kg is over twice the robot's rated "
             f"payload ({rated:g} kg): check the robot model, the units and the baseline"
+        )
+    elif kg is not None and not np.isfinite(rated) and own > 0 and kg > own:
+        out.append(  # no serial arm carries more than itself: torques 1000x (mN m) and the like
+            f"the estimated mass {kg:.3g} kg is more than the arm's own {own:.3g} kg (robot "
+            f"{model.name!r} has no rated payload to compare with): check the robot model, the "
+            "units (N m, not mN m) and the baseline"
         )
     if not est.consistent:
         out.append("the estimate is not physically consistent: try method lmi")
