@@ -23,7 +23,7 @@ from conftest import assert_feasible, erd_urdf, restable_q0
 from excite._json import dumps
 from excite.cli import main
 from excite.dataset import DatasetStore, generate
-from excite.exceptions import StartConfigurationError
+from excite.exceptions import RobotModelError, StartConfigurationError
 from excite.excitation import SolverSettings, design
 from excite.learning import Planner, train
 from excite.learning.planner import GUESS_STEPS, SCREEN_SLACK, SCREEN_STRIDE
@@ -493,4 +493,27 @@ def test_cli_dataset_records_the_safety_settings(capsys, tmp_path):
                        "--workers", "1", "--out", tmp_path / "p.sqlite")  # fmt: skip
     assert code == 0
     assert "note: torques are not checked: robot 'puma560' has no effort limits" in err
+    assert "--tau-max" in err
     assert dumps(Limits().safety(load_robot("puma560")))  # JSON-able
+
+
+def test_torque_limits_given_for_an_arm_without_them_are_kept(capsys, tmp_path):
+    """The PUMA 560 publishes no effort limits, so its torques could never be checked: --tau-max
+    (RobotModel.with_torque_limits) gives them, one value or one per joint, and the design keeps
+    them (with the payload of --max-payload) as it keeps the UR5e's own."""
+    puma = load_robot("puma560")
+    limited = puma.with_torque_limits([97.6, 186.4, 89.4, 24.2, 20.1, 21.3])
+    assert limited.content_hash != puma.content_hash and np.isinf(puma.tau_max).all()
+    assert np.array_equal(puma.with_torque_limits(50.0).tau_max, np.full(6, 50.0))
+    for bad, message in (([1.0, 2.0], "one value or one per joint"), (-1.0, "positive")):
+        with pytest.raises(RobotModelError, match=message):
+            puma.with_torque_limits(bad)
+    res = design(limited, np.zeros(6), limits=Limits(max_payload=2.0), starts=1, rng=0)
+    assert res.torque_ratio is not None and 0.0 < res.torque_ratio <= 1.0
+    assert res.torque_note is None
+    code, out, err = run(capsys, "design", "--robot", "puma560", "--tau-max",
+                         "97.6,186.4,89.4,24.2,20.1,21.3", "--max-payload", "2", "--q0",
+                         "0,0,0,0,0,0", "--starts", "1")  # fmt: skip
+    assert code == 0 and "of tau_max with 2 kg" in out and "not checked" not in err
+    code, _, err = run(capsys, "plan", "--tau-max", "50", "--q0", "0,0,0,0,0,0")
+    assert code == 2 and "--tau-max need --robot" in err

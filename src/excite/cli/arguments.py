@@ -73,6 +73,12 @@ def add_robot(p: argparse.ArgumentParser, default: str | None = "ur5e", help_: s
     p.add_argument(
         "--srdf", help="URDF: an SRDF whose disable_collisions pairs are not checked (MoveIt's)"
     )
+    p.add_argument(
+        "--tau-max",
+        type=parse_per_joint,
+        help="joint torque limits, N m: one value or one per joint, instead of the robot's "
+        "(a URDF without efforts, the built-in puma560)",
+    )
 
 
 def parse_locks(text: str) -> dict[str, float]:
@@ -87,17 +93,21 @@ def parse_locks(text: str) -> dict[str, float]:
 
 
 def robot_of(args: argparse.Namespace, what: str = "") -> Any:
-    """The robot of --robot/--tip-link/--base-link/--lock-joints (None when no --robot and
-    ``what`` names a file that stores its robot)."""
+    """The robot of --robot/--tip-link/--base-link/--lock-joints/--srdf/--tau-max (None when no
+    --robot and ``what`` names a file that stores its robot)."""
     from excite.robot import load_robot
 
+    tau_max = getattr(args, "tau_max", None)
     if args.robot is None:
-        if args.tip_link or args.base_link or args.lock_joints or args.srdf:
-            raise UsageError("--tip-link, --base-link, --lock-joints and --srdf need --robot")
+        if args.tip_link or args.base_link or args.lock_joints or args.srdf or tau_max is not None:
+            raise UsageError(
+                "--tip-link, --base-link, --lock-joints, --srdf and --tau-max need --robot"
+            )
         if not what:
             raise UsageError("give the robot with --robot NAME|PATH.urdf")
         return None
-    return load_robot(args.robot, args.base_link, args.tip_link, args.lock_joints, args.srdf)
+    model = load_robot(args.robot, args.base_link, args.tip_link, args.lock_joints, args.srdf)
+    return model if tau_max is None else model.with_torque_limits(tau_max)
 
 
 def parse_per_joint(text: str) -> float | list[float]:

@@ -152,6 +152,22 @@ class RobotModel:
         g = self.gravity / np.linalg.norm(self.gravity)
         return bool(abs(abs(axis_base @ g) - 1.0) < 1e-9)
 
+    def with_torque_limits(self, tau_max: ArrayLike) -> RobotModel:
+        """This robot with joint torque limits ``tau_max`` (N m; one value for every joint or one
+        per joint, inf: none) instead of its own (e.g. of a URDF without efforts)."""
+        values = np.atleast_1d(np.asarray(tau_max, dtype=float))
+        n = self.n_joints
+        if values.ndim != 1 or values.size not in (1, n):
+            raise RobotModelError(
+                f"tau_max needs one value or one per joint ({n} for robot {self.name!r}), got "
+                f"{values.size}"
+            )
+        if np.any(np.isnan(values)) or np.any(values <= 0):
+            raise RobotModelError(
+                f"tau_max must be positive (N m; inf: none), got {values.tolist()}"
+            )
+        return replace(self, tau_max=np.broadcast_to(values, (n,)).copy())
+
     def with_payload(self, payload: InertialParameters) -> RobotModel:
         """This robot with ``payload`` (given in the last joint frame) added to link n (eq. 3)."""
         phi = np.array(self.link_phi)

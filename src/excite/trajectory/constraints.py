@@ -130,7 +130,10 @@ class Limits:
         if self.payload_mass(model) is not None or not self.torque_limits:
             return None
         if not np.any(np.isfinite(model.tau_max)):
-            return f"torques are not checked: robot {model.name!r} has no effort limits"
+            return (
+                f"torques are not checked: robot {model.name!r} has no effort limits; give them "
+                "(--tau-max N m, one value or one per joint)"
+            )
         return (
             f"torques are not checked: robot {model.name!r} has no rated payload; "
             "give its maximum payload (--max-payload KG)"
