@@ -221,3 +221,17 @@ def test_content_hash_tracks_dynamics():
     heavier = a.with_payload(InertialParameters.point_mass(1.0, [0, 0, 0.1]))
     assert heavier.content_hash != a.content_hash
     assert a.content_hash != load_robot("puma560").content_hash
+
+
+@pytest.mark.parametrize("name", ["q_min", "q_max", "dq_max", "ddq_max", "tau_max"])
+def test_every_limit_takes_one_value_or_one_per_joint(name):
+    """Any joint limit of a model (with_torque_limits, a hand-built or replaced model) given
+    with another count is a RobotModelError naming it, not numpy's broadcast error; one value
+    is every joint's."""
+    from dataclasses import replace
+
+    model = load_robot("puma560")
+    with pytest.raises(RobotModelError, match=f"{name} needs one value or one per joint \\(6"):
+        replace(model, **{name: [1.0, 2.0]})
+    value = -1.0 if name == "q_min" else 1.0
+    assert np.array_equal(getattr(replace(model, **{name: value}), name), np.full(6, value))

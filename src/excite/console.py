@@ -143,10 +143,9 @@ def safety_line(
         where += f", {boxes} box{'es' if boxes != 1 else ''}" if boxes else ""
         least = "" if clearance is None else f"least distance {clearance * 1e3:.1f} mm, "
         if unchecked:
-            pairs = ", ".join(
-                f"{a} and {'the floor' if b == 'floor' else repr(b)}" for a, b in unchecked
-            )
-            where += f"; not between {pairs}: never {required * 1e3:.0f} mm apart"
+            from excite.collision.distance import pair_names
+
+            where += f"; not between {pair_names(unchecked)}: never {required * 1e3:.0f} mm apart"
         room = f"{least}clearance {required * 1e3:.0f} mm kept ({where})"
         missing = safety.get("bodies_not_checked") or []
         if missing:

@@ -13,6 +13,7 @@ where every d stays >= the environment's clearance.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import Any
@@ -291,13 +292,19 @@ def collision_model(robot: RobotModel, environment: Environment | None = None) -
         return full
     unkept = tuple(pair for pair, skip in zip(full.pairs, never, strict=True) if skip)
     if unkept:
-        names = ", ".join(f"{a} and {'the floor' if b == FLOOR else repr(b)}" for a, b in unkept)
+        names = pair_names(unkept)
         warnings.warn(
             f"robot {robot.name!r}: not checked, as no motion in the joint ranges brings them "
             f"{1e3 * env.clearance:.0f} mm apart (their collision bodies): {names}",
             stacklevel=2,
         )
     return replace(full.subset(np.flatnonzero(~(never | steady))), never_clear=unkept)
+
+
+def pair_names(pairs: Sequence[tuple[str, str]]) -> str:
+    """Pairs of body names (as ``CollisionModel.pairs``) for a message: "upper_arm and the
+    floor, shoulder and 'crate'"."""
+    return ", ".join(f"{a} and {'the floor' if b == FLOOR else repr(b)}" for a, b in pairs)
 
 
 def _unchecked(

@@ -117,7 +117,7 @@ def _neighbours(q0: Array, prismatic: NDArray[np.bool_], count: int) -> NDArray[
 def _check_origin(db: DatasetStore, origin: dict[str, Any]) -> None:
     """Mark a new polish with its origin; refuse to resume one of another source, or a data
     set that is not a polish."""
-    found = db.meta.get("polished_from")
+    found = db.polished_from
     if found is None and db.count() == 0:
         db.set_meta("polished_from", origin)
     elif found != origin:

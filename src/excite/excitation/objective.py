@@ -177,6 +177,7 @@ class ExcitationObjective:
         self._scale = np.ones(10) if self.column_scale is None else self.column_scale
         self.weighting = NoiseWeighting.for_model(model) if criterion in WEIGHTED else None
         self._friction = criterion == "friction"
+        self._smoothing = SMOOTHING if self._friction else 0.0  # the kernels' friction switch
         self._rows = None if self.weighting is None else RowWeights(model, self.weighting)
         if self.weighting is not None:
             self._scale = self._scale * self.weighting.scale
@@ -297,6 +298,11 @@ class ExcitationObjective:
         """No row weights and no prior: the compiled kernels give f and its gradient alone."""
         return self._rows is None and self.prior is None
 
+    @property
+    def _weighted_plain(self) -> bool:
+        """A weighted criterion and no prior: its gradient kernel applies (``RowWeights``)."""
+        return self._rows is not None and self.prior is None
+
     def _args(self, x: Array) -> tuple[NDArray[Any], ...]:
         """The objective kernels' arguments for solver variables x (n_variables,), or a batch
         (m, n_variables) for the eigenvalues kernel."""
@@ -308,9 +314,8 @@ class ExcitationObjective:
         the accurate squared singular values instead, the Gram being too ill-conditioned."""
         if self._rows is None:
             return _kernels.objective_eigenvalues_kernel(*self._args(xs), _GRAM_MIN)  # type: ignore[no-any-return]
-        smoothing = SMOOTHING if self._friction else 0.0
         return self._rows.eigenvalues(
-            xs, self._gather, self._basis_t, self.q0, self._scale, smoothing, _GRAM_MIN
+            xs, self._gather, self._basis_t, self.q0, self._scale, self._smoothing, _GRAM_MIN
         )
 
     def _from_eigenvalues(self, xs: Array) -> Array:
@@ -400,7 +405,7 @@ class ExcitationObjective:
                 return float(_criterion_value(self._function, np.sqrt(lam))), grad
         f, gradient = (
             self._weighted_value_then_gradient(xv)
-            if self._rows is not None and self.prior is None
+            if self._weighted_plain
             else self._value_then_gradient(xv)
         )
         return f, gradient()
@@ -419,7 +424,7 @@ class ExcitationObjective:
                 return float(f), lambda: _kernels.objective_reverse_kernel(
                     y, lam, vec, state, gather, basis, scale, code, xv.size
                 )
-        if self._rows is not None and self.prior is None:
+        if self._weighted_plain:
             return self._weighted_value_then_gradient(xv)
         return self._value_then_gradient(xv)
 
@@ -436,9 +441,8 @@ class ExcitationObjective:
         """df/dx (n_variables,) of a weighted criterion without a prior at xv (see
         :meth:`_weighted_value_then_gradient`)."""
         assert self._rows is not None
-        smoothing = SMOOTHING if self._friction else 0.0
         lam, grad, done = self._rows.gradient(
-            xv, self._gather, self._basis_t, self.q0, self._scale, smoothing, _GRAM_MIN
+            xv, self._gather, self._basis_t, self.q0, self._scale, self._smoothing, _GRAM_MIN
         )
         if done:
             _finite(lam, xv)

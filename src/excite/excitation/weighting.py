@@ -16,6 +16,7 @@ the information of the parameters' *relative* errors, inertia included, at that 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -104,8 +105,8 @@ class RowWeights:
         where they are the accurate squared singular values of the weighted Y_L instead, as
         the Gram's lambda_min / lambda_max is below ``gram_min``."""
         return _kernels.weighted_eigenvalues_kernel(  # type: ignore[no-any-return]
-            *self._args, self._floor_sq, self.weighting.relative, float(friction_smoothing),
-            xs, gather, basis, q0, scale, float(gram_min),
+            *self._criterion_args(friction_smoothing), xs, gather, basis, q0, scale,
+            float(gram_min),
         )  # fmt: skip
 
     def gradient(
@@ -124,9 +125,14 @@ class RowWeights:
         its lambda_min / lambda_max is at most ``gram_min`` (too ill-conditioned for the
         kernel's Gram route)."""
         return _kernels.weighted_gradient_kernel(  # type: ignore[no-any-return]
-            *self._args, self._floor_sq, self.weighting.relative, float(friction_smoothing),
-            x, gather, basis, q0, scale, float(gram_min),
+            *self._criterion_args(friction_smoothing), x, gather, basis, q0, scale,
+            float(gram_min),
         )  # fmt: skip
+
+    def _criterion_args(self, friction_smoothing: float) -> tuple[Any, ...]:
+        """The weighted criteria kernels' leading arguments: the arm, its payload, the noise
+        model and the friction columns' smoothing (0: none)."""
+        return (*self._args, self._floor_sq, self.weighting.relative, float(friction_smoothing))
 
     def pull_back(
         self, dq: Array, ddq: Array, state: tuple[Array, ...], tau_bar: Array

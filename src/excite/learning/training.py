@@ -111,7 +111,7 @@ def dataset_id(store: DatasetStore, rows: int) -> str:
     """Content id of the training data: hash of the store's settings and the rows used (and,
     for a polished data set, of what it was polished from)."""
     text = json.dumps(store.settings.to_meta(), sort_keys=True)
-    polished = store.meta.get("polished_from")
+    polished = store.polished_from
     if polished is not None:
         text += "|polished " + json.dumps(polished, sort_keys=True)
     return hashlib.sha256(f"{text}|{rows}".encode()).hexdigest()[:16]

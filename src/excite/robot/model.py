@@ -89,7 +89,13 @@ class RobotModel:
         set_(self, "placements", _frozen(self.placements, (n, 4, 4), "placements"))
         set_(self, "prismatic", _frozen(self.prismatic, (n,), "prismatic", bool))
         for name in ("q_min", "q_max", "dq_max", "ddq_max", "tau_max"):
-            set_(self, name, _frozen(np.broadcast_to(getattr(self, name), (n,)), (n,), name))
+            values = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if values.ndim != 1 or values.size not in (1, n):
+                raise RobotModelError(
+                    f"{name} needs one value or one per joint ({n} for robot {self.name!r}), "
+                    f"got {values.size}"
+                )
+            set_(self, name, _frozen(np.broadcast_to(values, (n,)), (n,), name))
         set_(self, "gravity", _frozen(self.gravity, (3,), "gravity"))
         axes = np.array(self.axes, dtype=float)
         if axes.shape != (n, 3):
@@ -154,19 +160,9 @@ class RobotModel:
 
     def with_torque_limits(self, tau_max: ArrayLike) -> RobotModel:
         """This robot with joint torque limits ``tau_max`` (N m; one value for every joint or one
-        per joint, inf: none) instead of its own (e.g. of a URDF without efforts)."""
-        values = np.atleast_1d(np.asarray(tau_max, dtype=float))
-        n = self.n_joints
-        if values.ndim != 1 or values.size not in (1, n):
-            raise RobotModelError(
-                f"tau_max needs one value or one per joint ({n} for robot {self.name!r}), got "
-                f"{values.size}"
-            )
-        if np.any(np.isnan(values)) or np.any(values <= 0):
-            raise RobotModelError(
-                f"tau_max must be positive (N m; inf: none), got {values.tolist()}"
-            )
-        return replace(self, tau_max=np.broadcast_to(values, (n,)).copy())
+        per joint, inf: none) instead of its own (e.g. of a URDF without efforts); checked as
+        every limit of a model."""
+        return replace(self, tau_max=np.asarray(tau_max, dtype=float))
 
     def with_payload(self, payload: InertialParameters) -> RobotModel:
         """This robot with ``payload`` (given in the last joint frame) added to link n (eq. 3)."""
